@@ -1,0 +1,28 @@
+cmake_minimum_required(VERSION 3.22)
+project(rhp VERSION 0.1.0 DESCRIPTION "Receding horizon planning for manipulation in clutter" LANGUAGES C CXX)
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
+set(CMAKE_ARCHIVE_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
+
+include(cmake/RhpOptions.cmake)
+include(cmake/RhpDependencies.cmake)
+
+enable_testing()
+
+# Libraries, in dependency order: config <- sim <- heuristic <- rt <- app; config <- hal <- rt.
+add_subdirectory(config)
+add_subdirectory(sim)
+add_subdirectory(heuristic)
+add_subdirectory(hal)
+add_subdirectory(rt)
+add_subdirectory(app)
+add_subdirectory(tests)

@@ -1,0 +1,13 @@
+# Third-party dependencies, all from Debian 12 packages (tools/install_deps.sh installs them).
+find_package(Threads REQUIRED)
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(yaml-cpp REQUIRED)
+find_package(nlohmann_json 3.10 REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs videoio)
+find_package(GTest REQUIRED)
+find_package(benchmark REQUIRED)
+find_package(fcl REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(ODE REQUIRED IMPORTED_TARGET ode)
+pkg_check_modules(CCD REQUIRED IMPORTED_TARGET ccd)

@@ -1,0 +1,60 @@
+#!/usr/bin/env bash
+# rhp's one entry point:
+#   tools/run.sh build   install what is missing, configure and build (Release); binaries in build/bin/
+#   tools/run.sh test    build, run the whole ctest suite, then the sanitizer builds' suites
+#   tools/run.sh demo    build and run the demo job on its embedded defaults
+# Environment: RHP_JOBS (parallel build jobs, default: number of cores),
+#              RHP_SANITIZERS=0 skips the ASan/UBSan and TSan passes of `test` (for quick local loops).
+set -euo pipefail
+
+root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+cd "$root"
+jobs=${RHP_JOBS:-$(nproc)}
+
+configure_and_build() {  # <build dir> [extra cmake args...]
+  local dir=$1
+  shift
+  if [[ ! -f "$dir/build.ninja" ]]; then
+    cmake -S . -B "$dir" -G Ninja "$@"
+  else
+    cmake -S . -B "$dir" "$@" >/dev/null
+  fi
+  cmake --build "$dir" --parallel "$jobs"
+}
+
+build_release() {
+  "$root/tools/install_deps.sh"
+  configure_and_build build -DCMAKE_BUILD_TYPE=Release
+}
+
+run_tests() {
+  build_release
+  echo "== ctest: Release"
+  ctest --test-dir build --output-on-failure --parallel "$jobs" --timeout 600
+  if [[ "${RHP_SANITIZERS:-1}" != "0" ]]; then
+    echo "== ctest: ASan+UBSan (all tests but the VM-hosted vcan ones)"
+    configure_and_build build-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DRHP_SANITIZE=address,undefined
+    ASAN_OPTIONS=detect_leaks=0:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
+      ctest --test-dir build-asan --output-on-failure --parallel "$jobs" --timeout 900 -LE vcan
+    echo "== ctest: TSan (threaded tests)"
+    configure_and_build build-tsan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DRHP_SANITIZE=thread
+    TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1 OMP_NUM_THREADS=1 \
+      ctest --test-dir build-tsan --output-on-failure --parallel "$jobs" --timeout 900 -L threads
+  fi
+}
+
+run_demo() {
+  build_release
+  mkdir -p out/demo
+  ./build/bin/rhp demo --out out/demo
+}
+
+case "${1:-}" in
+  build) build_release ;;
+  test) run_tests ;;
+  demo) run_demo ;;
+  *)
+    echo "usage: tools/run.sh build|test|demo" >&2
+    exit 2
+    ;;
+esac
