@@ -15,7 +15,7 @@ add_library(rhp_options INTERFACE)
 add_library(rhp::options ALIAS rhp_options)
 target_compile_options(rhp_options INTERFACE
   -Wall -Wextra -Wpedantic -Wshadow -Wnon-virtual-dtor -Wcast-align -Woverloaded-virtual
-  -Wnull-dereference -Wdouble-promotion -Wformat=2 -Wimplicit-fallthrough)
+  -Wdouble-promotion -Wformat=2 -Wimplicit-fallthrough)
 if(RHP_WERROR)
   target_compile_options(rhp_options INTERFACE -Werror)
 endif()

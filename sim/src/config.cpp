@@ -1,0 +1,161 @@
+#include "rhp/sim/config.h"
+
+#include <cmath>
+#include <stdexcept>
+
+namespace rhp::sim {
+namespace {
+
+GripperConfig load_gripper(const config::Reader& r, const GripperConfig& d) {
+  r.reject_unknown_keys({"finger_length", "finger_width", "finger_height", "finger_clearance",
+                         "jaw_open_gap", "jaw_closed_gap", "jaw_speed", "grasp_lift",
+                         "workspace_margin"});
+  GripperConfig g;
+  g.finger_length = r.number("finger_length", d.finger_length, 0.005, 0.1);
+  g.finger_width = r.number("finger_width", d.finger_width, 0.002, 0.05);
+  g.finger_height = r.number("finger_height", d.finger_height, 0.01, 0.2);
+  g.finger_clearance = r.number("finger_clearance", d.finger_clearance, 0.0, 0.02);
+  g.jaw_open_gap = r.number("jaw_open_gap", d.jaw_open_gap, 0.02, 0.3);
+  g.jaw_closed_gap = r.number("jaw_closed_gap", d.jaw_closed_gap, 0.0, 0.05);
+  g.jaw_speed = r.number("jaw_speed", d.jaw_speed, 0.01, 2.0);
+  g.grasp_lift = r.number("grasp_lift", d.grasp_lift, 0.0, 0.05);
+  g.workspace_margin = r.number("workspace_margin", d.workspace_margin, 0.0, 0.5);
+  if (g.jaw_closed_gap >= g.jaw_open_gap)
+    throw r.error("jaw_closed_gap", "value " + std::to_string(g.jaw_closed_gap) +
+                                        " must be smaller than jaw_open_gap (" +
+                                        std::to_string(g.jaw_open_gap) + ")");
+  return g;
+}
+
+WorldConfig load_world(const config::Reader& r) {
+  r.reject_unknown_keys({"table_size_x", "table_size_y", "table_thickness", "table_friction",
+                         "gravity", "step_s", "max_linear_speed", "max_angular_speed",
+                         "settle_min_s", "settle_max_s", "settle_linear_speed",
+                         "settle_angular_speed", "max_contacts", "contact_erp", "contact_cfm",
+                         "drop_depth", "gripper"});
+  const WorldConfig d;
+  WorldConfig w;
+  w.table_size_x = r.number("table_size_x", d.table_size_x, 0.2, 2.0);
+  w.table_size_y = r.number("table_size_y", d.table_size_y, 0.2, 2.0);
+  w.table_thickness = r.number("table_thickness", d.table_thickness, 0.01, 0.5);
+  w.table_friction = r.number("table_friction", d.table_friction, 0.0, 2.0);
+  w.gravity = r.number("gravity", d.gravity, 0.0, 20.0);
+  w.step_s = r.number("step_s", d.step_s, 0.0005, 0.02);
+  w.max_linear_speed = r.number("max_linear_speed", d.max_linear_speed, 0.01, 1.0);
+  w.max_angular_speed = r.number("max_angular_speed", d.max_angular_speed, 0.1, 10.0);
+  w.settle_min_s = r.number("settle_min_s", d.settle_min_s, 0.0, 2.0);
+  w.settle_max_s = r.number("settle_max_s", d.settle_max_s, 0.0, 5.0);
+  w.settle_linear_speed = r.number("settle_linear_speed", d.settle_linear_speed, 1e-5, 1.0);
+  w.settle_angular_speed = r.number("settle_angular_speed", d.settle_angular_speed, 1e-4, 10.0);
+  w.max_contacts = r.integer("max_contacts", d.max_contacts, 1, 8);
+  w.contact_erp = r.number("contact_erp", d.contact_erp, 0.01, 1.0);
+  w.contact_cfm = r.number("contact_cfm", d.contact_cfm, 0.0, 0.1);
+  w.drop_depth = r.number("drop_depth", d.drop_depth, 0.001, 0.5);
+  w.gripper = load_gripper(r.optional_section("gripper"), d.gripper);
+  if (w.settle_max_s < w.settle_min_s)
+    throw r.error("settle_max_s", "value " + std::to_string(w.settle_max_s) +
+                                      " must be >= settle_min_s (" +
+                                      std::to_string(w.settle_min_s) + ")");
+  return w;
+}
+
+TaskConfig load_task(const config::Reader& r, const WorldConfig& world) {
+  r.reject_unknown_keys({"min_clutter", "max_clutter", "box_side_min", "box_side_max",
+                         "cylinder_diameter_min", "cylinder_diameter_max", "height_min",
+                         "height_max", "mass_min_kg", "mass_max_kg", "friction_min",
+                         "friction_max", "cylinder_probability", "edge_margin", "min_clearance",
+                         "region_radius", "min_target_region_distance", "gripper_clearance"});
+  const TaskConfig d;
+  TaskConfig t;
+  t.min_clutter = r.integer("min_clutter", d.min_clutter, 0, 4);
+  t.max_clutter = r.integer("max_clutter", d.max_clutter, 0, 4);
+  t.box_side_min = r.number("box_side_min", d.box_side_min, 0.01, 0.2);
+  t.box_side_max = r.number("box_side_max", d.box_side_max, 0.01, 0.2);
+  t.cylinder_diameter_min = r.number("cylinder_diameter_min", d.cylinder_diameter_min, 0.01, 0.2);
+  t.cylinder_diameter_max = r.number("cylinder_diameter_max", d.cylinder_diameter_max, 0.01, 0.2);
+  t.height_min = r.number("height_min", d.height_min, 0.01, 0.2);
+  t.height_max = r.number("height_max", d.height_max, 0.01, 0.2);
+  t.mass_min_kg = r.number("mass_min_kg", d.mass_min_kg, 0.005, 5.0);
+  t.mass_max_kg = r.number("mass_max_kg", d.mass_max_kg, 0.005, 5.0);
+  t.friction_min = r.number("friction_min", d.friction_min, 0.05, 2.0);
+  t.friction_max = r.number("friction_max", d.friction_max, 0.05, 2.0);
+  t.cylinder_probability = r.number("cylinder_probability", d.cylinder_probability, 0.0, 1.0);
+  t.edge_margin = r.number("edge_margin", d.edge_margin, 0.0, 0.5);
+  t.min_clearance = r.number("min_clearance", d.min_clearance, 0.0, 0.2);
+  t.region_radius = r.number("region_radius", d.region_radius, 0.01, 0.3);
+  t.min_target_region_distance =
+      r.number("min_target_region_distance", d.min_target_region_distance, 0.0, 1.0);
+  t.gripper_clearance = r.number("gripper_clearance", d.gripper_clearance, 0.0, 0.5);
+  auto ordered = [&](const char* lo_key, double lo, const char* hi_key, double hi) {
+    if (lo > hi)
+      throw r.error(hi_key, "value " + std::to_string(hi) + " must be >= " + lo_key + " (" +
+                                std::to_string(lo) + ")");
+  };
+  ordered("min_clutter", t.min_clutter, "max_clutter", t.max_clutter);
+  ordered("box_side_min", t.box_side_min, "box_side_max", t.box_side_max);
+  ordered("cylinder_diameter_min", t.cylinder_diameter_min, "cylinder_diameter_max",
+          t.cylinder_diameter_max);
+  ordered("height_min", t.height_min, "height_max", t.height_max);
+  ordered("mass_min_kg", t.mass_min_kg, "mass_max_kg", t.mass_max_kg);
+  ordered("friction_min", t.friction_min, "friction_max", t.friction_max);
+  const double usable = std::min(world.table_size_x, world.table_size_y) / 2.0 - t.edge_margin;
+  if (usable < 0.05)
+    throw r.error("edge_margin", "value " + std::to_string(t.edge_margin) +
+                                     " leaves no room on a table of " +
+                                     std::to_string(world.table_size_x) + " x " +
+                                     std::to_string(world.table_size_y) + " m");
+  return t;
+}
+
+RewardConfig load_reward(const config::Reader& r) {
+  r.reject_unknown_keys({"success", "drop", "per_action", "discount", "max_actions"});
+  const RewardConfig d;
+  RewardConfig out;
+  out.success = r.number("success", d.success, 0.0, 100.0);
+  out.drop = r.number("drop", d.drop, -100.0, 0.0);
+  out.per_action = r.number("per_action", d.per_action, -10.0, 0.0);
+  out.discount = r.number("discount", d.discount, 0.0, 1.0);
+  out.max_actions = r.integer("max_actions", d.max_actions, 1, 1000);
+  return out;
+}
+
+ActionSpaceConfig load_actions(const config::Reader& r) {
+  r.reject_unknown_keys({"discrete_step", "discrete_turn", "continuous_max_translation",
+                         "continuous_max_rotation"});
+  const ActionSpaceConfig d;
+  ActionSpaceConfig a;
+  a.discrete_step = r.number("discrete_step", d.discrete_step, 0.005, 0.3);
+  a.discrete_turn = r.number("discrete_turn", d.discrete_turn, 0.01, M_PI);
+  a.continuous_max_translation =
+      r.number("continuous_max_translation", d.continuous_max_translation, 0.005, 0.5);
+  a.continuous_max_rotation =
+      r.number("continuous_max_rotation", d.continuous_max_rotation, 0.01, M_PI);
+  return a;
+}
+
+}  // namespace
+
+SimConfig load_sim_config(const config::Reader& root) {
+  root.reject_unknown_keys({"world", "task", "reward", "actions"});
+  SimConfig c;
+  c.world = load_world(root.optional_section("world"));
+  c.task = load_task(root.optional_section("task"), c.world);
+  c.reward = load_reward(root.optional_section("reward"));
+  c.actions = load_actions(root.optional_section("actions"));
+  return c;
+}
+
+SimConfig load_sim_config_file(const std::string& path) {
+  return load_sim_config(config::Reader::load_file(path));
+}
+
+void validate(const SimConfig& c) {
+  if (c.world.step_s <= 0.0) throw std::invalid_argument("world.step_s must be > 0");
+  if (c.world.max_linear_speed <= 0.0)
+    throw std::invalid_argument("world.max_linear_speed must be > 0");
+  if (c.task.max_clutter < c.task.min_clutter || c.task.max_clutter > 4)
+    throw std::invalid_argument("task.max_clutter must be in [min_clutter, 4]");
+  if (c.reward.max_actions < 1) throw std::invalid_argument("reward.max_actions must be >= 1");
+}
+
+}  // namespace rhp::sim

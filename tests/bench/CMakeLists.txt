@@ -1,0 +1,8 @@
+# Google Benchmark targets: each bench_<name>.cpp becomes build/bin/bench_<name>.
+# Benchmarks are commands, not tests: they compare ratios measured side by side in one run.
+file(GLOB RHP_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/bench_*.cpp)
+foreach(source ${RHP_BENCH_SOURCES})
+  get_filename_component(name ${source} NAME_WE)
+  add_executable(${name} ${source})
+  target_link_libraries(${name} PRIVATE rhp::options rhp::app benchmark::benchmark PkgConfig::ODE)
+endforeach()

@@ -1,0 +1,3 @@
+task:
+  min_clutter: 3
+  max_clutter: 1

@@ -1,0 +1,2 @@
+world:
+  step_s: 0.5

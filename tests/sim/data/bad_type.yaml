@@ -1,0 +1,3 @@
+world:
+  gripper:
+    jaw_open_gap: wide

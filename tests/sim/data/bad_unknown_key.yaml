@@ -1,0 +1,2 @@
+reward:
+  discont: 0.9

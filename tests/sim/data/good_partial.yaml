@@ -1,0 +1,4 @@
+reward:
+  max_actions: 20
+actions:
+  discrete_step: 0.04

@@ -1,0 +1,253 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstring>
+#include <thread>
+
+#include "rhp/sim/episode.h"
+#include "rhp/sim/task_generator.h"
+#include "rhp/sim/world.h"
+
+namespace rhp::sim {
+namespace {
+
+/// Bitwise equality of two snapshots (not ==: -0.0 vs 0.0 and NaNs would hide differences).
+bool bitwise_equal(const WorldSnapshot& a, const WorldSnapshot& b) {
+  if (a.objects.size() != b.objects.size()) return false;
+  for (std::size_t i = 0; i < a.objects.size(); ++i) {
+    if (std::memcmp(&a.objects[i], &b.objects[i], sizeof(WorldSnapshot::Body)) != 0) return false;
+  }
+  return std::memcmp(&a.gripper_x, &b.gripper_x, sizeof(double)) == 0 &&
+         std::memcmp(&a.gripper_y, &b.gripper_y, sizeof(double)) == 0 &&
+         std::memcmp(&a.gripper_yaw, &b.gripper_yaw, sizeof(double)) == 0 &&
+         a.jaw_gap == b.jaw_gap && a.jaw_closed == b.jaw_closed && a.grasped == b.grasped &&
+         a.steps == b.steps;
+}
+
+std::vector<Action> random_actions(int n, std::uint64_t seed) {
+  Rng rng(seed);
+  std::vector<Action> actions;
+  for (int i = 0; i < n; ++i) {
+    Action a{rng.uniform(-0.12, 0.12), rng.uniform(-0.12, 0.12), rng.uniform(-0.6, 0.6),
+             JawCommand::kKeep};
+    const double j = rng.uniform();
+    if (j < 0.15) a.jaw = JawCommand::kClose;
+    if (j > 0.85) a.jaw = JawCommand::kOpen;
+    actions.push_back(a);
+  }
+  return actions;
+}
+
+/// A task with one box target at (x, y) and the gripper facing it from `standoff` behind (-x).
+Task single_object_task(double x, double y, double standoff) {
+  Task t;
+  ObjectSpec target;
+  target.shape = ShapeKind::kBox;
+  target.size_x = target.size_y = 0.04;
+  target.height = 0.05;
+  target.mass_kg = 0.1;
+  target.friction = 0.5;
+  target.x = x;
+  target.y = y;
+  t.objects.push_back(target);
+  t.region_x = -0.2;
+  t.region_y = -0.2;
+  t.region_radius = 0.06;
+  t.gripper_x = x - standoff;
+  t.gripper_y = y;
+  t.gripper_yaw = 0.0;
+  return t;
+}
+
+/// Moves the gripper to a pre-push pose and pushes the first object along +x.
+void push_along_x(World& world, double distance) {
+  while (distance > 1e-9) {
+    const double d = std::min(distance, 0.15);
+    world.execute({d, 0.0, 0.0, JawCommand::kKeep});
+    distance -= d;
+  }
+}
+
+class WorldTest : public ::testing::Test {
+ protected:
+  SimConfig config_;
+  Task task_ = TaskGenerator(config_.task, config_.world).generate(42, 4);
+};
+
+TEST_F(WorldTest, SameActionsGiveBitIdenticalTrajectories) {
+  World a(task_, config_.world);
+  World b(task_, config_.world);
+  for (const Action& action : random_actions(12, 1)) {
+    a.execute(action);
+    b.execute(action);
+    ASSERT_TRUE(bitwise_equal(a.snapshot(), b.snapshot()));
+  }
+}
+
+TEST_F(WorldTest, RestoreThenReplayReproducesTheTrajectoryBitForBit) {
+  World world(task_, config_.world);
+  for (const Action& action : random_actions(3, 2)) world.execute(action);
+  const WorldSnapshot root = world.snapshot();
+  const std::vector<Action> replay = random_actions(8, 3);
+
+  std::vector<WorldSnapshot> first;
+  world.restore(root);
+  for (const Action& action : replay) {
+    world.execute(action);
+    first.push_back(world.snapshot());
+  }
+  // Run something else in between, to show restore really resets everything.
+  for (const Action& action : random_actions(5, 4)) world.execute(action);
+  world.restore(root);
+  for (std::size_t i = 0; i < replay.size(); ++i) {
+    world.execute(replay[i]);
+    ASSERT_TRUE(bitwise_equal(world.snapshot(), first[i])) << "diverged at action " << i;
+  }
+  // A restored snapshot taken while grasping is restored with its grasp.
+  World other(task_, config_.world);
+  other.restore(world.snapshot());
+  EXPECT_TRUE(bitwise_equal(other.snapshot(), world.snapshot()));
+}
+
+TEST_F(WorldTest, RestoreRejectsASnapshotOfAnotherTask) {
+  World world(task_, config_.world);
+  Task other = task_;
+  other.objects.push_back(other.objects[0]);
+  other.objects.back().x += 0.1;
+  World bigger(other, config_.world);
+  EXPECT_THROW(world.restore(bigger.snapshot()), std::invalid_argument);
+}
+
+TEST_F(WorldTest, WorldsSteppedInParallelThreadsMatchASingleThreadedRun) {
+  const std::vector<Action> actions = random_actions(10, 5);
+  World reference(task_, config_.world);
+  for (const Action& action : actions) reference.execute(action);
+  const WorldSnapshot expected = reference.snapshot();
+
+  constexpr int kThreads = 4;
+  std::vector<WorldSnapshot> results(kThreads);
+  std::vector<std::thread> threads;
+  for (int t = 0; t < kThreads; ++t) {
+    threads.emplace_back([&, t] {
+      World world(task_, config_.world);
+      for (const Action& action : actions) world.execute(action);
+      results[static_cast<std::size_t>(t)] = world.snapshot();
+    });
+  }
+  for (auto& thread : threads) thread.join();
+  for (int t = 0; t < kThreads; ++t)
+    EXPECT_TRUE(bitwise_equal(results[static_cast<std::size_t>(t)], expected)) << "thread " << t;
+}
+
+TEST(WorldPhysics, PushingAnObjectMovesItAndOffTheEdgeDropsIt) {
+  const SimConfig config;
+  // Object 10 cm from the right edge (x = +0.3); gripper just behind it, jaw closed (a pusher).
+  World world(single_object_task(0.18, 0.0, 0.06), config.world);
+  world.execute({0.0, 0.0, 0.0, JawCommand::kClose});
+  EXPECT_FALSE(world.scene_state().gripper.grasped >= 0);
+  const double x0 = world.scene_state().objects[0].x;
+  push_along_x(world, 0.05);
+  const double x1 = world.scene_state().objects[0].x;
+  EXPECT_GT(x1, x0 + 0.02) << "a push must move the object";
+  EXPECT_FALSE(world.is_dropped(0));
+  EXPECT_EQ(judge(world, 1, config.reward), Outcome::kRunning);
+  push_along_x(world, 0.2);
+  world.step(50);
+  EXPECT_TRUE(world.is_dropped(0));
+  EXPECT_TRUE(world.scene_state().objects[0].dropped);
+  EXPECT_EQ(judge(world, 3, config.reward), Outcome::kDropped);
+}
+
+TEST(WorldPhysics, ClosingOnAnObjectGraspsAndCarriesIt) {
+  const SimConfig config;
+  World world(single_object_task(0.0, 0.0, 0.0), config.world);  // object between the fingers
+  const ActionResult closed = world.execute({0.0, 0.0, 0.0, JawCommand::kClose});
+  EXPECT_TRUE(closed.grasped);
+  EXPECT_EQ(world.scene_state().gripper.grasped, 0);
+  world.execute({0.1, 0.05, 0.3, JawCommand::kKeep});
+  const SceneState held = world.scene_state();
+  EXPECT_NEAR(held.objects[0].x, held.gripper.x, 0.01);
+  EXPECT_NEAR(held.objects[0].y, held.gripper.y, 0.01);
+  world.execute({0.0, 0.0, 0.0, JawCommand::kOpen});
+  EXPECT_EQ(world.scene_state().gripper.grasped, -1);
+  const SceneState released = world.scene_state();
+  world.execute({-0.1, 0.0, 0.0, JawCommand::kKeep});
+  EXPECT_NEAR(world.scene_state().objects[0].x, released.objects[0].x, 0.005)
+      << "a released object stays when the gripper leaves";
+  EXPECT_NEAR(world.scene_state().objects[0].z, 0.025, 0.003) << "released object back on table";
+}
+
+TEST(WorldPhysics, ClosingOnNothingGraspsNothing) {
+  const SimConfig config;
+  World world(single_object_task(0.1, 0.0, 0.2), config.world);
+  const ActionResult closed = world.execute({0.0, 0.0, 0.0, JawCommand::kClose});
+  EXPECT_FALSE(closed.grasped);
+  EXPECT_TRUE(world.scene_state().gripper.jaw_closed);
+  EXPECT_NEAR(world.scene_state().gripper.jaw_gap, config.world.gripper.jaw_closed_gap, 1e-9);
+}
+
+TEST(WorldPhysics, GripperIsClampedToTheWorkspace) {
+  const SimConfig config;
+  World world(single_object_task(0.0, 0.0, 0.2), config.world);
+  ActionResult r;
+  for (int i = 0; i < 4; ++i) r = world.execute({-0.15, 0.0, 0.0, JawCommand::kKeep});
+  EXPECT_TRUE(r.workspace_clamped);
+  const double limit = config.world.table_size_x / 2.0 + config.world.gripper.workspace_margin;
+  EXPECT_NEAR(world.scene_state().gripper.x, -limit, 1e-9);
+}
+
+TEST(Episode, SuccessWhenTheTargetReachesTheRegion) {
+  SimConfig config;
+  Task t = single_object_task(0.0, 0.0, 0.0);
+  t.region_x = 0.1;
+  t.region_y = 0.0;
+  Episode episode(t, config, ActionSpaceKind::kContinuous);
+  EXPECT_EQ(episode.step({0.0, 0.0, 0.0, JawCommand::kClose}).outcome, Outcome::kRunning);
+  const StepResult last = episode.step({0.1, 0.0, 0.0, JawCommand::kKeep});
+  EXPECT_EQ(last.outcome, Outcome::kSuccess);
+  EXPECT_DOUBLE_EQ(last.reward, config.reward.success + config.reward.per_action);
+  EXPECT_EQ(episode.actions_taken(), 2);
+  EXPECT_THROW(episode.step({}), std::logic_error);
+  EXPECT_DOUBLE_EQ(action_efficiency(1, 2), 0.5);
+}
+
+TEST(Episode, EndsInTimeoutAtTheActionLimit) {
+  SimConfig config;
+  Task t = single_object_task(0.1, 0.1, 0.2);
+  Episode episode(t, config, ActionSpaceKind::kDiscrete);
+  const Action turn = episode.action_space().primitive(8);
+  int steps = 0;
+  while (!episode.done()) {
+    episode.step(turn);
+    ++steps;
+    ASSERT_LE(steps, 35);
+  }
+  EXPECT_EQ(steps, 35);
+  EXPECT_EQ(episode.outcome(), Outcome::kTimeout);
+  EXPECT_NEAR(episode.total_reward(), 35 * config.reward.per_action, 1e-12);
+
+  config.reward.max_actions = 3;
+  Episode short_episode(t, config, ActionSpaceKind::kDiscrete);
+  for (int i = 0; i < 3; ++i) short_episode.step(turn);
+  EXPECT_EQ(short_episode.outcome(), Outcome::kTimeout);
+}
+
+TEST(Episode, DropIsAFailureEvenWithTheTargetInTheRegion) {
+  SimConfig config;
+  Task t = single_object_task(0.0, 0.0, 0.3);
+  t.region_x = 0.0;  // target starts in the region...
+  t.region_y = 0.0;
+  ObjectSpec clutter = t.objects[0];
+  clutter.x = 0.31;  // ... but a clutter object stands past the edge and falls
+  clutter.y = 0.2;
+  t.objects.push_back(clutter);
+  World world(t, config.world);
+  world.step(60);
+  EXPECT_TRUE(world.target_in_region());
+  EXPECT_EQ(judge(world, 1, config.reward), Outcome::kDropped);
+  EXPECT_DOUBLE_EQ(reward_for(Outcome::kDropped, config.reward),
+                   config.reward.drop + config.reward.per_action);
+}
+
+}  // namespace
+}  // namespace rhp::sim
