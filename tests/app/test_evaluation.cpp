@@ -1,0 +1,101 @@
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include "rhp/app/agents.h"
+#include "rhp/app/evaluation.h"
+
+namespace rhp::app {
+namespace {
+
+EvalOptions small_run(int threads) {
+  EvalOptions options;
+  options.tasks = 6;
+  options.seed = 3;
+  options.threads = threads;
+  options.progress = false;
+  return options;
+}
+
+TEST(Evaluation, SummaryIsConsistentWithItsEpisodes) {
+  const EvalOptions options = small_run(2);
+  const EvalSummary s = run_evaluation(options, make_agent_factory(AgentChoice{}, options.sim));
+  ASSERT_EQ(s.tasks, 6);
+  ASSERT_EQ(s.episodes.size(), 6u);
+  EXPECT_EQ(s.successes + s.drops + s.timeouts, s.tasks);
+  int actions = 0;
+  for (const EpisodeRecord& e : s.episodes) {
+    actions += e.actions;
+    EXPECT_EQ(e.decision_ms.size(), static_cast<std::size_t>(e.actions));
+    if (e.outcome == sim::Outcome::kSuccess)
+      EXPECT_DOUBLE_EQ(e.efficiency, static_cast<double>(e.objects) / e.actions);
+    else
+      EXPECT_EQ(e.efficiency, 0.0);
+    EXPECT_LE(e.actions, options.sim.reward.max_actions);
+  }
+  EXPECT_DOUBLE_EQ(s.mean_actions, actions / 6.0);
+  EXPECT_DOUBLE_EQ(s.success_rate, s.successes / 6.0);
+  const nlohmann::json j = s.to_json();
+  for (const char* key : {"tasks", "successes", "success_rate", "action_efficiency_mean",
+                          "action_efficiency_std", "mean_actions", "drops", "timeouts",
+                          "decision_ms_p50", "decision_ms_p95"})
+    EXPECT_TRUE(j.contains(key)) << key;
+}
+
+TEST(Evaluation, ResultsDoNotDependOnTheThreadCount) {
+  const EvalOptions one = small_run(1);
+  const EvalOptions two = small_run(2);
+  const EvalSummary a = run_evaluation(one, make_agent_factory(AgentChoice{}, one.sim));
+  const EvalSummary b = run_evaluation(two, make_agent_factory(AgentChoice{}, two.sim));
+  for (std::size_t i = 0; i < a.episodes.size(); ++i) {
+    EXPECT_EQ(a.episodes[i].task, b.episodes[i].task);
+    EXPECT_EQ(a.episodes[i].outcome, b.episodes[i].outcome) << i;
+    EXPECT_EQ(a.episodes[i].actions, b.episodes[i].actions) << i;
+  }
+}
+
+TEST(Evaluation, CsvRowsCarryTheTaskJsonForReplay) {
+  const EvalOptions options = small_run(2);
+  const EvalSummary s = run_evaluation(options, make_agent_factory(AgentChoice{}, options.sim));
+  const std::string path = ::testing::TempDir() + "/episodes.csv";
+  write_episode_csv(path, s.episodes);
+  std::ifstream in(path);
+  std::string header;
+  std::getline(in, header);
+  EXPECT_EQ(header.rfind("index,task_json,outcome", 0), 0u);
+  std::string row;
+  std::getline(in, row);
+  const auto open = row.find('"');
+  const auto close = row.rfind('"');
+  std::string json = row.substr(open + 1, close - open - 1);
+  std::string unquoted;
+  for (std::size_t i = 0; i < json.size(); ++i) {
+    unquoted += json[i];
+    if (json[i] == '"' && i + 1 < json.size() && json[i + 1] == '"') ++i;
+  }
+  EXPECT_EQ(sim::task_from_json_text(unquoted), s.episodes[0].task);
+}
+
+TEST(Evaluation, BadChoicesAreRefusedWithAClearMessage) {
+  const sim::SimConfig sim;
+  AgentChoice choice;
+  choice.heuristic = "no_such_model.pt";
+  EXPECT_THROW(make_agent_factory(choice, sim), std::invalid_argument);
+  choice = AgentChoice{};
+  choice.planner = "mcts";
+  EXPECT_THROW(make_agent_factory(choice, sim), std::invalid_argument);
+  EvalOptions options = small_run(1);
+  options.tasks = 0;
+  EXPECT_THROW(run_evaluation(options, make_agent_factory(AgentChoice{}, options.sim)),
+               std::invalid_argument);
+}
+
+TEST(Evaluation, PercentileInterpolates) {
+  EXPECT_DOUBLE_EQ(percentile({}, 50), 0.0);
+  EXPECT_DOUBLE_EQ(percentile({3, 1, 2}, 50), 2.0);
+  EXPECT_DOUBLE_EQ(percentile({0, 10}, 95), 9.5);
+}
+
+}  // namespace
+}  // namespace rhp::app

@@ -1,0 +1,153 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <map>
+
+#include "rhp/heuristic/scripted.h"
+#include "rhp/sim/episode.h"
+#include "rhp/sim/task_generator.h"
+
+namespace rhp::heuristic {
+namespace {
+
+using sim::ActionSpaceKind;
+using sim::JawCommand;
+
+sim::SceneState scene(double target_x, double target_y, double gripper_x, double gripper_y,
+                      double gripper_yaw) {
+  sim::SceneState s;
+  sim::SceneObject target;
+  target.size_x = target.size_y = 0.04;
+  target.height = 0.05;
+  target.x = target_x;
+  target.y = target_y;
+  target.is_target = true;
+  s.objects.push_back(target);
+  s.region_x = -0.2;
+  s.region_y = 0.0;
+  s.gripper.x = gripper_x;
+  s.gripper.y = gripper_y;
+  s.gripper.yaw = gripper_yaw;
+  s.gripper.jaw_gap = 0.11;
+  return s;
+}
+
+TEST(ScriptedPolicy, ClosesOnATargetBetweenTheFingersAndCarriesItToTheRegion) {
+  const sim::SimConfig config;
+  const auto space = sim::make_action_space(ActionSpaceKind::kContinuous, config.actions);
+  sim::SceneState s = scene(0.1, 0.0, 0.1, 0.0, 0.0);
+  EXPECT_GT(scripted_nominal_action(s, *space, {})[3], sim::kJawDeadband);
+  s.gripper.jaw_closed = true;
+  s.gripper.grasped = 0;
+  const sim::ContinuousVector carry = scripted_nominal_action(s, *space, {});
+  EXPECT_LT(carry[0], -0.1) << "region is at -x: carry backwards in the gripper frame";
+  EXPECT_NEAR(carry[1], 0.0, 1e-9);
+}
+
+TEST(ScriptedPolicy, ApproachesFromAFarPoseFacingTheTarget) {
+  const sim::SimConfig config;
+  const auto space = sim::make_action_space(ActionSpaceKind::kContinuous, config.actions);
+  // Gripper 25 cm left of the target facing +y: it must turn right (negative yaw) and move +x.
+  const sim::SceneState s = scene(0.1, 0.0, -0.15, 0.0, M_PI / 2.0);
+  const sim::ContinuousVector a = scripted_nominal_action(s, *space, {});
+  EXPECT_LT(a[2], 0.0);
+  EXPECT_LT(a[1], -0.05) << "world +x is the gripper's right (-y) when it faces +y";
+  EXPECT_NEAR(a[3], 0.0, 1e-12) << "no jaw command while approaching";
+}
+
+TEST(ScriptedPolicy, DiscreteLogProbsAreANormalisedDistributionMatchingSampling) {
+  const sim::SimConfig config;
+  ScriptedHeuristic heuristic(config);
+  const auto space = sim::make_action_space(ActionSpaceKind::kDiscrete, config.actions);
+  const sim::SceneState s = scene(0.1, 0.0, -0.1, 0.02, 0.2);
+  std::map<int, int> counts;
+  std::map<int, double> probability;
+  constexpr int kSamples = 20000;
+  std::vector<sim::HeuristicOutput> out;
+  sim::Rng rng(17);
+  for (int i = 0; i < kSamples; ++i) {
+    heuristic.evaluate({&s}, *space, {&rng}, out);
+    ++counts[out[0].sample.primitive];
+    probability[out[0].sample.primitive] = std::exp(out[0].sample.log_prob);
+  }
+  double total = 0.0;
+  for (const auto& [primitive, p] : probability) {
+    total += p;
+    EXPECT_NEAR(static_cast<double>(counts[primitive]) / kSamples, p, 0.015) << primitive;
+  }
+  EXPECT_LE(total, 1.0 + 1e-9);
+  EXPECT_GT(total, 0.97) << "the sampled primitives carry almost all the probability mass";
+  int best = -1;
+  for (const auto& [primitive, n] : counts)
+    if (best < 0 || n > counts[best]) best = primitive;
+  EXPECT_EQ(space->primitive_name(best), "forward") << "target is straight ahead";
+}
+
+TEST(ScriptedPolicy, ContinuousLogProbIsTheGaussianDensityOfTheSample) {
+  const sim::SimConfig config;
+  ScriptedConfig sc;
+  ScriptedHeuristic heuristic(config, sc);
+  const auto space = sim::make_action_space(ActionSpaceKind::kContinuous, config.actions);
+  const sim::SceneState s = scene(0.1, 0.0, -0.1, 0.0, 0.0);
+  const sim::ContinuousVector mean = scripted_nominal_action(s, *space, sc);
+  sim::Rng rng(3);
+  std::vector<sim::HeuristicOutput> out;
+  heuristic.evaluate({&s}, *space, {&rng}, out);
+  const std::array<double, 4> sigma = {sc.translation_noise, sc.translation_noise,
+                                       sc.rotation_noise, sc.jaw_noise};
+  double expected = 0.0;
+  for (std::size_t i = 0; i < 4; ++i) {
+    const double z = (out[0].sample.raw[i] - mean[i]) / sigma[i];
+    expected += -0.5 * z * z - std::log(sigma[i] * std::sqrt(2.0 * M_PI));
+  }
+  EXPECT_NEAR(out[0].sample.log_prob, expected, 1e-9);
+  // Same Rng state, same sample: batching/ordering cannot change a row's result.
+  sim::Rng a(9);
+  sim::Rng b(9);
+  sim::Rng c(1);
+  std::vector<sim::HeuristicOutput> single;
+  std::vector<sim::HeuristicOutput> batch;
+  heuristic.evaluate({&s}, *space, {&a}, single);
+  heuristic.evaluate({&s, &s}, *space, {&c, &b}, batch);
+  EXPECT_EQ(single[0].sample.raw, batch[1].sample.raw);
+}
+
+TEST(ScriptedValue, PrefersStatesCloserToSuccessAndPenalisesEdgesAndDrops) {
+  const sim::SimConfig config;
+  const ScriptedHeuristic heuristic(config);
+  const double far = heuristic.value(scene(0.2, 0.0, 0.1, 0.0, 0.0));
+  const double near = heuristic.value(scene(0.0, 0.0, -0.05, 0.0, 0.0));
+  const double solved = heuristic.value(scene(-0.2, 0.0, 0.1, 0.0, 0.0));
+  EXPECT_LT(far, near);
+  EXPECT_LT(near, solved);
+  EXPECT_DOUBLE_EQ(solved, config.reward.success);
+  sim::SceneState edge = scene(0.2, 0.0, 0.1, 0.0, 0.0);
+  edge.objects[0].x = 0.29;
+  EXPECT_LT(heuristic.value(edge), heuristic.value(scene(0.25, 0.0, 0.1, 0.0, 0.0)));
+  sim::SceneState dropped = scene(0.2, 0.0, 0.1, 0.0, 0.0);
+  dropped.objects[0].dropped = true;
+  EXPECT_DOUBLE_EQ(heuristic.value(dropped), config.reward.drop);
+}
+
+TEST(ScriptedPolicy, SolvesMostRandomTasksInTheContinuousSpace) {
+  const sim::SimConfig config;
+  const sim::TaskGenerator generator(config.task, config.world);
+  ScriptedHeuristic heuristic(config);
+  int successes = 0;
+  constexpr int kTasks = 12;
+  for (int i = 0; i < kTasks; ++i) {
+    sim::Episode episode(generator.generate(5, i), config, ActionSpaceKind::kContinuous);
+    sim::Rng rng = sim::Rng::derive(5, static_cast<std::uint64_t>(i));
+    std::vector<sim::HeuristicOutput> out;
+    while (!episode.done()) {
+      const sim::SceneState s = episode.world().scene_state();
+      heuristic.evaluate({&s}, episode.action_space(), {&rng}, out);
+      episode.step(out[0].sample.action);
+    }
+    successes += episode.outcome() == sim::Outcome::kSuccess ? 1 : 0;
+  }
+  EXPECT_GE(successes, kTasks * 3 / 4);
+}
+
+}  // namespace
+}  // namespace rhp::heuristic
