@@ -21,6 +21,7 @@ struct EvalArgs {
   std::string json;
   std::string csv;
   std::string video;
+  std::string replay;
   bool quiet = false;
 };
 
@@ -46,6 +47,8 @@ void setup_eval(CLI::App& sub) {
   sub.add_option("--json", args->json, "write the summary as JSON");
   sub.add_option("--csv", args->csv, "write one CSV row per episode");
   sub.add_option("--video", args->video, "write one video per episode into this directory");
+  sub.add_option("--replay", args->replay,
+                 "run the tasks of this file (one task JSON per line) instead of random ones");
   sub.add_flag("--quiet", args->quiet, "no progress line");
   sub.callback([args]() {
     EvalOptions options;
@@ -56,6 +59,7 @@ void setup_eval(CLI::App& sub) {
     options.first_task_index = args->first;
     options.threads = args->threads;
     options.video_dir = args->video;
+    if (!args->replay.empty()) options.replay = read_task_file(args->replay);
     options.progress = !args->quiet;
     if (!options.video_dir.empty()) std::filesystem::create_directories(options.video_dir);
     const AgentFactory factory = make_agent_factory(args->agent, options.sim);

@@ -1,5 +1,6 @@
 #include "rhp/sim/renderer.h"
 
+#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
 
@@ -112,6 +113,21 @@ cv::Mat Renderer::render_pretty(const SceneState& state, const std::string& capt
                 cv::LINE_AA);
   }
   return out;
+}
+
+bool write_contact_sheet(const std::string& path, const std::vector<cv::Mat>& frames, int columns,
+                         int tile_px) {
+  if (frames.empty() || columns < 1 || tile_px < 8) return false;
+  const int cols = std::min(columns, static_cast<int>(frames.size()));
+  const int rows = (static_cast<int>(frames.size()) + cols - 1) / cols;
+  cv::Mat sheet(rows * tile_px, cols * tile_px, CV_8UC3, cv::Scalar(0, 0, 0));
+  for (std::size_t i = 0; i < frames.size(); ++i) {
+    const int r = static_cast<int>(i) / cols;
+    const int c = static_cast<int>(i) % cols;
+    cv::Mat tile = sheet(cv::Rect(c * tile_px, r * tile_px, tile_px, tile_px));
+    cv::resize(frames[i], tile, tile.size(), 0, 0, cv::INTER_AREA);
+  }
+  return cv::imwrite(path, sheet);
 }
 
 struct VideoRecorder::Impl {

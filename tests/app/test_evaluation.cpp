@@ -5,6 +5,7 @@
 
 #include "rhp/app/agents.h"
 #include "rhp/app/evaluation.h"
+#include "rhp/sim/task_generator.h"
 
 namespace rhp::app {
 namespace {
@@ -95,6 +96,42 @@ TEST(Evaluation, PercentileInterpolates) {
   EXPECT_DOUBLE_EQ(percentile({}, 50), 0.0);
   EXPECT_DOUBLE_EQ(percentile({3, 1, 2}, 50), 2.0);
   EXPECT_DOUBLE_EQ(percentile({0, 10}, 95), 9.5);
+}
+
+}  // namespace
+}  // namespace rhp::app
+
+namespace rhp::app {
+namespace {
+
+TEST(Evaluation, ReplaysTasksFromAFileAndNamesTheLineOfACorruptOne) {
+  const sim::SimConfig sim;
+  const sim::TaskGenerator generator(sim.task, sim.world);
+  const std::string path = ::testing::TempDir() + "/tasks.jsonl";
+  {
+    std::ofstream out(path);
+    out << "# two tasks\n" << sim::task_to_json_text(generator.generate(4, 2)) << "\n\n"
+        << sim::task_to_json_text(generator.generate(4, 9)) << "\n";
+  }
+  const std::vector<sim::Task> tasks = read_task_file(path);
+  ASSERT_EQ(tasks.size(), 2u);
+  EXPECT_EQ(tasks[1], generator.generate(4, 9));
+  EvalOptions options;
+  options.replay = tasks;
+  options.progress = false;
+  const EvalSummary s = run_evaluation(options, make_agent_factory(AgentChoice{}, sim));
+  ASSERT_EQ(s.tasks, 2);
+  EXPECT_EQ(s.episodes[0].task.index, 2);
+  {
+    std::ofstream out(path, std::ios::app);
+    out << "{\"seed\": 1, \"index\": 3}\n";
+  }
+  try {
+    (void)read_task_file(path);
+    FAIL() << "a corrupt line must be refused";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("tasks.jsonl:5"), std::string::npos) << e.what();
+  }
 }
 
 }  // namespace

@@ -1,5 +1,7 @@
 #include <gtest/gtest.h>
 
+#include <opencv2/imgcodecs.hpp>
+
 #include "rhp/sim/renderer.h"
 
 namespace rhp::sim {
@@ -91,6 +93,23 @@ TEST(Renderer, SizesAreConfigurableAndPrettyRenderIsLarger) {
   RenderConfig bad;
   bad.abstract_size_px = 2;
   EXPECT_THROW(Renderer{bad}, std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace rhp::sim
+
+namespace rhp::sim {
+namespace {
+
+TEST(Renderer, ContactSheetTilesFramesIntoAGrid) {
+  const Renderer renderer;
+  std::vector<cv::Mat> frames(7, renderer.render_pretty(known_scene(), ""));
+  const std::string path = ::testing::TempDir() + "/sheet.png";
+  ASSERT_TRUE(write_contact_sheet(path, frames, 3, 50));
+  const cv::Mat sheet = cv::imread(path);
+  EXPECT_EQ(sheet.cols, 150);
+  EXPECT_EQ(sheet.rows, 150);
+  EXPECT_FALSE(write_contact_sheet(path, {}, 3, 50));
 }
 
 }  // namespace

@@ -48,6 +48,7 @@ EpisodeRecord run_episode(const sim::Task& task, const sim::SimConfig& sim,
                           const std::string& video_path) {
   sim::Episode episode(task, sim, space);
   std::unique_ptr<sim::VideoRecorder> video;
+  std::vector<cv::Mat> frames;  // one per action, for the contact sheet
   sim::Renderer renderer;
   auto caption = [&](const std::string& extra) {
     std::ostringstream out;
@@ -57,7 +58,8 @@ EpisodeRecord run_episode(const sim::Task& task, const sim::SimConfig& sim,
   };
   if (!video_path.empty()) {
     video = std::make_unique<sim::VideoRecorder>(video_path, renderer.config().pretty_size_px, 4.0);
-    video->add(renderer.render_pretty(episode.world().scene_state(), caption("")), 2);
+    frames.push_back(renderer.render_pretty(episode.world().scene_state(), caption("")));
+    video->add(frames.back(), 2);
   }
   EpisodeRecord record;
   record.task = task;
@@ -68,12 +70,20 @@ EpisodeRecord run_episode(const sim::Task& task, const sim::SimConfig& sim,
         agent.decide(episode.world(), episode.action_space(), episode_seed, episode.actions_taken());
     record.decision_ms.push_back(decision.decision_ms);
     const sim::StepResult step = episode.step(decision.action);
-    if (video) video->add(renderer.render_pretty(episode.world().scene_state(),
-                                                 caption("  " + to_string(step.executed))));
+    if (video) {
+      frames.push_back(renderer.render_pretty(episode.world().scene_state(),
+                                              caption("  " + to_string(step.executed))));
+      video->add(frames.back());
+    }
   }
   if (video) {
-    video->add(renderer.render_pretty(episode.world().scene_state(), caption("")), 4);
+    const cv::Mat last = renderer.render_pretty(episode.world().scene_state(), caption(""));
+    video->add(last, 4);
     video->close();
+    frames.push_back(last);
+    const std::string sheet = video_path.substr(0, video_path.rfind('.')) + ".png";
+    if (!sim::write_contact_sheet(sheet, frames, 6, 200))
+      throw std::runtime_error("cannot write contact sheet '" + sheet + "'");
   }
   record.outcome = episode.outcome();
   record.actions = episode.actions_taken();
@@ -120,7 +130,29 @@ EvalSummary summarise(std::vector<EpisodeRecord> episodes) {
   return s;
 }
 
-EvalSummary run_evaluation(const EvalOptions& options, const AgentFactory& make_agent) {
+std::vector<sim::Task> read_task_file(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw std::runtime_error(path + ": cannot open task file");
+  std::vector<sim::Task> tasks;
+  std::string line;
+  int number = 0;
+  while (std::getline(in, line)) {
+    ++number;
+    const auto first = line.find_first_not_of(" \t\r");
+    if (first == std::string::npos || line[first] == '#') continue;
+    try {
+      tasks.push_back(sim::task_from_json_text(line));
+    } catch (const std::invalid_argument& e) {
+      throw std::runtime_error(path + ":" + std::to_string(number) + ": " + e.what());
+    }
+  }
+  if (tasks.empty()) throw std::runtime_error(path + ": holds no task");
+  return tasks;
+}
+
+EvalSummary run_evaluation(const EvalOptions& original, const AgentFactory& make_agent) {
+  EvalOptions options = original;
+  if (!options.replay.empty()) options.tasks = static_cast<int>(options.replay.size());
   if (options.tasks < 1) throw std::invalid_argument("--tasks must be >= 1");
   sim::validate(options.sim);
   const sim::TaskGenerator generator(options.sim.task, options.sim.world);
@@ -145,8 +177,10 @@ EvalSummary run_evaluation(const EvalOptions& options, const AgentFactory& make_
         agent_name = agent->name();
       }
       for (int i = next.fetch_add(1); i < options.tasks; i = next.fetch_add(1)) {
-        const int index = options.first_task_index + i;
-        const sim::Task task = generator.generate(options.seed, index);
+        const sim::Task task = options.replay.empty()
+                                   ? generator.generate(options.seed, options.first_task_index + i)
+                                   : options.replay[static_cast<std::size_t>(i)];
+        const int index = task.index;
         std::string video;
         if (!options.video_dir.empty())
           video = options.video_dir + "/episode_" + std::to_string(index) + ".avi";

@@ -27,6 +27,8 @@ struct EvalOptions {
   std::uint64_t seed = 1;
   int first_task_index = 0;
   int threads = 0;        ///< 0: one per core
+  /// If non-empty, these tasks are run instead of generated ones (`tasks` is ignored).
+  std::vector<sim::Task> replay;
   std::string video_dir;  ///< empty: no videos
   bool progress = true;   ///< progress line with ETA on stderr
 };
@@ -76,6 +78,10 @@ EvalSummary summarise(std::vector<EpisodeRecord> episodes);
 
 /// Per-episode CSV: index, task JSON, outcome, actions, objects, efficiency, clipped, reward.
 void write_episode_csv(const std::string& path, const std::vector<EpisodeRecord>& episodes);
+
+/// Reads tasks to replay: one task JSON object per line (blank lines and lines starting with '#'
+/// are skipped). Throws std::runtime_error naming the file and line of a malformed task.
+std::vector<sim::Task> read_task_file(const std::string& path);
 
 /// Percentile (0..100) of values by linear interpolation; 0 for an empty set.
 double percentile(std::vector<double> values, double pct);

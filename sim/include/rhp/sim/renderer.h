@@ -10,6 +10,7 @@
 
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "rhp/sim/types.h"
 
@@ -49,6 +50,11 @@ class Renderer {
   void draw(const SceneState& state, cv::Mat& image, bool pretty) const;
   RenderConfig config_;
 };
+
+/// Writes `frames` as one PNG grid, `columns` wide, each tile scaled to `tile_px`. Returns false
+/// if the file could not be written.
+bool write_contact_sheet(const std::string& path, const std::vector<cv::Mat>& frames, int columns,
+                         int tile_px);
 
 /// Writes frames to a video file (MJPG in .avi — always available in OpenCV's own encoder).
 class VideoRecorder {
