@@ -30,16 +30,16 @@ build_release() {
 run_tests() {
   build_release
   echo "== ctest: Release"
-  ctest --test-dir build --output-on-failure --parallel "$jobs" --timeout 600
+  ctest --test-dir build --no-tests=error --output-on-failure --parallel "$jobs" --timeout 600
   if [[ "${RHP_SANITIZERS:-1}" != "0" ]]; then
     echo "== ctest: ASan+UBSan (all tests but the VM-hosted vcan ones)"
     configure_and_build build-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DRHP_SANITIZE=address,undefined
     ASAN_OPTIONS=detect_leaks=0:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
-      ctest --test-dir build-asan --output-on-failure --parallel "$jobs" --timeout 900 -LE vcan
+      ctest --test-dir build-asan --no-tests=error --output-on-failure --parallel "$jobs" --timeout 900 -LE vcan
     echo "== ctest: TSan (threaded tests)"
     configure_and_build build-tsan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DRHP_SANITIZE=thread
     TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1 OMP_NUM_THREADS=1 \
-      ctest --test-dir build-tsan --output-on-failure --parallel "$jobs" --timeout 900 -L threads
+      ctest --test-dir build-tsan --no-tests=error --output-on-failure --parallel "$jobs" --timeout 900 -L threads
   fi
 }
 

@@ -109,7 +109,7 @@ cv::Mat Renderer::render_pretty(const SceneState& state, const std::string& capt
   cv::Mat out(config_.pretty_size_px, config_.pretty_size_px, CV_8UC3);
   draw(state, out, true);
   if (!caption.empty()) {
-    cv::putText(out, caption, {8, 20}, cv::FONT_HERSHEY_SIMPLEX, 0.5, cv::Scalar(255, 255, 255), 1,
+    cv::putText(out, caption, {8, 20}, cv::FONT_HERSHEY_SIMPLEX, 0.4, cv::Scalar(255, 255, 255), 1,
                 cv::LINE_AA);
   }
   return out;
