@@ -38,7 +38,7 @@ run_tests() {
       ctest --test-dir build-asan --no-tests=error --output-on-failure --parallel "$jobs" --timeout 900 -LE vcan
     echo "== ctest: TSan (threaded tests)"
     configure_and_build build-tsan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DRHP_SANITIZE=thread
-    TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1 OMP_NUM_THREADS=1 \
+    TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1:suppressions=$root/tools/tsan.supp" OMP_NUM_THREADS=1 \
       ctest --test-dir build-tsan --no-tests=error --output-on-failure --parallel "$jobs" --timeout 900 -L threads
   fi
 }

@@ -1,0 +1,95 @@
+// `rhp virtual-arm`: the arm's drives as CANopen CiA 402 nodes on a CAN interface (the test
+// double of the real arm; see rhp/hal/virtual_arm/virtual_arm.h for the control commands).
+//
+//   rhp virtual-arm --iface vcan0 --config config/cell.yaml --control arm1
+//   rhp virtual-arm --iface loop:test --inject "2000:stop-heartbeat 2" --seconds 10
+//   rhp virtual-arm --control arm1 --send "emcy 3 0x2310"
+#include <atomic>
+#include <chrono>
+#include <csignal>
+#include <memory>
+#include <thread>
+#include <iostream>
+
+#include "rhp/app/command.h"
+#include "rhp/config/reader.h"
+#include "rhp/hal/can/bus.h"
+#include "rhp/hal/canopen/cell_config.h"
+#include "rhp/hal/virtual_arm/virtual_arm.h"
+
+namespace {
+
+std::atomic<bool> g_stop{false};
+extern "C" void on_signal(int /*signal*/) { g_stop.store(true); }
+
+struct Options {
+  std::string iface;
+  std::string config;
+  std::string control;
+  std::vector<std::string> inject;
+  std::string send;
+  double seconds = 0.0;
+};
+
+int run_virtual_arm(const Options& o) {
+  using namespace rhp::hal;
+  if (!o.send.empty()) {
+    if (o.control.empty()) {
+      std::cerr << "rhp virtual-arm: --send needs --control NAME\n";
+      return 2;
+    }
+    const std::string reply = virtual_arm::send_control_command(o.control, o.send);
+    std::cout << reply << "\n";
+    return reply.rfind("ok", 0) == 0 ? 0 : 1;
+  }
+  canopen::CanCellConfig config = canopen::load_can_config(o.config);
+  if (!o.iface.empty()) config.interface = o.iface;
+  auto bus = can::open_bus(config.interface, can::BusSelection::kAuto,
+                           [](const std::string& line) { std::cerr << line << "\n"; });
+  virtual_arm::VirtualArm arm(config, std::move(bus), o.control);
+  for (const std::string& spec : o.inject) {
+    const auto colon = spec.find(':');
+    if (colon == std::string::npos) {
+      std::cerr << "rhp virtual-arm: --inject '" << spec << "' is not '<ms>:<command>'\n";
+      return 2;
+    }
+    arm.schedule(std::stoi(spec.substr(0, colon)), spec.substr(colon + 1));
+  }
+  struct sigaction sa {};
+  sa.sa_handler = on_signal;
+  sigaction(SIGINT, &sa, nullptr);
+  sigaction(SIGTERM, &sa, nullptr);
+  std::cerr << "rhp.virtual-arm: " << config.drives.size() << " drives on " << config.interface
+            << (o.control.empty() ? "" : ", control channel '" + o.control + "'") << "\n";
+  if (o.seconds > 0) {
+    std::thread timer([&] {
+      const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(o.seconds);
+      while (!g_stop.load() && std::chrono::steady_clock::now() < end)
+        std::this_thread::sleep_for(std::chrono::milliseconds(20));
+      g_stop.store(true);
+    });
+    arm.run(g_stop);
+    timer.join();
+  } else {
+    arm.run(g_stop);
+  }
+  std::cerr << "rhp.virtual-arm: stopped\n";
+  return 0;
+}
+
+void setup(CLI::App& sub) {
+  auto opts = std::make_shared<Options>();
+  opts->config = rhp::config::default_config_dir() + "/cell.yaml";
+  sub.add_option("--iface", opts->iface, "CAN interface (overrides can.interface); loop:<name> = loopback bus");
+  sub.add_option("--config", opts->config, "cell description (can: and drives: sections)");
+  sub.add_option("--control", opts->control, "name of the fault-injection control channel");
+  sub.add_option("--inject", opts->inject, "scheduled fault injection '<ms>:<command>' (repeatable)");
+  sub.add_option("--send", opts->send, "client mode: send one command to the --control channel and print the reply");
+  sub.add_option("--seconds", opts->seconds, "run for this long (default: until SIGINT/SIGTERM)");
+  sub.callback([opts] { rhp::app::set_exit_code(run_virtual_arm(*opts)); });
+}
+
+const bool kRegistered = rhp::app::register_command(
+    {"virtual-arm", "Emulate the arm's CiA 402 drives on a CAN interface (test double)", &setup});
+
+}  // namespace

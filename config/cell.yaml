@@ -1,0 +1,71 @@
+# The robot cell. `can:` and `drives:` describe the CAN side (read by rhp::hal::canopen,
+# cell_config.h has the schema); `arm:` (kinematics, limits, encoder scaling) belongs to the arm
+# layer. Positions here are raw encoder counts.
+can:
+  interface: vcan0            # can0 on the robot; a missing interface falls back to loop:<name>
+  bitrate: 1000000
+  sync_period_us: 4000        # 250 Hz control rate
+  heartbeat_producer_ms: 20
+  heartbeat_timeout_ms: 50
+  pdo_timeout_cycles: 3
+  sdo_timeout_ms: 100
+  boot_timeout_ms: 2000
+
+drives:
+  - name: shoulder
+    node_id: 1
+    sim: {min_counts: -800000, max_counts: 800000, max_velocity_cps: 600000, max_accel_cps2: 6000000, lag_s: 0.01}
+  - name: elbow
+    node_id: 2
+    sim: {min_counts: -700000, max_counts: 700000, max_velocity_cps: 600000, max_accel_cps2: 6000000, lag_s: 0.01}
+  - name: wrist
+    node_id: 3
+    sim: {min_counts: -600000, max_counts: 600000, max_velocity_cps: 800000, max_accel_cps2: 8000000, lag_s: 0.008}
+  - name: lift
+    node_id: 4
+    sim: {min_counts: 0, max_counts: 400000, max_velocity_cps: 300000, max_accel_cps2: 3000000, lag_s: 0.015, initial_counts: 200000}
+  - name: gripper
+    node_id: 5
+    sim: {min_counts: 0, max_counts: 100000, max_velocity_cps: 200000, max_accel_cps2: 2000000, lag_s: 0.02, initial_counts: 50000}
+
+# --- arm: owned by the arm/control-loop side (issue 4 §3, §4). Units in the key names; angles rad.
+arm:
+  kinematics:
+    link1_m: 0.55            # shoulder axis to elbow axis
+    link2_m: 0.50            # elbow axis to tool centre
+    base_x_m: 0.0            # shoulder axis in the cell (table) frame; table centred at the origin
+    base_y_m: -0.55
+    base_yaw_rad: 1.5707963  # arm zero direction points along +y of the table
+    elbow: positive          # IK branch (sign of the elbow angle); fixed during a motion
+    reach_min_m: 0.15        # off the folded singularity (|link1 - link2| = 0.05)
+    reach_max_m: 1.02        # off the full-extension singularity (link1 + link2 = 1.05)
+  workspace:                 # tool centre, cell frame: the table +-0.30 m plus the 0.08 m margin
+    x_m: [-0.38, 0.38]
+    y_m: [-0.38, 0.38]
+  joints:
+    # counts_per_unit: drive counts (0x607A/0x6064) per rad (rotary) or per m (lift, gripper).
+    # Chosen so that each joint's range, speed and acceleration fit the drive emulation in
+    # `drives: sim:` (counts): e.g. shoulder 2.5 rad x 320000 = 800000 counts, 1.8 rad/s = 576000 cps.
+    shoulder: {min: -2.5, max: 2.5, max_vel: 1.8, max_acc: 10.0, counts_per_unit: 320000.0, offset_counts: 0, home: -1.14}
+    elbow:    {min: -2.95, max: 2.95, max_vel: 2.5, max_acc: 15.0, counts_per_unit: 230000.0, offset_counts: 0, home: 2.67}
+    wrist:    {min: -4.7, max: 4.7, max_vel: 6.0, max_acc: 30.0, counts_per_unit: 120000.0, offset_counts: 0, home: -3.1}
+    lift:     {min: 0.0, max: 0.20, max_vel: 0.10, max_acc: 1.0, counts_per_unit: 2000000.0, offset_counts: 0, home: 0.05}
+    gripper:  {min: 0.0, max: 0.10, max_vel: 0.10, max_acc: 1.0, counts_per_unit: 1000000.0, offset_counts: 0, home: 0.08}
+  motion:
+    max_speed_mps: 0.15        # tool centre along a straight-line action
+    max_accel_mps2: 0.5
+    max_yaw_rate_radps: 1.0
+    max_yaw_accel_radps2: 4.0
+    max_time_scale: 4.0        # largest slow-down to meet joint vel/acc limits before refusing
+    jaw_open_m: 0.08
+    jaw_closed_m: 0.0
+    work_height_m: 0.05        # lift position for planar table work
+  control:
+    rate_hz: 250               # 1..1000; refused if the CAN cycle traffic exceeds bus_load_limit
+    bus_load_limit: 0.6
+  rt:
+    policy: warn               # enforce on the robot; warn = report and continue (CI, dev hosts)
+    lock_memory: true
+    fifo_priority: 80
+    cpu: 1
+    prefault_stack_kib: 256

@@ -1,0 +1,282 @@
+#include "rhp/hal/can/can_log.h"
+
+#include <algorithm>
+#include <cerrno>
+#include <cstring>
+#include <ctime>
+#include <fstream>
+
+namespace rhp::hal::can {
+namespace {
+
+constexpr std::uint32_t kErrFlag = 0x20000000U;
+constexpr char kHex[] = "0123456789ABCDEF";
+
+int hex_value(char c) {
+  if (c >= '0' && c <= '9') return c - '0';
+  if (c >= 'a' && c <= 'f') return c - 'a' + 10;
+  if (c >= 'A' && c <= 'F') return c - 'A' + 10;
+  return -1;
+}
+
+std::int64_t realtime_ns() {
+  timespec ts{};
+  clock_gettime(CLOCK_REALTIME, &ts);
+  return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
+}
+
+std::string strip_loop_prefix(const std::string& iface) {
+  return iface.rfind("loop:", 0) == 0 ? iface.substr(5) : iface;
+}
+
+}  // namespace
+
+CanLogError::CanLogError(const std::string& source, std::size_t line, const std::string& what)
+    : std::runtime_error(source + ":" + std::to_string(line) + ": " + what), line_(line) {}
+
+std::size_t format_log_line(const CanFrame& frame, std::string_view iface, char* out) noexcept {
+  std::size_t n = 0;
+  const std::int64_t ts = frame.timestamp_ns < 0 ? 0 : frame.timestamp_ns;
+  const auto sec = static_cast<unsigned long long>(ts / 1'000'000'000);
+  const auto usec = static_cast<unsigned long long>((ts % 1'000'000'000) / 1000);
+  const int head = std::snprintf(out, kMaxLogLine, "(%llu.%06llu) ", sec, usec);
+  n = head > 0 ? static_cast<std::size_t>(head) : 0;
+  const std::size_t name_len = std::min<std::size_t>(iface.size(), 16);
+  std::memcpy(out + n, iface.data(), name_len);
+  n += name_len;
+  out[n++] = ' ';
+  std::uint32_t id = frame.id;
+  int digits = 3;
+  if (frame.error) {
+    id = (frame.id & 0x1FFFFFFFU) | kErrFlag;
+    digits = 8;
+  } else if (frame.extended) {
+    id &= 0x1FFFFFFFU;
+    digits = 8;
+  } else {
+    id &= 0x7FFU;
+  }
+  for (int d = digits - 1; d >= 0; --d) out[n++] = kHex[(id >> (4 * d)) & 0xF];
+  out[n++] = '#';
+  const std::uint8_t len = frame.len > 8 ? 8 : frame.len;
+  if (frame.rtr) {
+    out[n++] = 'R';
+    if (len > 0) out[n++] = static_cast<char>('0' + len);
+  } else {
+    for (std::uint8_t i = 0; i < len; ++i) {
+      out[n++] = kHex[frame.data[i] >> 4];
+      out[n++] = kHex[frame.data[i] & 0xF];
+    }
+  }
+  out[n] = '\0';
+  return n;
+}
+
+std::string format_log_line(const CanFrame& frame, std::string_view iface) {
+  char buf[kMaxLogLine];
+  const std::size_t n = format_log_line(frame, iface, buf);
+  return std::string(buf, n);
+}
+
+CanLogEntry parse_log_line(std::string_view line, std::size_t line_number, const std::string& source) {
+  auto fail = [&](const std::string& why) -> CanLogError {
+    return CanLogError(source, line_number, why + " in '" + std::string(line.substr(0, 80)) + "'");
+  };
+  while (!line.empty() && (line.back() == '\r' || line.back() == ' ' || line.back() == '\t'))
+    line.remove_suffix(1);
+  CanLogEntry entry;
+  std::size_t p = 0;
+  if (line.empty() || line[p] != '(') throw fail("expected '(' starting the timestamp");
+  ++p;
+  std::uint64_t sec = 0;
+  const std::size_t sec_start = p;
+  while (p < line.size() && line[p] >= '0' && line[p] <= '9') {
+    if (p - sec_start >= 12) throw fail("timestamp seconds too long");
+    sec = sec * 10 + static_cast<std::uint64_t>(line[p] - '0');
+    ++p;
+  }
+  if (p == sec_start) throw fail("timestamp has no seconds");
+  if (p >= line.size() || line[p] != '.') throw fail("expected '.' in the timestamp");
+  ++p;
+  std::uint64_t usec = 0;
+  for (int i = 0; i < 6; ++i, ++p) {
+    if (p >= line.size() || line[p] < '0' || line[p] > '9')
+      throw fail("timestamp needs exactly 6 decimals");
+    usec = usec * 10 + static_cast<std::uint64_t>(line[p] - '0');
+  }
+  if (p >= line.size() || line[p] != ')') throw fail("expected ')' closing the timestamp");
+  ++p;
+  if (p >= line.size() || line[p] != ' ') throw fail("expected one space after the timestamp");
+  ++p;
+  const std::size_t name_start = p;
+  while (p < line.size() && line[p] != ' ' && line[p] != '\t') ++p;
+  if (p == name_start) throw fail("missing interface name");
+  entry.iface = std::string(line.substr(name_start, p - name_start));
+  if (p >= line.size() || line[p] != ' ') throw fail("expected a space after the interface name");
+  ++p;
+  const std::size_t id_start = p;
+  std::uint32_t id = 0;
+  while (p < line.size() && line[p] != '#') {
+    const int v = hex_value(line[p]);
+    if (v < 0) throw fail("identifier is not hexadecimal");
+    id = (id << 4) | static_cast<std::uint32_t>(v);
+    ++p;
+  }
+  const std::size_t id_digits = p - id_start;
+  if (p >= line.size()) throw fail("missing '#' after the identifier");
+  if (id_digits == 3) {
+    if (id > 0x7FF) throw fail("standard identifier above 0x7FF");
+  } else if (id_digits == 8) {
+    if ((id & kErrFlag) != 0) {
+      entry.frame.error = true;
+      id &= ~kErrFlag;
+    } else {
+      entry.frame.extended = true;
+    }
+    if (id > 0x1FFFFFFF) throw fail("extended identifier above 0x1FFFFFFF");
+  } else {
+    throw fail("identifier must have 3 (standard) or 8 (extended) hex digits");
+  }
+  entry.frame.id = id;
+  ++p;  // '#'
+  if (p < line.size() && line[p] == '#') throw fail("CAN FD frames are not supported");
+  if (p < line.size() && (line[p] == 'R' || line[p] == 'r')) {
+    entry.frame.rtr = true;
+    ++p;
+    if (p < line.size()) {
+      if (line[p] < '0' || line[p] > '8' || p + 1 != line.size()) throw fail("bad remote frame length");
+      entry.frame.len = static_cast<std::uint8_t>(line[p] - '0');
+      ++p;
+    }
+  } else {
+    std::uint8_t len = 0;
+    while (p < line.size()) {
+      if (line[p] == '.') {  // cansend-style byte separator
+        ++p;
+        continue;
+      }
+      if (p + 1 >= line.size()) throw fail("odd number of data hex digits");
+      const int hi = hex_value(line[p]);
+      const int lo = hex_value(line[p + 1]);
+      if (hi < 0 || lo < 0) throw fail("data is not hexadecimal");
+      if (len == 8) throw fail("more than 8 data bytes");
+      entry.frame.data[len++] = static_cast<std::uint8_t>((hi << 4) | lo);
+      p += 2;
+    }
+    entry.frame.len = len;
+  }
+  entry.timestamp_ns = static_cast<std::int64_t>(sec * 1'000'000'000ULL + usec * 1000ULL);
+  entry.frame.timestamp_ns = entry.timestamp_ns;
+  return entry;
+}
+
+std::vector<CanLogEntry> read_log_file(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw CanError("cannot open CAN log '" + path + "'");
+  std::vector<CanLogEntry> out;
+  std::string line;
+  std::size_t number = 0;
+  while (std::getline(in, line)) {
+    ++number;
+    if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
+    out.push_back(parse_log_line(line, number, path));
+  }
+  return out;
+}
+
+CanLogger::CanLogger(const std::string& path, int flush_period_ms)
+    : path_(path), flush_period_ms_(flush_period_ms < 1 ? 1 : flush_period_ms) {
+  file_ = std::fopen(path.c_str(), "w");
+  if (file_ == nullptr)
+    throw CanError("cannot open CAN log '" + path + "' for writing: " + std::strerror(errno));
+  batch_.reserve(4 * kRingCapacity);
+  writer_ = std::thread([this] { run(); });
+}
+
+CanLogger::~CanLogger() {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    stop_ = true;
+  }
+  wake_.notify_all();
+  writer_.join();
+  std::fclose(file_);
+}
+
+CanLogger::Channel& CanLogger::add_channel(const std::string& iface) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  channels_.push_back(std::unique_ptr<Channel>(new Channel(strip_loop_prefix(iface))));
+  return *channels_.back();
+}
+
+void CanLogger::flush() {
+  std::unique_lock<std::mutex> lock(mutex_);
+  const std::uint64_t ticket = ++flush_requests_;
+  wake_.notify_all();
+  flushed_.wait(lock, [&] { return flush_done_ >= ticket || stop_; });
+}
+
+std::uint64_t CanLogger::dropped() const {
+  std::uint64_t total = 0;
+  for (const auto& c : channels_) total += c->dropped();
+  return total;
+}
+
+void CanLogger::drain() {
+  // Called with mutex_ held (channels_ stable); the rings themselves need no lock.
+  batch_.clear();
+  for (auto& channel : channels_) {
+    CanFrame frame;
+    while (batch_.size() < batch_.capacity() && channel->ring_.try_pop(frame))
+      batch_.emplace_back(frame, channel.get());
+  }
+  // Merge the producers' records into time order (each ring is already ordered).
+  std::stable_sort(batch_.begin(), batch_.end(), [](const auto& a, const auto& b) {
+    return a.first.timestamp_ns < b.first.timestamp_ns;
+  });
+  char line[kMaxLogLine + 1];
+  for (const auto& [frame, channel] : batch_) {
+    const std::size_t n = format_log_line(frame, channel->iface_, line);
+    line[n] = '\n';
+    std::fwrite(line, 1, n + 1, file_);
+  }
+  std::fflush(file_);
+  lines_written_.fetch_add(batch_.size());
+}
+
+void CanLogger::run() {
+  std::unique_lock<std::mutex> lock(mutex_);
+  for (;;) {
+    wake_.wait_for(lock, std::chrono::milliseconds(flush_period_ms_),
+                   [&] { return stop_ || flush_requests_ > flush_done_; });
+    const std::uint64_t requested = flush_requests_;
+    drain();
+    flush_done_ = requested;
+    flushed_.notify_all();
+    if (stop_) {
+      drain();
+      return;
+    }
+  }
+}
+
+LoggedBus::LoggedBus(std::unique_ptr<CanBus> inner, CanLogger& logger)
+    : inner_(std::move(inner)), channel_(logger.add_channel(inner_->name())) {}
+
+SendStatus LoggedBus::send(const CanFrame& frame) noexcept {
+  const SendStatus status = inner_->send(frame);
+  if (status == SendStatus::kOk) {
+    CanFrame logged = frame;
+    logged.timestamp_ns = realtime_ns();
+    (void)channel_.push(logged);
+  }
+  return status;
+}
+
+bool LoggedBus::receive(CanFrame& out) noexcept {
+  if (!inner_->receive(out)) return false;
+  (void)channel_.push(out);
+  return true;
+}
+
+}  // namespace rhp::hal::can

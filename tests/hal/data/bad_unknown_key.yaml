@@ -1,0 +1,7 @@
+can:
+  interface: vcan0
+  bitrate: 1000000
+  sync_period_us: 4000
+  heartbeat_period_ms: 20
+drives:
+  - {name: shoulder, node_id: 1}

@@ -1,0 +1,115 @@
+#!/usr/bin/env bash
+# Runs a command on a real vcan0 interface inside a small qemu VM, for hosts whose kernel has no
+# CAN support (DESIGN.md §6). The VM mounts this host's root read-only (9p) and runs the command
+# in `chroot /host`, with scratch space in /run/tmp (a tmpfs; $TMPDIR); the command's exit status is this script's.
+#
+#   tools/vcan_vm.sh [--cache DIR] [--timeout S] -- COMMAND [ARGS...]
+#
+# DIR (default: build/vcan-vm) caches the Debian kernel package (newest linux-image-6.1.0-*-amd64
+# known to apt, fetched with `apt-get download`) and the initramfs. Needs, as root on Debian 12:
+# qemu-system-x86 busybox-static cpio (tools/install_deps.sh). Any failure to fetch, boot or run
+# is a non-zero exit: a CI run without a working VM fails, it does not skip.
+set -euo pipefail
+
+root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+cache="$root/build/vcan-vm"
+timeout_s=600
+while (($#)); do
+  case "$1" in
+    --cache) cache=$2; shift 2 ;;
+    --timeout) timeout_s=$2; shift 2 ;;
+    --) shift; break ;;
+    *) echo "vcan_vm: unknown option $1" >&2; exit 2 ;;
+  esac
+done
+(($#)) || { echo "usage: tools/vcan_vm.sh [--cache DIR] [--timeout S] -- COMMAND [ARGS...]" >&2; exit 2; }
+
+die() { echo "vcan_vm: $*" >&2; exit 1; }
+for tool in qemu-system-x86_64 cpio apt-get dpkg gzip; do
+  command -v "$tool" >/dev/null || die "$tool not found (run tools/install_deps.sh)"
+done
+busybox=/bin/busybox
+[[ -x $busybox ]] || die "$busybox not found (package busybox-static)"
+mkdir -p "$cache"
+cache=$(cd "$cache" && pwd)
+
+# --- kernel: the newest linux-image-6.1.0-N-amd64 apt knows of, downloaded once --------------
+kernel_dir="$cache/kernel"
+if [[ ! -f "$kernel_dir/ok" ]]; then
+  pick() { apt-cache search --names-only '^linux-image-6\.1\.0-[0-9]+-amd64$' | awk '{print $1}' | sort -V | tail -1; }
+  pkg=$(pick)
+  if [[ -z $pkg ]]; then
+    DEBIAN_FRONTEND=noninteractive apt-get update -qq </dev/null || die "apt-get update failed"
+    pkg=$(pick)
+  fi
+  [[ -n $pkg ]] || die "no linux-image-6.1.0-*-amd64 package known to apt"
+  echo "vcan_vm: downloading $pkg"
+  rm -rf "$kernel_dir" "$cache"/linux-image-*.deb
+  (cd "$cache" && apt-get download -o APT::Sandbox::User=root "$pkg" </dev/null) || die "apt-get download $pkg failed"
+  dpkg -x "$cache"/"$pkg"_*.deb "$kernel_dir" || die "cannot unpack $pkg"
+  echo "$pkg" >"$kernel_dir/ok"
+fi
+vmlinuz=$(ls "$kernel_dir"/boot/vmlinuz-* | head -1)
+moddir=$(ls -d "$kernel_dir"/lib/modules/* | head -1)
+[[ -f $vmlinuz && -d $moddir ]] || die "kernel package in $kernel_dir is incomplete"
+
+# --- initramfs: busybox + the modules of DESIGN.md §6 + tools/vcan/init.sh ------------------
+initrd="$cache/initrd.gz"
+if [[ ! -f $initrd || "$root/tools/vcan/init.sh" -nt $initrd || "${BASH_SOURCE[0]}" -nt $initrd ]]; then
+  stage=$(mktemp -d "$cache/initramfs.XXXXXX")
+  trap 'rm -rf "$stage"' EXIT
+  mkdir -p "$stage"/{bin,sbin,proc,sys,dev,host,tmp,modules}
+  cp "$busybox" "$stage/bin/busybox"
+  for applet in $("$busybox" --list); do
+    [[ $applet == busybox ]] || ln -sf busybox "$stage/bin/$applet"
+  done
+  for m in virtio_ring virtio virtio_pci_legacy_dev virtio_pci_modern_dev virtio_pci 9pnet 9pnet_virtio \
+           netfs fscache 9p can can-raw can-dev vcan; do
+    f=$(find "$moddir" \( -name "$m.ko" -o -name "$m.ko.xz" -o -name "${m//-/_}.ko" -o -name "${m//-/_}.ko.xz" \) | head -1)
+    if [[ -z $f ]]; then
+      echo "vcan_vm: module $m not found (assumed built in)"
+      continue
+    fi
+    case "$f" in
+      *.xz) xz -dc "$f" >"$stage/modules/$m.ko" ;;
+      *) cp "$f" "$stage/modules/$m.ko" ;;
+    esac
+  done
+  cp "$root/tools/vcan/init.sh" "$stage/init"
+  chmod +x "$stage/init"
+  (cd "$stage" && find . | cpio -o -H newc --quiet | gzip -1) >"$initrd.tmp"
+  mv "$initrd.tmp" "$initrd"
+  rm -rf "$stage"
+  trap - EXIT
+fi
+
+# --- the command, as a script on the host's (read-only in the VM) file system -----------------
+run_script="$cache/run-$$.sh"
+console_log="$cache/console-$$.log"
+{
+  echo "#!/bin/sh"
+  printf 'cd %q 2>/dev/null || cd /\n' "$PWD"
+  printf 'export TMPDIR=/run/tmp TEST_TMPDIR=/run/tmp/ RHP_IN_VCAN_VM=1\n'
+  printf 'exec'
+  printf ' %q' "$@"
+  printf '\n'
+} >"$run_script"
+trap 'rm -f "$run_script"' EXIT
+
+accel=(-accel tcg,thread=multi)
+[[ -w /dev/kvm ]] && accel=(-accel kvm)
+echo "vcan_vm: booting $(basename "$vmlinuz") (${accel[*]}) to run: $*"
+set +e
+timeout "$timeout_s" qemu-system-x86_64 "${accel[@]}" -m 1024 -smp 2 -nographic -no-reboot \
+  -kernel "$vmlinuz" -initrd "$initrd" \
+  -append "console=ttyS0 quiet panic=-1 rhp_run=$run_script" \
+  -virtfs local,path=/,mount_tag=host,security_model=none,readonly=on,multidevs=remap </dev/null 2>&1 | tee "$console_log"
+qemu_status=${PIPESTATUS[0]}
+set -e
+status=$(tr -d '\r' <"$console_log" | sed -n 's/^RHP_VM_EXIT=\([0-9]*\)$/\1/p' | tail -1)
+rm -f "$console_log"
+if [[ -z $status ]]; then
+  die "the VM did not report a result (qemu exit $qemu_status; timeout ${timeout_s}s) — boot or test failure"
+fi
+echo "vcan_vm: command exited with $status"
+exit "$status"
