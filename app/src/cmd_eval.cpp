@@ -38,6 +38,9 @@ void setup_eval(CLI::App& sub) {
       ->check(CLI::Range(1, 4096));
   sub.add_option("--horizon", args->agent.horizon, "RHP actions per roll-out")
       ->check(CLI::Range(1, 64));
+  sub.add_option("--planner-threads", args->agent.planner_threads,
+                 "roll-out worker threads per RHP decision (episodes still run in parallel)")
+      ->check(CLI::Range(1, 64));
   sub.add_option("--tasks", args->tasks, "number of random tasks")->check(CLI::Range(1, 100000));
   sub.add_option("--seed", args->seed, "task seed");
   sub.add_option("--first-task", args->first, "index of the first task")->check(CLI::Range(0, 1 << 30));

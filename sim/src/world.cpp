@@ -71,6 +71,7 @@ struct World::Impl {
   dBodyID gripper = nullptr;
   dGeomID finger_left = nullptr;
   dGeomID finger_right = nullptr;
+  std::vector<dGeomID> canonical_geom_order;  ///< every geom of the space, in creation order
   dJointID weld = nullptr;
   double gripper_x = 0.0;
   double gripper_y = 0.0;
@@ -251,6 +252,10 @@ World::World(const Task& task, const WorldConfig& config)
     dGeomSetBody(finger, w.gripper);
     dGeomSetData(finger, reinterpret_cast<void*>(kFingerTag));
   }
+  w.canonical_geom_order.push_back(w.table);
+  w.canonical_geom_order.insert(w.canonical_geom_order.end(), w.geoms.begin(), w.geoms.end());
+  w.canonical_geom_order.push_back(w.finger_left);
+  w.canonical_geom_order.push_back(w.finger_right);
   w.gripper_x = task_.gripper_x;
   w.gripper_y = task_.gripper_y;
   w.gripper_yaw = task_.gripper_yaw;
@@ -433,6 +438,13 @@ void World::restore(const WorldSnapshot& snap) {
                                 std::to_string(w.bodies.size()));
   w.release_weld();
   dJointGroupEmpty(w.contacts);
+  // Put the space's geoms back into one canonical order: ODE's simple space moves a geom to the
+  // front of its list when it becomes dirty, so the order (and with it the order of contact rows
+  // in the LCP) would otherwise depend on the world's history.
+  for (dGeomID geom : w.canonical_geom_order) {
+    dSpaceRemove(w.space, geom);
+    dSpaceAdd(w.space, geom);
+  }
   for (std::size_t i = 0; i < w.bodies.size(); ++i) {
     const auto& b = snap.objects[i];
     dBodySetPosition(w.bodies[i], b.position[0], b.position[1], b.position[2]);

@@ -86,10 +86,26 @@ TEST(Evaluation, BadChoicesAreRefusedWithAClearMessage) {
   choice = AgentChoice{};
   choice.planner = "mcts";
   EXPECT_THROW(make_agent_factory(choice, sim), std::invalid_argument);
+  choice.planner = "rhp";
+  choice.rollouts = 0;
+  EXPECT_THROW(make_agent_factory(choice, sim), std::invalid_argument);
   EvalOptions options = small_run(1);
   options.tasks = 0;
   EXPECT_THROW(run_evaluation(options, make_agent_factory(AgentChoice{}, options.sim)),
                std::invalid_argument);
+}
+
+TEST(Evaluation, RhpAgentRunsEpisodesThroughTheSameHarness) {
+  EvalOptions options = small_run(2);
+  options.tasks = 2;
+  AgentChoice choice;
+  choice.planner = "rhp";
+  choice.rollouts = 4;
+  choice.horizon = 2;
+  const EvalSummary s = run_evaluation(options, make_agent_factory(choice, options.sim));
+  EXPECT_EQ(s.successes + s.drops + s.timeouts, 2);
+  EXPECT_NE(s.agent.find("rhp"), std::string::npos) << s.agent;
+  EXPECT_GT(s.decision_ms_p50, 0.0);
 }
 
 TEST(Evaluation, PercentileInterpolates) {

@@ -9,6 +9,7 @@
 //   * fault reaction, cycles from the injection to the cycle in which the master latched the
 //     fault and sent quick stop: EMCY, bus-off, reboot <= 2; lost TPDOs (drop, delay, bus
 //     silent) <= pdo_timeout_cycles + 3 (timeout, frame in flight, jitter); lost heartbeat <= ceil(heartbeat_timeout / T) + 2.
+#include <algorithm>
 #include <gtest/gtest.h>
 #include <sched.h>
 #include <signal.h>
@@ -152,6 +153,14 @@ class MasterWithVirtualArm : public ::testing::Test {
 
   /// Injects `command`, returns the number of cycles until the master latched a fault.
   int inject_and_measure(const std::string& command, FaultCause expected, int bound_cycles) {
+    return inject_and_measure(command, std::vector<FaultCause>{expected}, bound_cycles);
+  }
+
+  /// As above, for faults that legitimately trip one of several supervisions first: a drive whose
+  /// frames all stop (or arrive late) violates both its TPDO and its heartbeat deadline, and which
+  /// one expires first depends on how the cycle clock relates to wall time (slow under emulation).
+  int inject_and_measure(const std::string& command, const std::vector<FaultCause>& any_of,
+                         int bound_cycles) {
     for (int i = 0; i < 10; ++i) cycle_once();
     EXPECT_FALSE(master_->faulted()) << to_string(master_->fault().cause);
     EXPECT_EQ(arm(command).rfind("ok", 0), 0U) << command;
@@ -160,7 +169,8 @@ class MasterWithVirtualArm : public ::testing::Test {
     EXPECT_TRUE(faulted) << command << ": no fault";
     if (!faulted) return -1;
     const int reaction = static_cast<int>(master_->fault().cycle - start);
-    EXPECT_EQ(master_->fault().cause, expected) << command << ": " << to_string(master_->fault().cause);
+    EXPECT_NE(std::find(any_of.begin(), any_of.end(), master_->fault().cause), any_of.end())
+        << command << ": " << to_string(master_->fault().cause);
     EXPECT_LE(reaction, bound_cycles) << command;
     // Safe stop in the very cycle of the fault: quick stop to every drive still able to take it.
     for (std::size_t i = 0; i < master_->drive_count(); ++i) {
@@ -334,10 +344,12 @@ TEST_F(MasterWithVirtualArm, EachInjectedFaultLeadsToSafeStopAndRecovers) {
   ASSERT_NO_FATAL_FAILURE(recover());
 
   const int delay_ms = 3 * config_.pdo_timeout_cycles * config_.sync_period_us / 1000;
-  inject_and_measure("delay 4 " + std::to_string(delay_ms), FaultCause::kPdoTimeout, pdo_bound);
+  const std::vector<FaultCause> frames_stopped = {FaultCause::kPdoTimeout,
+                                                  FaultCause::kHeartbeatTimeout};
+  inject_and_measure("delay 4 " + std::to_string(delay_ms), frames_stopped, pdo_bound);
   ASSERT_NO_FATAL_FAILURE(recover());
 
-  inject_and_measure("bus-silent", FaultCause::kPdoTimeout, pdo_bound);
+  inject_and_measure("bus-silent", frames_stopped, pdo_bound);
   ASSERT_NO_FATAL_FAILURE(recover());
 
   inject_and_measure("bus-off", FaultCause::kBusOff, 2);

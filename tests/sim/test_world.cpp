@@ -109,6 +109,32 @@ TEST_F(WorldTest, RestoreThenReplayReproducesTheTrajectoryBitForBit) {
   EXPECT_TRUE(bitwise_equal(other.snapshot(), world.snapshot()));
 }
 
+TEST_F(WorldTest, RestoredWorldsWithDifferentHistoriesReplayIdentically) {
+  // Two worlds of the same task with different pasts, restored to the same snapshot, must
+  // continue bit-identically: nothing of a world's history may leak through restore (e.g. the
+  // order in which ODE's space holds its geoms, which decides the order of contact rows).
+  const TaskGenerator generator(config_.task, config_.world);
+  for (int index = 0; index < 12; ++index) {
+    const Task task = generator.generate(42, index);
+    World source(task, config_.world);
+    for (const Action& action : random_actions(4, 6 + index)) source.execute(action);
+    const WorldSnapshot root = source.snapshot();
+    const std::vector<Action> replay = random_actions(8, 100 + index);
+
+    World fresh(task, config_.world);
+    World busy(task, config_.world);
+    for (const Action& action : random_actions(9, 200 + index)) busy.execute(action);
+    fresh.restore(root);
+    busy.restore(root);
+    for (std::size_t i = 0; i < replay.size(); ++i) {
+      fresh.execute(replay[i]);
+      busy.execute(replay[i]);
+      ASSERT_TRUE(bitwise_equal(fresh.snapshot(), busy.snapshot()))
+          << "task " << index << " diverged at action " << i;
+    }
+  }
+}
+
 TEST_F(WorldTest, RestoreRejectsASnapshotOfAnotherTask) {
   World world(task_, config_.world);
   Task other = task_;

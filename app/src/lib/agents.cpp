@@ -3,6 +3,7 @@
 #include <stdexcept>
 
 #include "rhp/heuristic/scripted.h"
+#include "rhp/sim/planner.h"
 
 namespace rhp::app {
 
@@ -22,8 +23,20 @@ AgentFactory make_agent_factory(const AgentChoice& choice, const sim::SimConfig&
       return std::make_unique<sim::PolicyAgent>(make_heuristic(choice.heuristic, sim));
     };
   }
-  if (choice.planner == "rhp")
-    throw std::invalid_argument("--planner rhp: the receding horizon planner is not built yet");
+  if (choice.planner == "rhp") {
+    if (choice.rollouts < 1 || choice.horizon < 1 || choice.planner_threads < 1 ||
+        !(choice.budget_ms >= 0.0))
+      throw std::invalid_argument("--planner rhp: rollouts, horizon and planner threads must be "
+                                  ">= 1 and the budget >= 0 ms");
+    sim::PlannerOptions options;
+    options.rollouts = choice.rollouts;
+    options.horizon = choice.horizon;
+    options.threads = choice.planner_threads;
+    return [choice, sim, options]() -> std::unique_ptr<sim::Agent> {
+      return std::make_unique<sim::RhpAgent>(make_heuristic(choice.heuristic, sim), sim, options,
+                                             choice.budget_ms);
+    };
+  }
   throw std::invalid_argument("--planner '" + choice.planner + "' is not one of: none, rhp");
 }
 

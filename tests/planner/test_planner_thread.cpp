@@ -1,0 +1,163 @@
+// The planner thread: results through the wait-free mailbox, identical to a direct search; a
+// stale request dropped when a newer one arrives; cancel.
+#include <gtest/gtest.h>
+
+#include <thread>
+
+#include "planner_fixture.h"
+#include "rhp/sim/planner_thread.h"
+
+namespace rhp::sim::test {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+/// Polls until a final result for `id` arrives (the poll itself never blocks; the test sleeps
+/// between polls). Gives up after a minute so that a broken planner fails instead of hanging.
+const PlanResult* wait_final(PlannerThread& planner, std::uint64_t id,
+                             std::vector<std::uint64_t>* seen_ids = nullptr) {
+  const auto give_up = Clock::now() + std::chrono::seconds(60);
+  while (Clock::now() < give_up) {
+    const PlanResult* r = planner.poll();
+    if (r != nullptr && seen_ids != nullptr &&
+        (seen_ids->empty() || seen_ids->back() != r->request_id))
+      seen_ids->push_back(r->request_id);
+    if (r != nullptr && r->final && r->request_id == id) return r;
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  return nullptr;
+}
+
+PlanRequest make_request(const SimConfig& sim, const Task& task, std::uint64_t id) {
+  PlanRequest req;
+  req.id = id;
+  req.task = task;
+  req.snapshot = World(task, sim.world).snapshot();
+  req.seed = 40 + id;
+  return req;
+}
+
+TEST(PlannerThread, PublishesTheSameResultAsADirectSearch) {
+  SimConfig sim;
+  PlannerOptions o;
+  o.threads = 2;
+  PlannerThread thread(std::make_unique<heuristic::ScriptedHeuristic>(sim), sim,
+                       ActionSpaceKind::kContinuous, o);
+  EXPECT_EQ(thread.poll(), nullptr);
+  const Task task = generated_task(sim, 31);
+  const PlanRequest req = make_request(sim, task, 1);
+  thread.submit(req);
+  const PlanResult* r = wait_final(thread, 1);
+  ASSERT_NE(r, nullptr);
+  EXPECT_EQ(r->rollouts_completed, 8);
+  EXPECT_EQ(r->rollouts.size(), 8u);
+  EXPECT_EQ(r->stop, StopReason::kRolloutLimit);
+  EXPECT_FALSE(r->fallback);
+
+  Planner direct(std::make_unique<heuristic::ScriptedHeuristic>(sim), sim, PlannerOptions{});
+  const auto space = make_action_space(ActionSpaceKind::kContinuous, sim.actions);
+  SearchRoot root{&req.task, &req.snapshot, 0, req.seed};
+  const SearchResult& expected = direct.search(root, *space, TerminationCondition::rollout_limit(8));
+  EXPECT_EQ(r->action, expected.action);
+  EXPECT_EQ(r->score, expected.score);
+  for (std::size_t i = 0; i < r->rollouts.size(); ++i) {
+    EXPECT_EQ(r->rollouts[i].index, expected.rollouts[i].index);
+    EXPECT_EQ(r->rollouts[i].first_action, expected.rollouts[i].actions.front());
+    EXPECT_EQ(r->rollouts[i].score, expected.rollouts[i].score);
+  }
+  // The result stays put until the next poll.
+  const PlanResult* again = thread.poll();
+  EXPECT_EQ(again, r);
+  const PlannerThreadStats s = thread.stats();
+  EXPECT_EQ(s.requests_submitted, 1u);
+  EXPECT_EQ(s.final_results_published, 1u);
+  EXPECT_EQ(s.searches_stale, 0u);
+}
+
+TEST(PlannerThread, DropsAStaleRequestWhenANewerOneArrives) {
+  SimConfig sim;
+  auto gate = std::make_shared<GatedHeuristic::Gate>();
+  PlannerThread thread(std::make_unique<GatedHeuristic>(sim, gate), sim,
+                       ActionSpaceKind::kContinuous, PlannerOptions{});
+  const Task task = generated_task(sim, 32);
+  thread.submit(make_request(sim, task, 1));
+  gate->wait_entered();  // request 1's search is in progress, held in its first query
+  thread.submit(make_request(sim, task, 2));
+  gate->release();
+  std::vector<std::uint64_t> seen;
+  const PlanResult* r = wait_final(thread, 2, &seen);
+  ASSERT_NE(r, nullptr);
+  EXPECT_EQ(r->rollouts_completed, 8);
+  for (std::uint64_t id : seen) EXPECT_EQ(id, 2u) << "a result of the stale request was published";
+  const PlannerThreadStats s = thread.stats();
+  EXPECT_EQ(s.searches_stale, 1u);
+  EXPECT_EQ(s.searches_started, 2u);
+  EXPECT_EQ(s.final_results_published, 1u);
+}
+
+TEST(PlannerThread, UnreadRequestIsOverwritten) {
+  SimConfig sim;
+  auto gate = std::make_shared<GatedHeuristic::Gate>();
+  PlannerThread thread(std::make_unique<GatedHeuristic>(sim, gate), sim,
+                       ActionSpaceKind::kDiscrete, PlannerOptions{});
+  const Task task = generated_task(sim, 33);
+  thread.submit(make_request(sim, task, 1));
+  gate->wait_entered();
+  // While request 1 runs, 2 and 3 arrive; 2 is never taken.
+  EXPECT_FALSE(thread.submit(make_request(sim, task, 2)));
+  EXPECT_TRUE(thread.submit(make_request(sim, task, 3)));
+  gate->release();
+  const PlanResult* r = wait_final(thread, 3);
+  ASSERT_NE(r, nullptr);
+  const PlannerThreadStats s = thread.stats();
+  EXPECT_EQ(s.requests_overwritten, 1u);
+  EXPECT_EQ(s.searches_started, 2u);  // 1 (stale) and 3
+  EXPECT_EQ(s.searches_stale, 1u);
+}
+
+TEST(PlannerThread, CancelPublishesBestSoFarAsFinal) {
+  SimConfig sim;
+  PlannerOptions o;
+  o.rollouts = 4;
+  o.horizon = 2;
+  o.max_rollouts = 1000000;
+  PlannerThread thread(std::make_unique<heuristic::ScriptedHeuristic>(sim), sim,
+                       ActionSpaceKind::kContinuous, o);
+  PlanRequest req = make_request(sim, generated_task(sim, 34), 7);
+  req.deadline = Clock::now() + std::chrono::hours(1);  // anytime: waves until cancelled
+  thread.submit(req);
+  // Wait for a best-so-far, then cancel.
+  const auto give_up = Clock::now() + std::chrono::seconds(60);
+  const PlanResult* r = nullptr;
+  while (Clock::now() < give_up) {
+    r = thread.poll();
+    if (r != nullptr && r->rollouts_completed >= 4) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  ASSERT_NE(r, nullptr);
+  EXPECT_FALSE(r->final);
+  EXPECT_FALSE(r->fallback);
+  thread.cancel();
+  r = wait_final(thread, 7);
+  ASSERT_NE(r, nullptr);
+  EXPECT_EQ(r->stop, StopReason::kCancelled);
+  EXPECT_GE(r->rollouts_completed, 4);
+  EXPECT_EQ(thread.stats().searches_cancelled, 1u);
+}
+
+TEST(PlannerThread, DestructorStopsARunningSearch) {
+  SimConfig sim;
+  PlannerOptions o;
+  o.max_rollouts = 1000000;
+  auto thread = std::make_unique<PlannerThread>(std::make_unique<heuristic::ScriptedHeuristic>(sim),
+                                                sim, ActionSpaceKind::kContinuous, o);
+  PlanRequest req = make_request(sim, generated_task(sim, 35), 1);
+  req.deadline = Clock::now() + std::chrono::hours(1);
+  thread->submit(req);
+  std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  thread.reset();  // joins; would hang for an hour if the search ignored shutdown
+  SUCCEED();
+}
+
+}  // namespace
+}  // namespace rhp::sim::test
