@@ -1,0 +1,414 @@
+// `rhp rt-bench`: the control loop against the virtual arm under load, with cyclictest beside it.
+//
+//   rhp rt-bench --rate 250 --seconds 60 --json out/rt_bench_250.json
+//
+// One run: `rhp virtual-arm` as a separate process (SCHED_FIFO below the loop) on the loopback
+// bus (or --iface vcan0 where the kernel has CAN), the CANopen master and the arm controller on
+// the ControlLoop thread (SCHED_FIFO, mlockall, CPU affinity from arm.rt), the arm configured,
+// enabled, homed and then streaming straight-line moves; once moving, stress-ng loads every core
+// and cyclictest measures the machine's own wake-up latency floor at the same period and
+// priority, on the other core. Statistics cover exactly that loaded window.
+//
+// Prints wake-up latency p50/p99/max of the loop and of cyclictest and their ratios, overruns,
+// periods skipped, compute time and CPU time per cycle. Judge the loop by ratio_p99 (goal <= 1.5)
+// and overruns (goal 0 at 250 Hz): single absolute times on shared machines mean little.
+#include <fcntl.h>
+#include <sched.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <iostream>
+#include <map>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <thread>
+
+#include "rhp/app/command.h"
+#include "rhp/config/reader.h"
+#include "rhp/rt/arm_session.h"
+
+extern char** environ;
+
+namespace {
+
+struct BenchOptions {
+  double rate_hz = 250.0;
+  double seconds = 10.0;
+  std::string json;
+  std::string config;
+  std::string iface;
+  bool stress = true;
+  int cyclictest_cpu = -2;  // -2: "the other core"; -1: no affinity
+};
+
+/// A child process; terminated (SIGTERM, then SIGKILL) and reaped on destruction.
+class Child {
+ public:
+  Child(const std::vector<std::string>& argv, const std::string& stdout_path, int fifo_priority) {
+    std::vector<char*> args;
+    args.reserve(argv.size() + 1);
+    for (const auto& a : argv) {
+      args.push_back(const_cast<char*>(a.c_str()));
+    }
+    args.push_back(nullptr);
+    posix_spawn_file_actions_t actions;
+    posix_spawn_file_actions_init(&actions);
+    if (!stdout_path.empty()) {
+      posix_spawn_file_actions_addopen(&actions, STDOUT_FILENO, stdout_path.c_str(),
+                                       O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    }
+    posix_spawnattr_t attr;
+    posix_spawnattr_init(&attr);
+    if (fifo_priority > 0) {
+      sched_param param{};
+      param.sched_priority = fifo_priority;
+      posix_spawnattr_setschedpolicy(&attr, SCHED_FIFO);
+      posix_spawnattr_setschedparam(&attr, &param);
+      posix_spawnattr_setflags(&attr, POSIX_SPAWN_SETSCHEDULER);
+    }
+    const int rc = posix_spawnp(&pid_, args[0], &actions, &attr, args.data(), environ);
+    posix_spawn_file_actions_destroy(&actions);
+    posix_spawnattr_destroy(&attr);
+    if (rc != 0) {
+      throw std::runtime_error("cannot start " + argv[0] + ": " + std::strerror(rc));
+    }
+  }
+  ~Child() { terminate(); }
+  [[nodiscard]] pid_t pid() const noexcept { return pid_; }
+  Child(const Child&) = delete;
+  Child& operator=(const Child&) = delete;
+
+  /// Waits for the exit; returns the exit status (or -signal).
+  int wait() {
+    if (pid_ <= 0) {
+      return status_;
+    }
+    int st = 0;
+    while (waitpid(pid_, &st, 0) < 0 && errno == EINTR) {
+    }
+    pid_ = -1;
+    status_ = WIFEXITED(st) ? WEXITSTATUS(st) : -WTERMSIG(st);
+    return status_;
+  }
+  void terminate() {
+    if (pid_ <= 0) {
+      return;
+    }
+    kill(pid_, SIGTERM);
+    for (int i = 0; i < 100; ++i) {
+      int st = 0;
+      if (waitpid(pid_, &st, WNOHANG) == pid_) {
+        pid_ = -1;
+        return;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+    kill(pid_, SIGKILL);
+    (void)wait();
+  }
+
+ private:
+  pid_t pid_ = -1;
+  int status_ = 0;
+};
+
+/// cyclictest --histfile: "<us> <count>" lines per bucket, then "# ..." summary lines.
+struct CyclictestResult {
+  std::uint64_t samples = 0;
+  std::uint64_t overflows = 0;
+  double p50_us = 0;
+  double p99_us = 0;
+  double max_us = 0;
+  bool ok = false;
+};
+
+CyclictestResult parse_cyclictest_histogram(const std::string& path) {
+  CyclictestResult r;
+  std::ifstream in(path);
+  std::map<long, std::uint64_t> buckets;
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.empty()) {
+      continue;
+    }
+    if (line[0] == '#') {
+      long value = 0;
+      if (std::sscanf(line.c_str(), "# Max Latencies: %ld", &value) == 1) {
+        r.max_us = static_cast<double>(value);
+      } else if (std::sscanf(line.c_str(), "# Histogram Overflows: %ld", &value) == 1) {
+        r.overflows = static_cast<std::uint64_t>(value);
+      }
+      continue;
+    }
+    long us = 0;
+    unsigned long long count = 0;
+    if (std::sscanf(line.c_str(), "%ld %llu", &us, &count) == 2 && count > 0) {
+      buckets[us] += count;
+      r.samples += count;
+    }
+  }
+  const std::uint64_t total = r.samples + r.overflows;
+  if (total == 0) {
+    return r;
+  }
+  auto quantile = [&](double q) {
+    const auto rank = static_cast<std::uint64_t>(std::ceil(q * static_cast<double>(total)));
+    std::uint64_t seen = 0;
+    for (const auto& [us, count] : buckets) {
+      seen += count;
+      if (seen >= rank) {
+        // Bucket us holds latencies in [us, us+1) microseconds: report its upper edge, like the
+        // loop's histogram.
+        return static_cast<double>(us + 1);
+      }
+    }
+    return r.max_us;  // in the overflow
+  };
+  r.p50_us = quantile(0.5);
+  r.p99_us = quantile(0.99);
+  r.ok = true;
+  return r;
+}
+
+std::string self_exe() {
+  char buf[4096];
+  const ssize_t n = readlink("/proc/self/exe", buf, sizeof(buf) - 1);
+  if (n <= 0) {
+    throw std::runtime_error("cannot resolve /proc/self/exe");
+  }
+  buf[n] = '\0';
+  return buf;
+}
+
+int run_bench(const BenchOptions& o) {
+  using namespace rhp;
+  const int ncpu = static_cast<int>(std::max(1L, sysconf(_SC_NPROCESSORS_ONLN)));
+  const std::string iface = o.iface.empty() ? "loop:rtbench-" + std::to_string(getpid()) : o.iface;
+  const std::string tmp = "/tmp/rhp-rtbench-" + std::to_string(getpid());
+  const std::string hist_path = tmp + "-cyclictest.hist";
+  const auto period_us = static_cast<long>(std::llround(1e6 / o.rate_hz));
+
+  const rt::RtSettings rt_settings = rt::read_rt_settings(
+      config::Reader::load_file(o.config).section("arm").optional_section("rt"));
+  // The virtual arm first, so it is listening when the master boots the drives.
+  Child arm({self_exe(), "virtual-arm", "--iface", iface, "--config", o.config, "--seconds",
+             std::to_string(o.seconds + 30.0)},
+            "", 70);
+  int other_cpu = -1;
+  if (ncpu > 1) {
+    other_cpu = (std::max(0, rt_settings.cpu) + 1) % ncpu;
+    // The drives are external hardware on a robot: keep their emulation off the loop's core.
+    cpu_set_t set;
+    CPU_ZERO(&set);
+    CPU_SET(other_cpu, &set);
+    if (sched_setaffinity(arm.pid(), sizeof(set), &set) != 0) {
+      std::cerr << "rhp.rt-bench: warning: cannot pin the virtual arm to CPU " << other_cpu << ": "
+                << std::strerror(errno) << "\n";
+    }
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+
+  rt::ArmSessionOptions so;
+  so.config_path = o.config;
+  so.iface = iface;
+  so.rate_hz = o.rate_hz;
+  so.allow_overload_on_loopback = true;
+  so.log = [](const std::string& line) { std::cerr << "rhp.rt-bench: " << line << "\n"; };
+  rt::ArmSession session(so);
+  std::cerr << "rhp.rt-bench: " << session.bus_load().message << "\n";
+  session.start();
+  session.enable(5.0);
+  session.home(0.8, 120.0);
+
+  // Motion for the whole window: a back-and-forth of straight-line moves with turns.
+  const hal::arm::PlanarPose base = session.arm_config().model.forward(session.snapshot().setpoint);
+  const hal::arm::ArmAction moves[] = {
+      {{base.x + 0.15, base.y + 0.25, base.yaw + 0.6}, hal::arm::JawCommand::kClose},
+      {{base.x - 0.15, base.y + 0.35, base.yaw - 0.4}, hal::arm::JawCommand::kOpen},
+      {{base.x, base.y, base.yaw}, hal::arm::JawCommand::kKeep},
+  };
+  std::size_t next_move = 0;
+  const auto& motion = session.controller().motion();
+  const std::uint64_t done_before = motion.completed() + motion.rejected();  // the homing move
+  std::uint64_t planned = 0;
+  auto keep_moving = [&] {
+    // Keep two actions queued/running so the loop always streams a trajectory.
+    while (done_before + planned < motion.completed() + motion.rejected() + 2) {
+      (void)session.submit(moves[next_move]);
+      next_move = (next_move + 1) % 3;
+      ++planned;
+    }
+  };
+  keep_moving();
+
+  // Load and the reference measurement, started together; the loop's window starts now too.
+  std::unique_ptr<Child> stress;
+  if (o.stress) {
+    stress = std::make_unique<Child>(
+        std::vector<std::string>{"stress-ng", "--cpu", std::to_string(ncpu), "--timeout",
+                                 std::to_string(static_cast<int>(std::ceil(o.seconds)) + 2) + "s",
+                                 "--quiet"},
+        "/dev/null", 0);
+  }
+  int ct_cpu = o.cyclictest_cpu;
+  if (ct_cpu == -2) {
+    ct_cpu = other_cpu;
+  }
+  std::vector<std::string> ct_args{"cyclictest",
+                                   "-m",
+                                   "-q",
+                                   "-t",
+                                   "1",
+                                   "-p",
+                                   std::to_string(std::max(1, rt_settings.fifo_priority)),
+                                   "-i",
+                                   std::to_string(period_us),
+                                   "-D",
+                                   std::to_string(static_cast<int>(std::ceil(o.seconds))),
+                                   "-h",
+                                   "20000",
+                                   "--histfile=" + hist_path};
+  if (ct_cpu >= 0) {
+    ct_args.push_back("-a");
+    ct_args.push_back(std::to_string(ct_cpu));
+  }
+  Child cyclictest(ct_args, "/dev/null", 0);
+  session.loop().request_stats_reset();
+
+  const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(o.seconds);
+  while (std::chrono::steady_clock::now() < end) {
+    keep_moving();
+    (void)session.snapshot(1.0);
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  const rt::ArmSnapshot last = session.snapshot(1.0);
+  const std::uint64_t motions_done = motion.completed() - done_before;
+  const std::uint64_t motions_rejected = motion.rejected();
+  const std::uint64_t setpoint_failures = session.controller().setpoint_failures();
+  const rt::LoopStats& s = session.stop();
+  const int ct_status = cyclictest.wait();
+  if (stress) {
+    stress->terminate();
+  }
+  arm.terminate();
+  const CyclictestResult ct = parse_cyclictest_histogram(hist_path);
+  std::remove(hist_path.c_str());
+
+  auto us = [](std::int64_t ns) { return static_cast<double>(ns) / 1000.0; };
+  const double loop_p50 = us(s.wake_latency.quantile_ns(0.5));
+  const double loop_p99 = us(s.wake_latency.quantile_ns(0.99));
+  const double loop_max = us(s.wake_latency.max_ns());
+  const double ratio_p99 = ct.ok && ct.p99_us > 0 ? loop_p99 / ct.p99_us : std::nan("");
+  const double ratio_p50 = ct.ok && ct.p50_us > 0 ? loop_p50 / ct.p50_us : std::nan("");
+  const double ratio_max = ct.ok && ct.max_us > 0 ? loop_max / ct.max_us : std::nan("");
+
+  char text[2048];
+  std::snprintf(
+      text, sizeof text,
+      "rt-bench %.0f Hz, %.0f s, %s bus %s, stress-ng --cpu %d: %s, cyclictest on CPU %d\n"
+      "  wake-up latency   p50 %8.1f us   p99 %8.1f us   max %8.1f us   (%llu cycles)\n"
+      "  cyclictest        p50 %8.1f us   p99 %8.1f us   max %8.1f us   (%llu samples, exit %d)\n"
+      "  ratio loop/cyclictest  p50 %.2f   p99 %.2f   max %.2f\n"
+      "  overruns %llu, periods skipped %llu (largest burst %llu)\n"
+      "  compute p50 %.1f us  p99 %.1f us  max %.1f us;  CPU time %.1f us per cycle\n"
+      "  master %s, fault %s; %llu moves completed, %llu rejected; %llu setpoint failures\n",
+      o.rate_hz, o.seconds, session.loopback() ? "loopback" : "SocketCAN", iface.c_str(), ncpu,
+      o.stress ? "on" : "off", ct_cpu, loop_p50, loop_p99, loop_max,
+      static_cast<unsigned long long>(s.cycles), ct.p50_us, ct.p99_us, ct.max_us,
+      static_cast<unsigned long long>(ct.samples + ct.overflows), ct_status, ratio_p50, ratio_p99,
+      ratio_max, static_cast<unsigned long long>(s.overruns),
+      static_cast<unsigned long long>(s.periods_skipped),
+      static_cast<unsigned long long>(s.max_skip_burst), us(s.compute.quantile_ns(0.5)),
+      us(s.compute.quantile_ns(0.99)), us(s.compute.max_ns()), s.cpu_ns_per_cycle() / 1000.0,
+      hal::canopen::to_string(last.master),
+      last.fault.cause == hal::canopen::FaultCause::kNone
+          ? "none"
+          : hal::canopen::to_string(last.fault.cause),
+      static_cast<unsigned long long>(motions_done),
+      static_cast<unsigned long long>(motions_rejected),
+      static_cast<unsigned long long>(setpoint_failures));
+  std::cout << text << "  " << session.bus_load().message << "\n"
+            << "  rt setup: " << s.rt_report.summary();
+
+  if (!o.json.empty()) {
+    nlohmann::json j;
+    j["rate_hz"] = o.rate_hz;
+    j["seconds"] = o.seconds;
+    j["cycles"] = s.cycles;
+    j["loop_p50_us"] = loop_p50;
+    j["loop_p99_us"] = loop_p99;
+    j["loop_max_us"] = loop_max;
+    j["loop_mean_us"] = s.wake_latency.mean_ns() / 1000.0;
+    j["cyclictest_p50_us"] = ct.p50_us;
+    j["cyclictest_p99_us"] = ct.p99_us;
+    j["cyclictest_max_us"] = ct.max_us;
+    j["cyclictest_samples"] = ct.samples + ct.overflows;
+    j["ratio_p50"] = ratio_p50;
+    j["ratio_p99"] = ratio_p99;
+    j["ratio_max"] = ratio_max;
+    j["overruns"] = s.overruns;
+    j["periods_skipped"] = s.periods_skipped;
+    j["max_skip_burst"] = s.max_skip_burst;
+    j["compute_p50_us"] = us(s.compute.quantile_ns(0.5));
+    j["compute_p99_us"] = us(s.compute.quantile_ns(0.99));
+    j["compute_max_us"] = us(s.compute.max_ns());
+    j["cpu_us_per_cycle"] = s.cpu_ns_per_cycle() / 1000.0;
+    j["bus"] = session.loopback() ? "loopback" : "socketcan";
+    j["bus_load_share"] = session.bus_load().share;
+    j["bus_load_ok"] = session.bus_load().ok;
+    j["bus_load_message"] = session.bus_load().message;
+    j["stress"] = o.stress;
+    j["cyclictest_cpu"] = ct_cpu;
+    j["rt_setup_ok"] = s.rt_report.all_ok();
+    j["rt_setup"] = s.rt_report.summary();
+    j["master_state"] = hal::canopen::to_string(last.master);
+    j["master_fault"] = hal::canopen::to_string(last.fault.cause);
+    j["moves_completed"] = motions_done;
+    j["moves_rejected"] = motions_rejected;
+    j["setpoint_failures"] = setpoint_failures;
+    std::ofstream out(o.json);
+    out << j.dump(2) << "\n";
+    if (!out) {
+      throw std::runtime_error("cannot write " + o.json);
+    }
+  }
+  return ct.ok ? 0 : 1;
+}
+
+void setup_rt_bench(CLI::App& sub) {
+  auto o = std::make_shared<BenchOptions>();
+  o->config = rhp::config::default_config_dir() + "/cell.yaml";
+  sub.add_option("--rate", o->rate_hz, "control rate, Hz")->check(CLI::Range(10.0, 1000.0));
+  sub.add_option("--seconds", o->seconds, "length of the loaded measurement window")
+      ->check(CLI::Range(1.0, 3600.0));
+  sub.add_option("--json", o->json, "write the figures to this JSON file");
+  sub.add_option("--config", o->config, "cell description")->check(CLI::ExistingFile);
+  sub.add_option("--iface", o->iface, "CAN interface; default: a private loopback bus");
+  sub.add_flag("!--no-stress", o->stress, "do not load the cores with stress-ng");
+  sub.add_option("--cyclictest-cpu", o->cyclictest_cpu,
+                 "CPU for cyclictest (-1: none; default: the core next to the loop's)");
+  sub.callback([o] {
+    try {
+      rhp::app::set_exit_code(run_bench(*o));
+    } catch (const std::exception& e) {
+      std::cerr << "rhp.rt-bench: error: " << e.what() << "\n";
+      rhp::app::set_exit_code(1);
+    }
+  });
+}
+
+const bool kRegistered = rhp::app::register_command(
+    {"rt-bench", "Control loop vs cyclictest under load, against the virtual arm",
+     &setup_rt_bench});
+
+}  // namespace

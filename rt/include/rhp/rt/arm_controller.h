@@ -1,0 +1,85 @@
+#pragma once
+// The arm's control cycle: joint setpoints from ArmMotion, scaled to drive counts, streamed through
+// the CANopen master (hal/canopen/master.h), one master.cycle() per control period.
+//
+// Threads. on_cycle() runs on the control thread (the master's RT API is used only there). Any one
+// other thread (the "operator": CLI, daemon) sends requests (enable, disable, quick stop, fault
+// reset), submits trajectories and reads snapshots, all through wait-free queues.
+//
+// Behaviour per cycle:
+//  1. apply queued requests to the master (command / request_fault_reset);
+//  2. while every drive is in operation enabled: the setpoint comes from ArmMotion; on the cycle
+//     the drives become enabled the held setpoint is set to the measured position first (no jump);
+//     otherwise the held setpoint follows the measured position and any active motion is dropped;
+//  3. set_target() for each drive, then master.cycle(now): RPDOs + SYNC out, TPDOs in;
+//  4. a snapshot (drive states, positions, setpoint, master state, fault) is queued for the
+//     operator; faults and state changes go to the RT log.
+// A setpoint that cannot be converted to drive counts commands a quick stop.
+//
+// Joints map to drives by name: config `drives:` must name shoulder, elbow, wrist, lift and
+// gripper (any order, any node ids).
+
+#include <array>
+#include <cstdint>
+
+#include "rhp/hal/arm/arm_config.h"
+#include "rhp/hal/canopen/master.h"
+#include "rhp/rt/arm_motion.h"
+#include "rhp/rt/control_loop.h"
+#include "rhp/rt/rt_log.h"
+#include "rhp/rt/spsc_queue.h"
+
+namespace rhp::rt {
+
+enum class ArmRequest : std::uint8_t { kEnable, kDisable, kQuickStop, kFaultReset };
+
+struct ArmSnapshot {
+  std::uint64_t cycle = 0;
+  hal::canopen::MasterState master = hal::canopen::MasterState::kUnconfigured;
+  hal::canopen::FaultInfo fault;
+  std::array<hal::canopen::Cia402State, hal::arm::kJointCount> states{};
+  std::array<std::int32_t, hal::arm::kJointCount> position_counts{};
+  hal::arm::JointVector measured{};  ///< rad / m, from position actual
+  hal::arm::JointVector setpoint{};  ///< rad / m, last commanded (or held) setpoint
+  bool all_enabled = false;
+  bool motion_active = false;
+};
+
+class ArmController final : public ControlCycle {
+ public:
+  /// Throws std::invalid_argument if the master's drives do not name the five joints.
+  ArmController(const hal::arm::ArmConfig& arm, hal::canopen::CanopenMaster& master,
+                RtLog* log = nullptr);
+
+  // ---- operator thread ----
+  [[nodiscard]] bool request(ArmRequest r) noexcept { return requests_.try_push(r); }
+  [[nodiscard]] bool submit(const hal::arm::Trajectory& t) noexcept { return motion_.submit(t); }
+  /// Drains queued snapshots into `out` (newest wins). False if none was queued since last call.
+  [[nodiscard]] bool latest(ArmSnapshot& out) noexcept;
+  [[nodiscard]] const ArmMotion& motion() const noexcept { return motion_; }
+  /// Cycles in which a setpoint could not be converted or IK failed (each commanded a quick stop).
+  [[nodiscard]] std::uint64_t setpoint_failures() const noexcept {
+    return setpoint_failures_.load(std::memory_order_relaxed);
+  }
+
+  // ---- control thread ----
+  [[nodiscard]] CycleStatus on_cycle(const CycleContext& context) noexcept override;
+  /// Commands a quick stop if any drive is enabled and sends it with one last master cycle.
+  void on_stop(StopReason reason) noexcept override;
+
+ private:
+  [[nodiscard]] hal::arm::JointVector measured() const noexcept;
+
+  hal::arm::ArmModel model_;
+  hal::canopen::CanopenMaster& master_;
+  RtLog* log_;
+  std::array<std::size_t, hal::arm::kJointCount> drive_of_joint_{};
+  ArmMotion motion_;
+  SpscQueue<ArmRequest, 16> requests_;
+  SpscQueue<ArmSnapshot, 64> snapshots_;
+  bool was_enabled_ = false;
+  hal::canopen::MasterState last_master_state_ = hal::canopen::MasterState::kUnconfigured;
+  std::atomic<std::uint64_t> setpoint_failures_{0};
+};
+
+}  // namespace rhp::rt

@@ -1,0 +1,65 @@
+#include "rhp/rt/arm_motion.h"
+
+#include <cmath>
+
+namespace rhp::rt {
+
+using hal::arm::JointVector;
+using hal::arm::kJointCount;
+
+ArmMotion::ArmMotion(const hal::arm::ArmModel& model, const JointVector& initial,
+                     double max_start_jump) noexcept
+    : model_(model), max_start_jump_(max_start_jump), setpoint_(initial) {}
+
+bool ArmMotion::submit(const hal::arm::Trajectory& trajectory) noexcept {
+  return queue_.try_push(trajectory);
+}
+
+void ArmMotion::reset_hold(const JointVector& q) noexcept {
+  if (active_) {
+    active_ = false;
+    completed_.fetch_add(1, std::memory_order_acq_rel);
+  }
+  setpoint_ = q;
+}
+
+const JointVector& ArmMotion::step(const CycleContext& context, bool& ok) noexcept {
+  ok = true;
+  if (!active_) {
+    if (queue_.try_pop(current_)) {
+      bool matches = true;
+      for (std::size_t i = 0; i < kJointCount; ++i) {
+        if (std::fabs(current_.start()[i] - setpoint_[i]) > max_start_jump_) {
+          matches = false;
+        }
+      }
+      if (!matches) {
+        rejected_.fetch_add(1, std::memory_order_acq_rel);
+        return setpoint_;
+      }
+      active_ = true;
+      started_.fetch_add(1, std::memory_order_acq_rel);
+      // This cycle executes sample 1 (sample 0 is the start, i.e. the held setpoint).
+      start_period_index_ = context.period_index - 1;
+      period_s_ = static_cast<double>(context.period_ns) * 1e-9;
+    } else {
+      return setpoint_;
+    }
+  }
+  const double t = static_cast<double>(context.period_index - start_period_index_) * period_s_;
+  JointVector q{};
+  if (!current_.setpoint(t, setpoint_, q)) {
+    ok = false;
+    active_ = false;
+    completed_.fetch_add(1, std::memory_order_acq_rel);
+    return setpoint_;
+  }
+  setpoint_ = q;
+  if (t >= current_.duration()) {
+    active_ = false;
+    completed_.fetch_add(1, std::memory_order_acq_rel);
+  }
+  return setpoint_;
+}
+
+}  // namespace rhp::rt

@@ -1,0 +1,121 @@
+#include "rhp/rt/rt_setup.h"
+
+#include <pthread.h>
+#include <sched.h>
+#include <sys/mman.h>
+
+#include <cerrno>
+#include <cstring>
+
+#include "rhp/config/reader.h"
+
+namespace rhp::rt {
+
+RtSettings read_rt_settings(const config::Reader& section) {
+  section.reject_unknown_keys(
+      {"policy", "lock_memory", "fifo_priority", "cpu", "prefault_stack_kib"});
+  RtSettings s;
+  const std::string policy = section.choice("policy", "warn", {"enforce", "warn", "off"});
+  s.policy = policy == "enforce" ? RtPolicy::kEnforce
+             : policy == "off"   ? RtPolicy::kOff
+                                 : RtPolicy::kWarn;
+  s.lock_memory = section.boolean("lock_memory", true);
+  s.fifo_priority = section.integer("fifo_priority", 80, 0, 99);
+  s.cpu = section.integer("cpu", -1, -1, 1023);
+  s.prefault_stack_bytes =
+      static_cast<std::size_t>(section.integer("prefault_stack_kib", 256, 0, 8192)) * 1024;
+  return s;
+}
+
+RtStepResult lock_memory() {
+  if (mlockall(MCL_CURRENT | MCL_FUTURE) != 0) {
+    return {false, std::string("mlockall(MCL_CURRENT|MCL_FUTURE) failed: ") + std::strerror(errno)};
+  }
+  return {true, "memory locked (mlockall)"};
+}
+
+RtStepResult set_fifo_priority(int priority) {
+  if (priority < 1 || priority > 99) {
+    return {false, "SCHED_FIFO priority " + std::to_string(priority) + " outside [1, 99]"};
+  }
+  sched_param param{};
+  param.sched_priority = priority;
+  const int rc = pthread_setschedparam(pthread_self(), SCHED_FIFO, &param);
+  if (rc != 0) {
+    return {false,
+            "SCHED_FIFO priority " + std::to_string(priority) + " refused: " + std::strerror(rc)};
+  }
+  return {true, "SCHED_FIFO priority " + std::to_string(priority)};
+}
+
+RtStepResult set_cpu_affinity(int cpu) {
+  if (cpu < 0 || cpu >= CPU_SETSIZE) {
+    return {false,
+            "CPU " + std::to_string(cpu) + " outside [0, " + std::to_string(CPU_SETSIZE) + ")"};
+  }
+  cpu_set_t set;
+  CPU_ZERO(&set);
+  CPU_SET(cpu, &set);
+  const int rc = pthread_setaffinity_np(pthread_self(), sizeof(set), &set);
+  if (rc != 0) {
+    return {false, "pinning to CPU " + std::to_string(cpu) + " refused: " + std::strerror(rc)};
+  }
+  return {true, "pinned to CPU " + std::to_string(cpu)};
+}
+
+void prefault_stack(std::size_t bytes) noexcept {
+  if (bytes == 0) {
+    return;
+  }
+  // A VLA is not standard C++; alloca is the usual way to touch stack pages without recursion.
+  auto* stack = static_cast<volatile unsigned char*>(__builtin_alloca(bytes));
+  for (std::size_t i = 0; i < bytes; i += 4096) {
+    stack[i] = 0;
+  }
+}
+
+bool RtSetupReport::all_ok() const {
+  for (const auto& step : steps) {
+    if (!step.ok) {
+      return false;
+    }
+  }
+  return true;
+}
+
+std::string RtSetupReport::summary() const {
+  std::string out;
+  for (const auto& step : steps) {
+    out += step.ok ? "ok: " : "FAILED: ";
+    out += step.message;
+    out += '\n';
+  }
+  return out;
+}
+
+RtSetupReport apply_rt_settings(const RtSettings& settings) {
+  RtSetupReport report;
+  if (settings.policy == RtPolicy::kOff) {
+    report.steps.push_back({true, "real-time settings off (policy: off)"});
+    return report;
+  }
+  auto take = [&](RtStepResult result) {
+    if (!result.ok && settings.policy == RtPolicy::kEnforce) {
+      throw RtSetupError("real-time setup (policy: enforce): " + result.message);
+    }
+    report.steps.push_back(std::move(result));
+  };
+  if (settings.lock_memory) {
+    take(lock_memory());
+  }
+  if (settings.cpu >= 0) {
+    take(set_cpu_affinity(settings.cpu));
+  }
+  if (settings.fifo_priority > 0) {
+    take(set_fifo_priority(settings.fifo_priority));
+  }
+  prefault_stack(settings.prefault_stack_bytes);
+  return report;
+}
+
+}  // namespace rhp::rt

@@ -1,0 +1,10 @@
+# Single-threaded, deterministic (virtual clock) tests of the real-time runtime.
+rhp_add_test(test_rt SOURCES test_histogram.cpp test_bus_load.cpp test_control_loop.cpp
+             test_arm_motion.cpp test_rt_setup.cpp
+             DEPS rhp::rt LABELS unit)
+# Two-thread tests (SPSC queue, RT log writer, the loop on its own thread); also run under TSan.
+rhp_add_test(test_rt_threads SOURCES test_spsc_threads.cpp test_loop_thread.cpp
+             DEPS rhp::rt LABELS threads)
+# Replaces the global operator new to count allocations on the control thread: its own binary.
+# Includes the arm controller over the CANopen master and the virtual arm on the loopback bus.
+rhp_add_test(test_rt_alloc SOURCES test_no_alloc.cpp DEPS rhp::rt LABELS threads TIMEOUT 600)
