@@ -107,6 +107,15 @@ void ArmSession::start() {
     // RT setup (mlockall of a large process) can take tens of milliseconds.
     (void)snapshot(5.0);
     master_->configure();
+    // Configured is not yet reported: wait for every drive's first TPDO (a known 402 state and
+    // its real position) so that nothing reads the zeros of "nothing received yet".
+    wait_for(
+        [](const ArmSnapshot& s) {
+          for (const Cia402State state : s.states)
+            if (state == Cia402State::kUnknown) return false;
+          return true;
+        },
+        2.0, "first drive status");
   } catch (...) {
     (void)stop();
     throw;
@@ -191,6 +200,16 @@ hal::arm::Trajectory ArmSession::submit(const hal::arm::ArmAction& action) {
   const ArmMotion& m = controller_->motion();
   if (m.completed() + m.rejected() >= submitted_) {
     plan_from_ = snapshot().setpoint;
+  }
+  // A Cartesian move starts from a Cartesian pose: from a joint configuration outside the
+  // reachable workspace (e.g. the power-on pose at full extension) only a joint move can help.
+  const hal::arm::PlanarPose start = arm_.model.forward(plan_from_);
+  const hal::arm::IkStatus start_status = arm_.model.check_workspace(start);
+  if (start_status != hal::arm::IkStatus::kOk) {
+    throw ArmSessionError("move: the arm starts outside its Cartesian workspace (" +
+                          std::string(hal::arm::to_string(start_status)) + " at x " +
+                          std::to_string(start.x) + " m, y " + std::to_string(start.y) +
+                          " m); run `rhp arm home` first");
   }
   const hal::arm::Trajectory t =
       hal::arm::plan_action(arm_.model, arm_.motion, plan_from_, action, 1.0 / rate_hz_);

@@ -231,6 +231,14 @@ class MasterWithVirtualArm : public ::testing::Test {
 TEST_F(MasterWithVirtualArm, BootsConfiguresAndEnablesAllDrives) {
   ASSERT_NO_FATAL_FAILURE(boot_and_enable());
   EXPECT_EQ(master_->state(), MasterState::kOperational);
+  // The NMT state is reported by the heartbeat, which comes less often than the TPDOs that report
+  // the 402 state: wait for every drive's first heartbeat after NMT start.
+  const auto all_operational = [&] {
+    for (std::size_t i = 0; i < master_->drive_count(); ++i)
+      if (master_->drive(i).nmt != NmtState::kOperational) return false;
+    return true;
+  };
+  EXPECT_TRUE(run_until(all_operational, 4 * cycles_for_ms(config_.heartbeat_producer_ms) + 10));
   for (std::size_t i = 0; i < master_->drive_count(); ++i) {
     const DriveStatus& s = master_->drive(i);
     EXPECT_TRUE(s.supervised);

@@ -228,8 +228,11 @@ void CanopenMaster::configure_drive(std::size_t i) {
   can::CanFrame frame;
   while (service_bus_->receive(frame)) {
   }
-  if (service_bus_->send(encode_nmt(NmtCommand::kResetCommunication, n)) != can::SendStatus::kOk)
+  resets_requested_[i].fetch_add(1, std::memory_order_acq_rel);
+  if (service_bus_->send(encode_nmt(NmtCommand::kResetCommunication, n)) != can::SendStatus::kOk) {
+    resets_requested_[i].fetch_sub(1, std::memory_order_acq_rel);
     throw CanopenError("configuring drive " + d.name + ": NMT reset communication could not be sent");
+  }
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::milliseconds(config_.boot_timeout_ms);
   bool booted = false;
   while (!booted && std::chrono::steady_clock::now() < deadline) {
@@ -240,9 +243,11 @@ void CanopenMaster::configure_drive(std::size_t i) {
     }
   }
   service_bus_->set_filters({can::CanFilter{kCobSdoTx, 0x780}});
-  if (!booted)
+  if (!booted) {
+    resets_requested_[i].fetch_sub(1, std::memory_order_acq_rel);  // no boot-up to explain
     throw CanopenError("configuring drive " + d.name + " (node " + std::to_string(n) + "): no boot-up heartbeat within " +
                        std::to_string(config_.boot_timeout_ms) + " ms after NMT reset communication");
+  }
 
   const std::uint32_t device_type = sdo_read(d, 0x1000, 0, "reading device type 0x1000");
   if ((device_type & 0xFFFF) != 402)
@@ -370,9 +375,17 @@ void CanopenMaster::handle_frame(const can::CanFrame& f, std::int64_t now_ns) no
         }
         s.nmt = hb->state;
         if (hb->state == NmtState::kOperational) rt_[i].seen_operational = true;
-        // A boot-up from a supervised drive is a reboot. One still queued from configure()'s own
-        // reset precedes the drive's first operational heartbeat (same sender, in order).
-        if (hb->state == NmtState::kBootUp && s.supervised && rt_[i].seen_operational &&
+        // A boot-up from a supervised drive that has been operational since supervision started,
+        // and that none of our NMT resets explains, is a reboot. Both conditions matter: a stale
+        // pre-reset "operational" heartbeat may still be queued ahead of our reset's boot-up, and
+        // a power-on boot-up may be counted against our reset ahead of the reset's own boot-up.
+        bool explained = false;
+        if (hb->state == NmtState::kBootUp &&
+            rt_[i].bootups_explained < resets_requested_[i].load(std::memory_order_acquire)) {
+          ++rt_[i].bootups_explained;
+          explained = true;
+        }
+        if (hb->state == NmtState::kBootUp && !explained && s.supervised && rt_[i].seen_operational &&
             epoch_[i].load(std::memory_order_acquire) != 0) {
           s.supervised = false;
           rt_[i].rebooted = true;

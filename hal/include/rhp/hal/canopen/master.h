@@ -214,6 +214,8 @@ class CanopenMaster {
     int reset_cycles = 0;
     bool rebooted = false;
     bool seen_operational = false;  ///< operational heartbeat since supervision started
+    /// Boot-ups received that an NMT reset of ours explains (compared with resets_requested_).
+    std::uint32_t bootups_explained = 0;
     Cia402State reported_state = Cia402State::kUnknown;
   };
 
@@ -253,6 +255,10 @@ class CanopenMaster {
 
   // Shared between worker and RT thread.
   std::array<std::atomic<std::uint32_t>, kMaxDrives> epoch_{};  ///< 0 = not configured
+  /// NMT resets the worker sent per drive, counted before sending: each explains one boot-up, so
+  /// the RT side tells a boot-up we caused from a reboot even when a stale pre-reset heartbeat
+  /// is still queued on the RT socket behind it.
+  std::array<std::atomic<std::uint32_t>, kMaxDrives> resets_requested_{};
   std::atomic<bool> faulted_shared_{false};
   can::SpscRing<MasterEvent, 1024> events_;
 
