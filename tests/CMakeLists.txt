@@ -27,3 +27,7 @@ foreach(sub config sim planner heuristic hal arm rt app bench)
     add_subdirectory(${sub})
   endif()
 endforeach()
+
+# Every C++ source follows the root .clang-format.
+add_test(NAME format_check COMMAND ${PROJECT_SOURCE_DIR}/tools/check_format.sh)
+set_tests_properties(format_check PROPERTIES LABELS "lint")

@@ -5,9 +5,6 @@
 // Budget 0 ("none") means no deadline: a count-limited search of exactly N roll-outs. A budget
 // B > 0 runs waves of N roll-outs until B ms have passed (anytime), so it may use fewer roll-outs
 // than N (small B) or many more (large B).
-#include <opencv2/imgcodecs.hpp>
-#include <opencv2/imgproc.hpp>
-
 #include <algorithm>
 #include <atomic>
 #include <cmath>
@@ -15,6 +12,8 @@
 #include <iomanip>
 #include <iostream>
 #include <mutex>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 #include <sstream>
 
 #include "rhp/app/agents.h"
@@ -98,12 +97,12 @@ void write_csv(const std::string& path, const std::vector<Row>& rows, const Swee
   out << std::setprecision(6);
   for (const Row& r : rows) {
     const EvalSummary& s = r.summary;
-    out << r.label << "," << r.budget_ms << "," << args.action_space << ","
-        << args.agent.rollouts << "," << args.agent.horizon << "," << args.agent.planner_threads
-        << "," << s.tasks << "," << args.seed << "," << s.success_rate << "," << s.successes
-        << "," << s.drops << "," << s.timeouts << "," << s.action_efficiency_mean << ","
-        << s.action_efficiency_std << "," << s.mean_actions << "," << s.decision_ms_p50 << ","
-        << s.decision_ms_p95 << "," << r.mean_rollouts << "," << s.wall_s << "\n";
+    out << r.label << "," << r.budget_ms << "," << args.action_space << "," << args.agent.rollouts
+        << "," << args.agent.horizon << "," << args.agent.planner_threads << "," << s.tasks << ","
+        << args.seed << "," << s.success_rate << "," << s.successes << "," << s.drops << ","
+        << s.timeouts << "," << s.action_efficiency_mean << "," << s.action_efficiency_std << ","
+        << s.mean_actions << "," << s.decision_ms_p50 << "," << s.decision_ms_p95 << ","
+        << r.mean_rollouts << "," << s.wall_s << "\n";
   }
   if (!out) throw std::runtime_error("error writing CSV file '" + path + "'");
 }
@@ -158,7 +157,8 @@ void draw_panel(cv::Mat& img, const cv::Rect& area, const std::string& title,
   int legend_y = legend_low ? bottom - 10 - 16 * (entries - 1) : top + 16;
   if (!reference_name.empty()) {
     const int y = ypix(reference);
-    for (int x = left; x < right; x += 12) cv::line(img, {x, y}, {std::min(x + 6, right), y}, black, 1);
+    for (int x = left; x < right; x += 12)
+      cv::line(img, {x, y}, {std::min(x + 6, right), y}, black, 1);
     cv::putText(img, reference_name, {right - 150, legend_y}, cv::FONT_HERSHEY_SIMPLEX, 0.4, black,
                 1, cv::LINE_AA);
     legend_y += 16;
@@ -208,7 +208,8 @@ void write_png(const std::string& path, const std::vector<Row>& rows, const Swee
     p95.values.push_back(r->summary.decision_ms_p95);
     budget.values.push_back(r->budget_ms);
     max_ms = std::max({max_ms, r->summary.decision_ms_p95, r->budget_ms});
-    max_eff = std::max(max_eff, r->summary.action_efficiency_mean + r->summary.action_efficiency_std);
+    max_eff =
+        std::max(max_eff, r->summary.action_efficiency_mean + r->summary.action_efficiency_std);
   }
   if (baseline != nullptr) max_eff = std::max(max_eff, baseline->summary.action_efficiency_mean);
   const int w = 460;
@@ -224,8 +225,8 @@ void write_png(const std::string& path, const std::vector<Row>& rows, const Swee
   const std::string ref = baseline != nullptr ? "policy alone" : "";
   draw_panel(img, {0, 40, w, h}, "Success rate", "%", labels, {success}, 0.0, 100.0, ref,
              baseline != nullptr ? 100.0 * baseline->summary.success_rate : 0.0, true);
-  draw_panel(img, {w, 40, w, h}, "Action efficiency (objects / actions)", "", labels,
-             {efficiency}, 0.0, std::ceil(max_eff * 10.0) / 10.0, ref,
+  draw_panel(img, {w, 40, w, h}, "Action efficiency (objects / actions)", "", labels, {efficiency},
+             0.0, std::ceil(max_eff * 10.0) / 10.0, ref,
              baseline != nullptr ? baseline->summary.action_efficiency_mean : 0.0);
   draw_panel(img, {2 * w, 40, w, h}, "Decision time", "ms", labels, {p50, p95, budget}, 0.0,
              std::ceil(max_ms * 1.1 / 10.0) * 10.0, "", 0.0);
@@ -297,9 +298,10 @@ void setup_budget_sweep(CLI::App& sub) {
       row.budget_ms = b;
       row.summary = run_evaluation(options, factory);
       row.summary.episodes.clear();
-      row.mean_rollouts = counters.decisions > 0 ? static_cast<double>(counters.rollouts.load()) /
-                                                       static_cast<double>(counters.decisions.load())
-                                                 : 0.0;
+      row.mean_rollouts = counters.decisions > 0
+                              ? static_cast<double>(counters.rollouts.load()) /
+                                    static_cast<double>(counters.decisions.load())
+                              : 0.0;
       rows.push_back(std::move(row));
     }
     progress.finish(std::to_string(rows.size()) + " runs");

@@ -43,7 +43,8 @@ void setup_eval(CLI::App& sub) {
       ->check(CLI::Range(1, 64));
   sub.add_option("--tasks", args->tasks, "number of random tasks")->check(CLI::Range(1, 100000));
   sub.add_option("--seed", args->seed, "task seed");
-  sub.add_option("--first-task", args->first, "index of the first task")->check(CLI::Range(0, 1 << 30));
+  sub.add_option("--first-task", args->first, "index of the first task")
+      ->check(CLI::Range(0, 1 << 30));
   sub.add_option("--threads", args->threads, "episodes in parallel (0: one per core)")
       ->check(CLI::Range(0, 256));
   sub.add_option("--config", args->config, "simulation YAML (default: embedded defaults)");

@@ -7,9 +7,9 @@
 #include <atomic>
 #include <chrono>
 #include <csignal>
+#include <iostream>
 #include <memory>
 #include <thread>
-#include <iostream>
 
 #include "rhp/app/command.h"
 #include "rhp/config/reader.h"
@@ -20,7 +20,9 @@
 namespace {
 
 std::atomic<bool> g_stop{false};
-extern "C" void on_signal(int /*signal*/) { g_stop.store(true); }
+extern "C" void on_signal(int /*signal*/) {
+  g_stop.store(true);
+}
 
 struct Options {
   std::string iface;
@@ -59,8 +61,10 @@ int run_virtual_arm(const Options& o) {
   sa.sa_handler = on_signal;
   sigaction(SIGINT, &sa, nullptr);
   sigaction(SIGTERM, &sa, nullptr);
-  std::cerr << "rhp.virtual-arm: " << config.drives.size() << " drives on " << config.interface
-            << (o.control.empty() ? "" : ", control channel '" + o.control + "'") << "\n";
+  std::cerr
+      << "rhp.virtual-arm: " << config.drives.size() << " drives on "
+      << config.interface << (o.control.empty() ? "" : ", control channel '" + o.control + "'")
+      << "\n";
   if (o.seconds > 0) {
     std::thread timer([&] {
       const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(o.seconds);
@@ -80,11 +84,14 @@ int run_virtual_arm(const Options& o) {
 void setup(CLI::App& sub) {
   auto opts = std::make_shared<Options>();
   opts->config = rhp::config::default_config_dir() + "/cell.yaml";
-  sub.add_option("--iface", opts->iface, "CAN interface (overrides can.interface); loop:<name> = loopback bus");
+  sub.add_option("--iface", opts->iface,
+                 "CAN interface (overrides can.interface); loop:<name> = loopback bus");
   sub.add_option("--config", opts->config, "cell description (can: and drives: sections)");
   sub.add_option("--control", opts->control, "name of the fault-injection control channel");
-  sub.add_option("--inject", opts->inject, "scheduled fault injection '<ms>:<command>' (repeatable)");
-  sub.add_option("--send", opts->send, "client mode: send one command to the --control channel and print the reply");
+  sub.add_option("--inject", opts->inject,
+                 "scheduled fault injection '<ms>:<command>' (repeatable)");
+  sub.add_option("--send", opts->send,
+                 "client mode: send one command to the --control channel and print the reply");
   sub.add_option("--seconds", opts->seconds, "run for this long (default: until SIGINT/SIGTERM)");
   sub.callback([opts] { rhp::app::set_exit_code(run_virtual_arm(*opts)); });
 }

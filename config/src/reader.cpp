@@ -83,7 +83,9 @@ YAML::Node Reader::get(const std::string& key) const {
   return const_node[key];
 }
 
-bool Reader::has(const std::string& key) const { return get(key).IsDefined(); }
+bool Reader::has(const std::string& key) const {
+  return get(key).IsDefined();
+}
 
 Reader Reader::section(const std::string& key) const {
   YAML::Node value = get(key);
@@ -113,8 +115,8 @@ double Reader::parse_number(const YAML::Node& value, const std::string& key) con
 
 double Reader::required_number(const std::string& key, double min, double max) const {
   YAML::Node value = get(key);
-  if (!value.IsDefined()) throw error(key, "required key is missing (allowed range " +
-                                               range_text(min, max) + ")");
+  if (!value.IsDefined())
+    throw error(key, "required key is missing (allowed range " + range_text(min, max) + ")");
   const double parsed = parse_number(value, key);
   if (parsed < min || parsed > max)
     throw error(key, "value " + value.Scalar() + " is out of range " + range_text(min, max));
@@ -179,8 +181,8 @@ std::vector<double> Reader::numbers(const std::string& key, const std::vector<do
     const std::string item_key = key + "[" + std::to_string(i) + "]";
     const double parsed = parse_number(value[i], key);
     if (parsed < min || parsed > max)
-      throw error(key, item_key + " = " + value[i].Scalar() + " is out of range " +
-                           range_text(min, max));
+      throw error(
+          key, item_key + " = " + value[i].Scalar() + " is out of range " + range_text(min, max));
     out.push_back(parsed);
   }
   return out;

@@ -11,7 +11,9 @@ using sim::ContinuousVector;
 using sim::SceneObject;
 using sim::SceneState;
 
-double wrap(double a) { return std::remainder(a, 2.0 * M_PI); }
+double wrap(double a) {
+  return std::remainder(a, 2.0 * M_PI);
+}
 
 /// Half of an object's extent along the gripper's closing axis.
 double half_width_across(const SceneObject& o, double gripper_yaw) {
@@ -21,7 +23,8 @@ double half_width_across(const SceneObject& o, double gripper_yaw) {
 }
 
 double footprint_radius(const SceneObject& o) {
-  return o.shape == sim::ShapeKind::kCylinder ? o.size_x / 2.0 : std::hypot(o.size_x, o.size_y) / 2.0;
+  return o.shape == sim::ShapeKind::kCylinder ? o.size_x / 2.0
+                                              : std::hypot(o.size_x, o.size_y) / 2.0;
 }
 
 void to_gripper_frame(const SceneState& s, double wx, double wy, double& lx, double& ly) {
@@ -165,15 +168,18 @@ double ScriptedHeuristic::value(const SceneState& s) const {
   if (to_region <= s.region_radius) return r.success;
   double remaining = to_region / config_.expected_progress + 1.0;
   if (s.gripper.grasped != sim::Task::kTargetIndex) {
-    remaining += std::hypot(target.x - s.gripper.x, target.y - s.gripper.y) /
-                     config_.expected_progress + 1.0;
+    remaining +=
+        std::hypot(target.x - s.gripper.x, target.y - s.gripper.y) / config_.expected_progress +
+        1.0;
   }
   const double discount_n = std::pow(r.discount, remaining);
-  double v = discount_n * r.success +
-             r.per_action * (r.discount < 1.0 ? (1.0 - discount_n) / (1.0 - r.discount) : remaining);
+  double v =
+      discount_n * r.success +
+      r.per_action * (r.discount < 1.0 ? (1.0 - discount_n) / (1.0 - r.discount) : remaining);
   for (const SceneObject& o : s.objects) {
-    const double edge = std::min(s.table_size_x / 2.0 - std::abs(o.x),
-                                 s.table_size_y / 2.0 - std::abs(o.y)) - footprint_radius(o);
+    const double edge =
+        std::min(s.table_size_x / 2.0 - std::abs(o.x), s.table_size_y / 2.0 - std::abs(o.y)) -
+        footprint_radius(o);
     if (edge < config_.edge_danger)
       v += 0.5 * r.drop * (1.0 - std::max(edge, 0.0) / config_.edge_danger);
   }

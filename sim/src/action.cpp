@@ -37,12 +37,18 @@ class DiscreteActionSpace final : public ActionSpace {
     const double r = d / std::sqrt(2.0);
     const double t = config.discrete_turn;
     primitives_ = {
-        {{d, 0, 0, JawCommand::kKeep}, "forward"},       {{-d, 0, 0, JawCommand::kKeep}, "back"},
-        {{0, d, 0, JawCommand::kKeep}, "left"},          {{0, -d, 0, JawCommand::kKeep}, "right"},
-        {{r, r, 0, JawCommand::kKeep}, "forward-left"},  {{r, -r, 0, JawCommand::kKeep}, "forward-right"},
-        {{-r, r, 0, JawCommand::kKeep}, "back-left"},    {{-r, -r, 0, JawCommand::kKeep}, "back-right"},
-        {{0, 0, t, JawCommand::kKeep}, "turn-left"},     {{0, 0, -t, JawCommand::kKeep}, "turn-right"},
-        {{0, 0, 0, JawCommand::kOpen}, "open"},          {{0, 0, 0, JawCommand::kClose}, "close"},
+        {{d, 0, 0, JawCommand::kKeep}, "forward"},
+        {{-d, 0, 0, JawCommand::kKeep}, "back"},
+        {{0, d, 0, JawCommand::kKeep}, "left"},
+        {{0, -d, 0, JawCommand::kKeep}, "right"},
+        {{r, r, 0, JawCommand::kKeep}, "forward-left"},
+        {{r, -r, 0, JawCommand::kKeep}, "forward-right"},
+        {{-r, r, 0, JawCommand::kKeep}, "back-left"},
+        {{-r, -r, 0, JawCommand::kKeep}, "back-right"},
+        {{0, 0, t, JawCommand::kKeep}, "turn-left"},
+        {{0, 0, -t, JawCommand::kKeep}, "turn-right"},
+        {{0, 0, 0, JawCommand::kOpen}, "open"},
+        {{0, 0, 0, JawCommand::kClose}, "close"},
     };
     lower_ = {-d, -d, -t, -1.0};
     upper_ = {d, d, t, 1.0};

@@ -62,9 +62,9 @@ WorldConfig load_world(const config::Reader& r) {
 TaskConfig load_task(const config::Reader& r, const WorldConfig& world) {
   r.reject_unknown_keys({"min_clutter", "max_clutter", "box_side_min", "box_side_max",
                          "cylinder_diameter_min", "cylinder_diameter_max", "height_min",
-                         "height_max", "mass_min_kg", "mass_max_kg", "friction_min",
-                         "friction_max", "cylinder_probability", "edge_margin", "min_clearance",
-                         "region_radius", "min_target_region_distance", "gripper_clearance"});
+                         "height_max", "mass_min_kg", "mass_max_kg", "friction_min", "friction_max",
+                         "cylinder_probability", "edge_margin", "min_clearance", "region_radius",
+                         "min_target_region_distance", "gripper_clearance"});
   const TaskConfig d;
   TaskConfig t;
   t.min_clutter = r.integer("min_clutter", d.min_clutter, 0, 4);
@@ -120,8 +120,8 @@ RewardConfig load_reward(const config::Reader& r) {
 }
 
 ActionSpaceConfig load_actions(const config::Reader& r) {
-  r.reject_unknown_keys({"discrete_step", "discrete_turn", "continuous_max_translation",
-                         "continuous_max_rotation"});
+  r.reject_unknown_keys(
+      {"discrete_step", "discrete_turn", "continuous_max_translation", "continuous_max_rotation"});
   const ActionSpaceConfig d;
   ActionSpaceConfig a;
   a.discrete_step = r.number("discrete_step", d.discrete_step, 0.005, 0.3);

@@ -6,10 +6,14 @@ namespace rhp::sim {
 
 const char* to_string(Outcome outcome) {
   switch (outcome) {
-    case Outcome::kRunning: return "running";
-    case Outcome::kSuccess: return "success";
-    case Outcome::kDropped: return "dropped";
-    case Outcome::kTimeout: return "timeout";
+    case Outcome::kRunning:
+      return "running";
+    case Outcome::kSuccess:
+      return "success";
+    case Outcome::kDropped:
+      return "dropped";
+    case Outcome::kTimeout:
+      return "timeout";
   }
   return "unknown";
 }
@@ -33,7 +37,9 @@ double action_efficiency(int objects, int actions) {
 }
 
 Episode::Episode(const Task& task, const SimConfig& config, ActionSpaceKind space)
-    : config_(config), world_(task, config_.world), space_(make_action_space(space, config.actions)) {
+    : config_(config),
+      world_(task, config_.world),
+      space_(make_action_space(space, config.actions)) {
   // A task can start solved or broken only if it was built by hand; judge it before any action.
   outcome_ = judge(world_, 0, config_.reward);
 }

@@ -22,9 +22,12 @@ double ms_since(Clock::time_point start) {
 
 const char* to_string(BatchMode mode) {
   switch (mode) {
-    case BatchMode::kUnbatched: return "unbatched";
-    case BatchMode::kPerWorker: return "per-worker";
-    case BatchMode::kGathered: return "gathered";
+    case BatchMode::kUnbatched:
+      return "unbatched";
+    case BatchMode::kPerWorker:
+      return "per-worker";
+    case BatchMode::kGathered:
+      return "gathered";
   }
   return "unknown";
 }
@@ -375,8 +378,7 @@ void Planner::update_best() {
 }
 
 const SearchResult& Planner::search(const SearchRoot& root, const ActionSpace& space,
-                                    const TerminationCondition& stop,
-                                    const WaveCallback& on_wave) {
+                                    const TerminationCondition& stop, const WaveCallback& on_wave) {
   const auto start = Clock::now();
   if (root.task == nullptr || root.snapshot == nullptr)
     throw std::invalid_argument("Planner::search: root needs a task and a snapshot");
@@ -433,8 +435,9 @@ const SearchResult& Planner::search(const SearchRoot& root, const ActionSpace& s
     reason = stop.check(completed_.load());
     if (reason != StopReason::kNone) break;
     if (wave_ > 0 && options_.skip_unfinishable_waves && stop.has_deadline()) {
-      const auto finish = Clock::now() + std::chrono::duration_cast<Clock::duration>(
-                                             std::chrono::duration<double, std::milli>(last_wave_ms));
+      const auto finish =
+          Clock::now() + std::chrono::duration_cast<Clock::duration>(
+                             std::chrono::duration<double, std::milli>(last_wave_ms));
       if (finish > stop.deadline_time()) {
         reason = StopReason::kDeadline;
         break;
@@ -481,7 +484,8 @@ const SearchResult& Planner::search(const SearchRoot& root, const ActionSpace& s
   count_rollouts();
 
   if (result_.fallback) {
-    // No completed or truncated roll-out: the policy's sample at the root, drawn from roll-out 0's stream.
+    // No completed or truncated roll-out: the policy's sample at the root, drawn from roll-out 0's
+    // stream.
     Worker& w0 = *workers_[0];
     Lane& lane = *lanes_[0];
     const auto t0 = Clock::now();

@@ -29,9 +29,8 @@ PlannerThread::PlannerThread(std::unique_ptr<Heuristic> heuristic, const SimConf
     r.task.objects.reserve(static_cast<std::size_t>(options_.max_objects));
     r.snapshot.objects.reserve(static_cast<std::size_t>(options_.max_objects));
   });
-  results_.for_each_slot([&](PlanResult& r) {
-    r.rollouts.reserve(static_cast<std::size_t>(options_.max_summaries));
-  });
+  results_.for_each_slot(
+      [&](PlanResult& r) { r.rollouts.reserve(static_cast<std::size_t>(options_.max_summaries)); });
   if (sem_init(&wake_, 0, 0) != 0)
     throw std::runtime_error(std::string("PlannerThread: sem_init failed: ") +
                              std::strerror(errno));
@@ -65,7 +64,9 @@ const PlanResult* PlannerThread::poll() noexcept {
   return front.valid ? &front : nullptr;
 }
 
-void PlannerThread::cancel() noexcept { cancel_epoch_.fetch_add(1, std::memory_order_acq_rel); }
+void PlannerThread::cancel() noexcept {
+  cancel_epoch_.fetch_add(1, std::memory_order_acq_rel);
+}
 
 PlannerThreadStats PlannerThread::stats() const noexcept {
   PlannerThreadStats s;
@@ -99,8 +100,8 @@ void PlannerThread::publish(const SearchResult& result, const PlanRequest& reque
   out.search_ms = ms_between(started, now);
   out.deadline_missed = now > request.deadline;
   out.published_at = now;
-  const std::size_t n = std::min(result.rollouts.size(),
-                                 static_cast<std::size_t>(options_.max_summaries));
+  const std::size_t n =
+      std::min(result.rollouts.size(), static_cast<std::size_t>(options_.max_summaries));
   out.rollouts.resize(n);
   for (std::size_t i = 0; i < n; ++i) {
     const RolloutRecord& r = result.rollouts[i];
@@ -140,9 +141,8 @@ void PlannerThread::run() {
     const Clock::time_point started = Clock::now();
     searches_started_.fetch_add(1, std::memory_order_relaxed);
     const std::uint64_t epoch = cancel_epoch_.load(std::memory_order_acquire);
-    const TerminationCondition cancelled = TerminationCondition::predicate([this, epoch] {
-      return cancel_epoch_.load(std::memory_order_acquire) != epoch;
-    });
+    const TerminationCondition cancelled = TerminationCondition::predicate(
+        [this, epoch] { return cancel_epoch_.load(std::memory_order_acquire) != epoch; });
     TerminationCondition stop = stale | TerminationCondition::cancelled_by(shutdown_);
     if (request.deadline != Clock::time_point::max()) {
       stop = stop | TerminationCondition::deadline(request.deadline);
@@ -155,9 +155,8 @@ void PlannerThread::run() {
     root.snapshot = &request.snapshot;
     root.actions_taken = request.actions_taken;
     root.seed = request.seed;
-    const SearchResult& result = planner_.search(
-        root, *space_, stop,
-        [&](const SearchResult& so_far) {
+    const SearchResult& result =
+        planner_.search(root, *space_, stop, [&](const SearchResult& so_far) {
           publish(so_far, request, started, false, StopReason::kNone);
         });
     const bool cancelled_flag = cancel_epoch_.load(std::memory_order_acquire) != epoch;

@@ -1,17 +1,18 @@
 #include "rhp/sim/renderer.h"
 
+#include <array>
+#include <cmath>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
-
-#include <array>
-#include <cmath>
 #include <stdexcept>
 
 namespace rhp::sim {
 namespace {
 
-cv::Scalar to_scalar(const cv::Vec3b& c) { return {double(c[0]), double(c[1]), double(c[2])}; }
+cv::Scalar to_scalar(const cv::Vec3b& c) {
+  return {double(c[0]), double(c[1]), double(c[2])};
+}
 
 }  // namespace
 
@@ -44,9 +45,11 @@ void Renderer::draw(const SceneState& state, cv::Mat& image, bool pretty) const 
     std::array<cv::Point, 4> corners;
     const double hx = sx / 2.0;
     const double hy = sy / 2.0;
-    const std::array<std::array<double, 2>, 4> local = {{{hx, hy}, {-hx, hy}, {-hx, -hy}, {hx, -hy}}};
+    const std::array<std::array<double, 2>, 4> local = {
+        {{hx, hy}, {-hx, hy}, {-hx, -hy}, {hx, -hy}}};
     for (std::size_t i = 0; i < 4; ++i)
-      corners[i] = fixed(cx + c * local[i][0] - s * local[i][1], cy + s * local[i][0] + c * local[i][1]);
+      corners[i] =
+          fixed(cx + c * local[i][0] - s * local[i][1], cy + s * local[i][0] + c * local[i][1]);
     cv::fillConvexPoly(image, corners.data(), 4, colour, line, kShift);
     if (pretty) {
       const cv::Point* poly = corners.data();
@@ -154,7 +157,11 @@ void VideoRecorder::add(const cv::Mat& frame, int repeat) {
   }
 }
 
-void VideoRecorder::close() { impl_->writer.release(); }
-int VideoRecorder::frames() const { return impl_->frames; }
+void VideoRecorder::close() {
+  impl_->writer.release();
+}
+int VideoRecorder::frames() const {
+  return impl_->frames;
+}
 
 }  // namespace rhp::sim

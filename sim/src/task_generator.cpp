@@ -19,7 +19,9 @@ std::uint64_t splitmix64(std::uint64_t& x) {
   return z ^ (z >> 31);
 }
 
-std::uint64_t rotl(std::uint64_t x, int k) { return (x << k) | (x >> (64 - k)); }
+std::uint64_t rotl(std::uint64_t x, int k) {
+  return (x << k) | (x >> (64 - k));
+}
 
 std::shared_ptr<fcl::CollisionGeometryd> footprint_geometry(const ObjectSpec& spec) {
   if (spec.shape == ShapeKind::kBox)
@@ -65,7 +67,9 @@ std::uint64_t Rng::next_u64() {
   return result;
 }
 
-double Rng::uniform() { return static_cast<double>(next_u64() >> 11) * 0x1.0p-53; }
+double Rng::uniform() {
+  return static_cast<double>(next_u64() >> 11) * 0x1.0p-53;
+}
 
 int Rng::uniform_int(int lo, int hi) {
   const auto span = static_cast<std::uint64_t>(hi - lo) + 1;

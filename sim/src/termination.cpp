@@ -7,16 +7,23 @@ namespace rhp::sim {
 
 const char* to_string(StopReason reason) {
   switch (reason) {
-    case StopReason::kNone: return "none";
-    case StopReason::kRolloutLimit: return "rollout-limit";
-    case StopReason::kDeadline: return "deadline";
-    case StopReason::kCancelled: return "cancelled";
-    case StopReason::kPredicate: return "predicate";
+    case StopReason::kNone:
+      return "none";
+    case StopReason::kRolloutLimit:
+      return "rollout-limit";
+    case StopReason::kDeadline:
+      return "deadline";
+    case StopReason::kCancelled:
+      return "cancelled";
+    case StopReason::kPredicate:
+      return "predicate";
   }
   return "unknown";
 }
 
-TerminationCondition::TerminationCondition() { tokens_.push_back(own_); }
+TerminationCondition::TerminationCondition() {
+  tokens_.push_back(own_);
+}
 
 TerminationCondition TerminationCondition::rollout_limit(int count) {
   if (count < 0) throw std::invalid_argument("rollout_limit: count must be >= 0");

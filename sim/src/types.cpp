@@ -1,14 +1,15 @@
 #include "rhp/sim/types.h"
 
-#include <nlohmann/json.hpp>
-
 #include <algorithm>
 #include <cmath>
+#include <nlohmann/json.hpp>
 #include <stdexcept>
 
 namespace rhp::sim {
 
-const char* to_string(ShapeKind kind) { return kind == ShapeKind::kBox ? "box" : "cylinder"; }
+const char* to_string(ShapeKind kind) {
+  return kind == ShapeKind::kBox ? "box" : "cylinder";
+}
 
 double ObjectSpec::footprint_radius() const {
   if (shape == ShapeKind::kCylinder) return size_x / 2.0;
@@ -22,8 +23,8 @@ bool ObjectSpec::operator==(const ObjectSpec& o) const {
 
 bool Task::operator==(const Task& o) const {
   return seed == o.seed && index == o.index && objects == o.objects && region_x == o.region_x &&
-         region_y == o.region_y && region_radius == o.region_radius &&
-         gripper_x == o.gripper_x && gripper_y == o.gripper_y && gripper_yaw == o.gripper_yaw;
+         region_y == o.region_y && region_radius == o.region_radius && gripper_x == o.gripper_x &&
+         gripper_y == o.gripper_y && gripper_yaw == o.gripper_yaw;
 }
 
 namespace {
@@ -90,11 +91,12 @@ void from_json(const nlohmann::json& j, ObjectSpec& s) {
 }
 
 void to_json(nlohmann::json& j, const Task& t) {
-  j = nlohmann::json{{"seed", t.seed},
-                     {"index", t.index},
-                     {"objects", t.objects},
-                     {"region", {{"x", t.region_x}, {"y", t.region_y}, {"radius", t.region_radius}}},
-                     {"gripper", {{"x", t.gripper_x}, {"y", t.gripper_y}, {"yaw", t.gripper_yaw}}}};
+  j = nlohmann::json{
+      {"seed", t.seed},
+      {"index", t.index},
+      {"objects", t.objects},
+      {"region", {{"x", t.region_x}, {"y", t.region_y}, {"radius", t.region_radius}}},
+      {"gripper", {{"x", t.gripper_x}, {"y", t.gripper_y}, {"yaw", t.gripper_yaw}}}};
 }
 
 void from_json(const nlohmann::json& j, Task& t) {
@@ -116,7 +118,9 @@ void from_json(const nlohmann::json& j, Task& t) {
   t.gripper_yaw = finite_field(gripper, "yaw", "task gripper");
 }
 
-std::string task_to_json_text(const Task& task) { return nlohmann::json(task).dump(); }
+std::string task_to_json_text(const Task& task) {
+  return nlohmann::json(task).dump();
+}
 
 Task task_from_json_text(const std::string& text) {
   nlohmann::json j;

@@ -4,8 +4,8 @@
 
 #include <algorithm>
 #include <atomic>
-#include <cstdarg>
 #include <cmath>
+#include <cstdarg>
 #include <cstdint>
 #include <mutex>
 #include <stdexcept>
@@ -30,7 +30,9 @@ void yaw_quaternion(double yaw, dQuaternion q) {
   q[3] = std::sin(yaw / 2.0);
 }
 
-double wrap_angle(double a) { return std::remainder(a, 2.0 * M_PI); }
+double wrap_angle(double a) {
+  return std::remainder(a, 2.0 * M_PI);
+}
 
 }  // namespace
 
@@ -39,10 +41,14 @@ std::atomic<std::uint64_t> g_ode_messages{0};
 
 // ODE's non-fatal messages (e.g. "LCP internal error" on a degenerate contact set) are counted
 // instead of printed: roll-outs would otherwise flood the terminal. The step still completes.
-void count_ode_message(int /*num*/, const char* /*msg*/, va_list /*ap*/) { ++g_ode_messages; }
+void count_ode_message(int /*num*/, const char* /*msg*/, va_list /*ap*/) {
+  ++g_ode_messages;
+}
 }  // namespace
 
-std::uint64_t ode_message_count() { return g_ode_messages.load(); }
+std::uint64_t ode_message_count() {
+  return g_ode_messages.load();
+}
 
 void ensure_ode_ready_for_this_thread() {
   static std::once_flag init_once;
@@ -213,7 +219,8 @@ World::World(const Task& task, const WorldConfig& config)
   w.space = dSimpleSpaceCreate(nullptr);
   w.contacts = dJointGroupCreate(0);
 
-  w.table = dCreateBox(w.space, config_.table_size_x, config_.table_size_y, config_.table_thickness);
+  w.table =
+      dCreateBox(w.space, config_.table_size_x, config_.table_size_y, config_.table_thickness);
   dGeomSetPosition(w.table, 0.0, 0.0, -config_.table_thickness / 2.0);
   dGeomSetData(w.table, reinterpret_cast<void*>(kTableTag));
 
@@ -266,7 +273,9 @@ World::World(const Task& task, const WorldConfig& config)
 
 World::~World() = default;
 
-std::uint64_t World::total_steps() const { return impl_->steps; }
+std::uint64_t World::total_steps() const {
+  return impl_->steps;
+}
 
 void World::step(int steps) {
   ensure_ode_ready_for_this_thread();
@@ -297,8 +306,8 @@ ActionResult World::execute(const Action& action) {
     y1 = std::clamp(y1, -limit_y, limit_y);
   }
   const double distance = std::hypot(x1 - x0, y1 - y0);
-  const double duration = std::max(distance / cfg.max_linear_speed,
-                                   std::abs(action.dyaw) / cfg.max_angular_speed);
+  const double duration =
+      std::max(distance / cfg.max_linear_speed, std::abs(action.dyaw) / cfg.max_angular_speed);
   const int motion_steps = static_cast<int>(std::ceil(duration / cfg.step_s - 1e-9));
   if (motion_steps > 0) {
     const double motion_time = motion_steps * cfg.step_s;
@@ -391,7 +400,8 @@ ActionResult World::execute(const Action& action) {
 
   // 3. Settle: at least settle_min_s, then until every free object is at rest or settle_max_s.
   const int min_steps = static_cast<int>(std::ceil(cfg.settle_min_s / cfg.step_s - 1e-9));
-  const int max_steps = std::max(min_steps, static_cast<int>(std::ceil(cfg.settle_max_s / cfg.step_s - 1e-9)));
+  const int max_steps =
+      std::max(min_steps, static_cast<int>(std::ceil(cfg.settle_max_s / cfg.step_s - 1e-9)));
   for (int k = 0; k < max_steps; ++k) {
     w.raw_step();
     if (k + 1 >= min_steps && w.objects_at_rest()) {

@@ -38,9 +38,9 @@ TEST(Evaluation, SummaryIsConsistentWithItsEpisodes) {
   EXPECT_DOUBLE_EQ(s.mean_actions, actions / 6.0);
   EXPECT_DOUBLE_EQ(s.success_rate, s.successes / 6.0);
   const nlohmann::json j = s.to_json();
-  for (const char* key : {"tasks", "successes", "success_rate", "action_efficiency_mean",
-                          "action_efficiency_std", "mean_actions", "drops", "timeouts",
-                          "decision_ms_p50", "decision_ms_p95"})
+  for (const char* key :
+       {"tasks", "successes", "success_rate", "action_efficiency_mean", "action_efficiency_std",
+        "mean_actions", "drops", "timeouts", "decision_ms_p50", "decision_ms_p95"})
     EXPECT_TRUE(j.contains(key)) << key;
 }
 
@@ -126,7 +126,8 @@ TEST(Evaluation, ReplaysTasksFromAFileAndNamesTheLineOfACorruptOne) {
   const std::string path = ::testing::TempDir() + "/tasks.jsonl";
   {
     std::ofstream out(path);
-    out << "# two tasks\n" << sim::task_to_json_text(generator.generate(4, 2)) << "\n\n"
+    out << "# two tasks\n"
+        << sim::task_to_json_text(generator.generate(4, 2)) << "\n\n"
         << sim::task_to_json_text(generator.generate(4, 9)) << "\n";
   }
   const std::vector<sim::Task> tasks = read_task_file(path);

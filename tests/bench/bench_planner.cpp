@@ -61,8 +61,8 @@ const std::vector<Root>& roots(sim::ActionSpaceKind kind) {
   return out;
 }
 
-const sim::SearchResult& plan(sim::Planner& planner, const Root& root, const sim::ActionSpace& space,
-                              std::uint64_t seed, int rollouts) {
+const sim::SearchResult& plan(sim::Planner& planner, const Root& root,
+                              const sim::ActionSpace& space, std::uint64_t seed, int rollouts) {
   sim::SearchRoot r{&root.task, &root.snapshot, root.actions_taken, seed};
   return planner.search(r, space, sim::TerminationCondition::rollout_limit(rollouts));
 }
@@ -86,8 +86,8 @@ std::unique_ptr<sim::Planner> make_planner(std::unique_ptr<sim::Heuristic> h, in
 
 void BM_DecisionLatency(benchmark::State& state) {
   const sim::SimConfig cfg;
-  const auto kind = state.range(1) == 0 ? sim::ActionSpaceKind::kContinuous
-                                        : sim::ActionSpaceKind::kDiscrete;
+  const auto kind =
+      state.range(1) == 0 ? sim::ActionSpaceKind::kContinuous : sim::ActionSpaceKind::kDiscrete;
   const auto space = sim::make_action_space(kind, cfg.actions);
   auto planner = make_planner(std::make_unique<heuristic::ScriptedHeuristic>(cfg),
                               static_cast<int>(state.range(0)));
@@ -108,7 +108,10 @@ void BM_DecisionLatency(benchmark::State& state) {
 }
 BENCHMARK(BM_DecisionLatency)
     ->ArgNames({"threads", "discrete"})
-    ->Args({1, 0})->Args({2, 0})->Args({1, 1})->Args({2, 1})
+    ->Args({1, 0})
+    ->Args({2, 0})
+    ->Args({1, 1})
+    ->Args({2, 1})
     ->Iterations(144)
     ->Unit(benchmark::kMillisecond);
 
@@ -192,7 +195,8 @@ class CnnCostHeuristic final : public sim::Heuristic {
   explicit CnnCostHeuristic(const sim::SimConfig& cfg) : inner_(cfg), cfg_(cfg) {}
   std::string name() const override { return "cnn-cost"; }
   void evaluate(const std::vector<const sim::SceneState*>& states, const sim::ActionSpace& space,
-                const std::vector<sim::Rng*>& rngs, std::vector<sim::HeuristicOutput>& out) override {
+                const std::vector<sim::Rng*>& rngs,
+                std::vector<sim::HeuristicOutput>& out) override {
     busy_ms(0.3 + 0.6 * static_cast<double>(states.size()));
     inner_.evaluate(states, space, rngs, out);
   }
@@ -222,12 +226,12 @@ void BM_Batching(benchmark::State& state) {
   const sim::SimConfig cfg;
   const int threads = static_cast<int>(state.range(0));
   const auto space = sim::make_action_space(sim::ActionSpaceKind::kContinuous, cfg.actions);
-  auto unbatched = make_planner(std::make_unique<CnnCostHeuristic>(cfg), threads,
-                                sim::BatchMode::kUnbatched);
-  auto per_worker = make_planner(std::make_unique<CnnCostHeuristic>(cfg), threads,
-                                 sim::BatchMode::kPerWorker);
-  auto gathered = make_planner(std::make_unique<CnnCostHeuristic>(cfg), threads,
-                               sim::BatchMode::kGathered);
+  auto unbatched =
+      make_planner(std::make_unique<CnnCostHeuristic>(cfg), threads, sim::BatchMode::kUnbatched);
+  auto per_worker =
+      make_planner(std::make_unique<CnnCostHeuristic>(cfg), threads, sim::BatchMode::kPerWorker);
+  auto gathered =
+      make_planner(std::make_unique<CnnCostHeuristic>(cfg), threads, sim::BatchMode::kGathered);
   const std::vector<Root>& rs = roots(sim::ActionSpaceKind::kContinuous);
   std::vector<double> u_ms;
   std::vector<double> w_ms;
@@ -259,7 +263,11 @@ void BM_Batching(benchmark::State& state) {
   state.counters["calls_unbatched"] = calls_u / static_cast<double>(i);
   state.counters["calls_per_worker"] = calls_w / static_cast<double>(i);
 }
-BENCHMARK(BM_Batching)->ArgNames({"threads"})->Arg(1)->Arg(2)->Iterations(36)
+BENCHMARK(BM_Batching)
+    ->ArgNames({"threads"})
+    ->Arg(1)
+    ->Arg(2)
+    ->Iterations(36)
     ->Unit(benchmark::kMillisecond);
 
 }  // namespace

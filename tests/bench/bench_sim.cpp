@@ -60,10 +60,12 @@ void BM_WorldAction(benchmark::State& state) {
     world.restore(start);
     steps += world.execute(kPush).steps;
   }
-  state.counters["actions/s"] = benchmark::Counter(static_cast<double>(state.iterations()),
-                                                   benchmark::Counter::kIsRate);
-  state.counters["steps/s"] = benchmark::Counter(static_cast<double>(steps), benchmark::Counter::kIsRate);
-  state.counters["steps/action"] = static_cast<double>(steps) / static_cast<double>(state.iterations());
+  state.counters["actions/s"] =
+      benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
+  state.counters["steps/s"] =
+      benchmark::Counter(static_cast<double>(steps), benchmark::Counter::kIsRate);
+  state.counters["steps/action"] =
+      static_cast<double>(steps) / static_cast<double>(state.iterations());
 }
 BENCHMARK(BM_WorldAction)->DenseRange(1, 5)->Unit(benchmark::kMillisecond);
 
@@ -71,8 +73,8 @@ void BM_WorldStep(benchmark::State& state) {
   const WorldConfig config;
   World world(row_task(static_cast<int>(state.range(0))), config);
   for (auto _ : state) world.step(1);
-  state.counters["steps/s"] = benchmark::Counter(static_cast<double>(state.iterations()),
-                                                 benchmark::Counter::kIsRate);
+  state.counters["steps/s"] =
+      benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
 }
 BENCHMARK(BM_WorldStep)->DenseRange(1, 5)->Unit(benchmark::kMicrosecond);
 
@@ -120,7 +122,8 @@ class RawOdeScene {
     }
     gripper_x_ = task.gripper_x;
     gripper_y_ = task.gripper_y;
-    for (dBodyID b : bodies_) start_.push_back({dBodyGetPosition(b)[0], dBodyGetPosition(b)[1], dBodyGetPosition(b)[2]});
+    for (dBodyID b : bodies_)
+      start_.push_back({dBodyGetPosition(b)[0], dBodyGetPosition(b)[1], dBodyGetPosition(b)[2]});
   }
   ~RawOdeScene() {
     dJointGroupDestroy(contacts_);
@@ -189,8 +192,8 @@ void BM_RawOdeStep(benchmark::State& state) {
   const WorldConfig config;
   RawOdeScene raw(row_task(static_cast<int>(state.range(0))), config);
   for (auto _ : state) raw.run(1, 0, 0.0);
-  state.counters["steps/s"] = benchmark::Counter(static_cast<double>(state.iterations()),
-                                                 benchmark::Counter::kIsRate);
+  state.counters["steps/s"] =
+      benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
 }
 BENCHMARK(BM_RawOdeStep)->DenseRange(1, 5)->Unit(benchmark::kMicrosecond);
 
@@ -215,7 +218,8 @@ void print_overhead_table() {
     const rhp::sim::WorldSnapshot start = world.snapshot();
     world.restore(start);
     const int steps = world.execute(kPush).steps;
-    const int moving = static_cast<int>(std::ceil(kPush.dx / config.max_linear_speed / config.step_s - 1e-9));
+    const int moving =
+        static_cast<int>(std::ceil(kPush.dx / config.max_linear_speed / config.step_s - 1e-9));
     std::vector<double> ratios;
     std::vector<double> world_us;
     std::vector<double> raw_us;

@@ -38,13 +38,19 @@ TEST(ConfigReader, OutOfRangeNamesKeyValueRangeAndLine) {
 
 TEST(ConfigReader, RejectsWrongTypesUnknownKeysAndBadSyntax) {
   const Reader r = Reader::from_string("n: abc\ni: 2.5\nb: maybe\nd: medium\ntypo: 1\n", "x.yaml");
-  EXPECT_NE(error_of([&] { (void)r.number("n", 0, 0, 1); }).find("not a number"), std::string::npos);
+  EXPECT_NE(error_of([&] { (void)r.number("n", 0, 0, 1); }).find("not a number"),
+            std::string::npos);
   EXPECT_NE(error_of([&] { (void)r.integer("i", 0, 0, 5); }).find("not an integer"),
             std::string::npos);
-  EXPECT_NE(error_of([&] { (void)r.boolean("b", false); }).find("not a boolean"), std::string::npos);
-  EXPECT_NE(error_of([&] { (void)r.choice("d", "slow", {"slow", "fast"}); }).find("slow, fast"),
+  EXPECT_NE(error_of([&] { (void)r.boolean("b", false); }).find("not a boolean"),
             std::string::npos);
-  EXPECT_NE(error_of([&] { r.reject_unknown_keys({"n", "i", "b", "d"}); }).find("typo"),
+  EXPECT_NE(error_of([&] {
+              (void)r.choice("d", "slow", {"slow", "fast"});
+            }).find("slow, fast"),
+            std::string::npos);
+  EXPECT_NE(error_of([&] {
+              r.reject_unknown_keys({"n", "i", "b", "d"});
+            }).find("typo"),
             std::string::npos);
   EXPECT_NE(error_of([] { (void)Reader::from_string("a: [1, 2\n", "bad.yaml"); }).find("bad.yaml:"),
             std::string::npos);

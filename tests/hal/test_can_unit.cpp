@@ -155,9 +155,10 @@ TEST(Cia402, StatuswordDecodingUsesDesignMasks) {
   EXPECT_EQ(decode_statusword(0x0008 | noise), Cia402State::kFault);
   EXPECT_EQ(decode_statusword(0x0028), Cia402State::kFault);
   EXPECT_EQ(decode_statusword(0x0001), Cia402State::kUnknown);
-  for (Cia402State s : {Cia402State::kSwitchOnDisabled, Cia402State::kReadyToSwitchOn, Cia402State::kSwitchedOn,
-                        Cia402State::kOperationEnabled, Cia402State::kQuickStopActive,
-                        Cia402State::kFaultReactionActive, Cia402State::kFault}) {
+  for (Cia402State s :
+       {Cia402State::kSwitchOnDisabled, Cia402State::kReadyToSwitchOn, Cia402State::kSwitchedOn,
+        Cia402State::kOperationEnabled, Cia402State::kQuickStopActive,
+        Cia402State::kFaultReactionActive, Cia402State::kFault}) {
     EXPECT_EQ(decode_statusword(encode_statusword(s, true)), s) << to_string(s);
   }
 }
@@ -174,25 +175,37 @@ TEST(Cia402, MasterAndDriveSideReachEachGoal) {
     }
     return s;
   };
-  EXPECT_EQ(run(Cia402State::kSwitchOnDisabled, DriveGoal::kEnabled, false), Cia402State::kOperationEnabled);
-  EXPECT_EQ(run(Cia402State::kOperationEnabled, DriveGoal::kQuickStop, false), Cia402State::kQuickStopActive);
-  EXPECT_EQ(run(Cia402State::kOperationEnabled, DriveGoal::kDisabled, false), Cia402State::kSwitchOnDisabled);
-  EXPECT_EQ(run(Cia402State::kQuickStopActive, DriveGoal::kEnabled, false), Cia402State::kOperationEnabled);
-  EXPECT_EQ(run(Cia402State::kFault, DriveGoal::kEnabled, false), Cia402State::kFault);  // no reset asked
+  EXPECT_EQ(run(Cia402State::kSwitchOnDisabled, DriveGoal::kEnabled, false),
+            Cia402State::kOperationEnabled);
+  EXPECT_EQ(run(Cia402State::kOperationEnabled, DriveGoal::kQuickStop, false),
+            Cia402State::kQuickStopActive);
+  EXPECT_EQ(run(Cia402State::kOperationEnabled, DriveGoal::kDisabled, false),
+            Cia402State::kSwitchOnDisabled);
+  EXPECT_EQ(run(Cia402State::kQuickStopActive, DriveGoal::kEnabled, false),
+            Cia402State::kOperationEnabled);
+  EXPECT_EQ(run(Cia402State::kFault, DriveGoal::kEnabled, false),
+            Cia402State::kFault);  // no reset asked
   EXPECT_EQ(run(Cia402State::kFault, DriveGoal::kDisabled, true), Cia402State::kSwitchOnDisabled);
 
-  EXPECT_EQ(next_controlword(Cia402State::kSwitchOnDisabled, DriveGoal::kEnabled, false, 0), controlword::kShutdown);
-  EXPECT_EQ(next_controlword(Cia402State::kReadyToSwitchOn, DriveGoal::kEnabled, false, 6), controlword::kSwitchOn);
-  EXPECT_EQ(next_controlword(Cia402State::kSwitchedOn, DriveGoal::kEnabled, false, 7), controlword::kEnableOperation);
-  EXPECT_EQ(next_controlword(Cia402State::kOperationEnabled, DriveGoal::kQuickStop, false, 15), controlword::kQuickStop);
+  EXPECT_EQ(next_controlword(Cia402State::kSwitchOnDisabled, DriveGoal::kEnabled, false, 0),
+            controlword::kShutdown);
+  EXPECT_EQ(next_controlword(Cia402State::kReadyToSwitchOn, DriveGoal::kEnabled, false, 6),
+            controlword::kSwitchOn);
+  EXPECT_EQ(next_controlword(Cia402State::kSwitchedOn, DriveGoal::kEnabled, false, 7),
+            controlword::kEnableOperation);
+  EXPECT_EQ(next_controlword(Cia402State::kOperationEnabled, DriveGoal::kQuickStop, false, 15),
+            controlword::kQuickStop);
   // Fault reset is an edge: 0x80 after 0x00, 0x00 after 0x80.
-  EXPECT_EQ(next_controlword(Cia402State::kFault, DriveGoal::kDisabled, true, 0x00), controlword::kFaultReset);
+  EXPECT_EQ(next_controlword(Cia402State::kFault, DriveGoal::kDisabled, true, 0x00),
+            controlword::kFaultReset);
   EXPECT_EQ(next_controlword(Cia402State::kFault, DriveGoal::kDisabled, true, 0x80), 0x00);
   // Drive side: holding bit 7 high does not reset twice; a fault not cleared stays.
   EXPECT_EQ(apply_controlword(Cia402State::kFault, 0x80, 0x80, true), Cia402State::kFault);
   EXPECT_EQ(apply_controlword(Cia402State::kFault, 0x80, 0x00, false), Cia402State::kFault);
-  EXPECT_EQ(apply_controlword(Cia402State::kOperationEnabled, 0x02, 0x0F, true), Cia402State::kQuickStopActive);
-  EXPECT_EQ(apply_controlword(Cia402State::kSwitchOnDisabled, 0x0F, 0x00, true), Cia402State::kSwitchOnDisabled);
+  EXPECT_EQ(apply_controlword(Cia402State::kOperationEnabled, 0x02, 0x0F, true),
+            Cia402State::kQuickStopActive);
+  EXPECT_EQ(apply_controlword(Cia402State::kSwitchOnDisabled, 0x0F, 0x00, true),
+            Cia402State::kSwitchOnDisabled);
 }
 
 TEST(CanFrame, ErrorFramesDecodeBusOffPassiveOverflow) {
@@ -267,15 +280,15 @@ TEST(CanLog, FormatMatchesCanUtilsAndRoundTrips) {
 
 TEST(CanLog, MalformedLinesAreRefusedWithTheirLineNumber) {
   const char* bad[] = {
-      "1700000000.000100 vcan0 080#",          // no parentheses
-      "(1700000000.0001) vcan0 080#",          // 4 decimals
-      "(1700000000.000100) vcan0 18G#01",      // not hex
-      "(1700000000.000100) vcan0 1810#01",     // 4-digit id
-      "(1700000000.000100) vcan0 181#010",     // odd digits
+      "1700000000.000100 vcan0 080#",                      // no parentheses
+      "(1700000000.0001) vcan0 080#",                      // 4 decimals
+      "(1700000000.000100) vcan0 18G#01",                  // not hex
+      "(1700000000.000100) vcan0 1810#01",                 // 4-digit id
+      "(1700000000.000100) vcan0 181#010",                 // odd digits
       "(1700000000.000100) vcan0 181#010203040506070809",  // 9 bytes
-      "(1700000000.000100) vcan0 181",         // no '#'
-      "(1700000000.000100) vcan0 181##0102",   // CAN FD
-      "(1700000000.000100)  181#01",           // missing interface
+      "(1700000000.000100) vcan0 181",                     // no '#'
+      "(1700000000.000100) vcan0 181##0102",               // CAN FD
+      "(1700000000.000100)  181#01",                       // missing interface
   };
   for (const char* line : bad) {
     try {
@@ -352,12 +365,17 @@ TEST(CellConfig, GoodFixtureAndShippedCellParse) {
 }
 
 TEST(CellConfig, BadFixturesAreRefusedWithKeyValueAndRange) {
-  struct Case { const char* file; std::vector<const char*> needles; };
+  struct Case {
+    const char* file;
+    std::vector<const char*> needles;
+  };
   const Case cases[] = {
-      {"bad_unknown_key.yaml", {"bad_unknown_key.yaml:5", "can.heartbeat_period_ms", "unknown key"}},
+      {"bad_unknown_key.yaml",
+       {"bad_unknown_key.yaml:5", "can.heartbeat_period_ms", "unknown key"}},
       {"bad_duplicate_node.yaml", {"drives[1].node_id", "duplicate node id 1"}},
       {"bad_bitrate.yaml", {"can.bitrate", "800001", "125000, 250000, 500000, 1000000"}},
-      {"bad_heartbeat_timeout.yaml", {"can.heartbeat_timeout_ms", "25", "1.5 x heartbeat_producer_ms (20)"}},
+      {"bad_heartbeat_timeout.yaml",
+       {"can.heartbeat_timeout_ms", "25", "1.5 x heartbeat_producer_ms (20)"}},
       {"bad_node_range.yaml", {"drives[0].node_id", "128", "[1, 127]"}},
       {"bad_no_drives.yaml", {"drives", "missing or empty"}},
       {"bad_sim_limits.yaml", {"drives[0].sim.max_counts", "greater than min_counts (1000)"}},
@@ -365,7 +383,8 @@ TEST(CellConfig, BadFixturesAreRefusedWithKeyValueAndRange) {
   for (const Case& c : cases) {
     const std::string msg = config_error(c.file);
     ASSERT_FALSE(msg.empty()) << c.file << " was accepted";
-    for (const char* needle : c.needles) EXPECT_NE(msg.find(needle), std::string::npos) << c.file << ": " << msg;
+    for (const char* needle : c.needles)
+      EXPECT_NE(msg.find(needle), std::string::npos) << c.file << ": " << msg;
   }
 }
 
@@ -394,13 +413,16 @@ TEST(VirtualDrive, SdoServerValidatesMappingAndAccess) {
   EXPECT_EQ(sdo(encode_sdo_download(2, 0x1017, 0, 20, 4)).abort_code, kAbortLength);  // u16 object
   EXPECT_EQ(sdo(encode_sdo_download(2, 0x6060, 0, 1, 1)).abort_code, kAbortValueRange);  // only CSP
   // Mapping of a valid PDO is refused; after invalidating, an unmappable object is refused.
-  EXPECT_EQ(sdo(encode_sdo_download(2, 0x1600, 1, kMapControlword, 4)).abort_code, 0U);  // 0x1400 invalid by default
+  EXPECT_EQ(sdo(encode_sdo_download(2, 0x1600, 1, kMapControlword, 4)).abort_code,
+            0U);  // 0x1400 invalid by default
   EXPECT_EQ(sdo(encode_sdo_download(2, 0x1600, 0, 1, 1)).kind, SdoKind::kDownloadReply);
   EXPECT_EQ(sdo(encode_sdo_download(2, 0x1400, 1, kCobRpdo1 + 2, 4)).kind, SdoKind::kDownloadReply);
   EXPECT_EQ(sdo(encode_sdo_download(2, 0x1600, 0, 0, 1)).abort_code, kAbortDeviceState);
-  EXPECT_EQ(sdo(encode_sdo_download(2, 0x1400, 1, kCobRpdo1 + 3, 4)).abort_code, kAbortValueRange);  // valid COB change
+  EXPECT_EQ(sdo(encode_sdo_download(2, 0x1400, 1, kCobRpdo1 + 3, 4)).abort_code,
+            kAbortValueRange);  // valid COB change
   EXPECT_EQ(sdo(encode_sdo_download(2, 0x1A00, 1, 0x10170010, 4)).abort_code, kAbortNotMappable);
-  EXPECT_EQ(sdo(encode_sdo_download(2, 0x1600, 2, kMapStatusword, 4)).abort_code, kAbortDeviceState);
+  EXPECT_EQ(sdo(encode_sdo_download(2, 0x1600, 2, kMapStatusword, 4)).abort_code,
+            kAbortDeviceState);
   // Stopped: no SDO answers at all.
   out.clear();
   drive.handle(encode_nmt(NmtCommand::kStop, 2), 0, out);

@@ -13,7 +13,9 @@ namespace {
 
 using namespace rhp::hal::can;
 
-std::string unique_bus(const char* tag) { return std::string(tag) + "-" + std::to_string(getpid()); }
+std::string unique_bus(const char* tag) {
+  return std::string(tag) + "-" + std::to_string(getpid());
+}
 
 bool receive_within(CanBus& bus, CanFrame& out, int timeout_ms) {
   for (int i = 0; i < timeout_ms; ++i) {
@@ -92,7 +94,8 @@ TEST(OpenBus, FallsBackToLoopbackWithALogLineOnlyWhenInterfaceIsMissing) {
   EXPECT_EQ(bus->name(), "loop:rhpnosuch0");
   EXPECT_NE(logged.find("does not exist"), std::string::npos) << logged;
   logged.clear();
-  auto forced = open_bus("loop:x" + std::to_string(getpid()), BusSelection::kAuto, [&](const std::string& l) { logged = l; });
+  auto forced = open_bus("loop:x" + std::to_string(getpid()), BusSelection::kAuto,
+                         [&](const std::string& l) { logged = l; });
   EXPECT_TRUE(forced->is_loopback());
   EXPECT_TRUE(logged.empty());  // asked for explicitly: nothing to warn about
   EXPECT_THROW((void)open_bus("rhpnosuch0", BusSelection::kRequireReal), CanError);

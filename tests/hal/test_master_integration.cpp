@@ -8,14 +8,15 @@
 //     counts on every joint and cycle; back within 100 counts of the start after 25 cycles;
 //   * fault reaction, cycles from the injection to the cycle in which the master latched the
 //     fault and sent quick stop: EMCY, bus-off, reboot <= 2; lost TPDOs (drop, delay, bus
-//     silent) <= pdo_timeout_cycles + 3 (timeout, frame in flight, jitter); lost heartbeat <= ceil(heartbeat_timeout / T) + 2.
-#include <algorithm>
+//     silent) <= pdo_timeout_cycles + 3 (timeout, frame in flight, jitter); lost heartbeat <=
+//     ceil(heartbeat_timeout / T) + 2.
 #include <gtest/gtest.h>
 #include <sched.h>
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <ctime>
@@ -61,12 +62,13 @@ class MasterWithVirtualArm : public ::testing::Test {
     control_ = tag;
     log_path_ = testing::TempDir() + "/" + tag + ".log";
     logger_ = std::make_unique<can::CanLogger>(log_path_);
-    master_ = CanopenMaster::open(config_, kVcan ? can::BusSelection::kRequireReal : can::BusSelection::kAuto,
-                                  logger_.get(), [this](const std::string& line) {
-                                    std::lock_guard<std::mutex> lock(lines_mutex_);
-                                    lines_.push_back(line);
-                                    std::fprintf(stderr, "%s\n", line.c_str());
-                                  });
+    master_ = CanopenMaster::open(
+        config_, kVcan ? can::BusSelection::kRequireReal : can::BusSelection::kAuto, logger_.get(),
+        [this](const std::string& line) {
+          std::lock_guard<std::mutex> lock(lines_mutex_);
+          lines_.push_back(line);
+          std::fprintf(stderr, "%s\n", line.c_str());
+        });
   }
 
   void TearDown() override {
@@ -76,8 +78,8 @@ class MasterWithVirtualArm : public ::testing::Test {
   }
 
   void start_arm(const std::vector<std::string>& extra = {}) {
-    std::vector<std::string> args = {RHP_BIN, "virtual-arm", "--config", kCellFile, "--iface",
-                                     config_.interface, "--control", control_};
+    std::vector<std::string> args = {RHP_BIN,   "virtual-arm",     "--config",  kCellFile,
+                                     "--iface", config_.interface, "--control", control_};
     args.insert(args.end(), extra.begin(), extra.end());
     child_ = fork();
     ASSERT_GE(child_, 0);
@@ -118,7 +120,8 @@ class MasterWithVirtualArm : public ::testing::Test {
     next_ns_ += period;
     const std::int64_t now = monotonic_ns();
     while (next_ns_ < now - period) next_ns_ += period;
-    timespec ts{static_cast<time_t>(next_ns_ / 1'000'000'000), static_cast<long>(next_ns_ % 1'000'000'000)};
+    timespec ts{static_cast<time_t>(next_ns_ / 1'000'000'000),
+                static_cast<long>(next_ns_ % 1'000'000'000)};
     clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr);
     last_result_ = master_->cycle(monotonic_ns());
   }
@@ -175,7 +178,9 @@ class MasterWithVirtualArm : public ::testing::Test {
     // Safe stop in the very cycle of the fault: quick stop to every drive still able to take it.
     for (std::size_t i = 0; i < master_->drive_count(); ++i) {
       const DriveStatus& s = master_->drive(i);
-      if (!s.supervised || s.state == Cia402State::kFault || s.state == Cia402State::kFaultReactionActive) continue;
+      if (!s.supervised || s.state == Cia402State::kFault ||
+          s.state == Cia402State::kFaultReactionActive)
+        continue;
       EXPECT_EQ(s.controlword, controlword::kQuickStop) << "drive " << i << " after " << command;
       EXPECT_EQ(s.target_counts, s.position_counts) << "hold position";
     }
@@ -190,7 +195,8 @@ class MasterWithVirtualArm : public ::testing::Test {
       ASSERT_NO_FATAL_FAILURE(configure_while_cycling());
     }
     // Let heartbeats and TPDOs become fresh again, then reset.
-    const int settle = static_cast<int>(config_.heartbeat_timeout_ms * 1000 / config_.sync_period_us) + 2;
+    const int settle =
+        static_cast<int>(config_.heartbeat_timeout_ms * 1000 / config_.sync_period_us) + 2;
     for (int i = 0; i < settle; ++i) cycle_once();
     master_->request_fault_reset();
     ASSERT_TRUE(run_until([&] { return !master_->faulted(); }, 5)) << "fault reset refused";
@@ -214,7 +220,9 @@ class MasterWithVirtualArm : public ::testing::Test {
     return false;
   }
 
-  int cycles_for_ms(int ms) const { return (ms * 1000 + config_.sync_period_us - 1) / config_.sync_period_us; }
+  int cycles_for_ms(int ms) const {
+    return (ms * 1000 + config_.sync_period_us - 1) / config_.sync_period_us;
+  }
 
   CanCellConfig config_;
   std::string control_;
@@ -306,9 +314,12 @@ TEST_F(MasterWithVirtualArm, FollowsAJointSpaceTrajectoryWithinTolerance) {
     ASSERT_FALSE(master_->faulted()) << to_string(master_->fault().cause);
     const double t = (monotonic_ns() - t0) * 1e-9;
     for (std::size_t i = 0; i < n; ++i) {
-      if (cycles > 2) max_err[i] = std::max(max_err[i], std::abs(master_->drive(i).position_counts - double(sent[i])));
+      if (cycles > 2)
+        max_err[i] =
+            std::max(max_err[i], std::abs(master_->drive(i).position_counts - double(sent[i])));
       const double phase = std::min(t, t_end);
-      sent[i] = static_cast<std::int32_t>(std::lround(start[i] + amp[i] * (1 - std::cos(2 * M_PI * f_hz * phase)) / 2));
+      sent[i] = static_cast<std::int32_t>(
+          std::lround(start[i] + amp[i] * (1 - std::cos(2 * M_PI * f_hz * phase)) / 2));
       master_->set_target(i, sent[i]);
     }
     ++cycles;
@@ -316,9 +327,11 @@ TEST_F(MasterWithVirtualArm, FollowsAJointSpaceTrajectoryWithinTolerance) {
   }
   for (int k = 0; k < 25; ++k) cycle_once();
   for (std::size_t i = 0; i < n; ++i) {
-    std::printf("[tracking] %-8s amplitude %7.0f counts: max error %6.0f counts (tolerance %6.0f), final %+d\n",
-                config_.drives[i].name.c_str(), amp[i], max_err[i], tol[i],
-                static_cast<int>(master_->drive(i).position_counts - start[i]));
+    std::printf(
+        "[tracking] %-8s amplitude %7.0f counts: max error %6.0f counts (tolerance %6.0f), final "
+        "%+d\n",
+        config_.drives[i].name.c_str(), amp[i], max_err[i], tol[i],
+        static_cast<int>(master_->drive(i).position_counts - start[i]));
     EXPECT_LE(max_err[i], tol[i]) << config_.drives[i].name;
     EXPECT_GT(max_err[i], 0.0) << "the joint must lag a little: it is simulated, not echoed";
     EXPECT_NEAR(master_->drive(i).position_counts, start[i], 100.0) << config_.drives[i].name;
@@ -336,7 +349,8 @@ TEST_F(MasterWithVirtualArm, EachInjectedFaultLeadsToSafeStopAndRecovers) {
   EXPECT_TRUE(logged("EMCY 0x2310"));
   // The faulted drive itself ends in Fault; the others hold in quick stop.
   ASSERT_TRUE(run_until([&] { return master_->drive(2).state == Cia402State::kFault; }, 50));
-  ASSERT_TRUE(run_until([&] { return master_->drive(0).state == Cia402State::kQuickStopActive; }, 10));
+  ASSERT_TRUE(
+      run_until([&] { return master_->drive(0).state == Cia402State::kQuickStopActive; }, 10));
   ASSERT_NO_FATAL_FAILURE(recover());
   EXPECT_TRUE(logged("fault reset accepted"));
 

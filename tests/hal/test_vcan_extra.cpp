@@ -24,7 +24,8 @@ TEST(VcanCanplayer, AcceptsOurLogAndReplaysIt) {
     CanLogger logger(log);
     LoggedBus bus(open_bus("vcan0", BusSelection::kRequireReal), logger);
     for (int i = 0; i < 50; ++i) {
-      ASSERT_EQ(bus.send(make_frame(0x181 + (i % 5), {static_cast<std::uint8_t>(i), 0x27, 0x06})), SendStatus::kOk);
+      ASSERT_EQ(bus.send(make_frame(0x181 + (i % 5), {static_cast<std::uint8_t>(i), 0x27, 0x06})),
+                SendStatus::kOk);
       ASSERT_EQ(bus.send(make_frame(0x080, {})), SendStatus::kOk);
       frames += 2;
     }

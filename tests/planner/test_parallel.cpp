@@ -81,7 +81,8 @@ TEST_P(Determinism, SameResultForOneTwoThreeThreadsAndEveryBatchMode) {
   const Outcomes reference = run(sim, GetParam(), 1, BatchMode::kPerWorker, task, snapshot, 2);
   EXPECT_EQ(reference.rollouts.size(), 12u);
   for (int threads : {2, 3}) {
-    expect_identical(reference, run(sim, GetParam(), threads, BatchMode::kPerWorker, task, snapshot, 2),
+    expect_identical(reference,
+                     run(sim, GetParam(), threads, BatchMode::kPerWorker, task, snapshot, 2),
                      std::to_string(threads) + " threads, per-worker");
   }
   expect_identical(reference, run(sim, GetParam(), 2, BatchMode::kGathered, task, snapshot, 2),

@@ -57,7 +57,8 @@ TEST(PlannerThread, PublishesTheSameResultAsADirectSearch) {
   Planner direct(std::make_unique<heuristic::ScriptedHeuristic>(sim), sim, PlannerOptions{});
   const auto space = make_action_space(ActionSpaceKind::kContinuous, sim.actions);
   SearchRoot root{&req.task, &req.snapshot, 0, req.seed};
-  const SearchResult& expected = direct.search(root, *space, TerminationCondition::rollout_limit(8));
+  const SearchResult& expected =
+      direct.search(root, *space, TerminationCondition::rollout_limit(8));
   EXPECT_EQ(r->action, expected.action);
   EXPECT_EQ(r->score, expected.score);
   for (std::size_t i = 0; i < r->rollouts.size(); ++i) {
@@ -98,8 +99,8 @@ TEST(PlannerThread, DropsAStaleRequestWhenANewerOneArrives) {
 TEST(PlannerThread, UnreadRequestIsOverwritten) {
   SimConfig sim;
   auto gate = std::make_shared<GatedHeuristic::Gate>();
-  PlannerThread thread(std::make_unique<GatedHeuristic>(sim, gate), sim,
-                       ActionSpaceKind::kDiscrete, PlannerOptions{});
+  PlannerThread thread(std::make_unique<GatedHeuristic>(sim, gate), sim, ActionSpaceKind::kDiscrete,
+                       PlannerOptions{});
   const Task task = generated_task(sim, 33);
   thread.submit(make_request(sim, task, 1));
   gate->wait_entered();

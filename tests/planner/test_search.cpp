@@ -86,9 +86,9 @@ TEST_F(SearchTest, TimeoutEndsRolloutWithoutBootstrap) {
   // Two actions before the episode's action limit: R = c + g c, no value term.
   Planner planner(std::make_unique<FixedHeuristic>(kStay, 0.9), sim_, options(1, 4));
   const Task task = generated_task(sim_, 3);
-  const SearchResult& r = search_from_start(planner, task, *space_,
-                                            TerminationCondition::rollout_limit(1), 7,
-                                            sim_.reward.max_actions - 2);
+  const SearchResult& r =
+      search_from_start(planner, task, *space_, TerminationCondition::rollout_limit(1), 7,
+                        sim_.reward.max_actions - 2);
   ASSERT_EQ(r.rollouts_completed, 1);
   EXPECT_EQ(r.rollouts[0].outcome, Outcome::kTimeout);
   EXPECT_EQ(r.rollouts[0].actions.size(), 2u);
@@ -106,7 +106,8 @@ TEST_F(SearchTest, ReturnsFirstActionOfBestRollout) {
   ASSERT_EQ(r.rollouts_completed, 8);
   int best = 0;
   for (int i = 1; i < 8; ++i)
-    if (r.rollouts[static_cast<std::size_t>(i)].score > r.rollouts[static_cast<std::size_t>(best)].score)
+    if (r.rollouts[static_cast<std::size_t>(i)].score >
+        r.rollouts[static_cast<std::size_t>(best)].score)
       best = i;
   EXPECT_EQ(r.best_index, r.rollouts[static_cast<std::size_t>(best)].index);
   EXPECT_EQ(r.action, r.rollouts[static_cast<std::size_t>(best)].actions.front());
@@ -240,8 +241,8 @@ TEST_F(SearchTest, DeadlineStopsAnUnboundedSearch) {
   const double overshoot_ms = 250.0;
 #endif
   const auto start = std::chrono::steady_clock::now();
-  const SearchResult& r = search_from_start(planner, task, *space_,
-                                            TerminationCondition::budget_ms(budget_ms));
+  const SearchResult& r =
+      search_from_start(planner, task, *space_, TerminationCondition::budget_ms(budget_ms));
   const double elapsed =
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
   EXPECT_EQ(r.stop, StopReason::kDeadline);
@@ -256,8 +257,7 @@ TEST_F(SearchTest, RolloutCutShortIsBootstrappedAtItsLastEvaluatedState) {
   Planner planner(std::make_unique<FixedHeuristic>(kStay, v), sim_, options(2, 4));
   const Task task = generated_task(sim_, 14);
   std::atomic<int> checks{0};
-  const TerminationCondition stop =
-      TerminationCondition::predicate([&] { return ++checks >= 6; });
+  const TerminationCondition stop = TerminationCondition::predicate([&] { return ++checks >= 6; });
   const SearchResult& r = search_from_start(planner, task, *space_, stop);
   EXPECT_EQ(r.stop, StopReason::kPredicate);
   EXPECT_EQ(r.rollouts_completed, 0);

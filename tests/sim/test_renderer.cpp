@@ -63,9 +63,9 @@ TEST(Renderer, AbstractImageUsesOnlyPaletteColours) {
   s.objects[0].yaw = 0.7;  // rotated edges must not blend colours
   s.gripper.yaw = 0.3;
   const cv::Mat image = renderer.render_abstract(s);
-  const std::vector<cv::Vec3b> palette = {
-      AbstractPalette::outside(), AbstractPalette::table(),  AbstractPalette::region(),
-      AbstractPalette::clutter(), AbstractPalette::target(), AbstractPalette::gripper()};
+  const std::vector<cv::Vec3b> palette = {AbstractPalette::outside(), AbstractPalette::table(),
+                                          AbstractPalette::region(),  AbstractPalette::clutter(),
+                                          AbstractPalette::target(),  AbstractPalette::gripper()};
   for (int r = 0; r < image.rows; ++r)
     for (int c = 0; c < image.cols; ++c)
       ASSERT_NE(std::find(palette.begin(), palette.end(), image.at<cv::Vec3b>(r, c)), palette.end())

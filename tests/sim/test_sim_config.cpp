@@ -6,7 +6,9 @@
 namespace rhp::sim {
 namespace {
 
-std::string data(const std::string& name) { return std::string(RHP_TEST_DATA_DIR) + "/" + name; }
+std::string data(const std::string& name) {
+  return std::string(RHP_TEST_DATA_DIR) + "/" + name;
+}
 
 std::string load_error(const std::string& path) {
   try {

@@ -26,8 +26,9 @@ AgentFactory make_agent_factory(const AgentChoice& choice, const sim::SimConfig&
   if (choice.planner == "rhp") {
     if (choice.rollouts < 1 || choice.horizon < 1 || choice.planner_threads < 1 ||
         !(choice.budget_ms >= 0.0))
-      throw std::invalid_argument("--planner rhp: rollouts, horizon and planner threads must be "
-                                  ">= 1 and the budget >= 0 ms");
+      throw std::invalid_argument(
+          "--planner rhp: rollouts, horizon and planner threads must be "
+          ">= 1 and the budget >= 0 ms");
     sim::PlannerOptions options;
     options.rollouts = choice.rollouts;
     options.horizon = choice.horizon;

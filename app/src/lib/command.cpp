@@ -16,8 +16,14 @@ bool register_command(CommandSpec spec) {
   return true;
 }
 
-const std::vector<CommandSpec>& registered_commands() { return registry(); }
-void set_exit_code(int code) { g_exit_code.store(code); }
-int exit_code() { return g_exit_code.load(); }
+const std::vector<CommandSpec>& registered_commands() {
+  return registry();
+}
+void set_exit_code(int code) {
+  g_exit_code.store(code);
+}
+int exit_code() {
+  return g_exit_code.load();
+}
 
 }  // namespace rhp::app

@@ -64,10 +64,11 @@ EpisodeRecord run_episode(const sim::Task& task, const sim::SimConfig& sim,
   EpisodeRecord record;
   record.task = task;
   record.objects = static_cast<int>(task.objects.size());
-  const std::uint64_t episode_seed = sim::Rng::derive(seed, static_cast<std::uint64_t>(task.index)).next_u64();
+  const std::uint64_t episode_seed =
+      sim::Rng::derive(seed, static_cast<std::uint64_t>(task.index)).next_u64();
   while (!episode.done()) {
-    const sim::Decision decision =
-        agent.decide(episode.world(), episode.action_space(), episode_seed, episode.actions_taken());
+    const sim::Decision decision = agent.decide(episode.world(), episode.action_space(),
+                                                episode_seed, episode.actions_taken());
     record.decision_ms.push_back(decision.decision_ms);
     const sim::StepResult step = episode.step(decision.action);
     if (video) {
@@ -121,7 +122,8 @@ EvalSummary summarise(std::vector<EpisodeRecord> episodes) {
     for (double e : efficiencies) sum += e;
     s.action_efficiency_mean = sum / efficiencies.size();
     double var = 0.0;
-    for (double e : efficiencies) var += (e - s.action_efficiency_mean) * (e - s.action_efficiency_mean);
+    for (double e : efficiencies)
+      var += (e - s.action_efficiency_mean) * (e - s.action_efficiency_mean);
     s.action_efficiency_std = std::sqrt(var / efficiencies.size());
   }
   s.decision_ms_p50 = percentile(decisions, 50.0);
@@ -156,9 +158,10 @@ EvalSummary run_evaluation(const EvalOptions& original, const AgentFactory& make
   if (options.tasks < 1) throw std::invalid_argument("--tasks must be >= 1");
   sim::validate(options.sim);
   const sim::TaskGenerator generator(options.sim.task, options.sim.world);
-  const int threads = std::max(1, std::min(options.tasks, options.threads > 0
-                                                             ? options.threads
-                                                             : static_cast<int>(std::thread::hardware_concurrency())));
+  const int threads = std::max(
+      1, std::min(options.tasks, options.threads > 0
+                                     ? options.threads
+                                     : static_cast<int>(std::thread::hardware_concurrency())));
   std::vector<EpisodeRecord> records(static_cast<std::size_t>(options.tasks));
   std::atomic<int> next{0};
   std::atomic<int> done{0};

@@ -32,9 +32,10 @@ std::unique_ptr<CanBus> open_bus(const std::string& iface, BusSelection selectio
   }
   if (wants_loop) return std::make_unique<LoopbackBus>(iface.substr(kLoopPrefix.size()));
   if (interface_exists(iface)) return std::make_unique<SocketCanBus>(iface);
-  const std::string line = "rhp.can: interface '" + iface +
-                           "' does not exist on this host; using the in-host loopback bus 'loop:" +
-                           iface + "' (frames between local processes only, no real CAN)";
+  const std::string line =
+      "rhp.can: interface '" + iface +
+      "' does not exist on this host; using the in-host loopback bus 'loop:" + iface +
+      "' (frames between local processes only, no real CAN)";
   if (log) {
     log(line);
   } else {

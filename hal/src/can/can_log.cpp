@@ -78,7 +78,8 @@ std::string format_log_line(const CanFrame& frame, std::string_view iface) {
   return std::string(buf, n);
 }
 
-CanLogEntry parse_log_line(std::string_view line, std::size_t line_number, const std::string& source) {
+CanLogEntry parse_log_line(std::string_view line, std::size_t line_number,
+                           const std::string& source) {
   auto fail = [&](const std::string& why) -> CanLogError {
     return CanLogError(source, line_number, why + " in '" + std::string(line.substr(0, 80)) + "'");
   };
@@ -144,7 +145,8 @@ CanLogEntry parse_log_line(std::string_view line, std::size_t line_number, const
     entry.frame.rtr = true;
     ++p;
     if (p < line.size()) {
-      if (line[p] < '0' || line[p] > '8' || p + 1 != line.size()) throw fail("bad remote frame length");
+      if (line[p] < '0' || line[p] > '8' || p + 1 != line.size())
+        throw fail("bad remote frame length");
       entry.frame.len = static_cast<std::uint8_t>(line[p] - '0');
       ++p;
     }

@@ -49,10 +49,12 @@ LoopbackBus::LoopbackBus(const std::string& bus_name) : name_("loop:" + bus_name
   if (bus_name.empty()) throw CanError("loopback CAN bus needs a name (loop:<name>)");
   for (int slot = 0; slot < kMaxParticipants && slot_ < 0; ++slot) {
     const int fd = socket(AF_UNIX, SOCK_SEQPACKET | SOCK_NONBLOCK | SOCK_CLOEXEC, 0);
-    if (fd < 0) throw CanError("loopback CAN bus '" + bus_name + "': socket: " + std::strerror(errno));
+    if (fd < 0)
+      throw CanError("loopback CAN bus '" + bus_name + "': socket: " + std::strerror(errno));
     sockaddr_un addr{};
     const socklen_t len = make_address(bus_name, slot, addr);
-    if (bind(fd, reinterpret_cast<sockaddr*>(&addr), len) == 0 && listen(fd, kMaxParticipants) == 0) {
+    if (bind(fd, reinterpret_cast<sockaddr*>(&addr), len) == 0 &&
+        listen(fd, kMaxParticipants) == 0) {
       listen_fd_ = fd;
       slot_ = slot;
     } else {
@@ -118,8 +120,9 @@ SendStatus LoopbackBus::send(const CanFrame& frame) noexcept {
   WireFrame wire{};
   wire.id = frame.id;
   wire.len = frame.len > 8 ? 8 : frame.len;
-  wire.flags = static_cast<std::uint8_t>((frame.extended ? kFlagExtended : 0) |
-                                         (frame.rtr ? kFlagRtr : 0) | (frame.error ? kFlagError : 0));
+  wire.flags =
+      static_cast<std::uint8_t>((frame.extended ? kFlagExtended : 0) | (frame.rtr ? kFlagRtr : 0) |
+                                (frame.error ? kFlagError : 0));
   std::memcpy(wire.data, frame.data.data(), 8);
   for (std::size_t i = 0; i < conns_.size(); ++i) {
     if (conns_[i] < 0) continue;

@@ -17,7 +17,9 @@
 namespace rhp::hal::can {
 namespace {
 
-std::string errno_text(int err) { return std::string(std::strerror(err)) + " (errno " + std::to_string(err) + ")"; }
+std::string errno_text(int err) {
+  return std::string(std::strerror(err)) + " (errno " + std::to_string(err) + ")";
+}
 
 std::int64_t realtime_ns() {
   timespec ts{};
@@ -65,8 +67,9 @@ void SocketCanBus::set_filters(const std::vector<CanFilter>& filters) {
   for (const CanFilter& f : filters) {
     // Match standard frames only unless the filter id is beyond 11 bits; RTR frames never.
     const bool eff = f.id > CAN_SFF_MASK || f.mask > CAN_SFF_MASK;
-    raw.push_back(can_filter{(f.id & (eff ? CAN_EFF_MASK : CAN_SFF_MASK)) | (eff ? CAN_EFF_FLAG : 0U),
-                             (f.mask & (eff ? CAN_EFF_MASK : CAN_SFF_MASK)) | CAN_EFF_FLAG | CAN_RTR_FLAG});
+    raw.push_back(
+        can_filter{(f.id & (eff ? CAN_EFF_MASK : CAN_SFF_MASK)) | (eff ? CAN_EFF_FLAG : 0U),
+                   (f.mask & (eff ? CAN_EFF_MASK : CAN_SFF_MASK)) | CAN_EFF_FLAG | CAN_RTR_FLAG});
   }
   const void* data = raw.empty() ? nullptr : raw.data();
   if (raw.empty()) {
@@ -84,7 +87,8 @@ void SocketCanBus::set_filters(const std::vector<CanFilter>& filters) {
 
 SendStatus SocketCanBus::send(const CanFrame& frame) noexcept {
   can_frame raw{};
-  raw.can_id = frame.extended ? ((frame.id & CAN_EFF_MASK) | CAN_EFF_FLAG) : (frame.id & CAN_SFF_MASK);
+  raw.can_id =
+      frame.extended ? ((frame.id & CAN_EFF_MASK) | CAN_EFF_FLAG) : (frame.id & CAN_SFF_MASK);
   if (frame.rtr) raw.can_id |= CAN_RTR_FLAG;
   if (frame.error) raw.can_id = (frame.id & CAN_ERR_MASK) | CAN_ERR_FLAG;
   raw.can_dlc = frame.len > 8 ? 8 : frame.len;

@@ -26,8 +26,10 @@ DriveSimConfig read_sim(const config::Reader& r) {
   s.max_velocity_cps = r.number("max_velocity_cps", s.max_velocity_cps, 1.0, 1e9);
   s.max_accel_cps2 = r.number("max_accel_cps2", s.max_accel_cps2, 1.0, 1e11);
   s.lag_s = r.number("lag_s", s.lag_s, 0.0, 1.0);
-  s.following_error_counts = r.integer("following_error_counts", s.following_error_counts, 1, kRange);
-  s.initial_counts = r.integer("initial_counts", (s.min_counts / 2) + (s.max_counts / 2), s.min_counts, s.max_counts);
+  s.following_error_counts =
+      r.integer("following_error_counts", s.following_error_counts, 1, kRange);
+  s.initial_counts = r.integer("initial_counts", (s.min_counts / 2) + (s.max_counts / 2),
+                               s.min_counts, s.max_counts);
   return s;
 }
 
@@ -47,20 +49,23 @@ CanCellConfig read_can_config(const config::Reader& root) {
                                    " is not one of 125000, 250000, 500000, 1000000");
   c.bitrate = bitrate;
   c.sync_period_us = can.required_integer("sync_period_us", 1000, 100'000);
-  c.heartbeat_producer_ms = can.integer("heartbeat_producer_ms", c.heartbeat_producer_ms, 1, 10'000);
-  c.heartbeat_timeout_ms = can.integer("heartbeat_timeout_ms", 3 * c.heartbeat_producer_ms, 1, 30'000);
+  c.heartbeat_producer_ms =
+      can.integer("heartbeat_producer_ms", c.heartbeat_producer_ms, 1, 10'000);
+  c.heartbeat_timeout_ms =
+      can.integer("heartbeat_timeout_ms", 3 * c.heartbeat_producer_ms, 1, 30'000);
   if (2 * c.heartbeat_timeout_ms < 3 * c.heartbeat_producer_ms)
-    throw can.error("heartbeat_timeout_ms",
-                    "value " + std::to_string(c.heartbeat_timeout_ms) +
-                        " must be at least 1.5 x heartbeat_producer_ms (" +
-                        std::to_string(c.heartbeat_producer_ms) + "), or one late heartbeat faults the arm");
+    throw can.error("heartbeat_timeout_ms", "value " + std::to_string(c.heartbeat_timeout_ms) +
+                                                " must be at least 1.5 x heartbeat_producer_ms (" +
+                                                std::to_string(c.heartbeat_producer_ms) +
+                                                "), or one late heartbeat faults the arm");
   c.pdo_timeout_cycles = can.integer("pdo_timeout_cycles", c.pdo_timeout_cycles, 2, 1000);
   c.sdo_timeout_ms = can.integer("sdo_timeout_ms", c.sdo_timeout_ms, 5, 10'000);
   c.boot_timeout_ms = can.integer("boot_timeout_ms", c.boot_timeout_ms, 10, 60'000);
 
   const std::vector<config::Reader> drives = root.sequence("drives");
   if (drives.empty()) throw root.error("drives", "required list of drives is missing or empty");
-  if (drives.size() > 16) throw root.error("drives", "at most 16 drives, found " + std::to_string(drives.size()));
+  if (drives.size() > 16)
+    throw root.error("drives", "at most 16 drives, found " + std::to_string(drives.size()));
   std::set<int> ids;
   std::set<std::string> names;
   for (const config::Reader& d : drives) {
@@ -68,7 +73,8 @@ CanCellConfig read_can_config(const config::Reader& root) {
     DriveConfig drive;
     drive.name = d.text("name", "");
     if (drive.name.empty()) throw d.error("name", "required drive name is missing");
-    if (!names.insert(drive.name).second) throw d.error("name", "duplicate drive name '" + drive.name + "'");
+    if (!names.insert(drive.name).second)
+      throw d.error("name", "duplicate drive name '" + drive.name + "'");
     const int id = d.required_integer("node_id", 1, 127);
     if (!ids.insert(id).second) throw d.error("node_id", "duplicate node id " + std::to_string(id));
     drive.node_id = static_cast<std::uint8_t>(id);

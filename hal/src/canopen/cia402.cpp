@@ -4,33 +4,52 @@ namespace rhp::hal::canopen {
 
 const char* to_string(Cia402State state) {
   switch (state) {
-    case Cia402State::kNotReadyToSwitchOn: return "not ready to switch on";
-    case Cia402State::kSwitchOnDisabled: return "switch on disabled";
-    case Cia402State::kReadyToSwitchOn: return "ready to switch on";
-    case Cia402State::kSwitchedOn: return "switched on";
-    case Cia402State::kOperationEnabled: return "operation enabled";
-    case Cia402State::kQuickStopActive: return "quick stop active";
-    case Cia402State::kFaultReactionActive: return "fault reaction active";
-    case Cia402State::kFault: return "fault";
-    case Cia402State::kUnknown: break;
+    case Cia402State::kNotReadyToSwitchOn:
+      return "not ready to switch on";
+    case Cia402State::kSwitchOnDisabled:
+      return "switch on disabled";
+    case Cia402State::kReadyToSwitchOn:
+      return "ready to switch on";
+    case Cia402State::kSwitchedOn:
+      return "switched on";
+    case Cia402State::kOperationEnabled:
+      return "operation enabled";
+    case Cia402State::kQuickStopActive:
+      return "quick stop active";
+    case Cia402State::kFaultReactionActive:
+      return "fault reaction active";
+    case Cia402State::kFault:
+      return "fault";
+    case Cia402State::kUnknown:
+      break;
   }
   return "unknown";
 }
 
 Cia402State decode_statusword(std::uint16_t sw) {
   switch (sw & 0x4F) {
-    case 0x00: return Cia402State::kNotReadyToSwitchOn;
-    case 0x40: return Cia402State::kSwitchOnDisabled;
-    case 0x0F: return Cia402State::kFaultReactionActive;
-    case 0x08: return Cia402State::kFault;
-    default: break;
+    case 0x00:
+      return Cia402State::kNotReadyToSwitchOn;
+    case 0x40:
+      return Cia402State::kSwitchOnDisabled;
+    case 0x0F:
+      return Cia402State::kFaultReactionActive;
+    case 0x08:
+      return Cia402State::kFault;
+    default:
+      break;
   }
   switch (sw & 0x6F) {
-    case 0x21: return Cia402State::kReadyToSwitchOn;
-    case 0x23: return Cia402State::kSwitchedOn;
-    case 0x27: return Cia402State::kOperationEnabled;
-    case 0x07: return Cia402State::kQuickStopActive;
-    default: break;
+    case 0x21:
+      return Cia402State::kReadyToSwitchOn;
+    case 0x23:
+      return Cia402State::kSwitchedOn;
+    case 0x27:
+      return Cia402State::kOperationEnabled;
+    case 0x07:
+      return Cia402State::kQuickStopActive;
+    default:
+      break;
   }
   return Cia402State::kUnknown;
 }
@@ -38,15 +57,32 @@ Cia402State decode_statusword(std::uint16_t sw) {
 std::uint16_t encode_statusword(Cia402State state, bool limit_active) {
   std::uint16_t sw = 0;
   switch (state) {
-    case Cia402State::kNotReadyToSwitchOn: sw = 0x0000; break;
-    case Cia402State::kSwitchOnDisabled: sw = 0x0040; break;
-    case Cia402State::kReadyToSwitchOn: sw = 0x0021; break;
-    case Cia402State::kSwitchedOn: sw = 0x0023; break;
-    case Cia402State::kOperationEnabled: sw = 0x0027; break;
-    case Cia402State::kQuickStopActive: sw = 0x0007; break;
-    case Cia402State::kFaultReactionActive: sw = 0x000F; break;
-    case Cia402State::kFault: sw = 0x0008; break;
-    case Cia402State::kUnknown: return 0x00FF;
+    case Cia402State::kNotReadyToSwitchOn:
+      sw = 0x0000;
+      break;
+    case Cia402State::kSwitchOnDisabled:
+      sw = 0x0040;
+      break;
+    case Cia402State::kReadyToSwitchOn:
+      sw = 0x0021;
+      break;
+    case Cia402State::kSwitchedOn:
+      sw = 0x0023;
+      break;
+    case Cia402State::kOperationEnabled:
+      sw = 0x0027;
+      break;
+    case Cia402State::kQuickStopActive:
+      sw = 0x0007;
+      break;
+    case Cia402State::kFaultReactionActive:
+      sw = 0x000F;
+      break;
+    case Cia402State::kFault:
+      sw = 0x0008;
+      break;
+    case Cia402State::kUnknown:
+      return 0x00FF;
   }
   if (state != Cia402State::kNotReadyToSwitchOn) sw |= 0x0210;  // voltage enabled, remote
   if (limit_active) sw |= 0x0800;
@@ -68,17 +104,24 @@ std::uint16_t next_controlword(Cia402State state, DriveGoal goal, bool fault_res
       return kQuickStop;
     case DriveGoal::kDisabled:
       switch (state) {
-        case Cia402State::kOperationEnabled: return kSwitchOn;  // disable operation first
-        case Cia402State::kSwitchedOn: return kShutdown;
-        default: return kDisableVoltage;
+        case Cia402State::kOperationEnabled:
+          return kSwitchOn;  // disable operation first
+        case Cia402State::kSwitchedOn:
+          return kShutdown;
+        default:
+          return kDisableVoltage;
       }
     case DriveGoal::kEnabled:
       switch (state) {
-        case Cia402State::kSwitchOnDisabled: return kShutdown;
-        case Cia402State::kReadyToSwitchOn: return kSwitchOn;
+        case Cia402State::kSwitchOnDisabled:
+          return kShutdown;
+        case Cia402State::kReadyToSwitchOn:
+          return kSwitchOn;
         case Cia402State::kSwitchedOn:
-        case Cia402State::kOperationEnabled: return kEnableOperation;
-        default: return kDisableVoltage;  // quick stop active: back through switch on disabled
+        case Cia402State::kOperationEnabled:
+          return kEnableOperation;
+        default:
+          return kDisableVoltage;  // quick stop active: back through switch on disabled
       }
   }
   return kDisableVoltage;
@@ -88,8 +131,9 @@ Cia402State apply_controlword(Cia402State state, std::uint16_t cw, std::uint16_t
                               bool fault_cleared) {
   const bool reset_edge = (cw & 0x80) != 0 && (previous_cw & 0x80) == 0;
   if (state == Cia402State::kFault || state == Cia402State::kFaultReactionActive) {
-    return (state == Cia402State::kFault && reset_edge && fault_cleared) ? Cia402State::kSwitchOnDisabled
-                                                                         : state;
+    return (state == Cia402State::kFault && reset_edge && fault_cleared)
+               ? Cia402State::kSwitchOnDisabled
+               : state;
   }
   if ((cw & 0x80) != 0) return state;  // fault reset bit outside fault: no transition
   const bool shutdown = (cw & 0x87) == 0x06;

@@ -10,7 +10,9 @@ CanFrame frame_of(std::uint32_t id, std::uint8_t len) {
   return f;
 }
 
-bool valid_node(std::uint8_t node) { return node >= 1 && node <= 127; }
+bool valid_node(std::uint8_t node) {
+  return node >= 1 && node <= 127;
+}
 
 CanFrame sdo_frame(std::uint32_t cob, std::uint8_t cmd, std::uint16_t index, std::uint8_t sub,
                    std::uint32_t value) {
@@ -30,11 +32,16 @@ std::uint32_t mask_bytes(std::uint32_t value, std::uint8_t size) {
 
 const char* to_string(NmtState state) {
   switch (state) {
-    case NmtState::kBootUp: return "boot-up";
-    case NmtState::kStopped: return "stopped";
-    case NmtState::kOperational: return "operational";
-    case NmtState::kPreOperational: return "pre-operational";
-    case NmtState::kUnknown: break;
+    case NmtState::kBootUp:
+      return "boot-up";
+    case NmtState::kStopped:
+      return "stopped";
+    case NmtState::kOperational:
+      return "operational";
+    case NmtState::kPreOperational:
+      return "pre-operational";
+    case NmtState::kUnknown:
+      break;
   }
   return "unknown";
 }
@@ -47,9 +54,14 @@ CanFrame encode_nmt(NmtCommand command, std::uint8_t node) {
 }
 
 std::optional<NmtRequest> decode_nmt(const CanFrame& frame) {
-  if (frame.error || frame.rtr || frame.extended || frame.id != kCobNmt || frame.len != 2) return std::nullopt;
+  if (frame.error || frame.rtr || frame.extended || frame.id != kCobNmt || frame.len != 2)
+    return std::nullopt;
   switch (frame.data[0]) {
-    case 0x01: case 0x02: case 0x80: case 0x81: case 0x82:
+    case 0x01:
+    case 0x02:
+    case 0x80:
+    case 0x81:
+    case 0x82:
       if (frame.data[1] > 127) return std::nullopt;
       return NmtRequest{static_cast<NmtCommand>(frame.data[0]), frame.data[1]};
     default:
@@ -57,7 +69,9 @@ std::optional<NmtRequest> decode_nmt(const CanFrame& frame) {
   }
 }
 
-CanFrame encode_sync() { return frame_of(kCobSync, 0); }
+CanFrame encode_sync() {
+  return frame_of(kCobSync, 0);
+}
 bool is_sync(const CanFrame& frame) {
   return !frame.error && !frame.rtr && !frame.extended && frame.id == kCobSync;
 }
@@ -74,7 +88,10 @@ std::optional<Heartbeat> decode_heartbeat(const CanFrame& frame) {
     return std::nullopt;
   const std::uint8_t s = frame.data[0] & 0x7F;  // bit 7 is the toggle bit of node guarding
   switch (s) {
-    case 0x00: case 0x04: case 0x05: case 0x7F:
+    case 0x00:
+    case 0x04:
+    case 0x05:
+    case 0x7F:
       return Heartbeat{node_of(frame.id), static_cast<NmtState>(s)};
     default:
       return std::nullopt;
@@ -109,18 +126,30 @@ const char* emcy_text(std::uint16_t code) {
   if (code == 0x8120) return "CAN error passive";
   if (code == 0x8140) return "recovered from bus-off";
   switch (code & 0xF000) {
-    case 0x1000: return "generic error";
-    case 0x2000: return "current";
-    case 0x3000: return "voltage";
-    case 0x4000: return "temperature";
-    case 0x5000: return "device hardware";
-    case 0x6000: return "device software";
-    case 0x7000: return "additional modules";
-    case 0x8000: return "monitoring";
-    case 0x9000: return "external error";
-    case 0xF000: return "additional functions";
-    case 0xFF00: return "device specific";
-    default: return "unknown error class";
+    case 0x1000:
+      return "generic error";
+    case 0x2000:
+      return "current";
+    case 0x3000:
+      return "voltage";
+    case 0x4000:
+      return "temperature";
+    case 0x5000:
+      return "device hardware";
+    case 0x6000:
+      return "device software";
+    case 0x7000:
+      return "additional modules";
+    case 0x8000:
+      return "monitoring";
+    case 0x9000:
+      return "external error";
+    case 0xF000:
+      return "additional functions";
+    case 0xFF00:
+      return "device specific";
+    default:
+      return "unknown error class";
   }
 }
 
@@ -166,7 +195,8 @@ std::optional<SdoMessage> decode_sdo(const CanFrame& frame) {
   const std::uint8_t ccs = frame.data[0] >> 5;
   const bool expedited = (frame.data[0] & 0x02) != 0;
   const bool size_indicated = (frame.data[0] & 0x01) != 0;
-  const auto size = static_cast<std::uint8_t>(size_indicated ? 4 - ((frame.data[0] >> 2) & 0x03) : 0);
+  const auto size =
+      static_cast<std::uint8_t>(size_indicated ? 4 - ((frame.data[0] >> 2) & 0x03) : 0);
   if (frame.data[0] == 0x80) {
     m.kind = SdoKind::kAbort;
     m.abort_code = raw;
@@ -190,31 +220,56 @@ std::optional<SdoMessage> decode_sdo(const CanFrame& frame) {
 
 const char* sdo_abort_text(std::uint32_t code) {
   switch (code) {
-    case 0x05030000: return "toggle bit not alternated";
-    case 0x05040000: return "SDO protocol timed out";
-    case 0x05040001: return "client/server command specifier not valid or unknown";
-    case 0x05040002: return "invalid block size";
-    case 0x05040005: return "out of memory";
-    case 0x06010000: return "unsupported access to an object";
-    case 0x06010001: return "attempt to read a write only object";
-    case 0x06010002: return "attempt to write a read only object";
-    case 0x06020000: return "object does not exist in the object dictionary";
-    case 0x06040041: return "object cannot be mapped to the PDO";
-    case 0x06040042: return "number and length of mapped objects exceed the PDO length";
-    case 0x06040043: return "general parameter incompatibility";
-    case 0x06060000: return "access failed due to a hardware error";
-    case 0x06070010: return "data type does not match, length of service parameter does not match";
-    case 0x06070012: return "data type does not match, length of service parameter too high";
-    case 0x06070013: return "data type does not match, length of service parameter too low";
-    case 0x06090011: return "sub-index does not exist";
-    case 0x06090030: return "invalid value for parameter";
-    case 0x06090031: return "value of parameter written too high";
-    case 0x06090032: return "value of parameter written too low";
-    case 0x08000000: return "general error";
-    case 0x08000020: return "data cannot be transferred or stored to the application";
-    case 0x08000021: return "data cannot be transferred because of local control";
-    case 0x08000022: return "data cannot be transferred because of the present device state";
-    default: return "unknown abort code";
+    case 0x05030000:
+      return "toggle bit not alternated";
+    case 0x05040000:
+      return "SDO protocol timed out";
+    case 0x05040001:
+      return "client/server command specifier not valid or unknown";
+    case 0x05040002:
+      return "invalid block size";
+    case 0x05040005:
+      return "out of memory";
+    case 0x06010000:
+      return "unsupported access to an object";
+    case 0x06010001:
+      return "attempt to read a write only object";
+    case 0x06010002:
+      return "attempt to write a read only object";
+    case 0x06020000:
+      return "object does not exist in the object dictionary";
+    case 0x06040041:
+      return "object cannot be mapped to the PDO";
+    case 0x06040042:
+      return "number and length of mapped objects exceed the PDO length";
+    case 0x06040043:
+      return "general parameter incompatibility";
+    case 0x06060000:
+      return "access failed due to a hardware error";
+    case 0x06070010:
+      return "data type does not match, length of service parameter does not match";
+    case 0x06070012:
+      return "data type does not match, length of service parameter too high";
+    case 0x06070013:
+      return "data type does not match, length of service parameter too low";
+    case 0x06090011:
+      return "sub-index does not exist";
+    case 0x06090030:
+      return "invalid value for parameter";
+    case 0x06090031:
+      return "value of parameter written too high";
+    case 0x06090032:
+      return "value of parameter written too low";
+    case 0x08000000:
+      return "general error";
+    case 0x08000020:
+      return "data cannot be transferred or stored to the application";
+    case 0x08000021:
+      return "data cannot be transferred because of local control";
+    case 0x08000022:
+      return "data cannot be transferred because of the present device state";
+    default:
+      return "unknown abort code";
   }
 }
 
@@ -226,7 +281,8 @@ CanFrame encode_rpdo1(std::uint8_t node, const RpdoCommand& cmd) {
 }
 
 std::optional<RpdoCommand> decode_rpdo1(const CanFrame& frame) {
-  if (frame.error || frame.rtr || function_of(frame.id) != kCobRpdo1 || frame.len < 6) return std::nullopt;
+  if (frame.error || frame.rtr || function_of(frame.id) != kCobRpdo1 || frame.len < 6)
+    return std::nullopt;
   return RpdoCommand{get_u16(&frame.data[0]), static_cast<std::int32_t>(get_u32(&frame.data[2]))};
 }
 
@@ -238,7 +294,8 @@ CanFrame encode_tpdo1(std::uint8_t node, const TpdoFeedback& fb) {
 }
 
 std::optional<TpdoFeedback> decode_tpdo1(const CanFrame& frame) {
-  if (frame.error || frame.rtr || function_of(frame.id) != kCobTpdo1 || frame.len < 6) return std::nullopt;
+  if (frame.error || frame.rtr || function_of(frame.id) != kCobTpdo1 || frame.len < 6)
+    return std::nullopt;
   return TpdoFeedback{get_u16(&frame.data[0]), static_cast<std::int32_t>(get_u32(&frame.data[2]))};
 }
 
@@ -249,7 +306,8 @@ CanFrame encode_tpdo2(std::uint8_t node, std::int32_t velocity) {
 }
 
 std::optional<std::int32_t> decode_tpdo2(const CanFrame& frame) {
-  if (frame.error || frame.rtr || function_of(frame.id) != kCobTpdo2 || frame.len < 4) return std::nullopt;
+  if (frame.error || frame.rtr || function_of(frame.id) != kCobTpdo2 || frame.len < 4)
+    return std::nullopt;
   return static_cast<std::int32_t>(get_u32(&frame.data[0]));
 }
 

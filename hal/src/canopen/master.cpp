@@ -14,7 +14,8 @@ std::string hex(std::uint32_t v, int digits) {
   return buf;
 }
 
-std::unique_ptr<can::CanBus> maybe_logged(std::unique_ptr<can::CanBus> bus, can::CanLogger* logger) {
+std::unique_ptr<can::CanBus> maybe_logged(std::unique_ptr<can::CanBus> bus,
+                                          can::CanLogger* logger) {
   if (logger == nullptr) return bus;
   return std::make_unique<can::LoggedBus>(std::move(bus), *logger);
 }
@@ -23,25 +24,38 @@ std::unique_ptr<can::CanBus> maybe_logged(std::unique_ptr<can::CanBus> bus, can:
 
 const char* to_string(FaultCause cause) {
   switch (cause) {
-    case FaultCause::kNone: return "none";
-    case FaultCause::kHeartbeatTimeout: return "heartbeat timeout";
-    case FaultCause::kNmtStateLost: return "drive not operational (NMT)";
-    case FaultCause::kPdoTimeout: return "TPDO timeout";
-    case FaultCause::kEmcy: return "emergency";
-    case FaultCause::kDriveFault: return "drive fault";
-    case FaultCause::kDriveLeftEnabled: return "drive left operation enabled";
-    case FaultCause::kDriveRebooted: return "drive rebooted";
-    case FaultCause::kBusOff: return "CAN bus-off";
-    case FaultCause::kTxFailure: return "CAN transmit failure";
+    case FaultCause::kNone:
+      return "none";
+    case FaultCause::kHeartbeatTimeout:
+      return "heartbeat timeout";
+    case FaultCause::kNmtStateLost:
+      return "drive not operational (NMT)";
+    case FaultCause::kPdoTimeout:
+      return "TPDO timeout";
+    case FaultCause::kEmcy:
+      return "emergency";
+    case FaultCause::kDriveFault:
+      return "drive fault";
+    case FaultCause::kDriveLeftEnabled:
+      return "drive left operation enabled";
+    case FaultCause::kDriveRebooted:
+      return "drive rebooted";
+    case FaultCause::kBusOff:
+      return "CAN bus-off";
+    case FaultCause::kTxFailure:
+      return "CAN transmit failure";
   }
   return "unknown";
 }
 
 const char* to_string(MasterState state) {
   switch (state) {
-    case MasterState::kUnconfigured: return "unconfigured";
-    case MasterState::kOperational: return "operational";
-    case MasterState::kFaulted: return "faulted";
+    case MasterState::kUnconfigured:
+      return "unconfigured";
+    case MasterState::kOperational:
+      return "operational";
+    case MasterState::kFaulted:
+      return "faulted";
   }
   return "unknown";
 }
@@ -57,12 +71,17 @@ std::string describe(const MasterEvent& e, const CanCellConfig& config) {
     case MasterEvent::Kind::kFault:
       out += "FAULT: ";
       out += to_string(e.cause);
-      if (e.cause == FaultCause::kEmcy) out += std::string(" ") + hex(e.code, 4) + " (" + emcy_text(static_cast<std::uint16_t>(e.code)) + ")";
+      if (e.cause == FaultCause::kEmcy)
+        out += std::string(" ") + hex(e.code, 4) + " (" +
+               emcy_text(static_cast<std::uint16_t>(e.code)) + ")";
       if (e.cause == FaultCause::kDriveFault) out += " statusword " + hex(e.code, 4);
-      if (e.cause == FaultCause::kNmtStateLost) out += std::string(" (") + to_string(static_cast<NmtState>(e.code)) + ")";
+      if (e.cause == FaultCause::kNmtStateLost)
+        out += std::string(" (") + to_string(static_cast<NmtState>(e.code)) + ")";
       out += " -> quick stop of all drives";
       break;
-    case MasterEvent::Kind::kFaultCleared: out += "fault reset accepted; drives to be disabled"; break;
+    case MasterEvent::Kind::kFaultCleared:
+      out += "fault reset accepted; drives to be disabled";
+      break;
     case MasterEvent::Kind::kFaultResetRefused:
       out += std::string("fault reset refused: ") + to_string(e.cause) + " persists";
       break;
@@ -83,14 +102,18 @@ std::string describe(const MasterEvent& e, const CanCellConfig& config) {
     case MasterEvent::Kind::kHeartbeatState:
       out += std::string("heartbeat state ") + to_string(static_cast<NmtState>(e.code));
       break;
-    case MasterEvent::Kind::kSupervisionStarted: out += "configured; supervision started"; break;
+    case MasterEvent::Kind::kSupervisionStarted:
+      out += "configured; supervision started";
+      break;
   }
   return out;
 }
 
 CanopenMaster::CanopenMaster(CanCellConfig config, std::unique_ptr<can::CanBus> rt_bus,
                              std::unique_ptr<can::CanBus> service_bus, LogSink sink)
-    : config_(std::move(config)), rt_bus_(std::move(rt_bus)), service_bus_(std::move(service_bus)),
+    : config_(std::move(config)),
+      rt_bus_(std::move(rt_bus)),
+      service_bus_(std::move(service_bus)),
       sink_(std::move(sink)) {
   if (config_.drives.empty() || config_.drives.size() > kMaxDrives)
     throw CanopenError("CANopen master needs 1.." + std::to_string(kMaxDrives) + " drives");
@@ -104,16 +127,20 @@ CanopenMaster::CanopenMaster(CanCellConfig config, std::unique_ptr<can::CanBus> 
   }
   rt_bus_->set_filters(rt_filters);
   service_bus_->set_filters({can::CanFilter{kCobSdoTx, 0x780}});
-  sdo_ = std::make_unique<SdoClient>(*service_bus_, std::chrono::milliseconds(config_.sdo_timeout_ms));
+  sdo_ =
+      std::make_unique<SdoClient>(*service_bus_, std::chrono::milliseconds(config_.sdo_timeout_ms));
   worker_ = std::thread([this] { worker_loop(); });
   logger_ = std::thread([this] { logger_loop(); });
 }
 
-std::unique_ptr<CanopenMaster> CanopenMaster::open(const CanCellConfig& config, can::BusSelection selection,
+std::unique_ptr<CanopenMaster> CanopenMaster::open(const CanCellConfig& config,
+                                                   can::BusSelection selection,
                                                    can::CanLogger* logger, LogSink sink) {
   auto rt = maybe_logged(can::open_bus(config.interface, selection, sink), logger);
-  auto service = maybe_logged(can::open_bus(config.interface, selection, [](const std::string&) {}), logger);
-  return std::make_unique<CanopenMaster>(config, std::move(rt), std::move(service), std::move(sink));
+  auto service =
+      maybe_logged(can::open_bus(config.interface, selection, [](const std::string&) {}), logger);
+  return std::make_unique<CanopenMaster>(config, std::move(rt), std::move(service),
+                                         std::move(sink));
 }
 
 CanopenMaster::~CanopenMaster() {
@@ -180,17 +207,22 @@ std::future<void> CanopenMaster::configure_async() {
   return result;
 }
 
-void CanopenMaster::configure() { configure_async().get(); }
+void CanopenMaster::configure() {
+  configure_async().get();
+}
 
-std::future<SdoResult> CanopenMaster::sdo_upload(std::uint8_t node, std::uint16_t index, std::uint8_t sub) {
-  auto task = std::make_shared<std::packaged_task<SdoResult()>>([=] { return sdo_->upload(node, index, sub); });
+std::future<SdoResult> CanopenMaster::sdo_upload(std::uint8_t node, std::uint16_t index,
+                                                 std::uint8_t sub) {
+  auto task = std::make_shared<std::packaged_task<SdoResult()>>(
+      [=] { return sdo_->upload(node, index, sub); });
   std::future<SdoResult> result = task->get_future();
   post([task] { (*task)(); });
   return result;
 }
 
-std::future<SdoResult> CanopenMaster::sdo_download(std::uint8_t node, std::uint16_t index, std::uint8_t sub,
-                                                   std::uint32_t value, std::uint8_t size) {
+std::future<SdoResult> CanopenMaster::sdo_download(std::uint8_t node, std::uint16_t index,
+                                                   std::uint8_t sub, std::uint32_t value,
+                                                   std::uint8_t size) {
   auto task = std::make_shared<std::packaged_task<SdoResult()>>(
       [=] { return sdo_->download(node, index, sub, value, size); });
   std::future<SdoResult> result = task->get_future();
@@ -198,13 +230,14 @@ std::future<SdoResult> CanopenMaster::sdo_download(std::uint8_t node, std::uint1
   return result;
 }
 
-void CanopenMaster::sdo_write(const DriveConfig& d, std::uint16_t index, std::uint8_t sub, std::uint32_t value,
-                              std::uint8_t size, const char* step) {
+void CanopenMaster::sdo_write(const DriveConfig& d, std::uint16_t index, std::uint8_t sub,
+                              std::uint32_t value, std::uint8_t size, const char* step) {
   const SdoResult r = sdo_->download(d.node_id, index, sub, value, size);
   if (!r.ok) throw CanopenError("configuring drive " + d.name + ": " + step + ": " + r.error);
 }
 
-std::uint32_t CanopenMaster::sdo_read(const DriveConfig& d, std::uint16_t index, std::uint8_t sub, const char* step) {
+std::uint32_t CanopenMaster::sdo_read(const DriveConfig& d, std::uint16_t index, std::uint8_t sub,
+                                      const char* step) {
   const SdoResult r = sdo_->upload(d.node_id, index, sub);
   if (!r.ok) throw CanopenError("configuring drive " + d.name + ": " + step + ": " + r.error);
   return r.value;
@@ -213,9 +246,11 @@ std::uint32_t CanopenMaster::sdo_read(const DriveConfig& d, std::uint16_t index,
 void CanopenMaster::configure_all() {
   const auto start = std::chrono::steady_clock::now();
   for (std::size_t i = 0; i < config_.drives.size(); ++i) configure_drive(i);
-  const auto ms = std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::steady_clock::now() - start);
-  log("rhp.canopen: " + std::to_string(config_.drives.size()) + " drives configured and started on " +
-      rt_bus_->name() + " in " + std::to_string(ms.count()) + " ms");
+  const auto ms = std::chrono::duration_cast<std::chrono::milliseconds>(
+      std::chrono::steady_clock::now() - start);
+  log("rhp.canopen: " + std::to_string(config_.drives.size()) +
+      " drives configured and started on " + rt_bus_->name() + " in " + std::to_string(ms.count()) +
+      " ms");
 }
 
 void CanopenMaster::configure_drive(std::size_t i) {
@@ -224,16 +259,19 @@ void CanopenMaster::configure_drive(std::size_t i) {
   epoch_[i].store(0, std::memory_order_seq_cst);  // RT stops supervising before the reset
 
   // NMT reset communication, then wait for the boot-up heartbeat.
-  service_bus_->set_filters({can::CanFilter{kCobSdoTx, 0x780}, can::CanFilter{kCobHeartbeat + n, 0x7FF}});
+  service_bus_->set_filters(
+      {can::CanFilter{kCobSdoTx, 0x780}, can::CanFilter{kCobHeartbeat + n, 0x7FF}});
   can::CanFrame frame;
   while (service_bus_->receive(frame)) {
   }
   resets_requested_[i].fetch_add(1, std::memory_order_acq_rel);
   if (service_bus_->send(encode_nmt(NmtCommand::kResetCommunication, n)) != can::SendStatus::kOk) {
     resets_requested_[i].fetch_sub(1, std::memory_order_acq_rel);
-    throw CanopenError("configuring drive " + d.name + ": NMT reset communication could not be sent");
+    throw CanopenError("configuring drive " + d.name +
+                       ": NMT reset communication could not be sent");
   }
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::milliseconds(config_.boot_timeout_ms);
+  const auto deadline =
+      std::chrono::steady_clock::now() + std::chrono::milliseconds(config_.boot_timeout_ms);
   bool booted = false;
   while (!booted && std::chrono::steady_clock::now() < deadline) {
     if (!service_bus_->wait_readable(20)) continue;
@@ -245,8 +283,9 @@ void CanopenMaster::configure_drive(std::size_t i) {
   service_bus_->set_filters({can::CanFilter{kCobSdoTx, 0x780}});
   if (!booted) {
     resets_requested_[i].fetch_sub(1, std::memory_order_acq_rel);  // no boot-up to explain
-    throw CanopenError("configuring drive " + d.name + " (node " + std::to_string(n) + "): no boot-up heartbeat within " +
-                       std::to_string(config_.boot_timeout_ms) + " ms after NMT reset communication");
+    throw CanopenError("configuring drive " + d.name + " (node " + std::to_string(n) +
+                       "): no boot-up heartbeat within " + std::to_string(config_.boot_timeout_ms) +
+                       " ms after NMT reset communication");
   }
 
   const std::uint32_t device_type = sdo_read(d, 0x1000, 0, "reading device type 0x1000");
@@ -276,8 +315,10 @@ void CanopenMaster::configure_drive(std::size_t i) {
   sdo_write(d, 0x1801, 2, 1, 1, "TPDO2 transmission type synchronous (every SYNC)");
   sdo_write(d, 0x1801, 1, kCobTpdo2 + n, 4, "enabling TPDO2");
   // Heartbeat producer, SYNC period, cyclic synchronous position mode.
-  sdo_write(d, 0x1017, 0, static_cast<std::uint32_t>(config_.heartbeat_producer_ms), 2, "heartbeat producer time 0x1017");
-  sdo_write(d, 0x1006, 0, static_cast<std::uint32_t>(config_.sync_period_us), 4, "SYNC period 0x1006");
+  sdo_write(d, 0x1017, 0, static_cast<std::uint32_t>(config_.heartbeat_producer_ms), 2,
+            "heartbeat producer time 0x1017");
+  sdo_write(d, 0x1006, 0, static_cast<std::uint32_t>(config_.sync_period_us), 4,
+            "SYNC period 0x1006");
   sdo_write(d, 0x6060, 0, 8, 1, "mode of operation 0x6060 = 8 (CSP)");
   const std::uint32_t mode = sdo_read(d, 0x6061, 0, "reading mode of operation display 0x6061");
   if ((mode & 0xFF) != 8)
@@ -315,8 +356,12 @@ void CanopenMaster::set_target(std::size_t drive, std::int32_t counts) noexcept 
   rt_[drive].target_set = true;
 }
 
-void CanopenMaster::command(DriveGoal goal) noexcept { goal_ = goal; }
-void CanopenMaster::request_fault_reset() noexcept { reset_requested_ = true; }
+void CanopenMaster::command(DriveGoal goal) noexcept {
+  goal_ = goal;
+}
+void CanopenMaster::request_fault_reset() noexcept {
+  reset_requested_ = true;
+}
 
 bool CanopenMaster::all_in(Cia402State state) const noexcept {
   for (std::size_t i = 0; i < config_.drives.size(); ++i) {
@@ -333,8 +378,9 @@ void CanopenMaster::handle_frame(const can::CanFrame& f, std::int64_t now_ns) no
       raise_fault(FaultCause::kBusOff, -1, f.id);
     }
     if (info.restarted) bus_off_ = false;
-    if (info.bus_off != last_bus_error_.bus_off || info.error_passive != last_bus_error_.error_passive ||
-        info.rx_overflow || info.tx_overflow || info.restarted) {
+    if (info.bus_off != last_bus_error_.bus_off ||
+        info.error_passive != last_bus_error_.error_passive || info.rx_overflow ||
+        info.tx_overflow || info.restarted) {
       MasterEvent e;
       e.kind = MasterEvent::Kind::kBusError;
       e.code = (f.id & 0xFFFF) | (static_cast<std::uint32_t>(f.data[1]) << 16);
@@ -385,8 +431,8 @@ void CanopenMaster::handle_frame(const can::CanFrame& f, std::int64_t now_ns) no
           ++rt_[i].bootups_explained;
           explained = true;
         }
-        if (hb->state == NmtState::kBootUp && !explained && s.supervised && rt_[i].seen_operational &&
-            epoch_[i].load(std::memory_order_acquire) != 0) {
+        if (hb->state == NmtState::kBootUp && !explained && s.supervised &&
+            rt_[i].seen_operational && epoch_[i].load(std::memory_order_acquire) != 0) {
           s.supervised = false;
           rt_[i].rebooted = true;
           raise_fault(FaultCause::kDriveRebooted, idx, 0);
@@ -401,7 +447,8 @@ void CanopenMaster::handle_frame(const can::CanFrame& f, std::int64_t now_ns) no
         e.drive = static_cast<std::int8_t>(idx);
         e.code = em->error_code;
         emit(e);
-        if (em->error_code != 0 && s.supervised) raise_fault(FaultCause::kEmcy, idx, em->error_code);
+        if (em->error_code != 0 && s.supervised)
+          raise_fault(FaultCause::kEmcy, idx, em->error_code);
       }
       break;
     default:
@@ -422,9 +469,12 @@ void CanopenMaster::try_fault_reset(std::int64_t now_ns) noexcept {
       persisting = rt_[i].rebooted ? FaultCause::kDriveRebooted : FaultCause::kNone;
       continue;
     }
-    if (now_ns - s.last_heartbeat_ns > hb_timeout_ns) persisting = FaultCause::kHeartbeatTimeout;
-    else if (s.nmt != NmtState::kOperational) persisting = FaultCause::kNmtStateLost;
-    else if (now_ns - s.last_tpdo_ns > pdo_timeout_ns) persisting = FaultCause::kPdoTimeout;
+    if (now_ns - s.last_heartbeat_ns > hb_timeout_ns)
+      persisting = FaultCause::kHeartbeatTimeout;
+    else if (s.nmt != NmtState::kOperational)
+      persisting = FaultCause::kNmtStateLost;
+    else if (now_ns - s.last_tpdo_ns > pdo_timeout_ns)
+      persisting = FaultCause::kPdoTimeout;
   }
   if (persisting != FaultCause::kNone) {
     MasterEvent e;
@@ -438,7 +488,8 @@ void CanopenMaster::try_fault_reset(std::int64_t now_ns) noexcept {
   for (std::size_t i = 0; i < config_.drives.size(); ++i) {
     all_supervised = all_supervised && status_[i].supervised;
     rt_[i].target_set = false;
-    if (status_[i].state == Cia402State::kFault || status_[i].state == Cia402State::kFaultReactionActive) {
+    if (status_[i].state == Cia402State::kFault ||
+        status_[i].state == Cia402State::kFaultReactionActive) {
       rt_[i].reset_pulse = true;
       rt_[i].reset_cycles = 0;
     }
@@ -497,15 +548,17 @@ CycleResult CanopenMaster::cycle(std::int64_t now_ns) noexcept {
     DriveStatus& s = status_[i];
     if (!s.supervised) continue;
     const int idx = static_cast<int>(i);
-    if (now_ns - s.last_heartbeat_ns > hb_timeout_ns) raise_fault(FaultCause::kHeartbeatTimeout, idx, 0);
+    if (now_ns - s.last_heartbeat_ns > hb_timeout_ns)
+      raise_fault(FaultCause::kHeartbeatTimeout, idx, 0);
     if (s.nmt != NmtState::kOperational && now_ns - rt_[i].supervision_start_ns > hb_timeout_ns)
       raise_fault(FaultCause::kNmtStateLost, idx, static_cast<std::uint32_t>(s.nmt));
     if (now_ns - s.last_tpdo_ns > pdo_timeout_ns) raise_fault(FaultCause::kPdoTimeout, idx, 0);
     if (s.state == Cia402State::kFault || s.state == Cia402State::kFaultReactionActive) {
       if (!rt_[i].reset_pulse) raise_fault(FaultCause::kDriveFault, idx, s.statusword);
     }
-    if (rt_[i].reported_state == Cia402State::kOperationEnabled && s.state != Cia402State::kOperationEnabled &&
-        goal_ == DriveGoal::kEnabled && state_ != MasterState::kFaulted)
+    if (rt_[i].reported_state == Cia402State::kOperationEnabled &&
+        s.state != Cia402State::kOperationEnabled && goal_ == DriveGoal::kEnabled &&
+        state_ != MasterState::kFaulted)
       raise_fault(FaultCause::kDriveLeftEnabled, idx, s.statusword);
     if (s.state != rt_[i].reported_state) {
       MasterEvent e;
@@ -531,13 +584,16 @@ CycleResult CanopenMaster::cycle(std::int64_t now_ns) noexcept {
     DriveStatus& s = status_[i];
     if (!s.supervised) continue;
     DriveRt& r = rt_[i];
-    if (r.reset_pulse && (s.state != Cia402State::kFault || ++r.reset_cycles > 200)) r.reset_pulse = false;
+    if (r.reset_pulse && (s.state != Cia402State::kFault || ++r.reset_cycles > 200))
+      r.reset_pulse = false;
     const DriveGoal goal = faulted ? DriveGoal::kQuickStop : goal_;
     const std::uint16_t cw = next_controlword(s.state, goal, r.reset_pulse, s.controlword);
-    const bool track = !faulted && goal == DriveGoal::kEnabled && s.state == Cia402State::kOperationEnabled && r.target_set;
+    const bool track = !faulted && goal == DriveGoal::kEnabled &&
+                       s.state == Cia402State::kOperationEnabled && r.target_set;
     if (s.state != Cia402State::kOperationEnabled) r.target_set = false;
     const std::int32_t target = track ? r.target : s.position_counts;
-    const can::SendStatus st = rt_bus_->send(encode_rpdo1(config_.drives[i].node_id, RpdoCommand{cw, target}));
+    const can::SendStatus st =
+        rt_bus_->send(encode_rpdo1(config_.drives[i].node_id, RpdoCommand{cw, target}));
     s.controlword = cw;
     s.target_counts = target;
     if (st == can::SendStatus::kOk) ++result.frames_sent;

@@ -19,7 +19,8 @@ std::string hex32(std::uint32_t v) {
 
 }  // namespace
 
-SdoClient::SdoClient(can::CanBus& bus, std::chrono::milliseconds timeout) : bus_(bus), timeout_(timeout) {
+SdoClient::SdoClient(can::CanBus& bus, std::chrono::milliseconds timeout)
+    : bus_(bus), timeout_(timeout) {
   bus_.set_filters({can::CanFilter{kCobSdoTx, 0x780}});
 }
 
@@ -47,7 +48,8 @@ SdoResult SdoClient::transfer(const CanFrame& request, bool upload) {
   }
   const auto deadline = std::chrono::steady_clock::now() + timeout_;
   for (;;) {
-    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(deadline - std::chrono::steady_clock::now());
+    const auto left = std::chrono::duration_cast<std::chrono::milliseconds>(
+        deadline - std::chrono::steady_clock::now());
     if (left.count() < 0) break;
     if (!bus_.wait_readable(static_cast<int>(left.count()) + 1)) continue;
     CanFrame frame;

@@ -26,7 +26,8 @@ bool ObjectDictionary::has_index(std::uint16_t index) const {
   return it != entries_.end() && (it->first >> 8) == index;
 }
 
-std::uint32_t ObjectDictionary::read(std::uint16_t index, std::uint8_t sub, std::uint32_t& abort_code) const {
+std::uint32_t ObjectDictionary::read(std::uint16_t index, std::uint8_t sub,
+                                     std::uint32_t& abort_code) const {
   abort_code = 0;
   const OdEntry* e = find(index, sub);
   if (e == nullptr) {
@@ -40,7 +41,8 @@ std::uint32_t ObjectDictionary::read(std::uint16_t index, std::uint8_t sub, std:
   return e->value;
 }
 
-std::uint32_t ObjectDictionary::write(std::uint16_t index, std::uint8_t sub, std::uint32_t value, std::uint8_t size) {
+std::uint32_t ObjectDictionary::write(std::uint16_t index, std::uint8_t sub, std::uint32_t value,
+                                      std::uint8_t size) {
   OdEntry* e = find(index, sub);
   if (e == nullptr) return has_index(index) ? kAbortNoSubindex : kAbortNoObject;
   if (e->access == Access::kRo || e->access == Access::kConst) return kAbortReadOnly;

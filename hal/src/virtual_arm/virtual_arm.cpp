@@ -46,10 +46,12 @@ std::vector<std::string> split(const std::string& text) {
 
 }  // namespace
 
-VirtualArm::VirtualArm(const CanCellConfig& config, std::unique_ptr<can::CanBus> bus, const std::string& control_name)
+VirtualArm::VirtualArm(const CanCellConfig& config, std::unique_ptr<can::CanBus> bus,
+                       const std::string& control_name)
     : config_(config), bus_(std::move(bus)) {
   const std::int64_t now = monotonic_ns();
-  for (const DriveConfig& d : config_.drives) drives_.push_back(std::make_unique<VirtualDrive>(d, now));
+  for (const DriveConfig& d : config_.drives)
+    drives_.push_back(std::make_unique<VirtualDrive>(d, now));
   gates_.resize(drives_.size());
   bus_->set_filters({});  // a drive sees the whole bus (NMT, SYNC, its SDO and RPDOs)
   if (!control_name.empty()) {
@@ -59,7 +61,8 @@ VirtualArm::VirtualArm(const CanCellConfig& config, std::unique_ptr<can::CanBus>
     if (control_fd_ < 0 || bind(control_fd_, reinterpret_cast<sockaddr*>(&addr), len) != 0) {
       const int err = errno;
       if (control_fd_ >= 0) close(control_fd_);
-      throw can::CanError("virtual arm control channel '" + control_name + "': " + std::strerror(err));
+      throw can::CanError("virtual arm control channel '" + control_name +
+                          "': " + std::strerror(err));
     }
   }
 }
@@ -77,7 +80,8 @@ void VirtualArm::schedule(int at_ms, const std::string& command) {
 std::vector<VirtualDrive*> VirtualArm::select(const std::string& node, std::string& error) {
   std::vector<VirtualDrive*> out;
   for (auto& d : drives_) {
-    if (node == "all" || node == std::to_string(d->node()) || node == d->name()) out.push_back(d.get());
+    if (node == "all" || node == std::to_string(d->node()) || node == d->name())
+      out.push_back(d.get());
   }
   if (out.empty()) error = "error: no drive '" + node + "' (node id, drive name or 'all')";
   return out;
@@ -93,9 +97,10 @@ std::string VirtualArm::apply(const std::string& command, std::int64_t now_ns) {
     s << "ok";
     for (std::size_t i = 0; i < drives_.size(); ++i) {
       const VirtualDrive& d = *drives_[i];
-      s << "\nnode " << int{d.node()} << " " << d.name() << ": nmt " << to_string(d.nmt()) << ", 402 "
-        << to_string(d.state()) << ", position " << std::lround(d.position()) << ", velocity "
-        << std::lround(d.velocity()) << ", target " << d.target() << (d.heartbeat_stopped() ? ", heartbeat stopped" : "")
+      s << "\nnode " << int{d.node()} << " " << d.name() << ": nmt " << to_string(d.nmt())
+        << ", 402 " << to_string(d.state()) << ", position " << std::lround(d.position())
+        << ", velocity " << std::lround(d.velocity()) << ", target " << d.target()
+        << (d.heartbeat_stopped() ? ", heartbeat stopped" : "")
         << (d.sdo_silent() ? ", sdo silent" : "") << (gates_[i].drop > 0 ? ", dropping" : "")
         << (gates_[i].delay_ms > 0 ? ", delaying" : "");
     }
@@ -140,7 +145,8 @@ std::string VirtualArm::apply(const std::string& command, std::int64_t now_ns) {
     } else if (verb == "sdo-silent" || verb == "sdo-answer") {
       for (VirtualDrive* d : targets) d->set_sdo_silent(verb == "sdo-silent");
     } else if (verb == "emcy") {
-      const auto code = static_cast<std::uint16_t>(w.size() > 2 ? std::stoul(w[2], nullptr, 0) : 0x2310);
+      const auto code =
+          static_cast<std::uint16_t>(w.size() > 2 ? std::stoul(w[2], nullptr, 0) : 0x2310);
       for (VirtualDrive* d : targets) d->inject_fault(code, now_ns, out);
     } else if (verb == "drop") {
       if (w.size() < 3) return "error: drop NODE FRACTION";
@@ -196,11 +202,14 @@ void VirtualArm::serve_control(std::int64_t now_ns) {
     char buf[512];
     sockaddr_un from{};
     socklen_t from_len = sizeof(from);
-    const ssize_t n = recvfrom(control_fd_, buf, sizeof(buf) - 1, MSG_DONTWAIT, reinterpret_cast<sockaddr*>(&from), &from_len);
+    const ssize_t n = recvfrom(control_fd_, buf, sizeof(buf) - 1, MSG_DONTWAIT,
+                               reinterpret_cast<sockaddr*>(&from), &from_len);
     if (n < 0) return;
     const std::string reply = apply(std::string(buf, static_cast<std::size_t>(n)), now_ns);
-    std::fprintf(stderr, "rhp.virtual-arm: control: %.*s -> %s\n", static_cast<int>(n), buf, reply.c_str());
-    (void)sendto(control_fd_, reply.data(), reply.size(), MSG_DONTWAIT, reinterpret_cast<sockaddr*>(&from), from_len);
+    std::fprintf(stderr, "rhp.virtual-arm: control: %.*s -> %s\n", static_cast<int>(n), buf,
+                 reply.c_str());
+    (void)sendto(control_fd_, reply.data(), reply.size(), MSG_DONTWAIT,
+                 reinterpret_cast<sockaddr*>(&from), from_len);
   }
 }
 
@@ -215,7 +224,8 @@ std::string VirtualArm::execute(const std::string& command) {
     std::lock_guard<std::mutex> lock(exec_mutex_);
     exec_queue_.emplace_back(command, promise);
   }
-  if (reply.wait_for(std::chrono::seconds(5)) != std::future_status::ready) return "error: virtual arm not responding";
+  if (reply.wait_for(std::chrono::seconds(5)) != std::future_status::ready)
+    return "error: virtual arm not responding";
   return reply.get();
 }
 
@@ -248,10 +258,12 @@ void VirtualArm::run(const std::atomic<bool>& stop) {
       if (!bus_silent_) (void)bus_->send(delayed_.front().frame);
       delayed_.pop_front();
     }
-    while (next_scheduled_ < schedule_.size() && start + std::int64_t{schedule_[next_scheduled_].first} * 1'000'000 <= now) {
+    while (next_scheduled_ < schedule_.size() &&
+           start + std::int64_t{schedule_[next_scheduled_].first} * 1'000'000 <= now) {
       const std::string reply = apply(schedule_[next_scheduled_].second, now);
-      std::fprintf(stderr, "rhp.virtual-arm: scheduled at %d ms: %s -> %s\n", schedule_[next_scheduled_].first,
-                   schedule_[next_scheduled_].second.c_str(), reply.c_str());
+      std::fprintf(stderr, "rhp.virtual-arm: scheduled at %d ms: %s -> %s\n",
+                   schedule_[next_scheduled_].first, schedule_[next_scheduled_].second.c_str(),
+                   reply.c_str());
       ++next_scheduled_;
     }
     serve_control(now);
@@ -262,7 +274,8 @@ void VirtualArm::run(const std::atomic<bool>& stop) {
   exec_queue_.clear();
 }
 
-std::string send_control_command(const std::string& name, const std::string& command, int timeout_ms) {
+std::string send_control_command(const std::string& name, const std::string& command,
+                                 int timeout_ms) {
   const int fd = socket(AF_UNIX, SOCK_DGRAM | SOCK_CLOEXEC, 0);
   if (fd < 0) throw can::CanError(std::string("control channel: socket: ") + std::strerror(errno));
   sockaddr_un self{};
@@ -277,7 +290,8 @@ std::string send_control_command(const std::string& name, const std::string& com
   if (sendto(fd, command.data(), command.size(), 0, reinterpret_cast<sockaddr*>(&addr), len) < 0) {
     const int err = errno;
     close(fd);
-    throw can::CanError("control channel '" + name + "': " + std::strerror(err) + " (is the virtual arm running?)");
+    throw can::CanError("control channel '" + name + "': " + std::strerror(err) +
+                        " (is the virtual arm running?)");
   }
   pollfd pfd{fd, POLLIN, 0};
   if (poll(&pfd, 1, timeout_ms) <= 0) {

@@ -12,10 +12,15 @@ namespace {
 constexpr std::uint32_t kDeviceType = 0x00020192;  // CiA 402, servo drive
 constexpr std::uint8_t kErrorRegisterGeneric = 0x01;
 
-std::uint32_t as_u32(std::int32_t v) { return static_cast<std::uint32_t>(v); }
-std::int32_t as_i32(std::uint32_t v) { return static_cast<std::int32_t>(v); }
+std::uint32_t as_u32(std::int32_t v) {
+  return static_cast<std::uint32_t>(v);
+}
+std::int32_t as_i32(std::uint32_t v) {
+  return static_cast<std::int32_t>(v);
+}
 
-OdEntry entry(std::uint32_t value, std::uint8_t size, Access access, bool mappable = false, bool is_signed = false) {
+OdEntry entry(std::uint32_t value, std::uint8_t size, Access access, bool mappable = false,
+              bool is_signed = false) {
   OdEntry e;
   e.value = value;
   e.size = size;
@@ -40,7 +45,8 @@ bool VirtualDrive::pdo_valid(std::uint16_t comm_index) const {
 }
 
 std::uint32_t VirtualDrive::validate_pdo_cob(std::uint16_t comm_index, std::uint32_t value) const {
-  if ((value & 0x20000000U) != 0 || (value & 0x1FFFF800U) != 0) return kAbortValueRange;  // 11-bit only
+  if ((value & 0x20000000U) != 0 || (value & 0x1FFFF800U) != 0)
+    return kAbortValueRange;  // 11-bit only
   const std::uint32_t old = od_.get(comm_index, 1);
   const bool old_valid = (old & kPdoInvalid) == 0;
   const bool new_valid = (value & kPdoInvalid) == 0;
@@ -49,7 +55,8 @@ std::uint32_t VirtualDrive::validate_pdo_cob(std::uint16_t comm_index, std::uint
   return 0;
 }
 
-std::uint32_t VirtualDrive::validate_mapping_entry(std::uint16_t map_index, bool receive, std::uint32_t e) const {
+std::uint32_t VirtualDrive::validate_mapping_entry(std::uint16_t map_index, bool receive,
+                                                   std::uint32_t e) const {
   const auto comm = static_cast<std::uint16_t>(map_index - 0x200);
   if (pdo_valid(comm) || od_.get(map_index, 0) != 0) return kAbortDeviceState;
   const auto index = static_cast<std::uint16_t>(e >> 16);
@@ -63,14 +70,16 @@ std::uint32_t VirtualDrive::validate_mapping_entry(std::uint16_t map_index, bool
   return 0;
 }
 
-std::uint32_t VirtualDrive::validate_mapping_count(std::uint16_t map_index, bool receive, std::uint32_t count) const {
+std::uint32_t VirtualDrive::validate_mapping_count(std::uint16_t map_index, bool receive,
+                                                   std::uint32_t count) const {
   const auto comm = static_cast<std::uint16_t>(map_index - 0x200);
   if (pdo_valid(comm)) return kAbortDeviceState;
   if (count > 8) return kAbortValueRange;
   std::uint32_t bits = 0;
   for (std::uint8_t s = 1; s <= count; ++s) {
     const std::uint32_t e = od_.get(map_index, s);
-    const OdEntry* obj = od_.find(static_cast<std::uint16_t>(e >> 16), static_cast<std::uint8_t>(e >> 8));
+    const OdEntry* obj =
+        od_.find(static_cast<std::uint16_t>(e >> 16), static_cast<std::uint8_t>(e >> 8));
     if (obj == nullptr || !obj->mappable) return kAbortNotMappable;
     if (receive && obj->access == Access::kRo) return kAbortNotMappable;
     bits += e & 0xFF;
@@ -86,9 +95,15 @@ void VirtualDrive::build_od() {
   od_.add(0x1017, 0, entry(0, 2, Access::kRw));
   od_.add(0x1018, 0, entry(1, 1, Access::kConst));
   od_.add(0x1018, 1, entry(0x00000524, 4, Access::kConst));  // vendor id (arbitrary, "rhp")
-  struct Comm { std::uint16_t comm; std::uint32_t cob; bool receive; };
-  const Comm comms[] = {{0x1400, kCobRpdo1 + n, true}, {0x1401, kCobRpdo1 + 0x100 + n, true},
-                        {0x1800, kCobTpdo1 + n, false}, {0x1801, kCobTpdo2 + n, false}};
+  struct Comm {
+    std::uint16_t comm;
+    std::uint32_t cob;
+    bool receive;
+  };
+  const Comm comms[] = {{0x1400, kCobRpdo1 + n, true},
+                        {0x1401, kCobRpdo1 + 0x100 + n, true},
+                        {0x1800, kCobTpdo1 + n, false},
+                        {0x1801, kCobTpdo2 + n, false}};
   for (const Comm& c : comms) {
     const std::uint16_t map = static_cast<std::uint16_t>(c.comm + 0x200);
     od_.add(c.comm, 0, entry(2, 1, Access::kConst));
@@ -103,11 +118,15 @@ void VirtualDrive::build_od() {
     };
     od_.add(c.comm, 2, type);
     OdEntry count = entry(0, 1, Access::kRw);
-    count.validate = [this, map, receive = c.receive](std::uint32_t v) { return validate_mapping_count(map, receive, v); };
+    count.validate = [this, map, receive = c.receive](std::uint32_t v) {
+      return validate_mapping_count(map, receive, v);
+    };
     od_.add(map, 0, count);
     for (std::uint8_t s = 1; s <= 8; ++s) {
       OdEntry m = entry(0, 4, Access::kRw);
-      m.validate = [this, map, receive = c.receive](std::uint32_t v) { return validate_mapping_entry(map, receive, v); };
+      m.validate = [this, map, receive = c.receive](std::uint32_t v) {
+        return validate_mapping_entry(map, receive, v);
+      };
       od_.add(map, s, m);
     }
     pdos_.push_back(PdoMap{c.comm, map, c.receive});
@@ -120,14 +139,18 @@ void VirtualDrive::build_od() {
   od_.add(0x6060, 0, mode);
   od_.add(0x6061, 0, entry(0, 1, Access::kRo, true, true));
   od_.add(0x6064, 0, entry(0, 4, Access::kRo, true, true));
-  od_.add(0x6065, 0, entry(static_cast<std::uint32_t>(config_.sim.following_error_counts), 4, Access::kRw));
+  od_.add(0x6065, 0,
+          entry(static_cast<std::uint32_t>(config_.sim.following_error_counts), 4, Access::kRw));
   od_.add(0x606C, 0, entry(0, 4, Access::kRo, true, true));
   od_.add(0x607A, 0, entry(as_u32(config_.sim.initial_counts), 4, Access::kRw, true, true));
   od_.add(0x607D, 0, entry(2, 1, Access::kConst));
   od_.add(0x607D, 1, entry(as_u32(config_.sim.min_counts), 4, Access::kRw, false, true));
   od_.add(0x607D, 2, entry(as_u32(config_.sim.max_counts), 4, Access::kRw, false, true));
-  od_.add(0x607F, 0, entry(static_cast<std::uint32_t>(config_.sim.max_velocity_cps), 4, Access::kRw));
-  od_.add(0x6085, 0, entry(static_cast<std::uint32_t>(std::min(config_.sim.max_accel_cps2, 4e9)), 4, Access::kRw));
+  od_.add(0x607F, 0,
+          entry(static_cast<std::uint32_t>(config_.sim.max_velocity_cps), 4, Access::kRw));
+  od_.add(
+      0x6085, 0,
+      entry(static_cast<std::uint32_t>(std::min(config_.sim.max_accel_cps2, 4e9)), 4, Access::kRw));
 }
 
 void VirtualDrive::publish_to_od() {
@@ -187,12 +210,19 @@ void VirtualDrive::handle(const CanFrame& frame, std::int64_t now_ns, std::vecto
   if (nmt_ == NmtState::kOperational) handle_rpdo(frame);
 }
 
-void VirtualDrive::handle_nmt(const NmtRequest& req, std::int64_t now_ns, std::vector<CanFrame>& out) {
+void VirtualDrive::handle_nmt(const NmtRequest& req, std::int64_t now_ns,
+                              std::vector<CanFrame>& out) {
   const NmtState before = nmt_;
   switch (req.command) {
-    case NmtCommand::kStart: nmt_ = NmtState::kOperational; break;
-    case NmtCommand::kStop: nmt_ = NmtState::kStopped; break;
-    case NmtCommand::kEnterPreOperational: nmt_ = NmtState::kPreOperational; break;
+    case NmtCommand::kStart:
+      nmt_ = NmtState::kOperational;
+      break;
+    case NmtCommand::kStop:
+      nmt_ = NmtState::kStopped;
+      break;
+    case NmtCommand::kEnterPreOperational:
+      nmt_ = NmtState::kPreOperational;
+      break;
     case NmtCommand::kResetNode:
       reboot(now_ns, out);
       break;
@@ -233,7 +263,8 @@ void VirtualDrive::handle_sdo(const SdoMessage& msg, std::vector<CanFrame>& out)
         out.push_back(encode_sdo_abort(n, msg.index, msg.subindex, abort, false));
         return;
       }
-      out.push_back(encode_sdo_upload_reply(n, msg.index, msg.subindex, value, od_.find(msg.index, msg.subindex)->size));
+      out.push_back(encode_sdo_upload_reply(n, msg.index, msg.subindex, value,
+                                            od_.find(msg.index, msg.subindex)->size));
       return;
     }
     case SdoKind::kAbort:
@@ -250,7 +281,8 @@ void VirtualDrive::handle_rpdo(const CanFrame& frame) {
     const std::uint32_t cob = od_.get(p.comm_index, 1);
     if ((cob & kPdoInvalid) != 0 || (cob & 0x7FF) != frame.id) continue;
     std::uint32_t bits = 0;
-    for (std::uint8_t s = 1; s <= od_.get(p.map_index, 0); ++s) bits += od_.get(p.map_index, s) & 0xFF;
+    for (std::uint8_t s = 1; s <= od_.get(p.map_index, 0); ++s)
+      bits += od_.get(p.map_index, s) & 0xFF;
     if (frame.len * 8U < bits) return;  // too short: ignored (a real drive would send EMCY 0x8210)
     std::copy(frame.data.begin(), frame.data.end(), pending_data_);
     pending_map_index_ = p.map_index;
@@ -268,7 +300,8 @@ void VirtualDrive::on_sync(std::int64_t now_ns, std::vector<CanFrame>& out) {
       const std::uint32_t e = od_.get(pending_map_index_, s);
       const std::uint32_t bytes = (e & 0xFF) / 8;
       std::uint32_t value = 0;
-      for (std::uint32_t b = 0; b < bytes; ++b) value |= static_cast<std::uint32_t>(pending_data_[bit / 8 + b]) << (8 * b);
+      for (std::uint32_t b = 0; b < bytes; ++b)
+        value |= static_cast<std::uint32_t>(pending_data_[bit / 8 + b]) << (8 * b);
       bit += e & 0xFF;
       const auto index = static_cast<std::uint16_t>(e >> 16);
       od_.set(index, static_cast<std::uint8_t>(e >> 8), value);
@@ -291,8 +324,10 @@ void VirtualDrive::on_sync(std::int64_t now_ns, std::vector<CanFrame>& out) {
     std::uint32_t bit = 0;
     for (std::uint8_t s = 1; s <= od_.get(p.map_index, 0); ++s) {
       const std::uint32_t e = od_.get(p.map_index, s);
-      const std::uint32_t value = od_.get(static_cast<std::uint16_t>(e >> 16), static_cast<std::uint8_t>(e >> 8));
-      for (std::uint32_t b = 0; b < (e & 0xFF) / 8; ++b) f.data[bit / 8 + b] = static_cast<std::uint8_t>(value >> (8 * b));
+      const std::uint32_t value =
+          od_.get(static_cast<std::uint16_t>(e >> 16), static_cast<std::uint8_t>(e >> 8));
+      for (std::uint32_t b = 0; b < (e & 0xFF) / 8; ++b)
+        f.data[bit / 8 + b] = static_cast<std::uint8_t>(value >> (8 * b));
       bit += e & 0xFF;
     }
     f.len = static_cast<std::uint8_t>(bit / 8);
@@ -300,7 +335,8 @@ void VirtualDrive::on_sync(std::int64_t now_ns, std::vector<CanFrame>& out) {
   }
 }
 
-void VirtualDrive::apply_controlword(std::uint16_t cw, std::int64_t now_ns, std::vector<CanFrame>& out) {
+void VirtualDrive::apply_controlword(std::uint16_t cw, std::int64_t now_ns,
+                                     std::vector<CanFrame>& out) {
   const Cia402State before = state_;
   state_ = canopen::apply_controlword(state_, cw, last_controlword_, /*fault_cleared=*/true);
   last_controlword_ = cw;
@@ -314,7 +350,8 @@ void VirtualDrive::apply_controlword(std::uint16_t cw, std::int64_t now_ns, std:
   }
   if (state_ == Cia402State::kOperationEnabled && before != Cia402State::kOperationEnabled) {
     // Enabling in CSP: hold where the joint is until the first target arrives.
-    if (before != Cia402State::kQuickStopActive) target_ = static_cast<std::int32_t>(std::lround(position_));
+    if (before != Cia402State::kQuickStopActive)
+      target_ = static_cast<std::int32_t>(std::lround(position_));
     last_step_ns_ = now_ns;
   }
   publish_to_od();
@@ -334,7 +371,8 @@ void VirtualDrive::enter_fault(std::uint16_t code, std::vector<CanFrame>& out) {
   publish_to_od();
 }
 
-void VirtualDrive::inject_fault(std::uint16_t code, std::int64_t now_ns, std::vector<CanFrame>& out) {
+void VirtualDrive::inject_fault(std::uint16_t code, std::int64_t now_ns,
+                                std::vector<CanFrame>& out) {
   step_dynamics(now_ns, out);
   enter_fault(code, out);
 }
@@ -356,16 +394,20 @@ void VirtualDrive::step_dynamics(std::int64_t now_ns, std::vector<CanFrame>& out
       v_des = std::clamp(v_des, -sim.max_velocity_cps, sim.max_velocity_cps);
       velocity_ += std::clamp(v_des - velocity_, -dv_max, dv_max);
       double step = velocity_ * dt;
-      if ((err > 0 && step > err) || (err < 0 && step < err)) step = err;  // no overshoot in one step
+      if ((err > 0 && step > err) || (err < 0 && step < err))
+        step = err;  // no overshoot in one step
       position_ += step;
-      if (std::abs(target - position_) > static_cast<double>(od_.get(0x6065))) enter_fault(0x8611, out);
+      if (std::abs(target - position_) > static_cast<double>(od_.get(0x6065)))
+        enter_fault(0x8611, out);
       break;
     }
     case Cia402State::kQuickStopActive:
     case Cia402State::kFaultReactionActive:
-      velocity_ = velocity_ > 0 ? std::max(0.0, velocity_ - dv_max) : std::min(0.0, velocity_ + dv_max);
+      velocity_ =
+          velocity_ > 0 ? std::max(0.0, velocity_ - dv_max) : std::min(0.0, velocity_ + dv_max);
       position_ += velocity_ * dt;
-      if (state_ == Cia402State::kFaultReactionActive && velocity_ == 0.0) state_ = Cia402State::kFault;
+      if (state_ == Cia402State::kFaultReactionActive && velocity_ == 0.0)
+        state_ = Cia402State::kFault;
       break;
     default:
       velocity_ = 0.0;
@@ -385,7 +427,8 @@ void VirtualDrive::tick(std::int64_t now_ns, std::vector<CanFrame>& out) {
   const std::int64_t period_ns = std::int64_t{period_ms} * 1'000'000;
   if (now_ns >= next_heartbeat_ns_) {
     out.push_back(encode_heartbeat(config_.node_id, nmt_));
-    next_heartbeat_ns_ = (now_ns - next_heartbeat_ns_ > period_ns) ? now_ns + period_ns : next_heartbeat_ns_ + period_ns;
+    next_heartbeat_ns_ = (now_ns - next_heartbeat_ns_ > period_ns) ? now_ns + period_ns
+                                                                   : next_heartbeat_ns_ + period_ns;
   }
 }
 

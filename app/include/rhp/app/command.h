@@ -9,7 +9,6 @@
 // process exit code through `set_exit_code`.
 
 #include <CLI/CLI.hpp>
-
 #include <functional>
 #include <string>
 #include <vector>

@@ -2,11 +2,10 @@
 // The evaluation harness behind `rhp eval`: N random tasks (seed S), each run to its end by an
 // agent, in parallel over worker threads, summarised in the paper's terms.
 
-#include <nlohmann/json.hpp>
-
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
@@ -26,7 +25,7 @@ struct EvalOptions {
   int tasks = 100;
   std::uint64_t seed = 1;
   int first_task_index = 0;
-  int threads = 0;        ///< 0: one per core
+  int threads = 0;  ///< 0: one per core
   /// If non-empty, these tasks are run instead of generated ones (`tasks` is ignored).
   std::vector<sim::Task> replay;
   std::string video_dir;  ///< empty: no videos

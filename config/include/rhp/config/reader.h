@@ -35,7 +35,8 @@ class Reader {
   [[nodiscard]] bool has(const std::string& key) const;
 
   /// Optional number with default, checked against [min, max] (the default is not checked).
-  [[nodiscard]] double number(const std::string& key, double fallback, double min, double max) const;
+  [[nodiscard]] double number(const std::string& key, double fallback, double min,
+                              double max) const;
   /// Required number in [min, max].
   [[nodiscard]] double required_number(const std::string& key, double min, double max) const;
   [[nodiscard]] int integer(const std::string& key, int fallback, int min, int max) const;

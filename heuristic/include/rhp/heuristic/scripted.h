@@ -16,9 +16,9 @@
 namespace rhp::heuristic {
 
 struct ScriptedConfig {
-  double translation_noise = 0.015;  ///< std-dev of dx, dy noise (m), continuous space
-  double rotation_noise = 0.08;      ///< std-dev of dyaw noise (rad)
-  double jaw_noise = 0.25;           ///< std-dev of the jaw channel
+  double translation_noise = 0.015;    ///< std-dev of dx, dy noise (m), continuous space
+  double rotation_noise = 0.08;        ///< std-dev of dyaw noise (rad)
+  double jaw_noise = 0.25;             ///< std-dev of the jaw channel
   double discrete_temperature = 0.35;  ///< softmax temperature over primitive distances
   double approach_gap = 0.05;          ///< distance behind the target's edge to line up at (m)
   double expected_progress = 0.1;      ///< metres per action, for the value estimate

@@ -55,7 +55,7 @@ struct TaskConfig {
   double friction_min = 0.3;
   double friction_max = 0.7;
   double cylinder_probability = 0.4;
-  double edge_margin = 0.07;   ///< objects are placed at least this far from the table edges
+  double edge_margin = 0.07;     ///< objects are placed at least this far from the table edges
   double min_clearance = 0.015;  ///< minimum gap between placed objects (checked with FCL)
   double region_radius = 0.06;
   double min_target_region_distance = 0.15;
@@ -71,7 +71,7 @@ struct RewardConfig {
 };
 
 struct ActionSpaceConfig {
-  double discrete_step = 0.05;      ///< translation primitives (m)
+  double discrete_step = 0.05;          ///< translation primitives (m)
   double discrete_turn = 0.3926990817;  ///< rotation primitives: 22.5 degrees
   double continuous_max_translation = 0.15;
   double continuous_max_rotation = 0.7853981634;  ///< 45 degrees

@@ -22,9 +22,9 @@ namespace rhp::sim {
 
 struct PolicySample {
   Action action;
-  int primitive = -1;       ///< discrete space: the primitive's index; continuous: -1
-  ContinuousVector raw{};   ///< continuous space: the sampled raw vector (before clipping)
-  double log_prob = 0.0;    ///< log π(a|s) of the sample (density for continuous)
+  int primitive = -1;      ///< discrete space: the primitive's index; continuous: -1
+  ContinuousVector raw{};  ///< continuous space: the sampled raw vector (before clipping)
+  double log_prob = 0.0;   ///< log π(a|s) of the sample (density for continuous)
 };
 
 struct HeuristicOutput {

@@ -89,14 +89,14 @@ struct RolloutRecord {
 };
 
 struct SearchResult {
-  Action action;           ///< first action of the best roll-out (or the fallback sample)
-  double score = 0.0;      ///< best roll-out's score (fallback: the root's value estimate)
-  int best_index = -1;     ///< best roll-out's index, -1 with no completed roll-out
-  bool fallback = true;  ///< no roll-out completed or truncated: `action` is the root sample
+  Action action;               ///< first action of the best roll-out (or the fallback sample)
+  double score = 0.0;          ///< best roll-out's score (fallback: the root's value estimate)
+  int best_index = -1;         ///< best roll-out's index, -1 with no completed roll-out
+  bool fallback = true;        ///< no roll-out completed or truncated: `action` is the root sample
   int rollouts_completed = 0;  ///< reached the horizon or ended (truncated ones not counted)
   int rollouts_truncated = 0;
   int rollouts_started = 0;
-  int waves = 0;           ///< waves started
+  int waves = 0;  ///< waves started
   StopReason stop = StopReason::kNone;
   double elapsed_ms = 0.0;    ///< wall time of the search
   double physics_ms = 0.0;    ///< World::execute/restore time, summed over workers

@@ -59,7 +59,7 @@ struct RolloutSummary {
   int length = 0;  ///< actions simulated
   Outcome outcome = Outcome::kRunning;
   bool bootstrapped = false;
-  bool truncated = false;  ///< cut short by the stop (see planner.h)
+  bool truncated = false;       ///< cut short by the stop (see planner.h)
   double final_target_x = 0.0;  ///< predicted target position after the roll-out (m)
   double final_target_y = 0.0;
   double final_gripper_x = 0.0;
@@ -69,9 +69,9 @@ struct RolloutSummary {
 struct PlanResult {
   using Clock = std::chrono::steady_clock;
   std::uint64_t request_id = 0;
-  bool valid = false;     ///< false only for the initial, never-published slot
-  bool final = false;     ///< the search ended; false: best-so-far after a wave
-  bool fallback = true;   ///< no roll-out completed: action is the policy's root sample
+  bool valid = false;    ///< false only for the initial, never-published slot
+  bool final = false;    ///< the search ended; false: best-so-far after a wave
+  bool fallback = true;  ///< no roll-out completed: action is the policy's root sample
   Action action;
   double score = 0.0;
   int best_index = -1;
@@ -79,8 +79,8 @@ struct PlanResult {
   int rollouts_truncated = 0;
   int waves = 0;
   StopReason stop = StopReason::kNone;
-  double queue_ms = 0.0;   ///< submit -> search start
-  double search_ms = 0.0;  ///< search start -> this publish
+  double queue_ms = 0.0;         ///< submit -> search start
+  double search_ms = 0.0;        ///< search start -> this publish
   bool deadline_missed = false;  ///< published after the request's deadline
   Clock::time_point published_at{};
   /// Per roll-out summaries in index order, at most PlannerThreadOptions::max_summaries.

@@ -6,9 +6,8 @@
 // blend): outside the table, table, target region, clutter, target, gripper fingers. The pretty
 // image is a larger anti-aliased render for episode videos and reports.
 
-#include <opencv2/core.hpp>
-
 #include <memory>
+#include <opencv2/core.hpp>
 #include <string>
 #include <vector>
 

@@ -3,9 +3,8 @@
 // Units: metres, radians, kilograms, seconds. World frame: table centre at the origin, table top
 // at z = 0, x right, y up (top view), yaw counter-clockwise about +z.
 
-#include <nlohmann/json_fwd.hpp>
-
 #include <cstdint>
+#include <nlohmann/json_fwd.hpp>
 #include <string>
 #include <vector>
 

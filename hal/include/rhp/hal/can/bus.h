@@ -11,10 +11,10 @@
 // in poll() for at most its timeout. set_filters() is set-up time only (may allocate, throws).
 
 #include <atomic>
-#include <functional>
-#include <stdexcept>
 #include <cstdint>
+#include <functional>
 #include <memory>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -40,7 +40,8 @@ struct BusStats {
   std::atomic<std::uint64_t> tx_errors{0};
   std::atomic<std::uint64_t> rx_frames{0};
   std::atomic<std::uint64_t> rx_error_frames{0};
-  std::atomic<std::uint64_t> rx_dropped{0};  ///< frames the socket lost (SO_RXQ_OVFL) or peers could not deliver
+  std::atomic<std::uint64_t> rx_dropped{
+      0};  ///< frames the socket lost (SO_RXQ_OVFL) or peers could not deliver
   std::atomic<std::uint64_t> bus_off_events{0};
   std::atomic<std::uint64_t> error_passive_events{0};
   std::atomic<std::uint64_t> controller_overflow_events{0};
@@ -79,15 +80,16 @@ class CanBus {
 
 /// How open_bus picks a transport.
 enum class BusSelection {
-  kAuto,          ///< "loop:<name>" -> loopback; else SocketCAN if the interface exists, else
-                  ///< loopback "loop:<name>" with a log line saying so
-  kRequireReal,   ///< SocketCAN or throw (the vcan tests use this: they must not fall back)
+  kAuto,         ///< "loop:<name>" -> loopback; else SocketCAN if the interface exists, else
+                 ///< loopback "loop:<name>" with a log line saying so
+  kRequireReal,  ///< SocketCAN or throw (the vcan tests use this: they must not fall back)
 };
 
 /// Opens a bus on `iface` ("can0", "vcan0", or "loop:<name>"). Throws CanError when the bus
 /// cannot be opened. `log` receives one line when the loopback fallback is taken (stderr if
 /// empty).
-std::unique_ptr<CanBus> open_bus(const std::string& iface, BusSelection selection = BusSelection::kAuto,
+std::unique_ptr<CanBus> open_bus(const std::string& iface,
+                                 BusSelection selection = BusSelection::kAuto,
                                  const std::function<void(const std::string&)>& log = {});
 
 /// True if a network interface of that name exists on this host.

@@ -13,6 +13,8 @@
 // ring (no allocation, no lock, no system call except clock_gettime); CanLogger's own writer
 // thread formats and writes the file. A full ring drops the record and counts it.
 
+#include <atomic>
+#include <condition_variable>
 #include <cstdint>
 #include <cstdio>
 #include <deque>
@@ -23,8 +25,6 @@
 #include <string_view>
 #include <thread>
 #include <vector>
-#include <atomic>
-#include <condition_variable>
 
 #include "rhp/hal/can/bus.h"
 #include "rhp/hal/can/spsc_ring.h"

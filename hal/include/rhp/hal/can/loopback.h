@@ -50,7 +50,7 @@ class LoopbackBus final : public CanBus {
   int listen_fd_ = -1;
   int slot_ = -1;
   std::array<int, kMaxParticipants> conns_{};  ///< connected peers, -1 = unused
-  std::size_t next_read_ = 0;                   ///< round-robin start over conns_
+  std::size_t next_read_ = 0;                  ///< round-robin start over conns_
   std::array<CanFilter, 32> filters_{};
   std::size_t filter_count_ = 0;
 };

@@ -29,9 +29,9 @@ namespace rhp::hal::canopen {
 struct DriveSimConfig {
   std::int32_t min_counts = -1'000'000;
   std::int32_t max_counts = 1'000'000;
-  double max_velocity_cps = 500'000.0;     ///< counts/s
-  double max_accel_cps2 = 5'000'000.0;     ///< counts/s², also the quick-stop deceleration
-  double lag_s = 0.01;                     ///< first-order tracking time constant
+  double max_velocity_cps = 500'000.0;            ///< counts/s
+  double max_accel_cps2 = 5'000'000.0;            ///< counts/s², also the quick-stop deceleration
+  double lag_s = 0.01;                            ///< first-order tracking time constant
   std::int32_t following_error_counts = 200'000;  ///< |target - actual| above this -> drive fault
   std::int32_t initial_counts = 0;
 };

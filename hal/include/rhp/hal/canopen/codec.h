@@ -29,7 +29,9 @@ inline constexpr std::uint32_t kPdoInvalid = 0x80000000U;
 [[nodiscard]] constexpr std::uint8_t node_of(std::uint32_t cob_id) {
   return static_cast<std::uint8_t>(cob_id & kNodeMask);
 }
-[[nodiscard]] constexpr std::uint32_t function_of(std::uint32_t cob_id) { return cob_id & kFunctionMask; }
+[[nodiscard]] constexpr std::uint32_t function_of(std::uint32_t cob_id) {
+  return cob_id & kFunctionMask;
+}
 
 enum class NmtCommand : std::uint8_t {
   kStart = 0x01,
@@ -75,7 +77,8 @@ struct Emcy {
 };
 [[nodiscard]] CanFrame encode_emcy(const Emcy& emcy);
 [[nodiscard]] std::optional<Emcy> decode_emcy(const CanFrame& frame);
-/// Short text for the error-code class, e.g. 0x8611 -> "following error", 0x5530 -> "device hardware".
+/// Short text for the error-code class, e.g. 0x8611 -> "following error", 0x5530 -> "device
+/// hardware".
 [[nodiscard]] const char* emcy_text(std::uint16_t error_code);
 
 // ---- SDO, expedited transfers only (segmented/block transfers are answered with an abort) ----
@@ -94,18 +97,21 @@ struct SdoMessage {
   std::uint8_t node = 0;
   std::uint16_t index = 0;
   std::uint8_t subindex = 0;
-  std::uint32_t value = 0;   ///< data (download request, upload reply), little-endian decoded
-  std::uint8_t size = 0;     ///< 1..4 data bytes; 0 = size not indicated
+  std::uint32_t value = 0;  ///< data (download request, upload reply), little-endian decoded
+  std::uint8_t size = 0;    ///< 1..4 data bytes; 0 = size not indicated
   std::uint32_t abort_code = 0;
   std::uint8_t command = 0;  ///< raw byte 0
 };
 
 [[nodiscard]] CanFrame encode_sdo_download(std::uint8_t node, std::uint16_t index, std::uint8_t sub,
                                            std::uint32_t value, std::uint8_t size);
-[[nodiscard]] CanFrame encode_sdo_upload_request(std::uint8_t node, std::uint16_t index, std::uint8_t sub);
-[[nodiscard]] CanFrame encode_sdo_download_reply(std::uint8_t node, std::uint16_t index, std::uint8_t sub);
-[[nodiscard]] CanFrame encode_sdo_upload_reply(std::uint8_t node, std::uint16_t index, std::uint8_t sub,
-                                               std::uint32_t value, std::uint8_t size);
+[[nodiscard]] CanFrame encode_sdo_upload_request(std::uint8_t node, std::uint16_t index,
+                                                 std::uint8_t sub);
+[[nodiscard]] CanFrame encode_sdo_download_reply(std::uint8_t node, std::uint16_t index,
+                                                 std::uint8_t sub);
+[[nodiscard]] CanFrame encode_sdo_upload_reply(std::uint8_t node, std::uint16_t index,
+                                               std::uint8_t sub, std::uint32_t value,
+                                               std::uint8_t size);
 /// `to_server` true: client -> server (0x600+n); false: server -> client (0x580+n).
 [[nodiscard]] CanFrame encode_sdo_abort(std::uint8_t node, std::uint16_t index, std::uint8_t sub,
                                         std::uint32_t abort_code, bool to_server);

@@ -93,15 +93,15 @@ struct FaultInfo {
 struct DriveStatus {
   Cia402State state = Cia402State::kUnknown;
   std::uint16_t statusword = 0;
-  std::int32_t position_counts = 0;     ///< 0x6064 position actual
-  std::int32_t velocity_cps = 0;        ///< 0x606C velocity actual, counts/s
-  NmtState nmt = NmtState::kUnknown;    ///< from the last heartbeat
-  bool supervised = false;              ///< configured and started: PDOs flow, timeouts armed
-  std::uint16_t controlword = 0;        ///< last sent
-  std::int32_t target_counts = 0;       ///< last sent
+  std::int32_t position_counts = 0;   ///< 0x6064 position actual
+  std::int32_t velocity_cps = 0;      ///< 0x606C velocity actual, counts/s
+  NmtState nmt = NmtState::kUnknown;  ///< from the last heartbeat
+  bool supervised = false;            ///< configured and started: PDOs flow, timeouts armed
+  std::uint16_t controlword = 0;      ///< last sent
+  std::int32_t target_counts = 0;     ///< last sent
   std::uint16_t last_emcy_code = 0;
   std::uint64_t tpdo_count = 0;
-  std::int64_t last_tpdo_ns = 0;        ///< cycle() time of the last TPDO1
+  std::int64_t last_tpdo_ns = 0;  ///< cycle() time of the last TPDO1
   std::int64_t last_heartbeat_ns = 0;
 };
 
@@ -115,7 +115,13 @@ enum class MasterState : std::uint8_t {
 /// One RT-side event, queued for the logger thread. Plain data.
 struct MasterEvent {
   enum class Kind : std::uint8_t {
-    kFault, kFaultCleared, kFaultResetRefused, kDriveState, kEmcy, kBusError, kHeartbeatState,
+    kFault,
+    kFaultCleared,
+    kFaultResetRefused,
+    kDriveState,
+    kEmcy,
+    kBusError,
+    kHeartbeatState,
     kSupervisionStarted,
   };
   Kind kind = Kind::kFault;
@@ -198,7 +204,9 @@ class CanopenMaster {
   [[nodiscard]] std::uint64_t cycle_count() const noexcept { return cycle_; }
 
   // ---- any thread ----
-  [[nodiscard]] bool faulted_any_thread() const noexcept { return faulted_shared_.load(std::memory_order_acquire); }
+  [[nodiscard]] bool faulted_any_thread() const noexcept {
+    return faulted_shared_.load(std::memory_order_acquire);
+  }
   [[nodiscard]] const CanCellConfig& config() const noexcept { return config_; }
   [[nodiscard]] const can::BusStats& rt_bus_stats() const noexcept { return rt_bus_->stats(); }
   /// RT events lost because the event ring was full.
@@ -223,7 +231,8 @@ class CanopenMaster {
   void configure_drive(std::size_t i);  // worker thread
   void sdo_write(const DriveConfig& d, std::uint16_t index, std::uint8_t sub, std::uint32_t value,
                  std::uint8_t size, const char* step);
-  std::uint32_t sdo_read(const DriveConfig& d, std::uint16_t index, std::uint8_t sub, const char* step);
+  std::uint32_t sdo_read(const DriveConfig& d, std::uint16_t index, std::uint8_t sub,
+                         const char* step);
   void post(std::function<void()> job);
   void worker_loop();
   void logger_loop();

@@ -15,9 +15,9 @@ enum class Access : std::uint8_t { kRo, kRw, kWo, kConst };
 struct OdEntry {
   std::uint32_t value = 0;
   std::uint32_t default_value = 0;
-  std::uint8_t size = 4;     ///< bytes, 1..4
+  std::uint8_t size = 4;  ///< bytes, 1..4
   Access access = Access::kRw;
-  bool mappable = false;     ///< may appear in a PDO mapping
+  bool mappable = false;  ///< may appear in a PDO mapping
   bool is_signed = false;
   /// Extra validation for writes: returns an abort code, or 0 to accept.
   std::function<std::uint32_t(std::uint32_t value)> validate;
@@ -34,9 +34,11 @@ class ObjectDictionary {
   [[nodiscard]] bool has_index(std::uint16_t index) const;
 
   /// SDO read: the value, or the abort code (object/sub-index missing, write-only).
-  [[nodiscard]] std::uint32_t read(std::uint16_t index, std::uint8_t sub, std::uint32_t& abort_code) const;
+  [[nodiscard]] std::uint32_t read(std::uint16_t index, std::uint8_t sub,
+                                   std::uint32_t& abort_code) const;
   /// SDO write of `size` bytes (0 = not indicated). Returns 0 or an abort code.
-  [[nodiscard]] std::uint32_t write(std::uint16_t index, std::uint8_t sub, std::uint32_t value, std::uint8_t size);
+  [[nodiscard]] std::uint32_t write(std::uint16_t index, std::uint8_t sub, std::uint32_t value,
+                                    std::uint8_t size);
 
   /// Application access (no access checks): the device's own values such as position actual.
   [[nodiscard]] std::uint32_t get(std::uint16_t index, std::uint8_t sub = 0) const;

@@ -86,6 +86,7 @@ class VirtualArm {
 
 /// Sends one command to the control channel `name` and waits up to `timeout_ms` for the reply.
 /// Throws can::CanError on timeout or socket failure.
-std::string send_control_command(const std::string& name, const std::string& command, int timeout_ms = 2000);
+std::string send_control_command(const std::string& name, const std::string& command,
+                                 int timeout_ms = 2000);
 
 }  // namespace rhp::hal::virtual_arm

@@ -59,9 +59,9 @@ class VirtualDrive {
 
  private:
   struct PdoMap {
-    std::uint16_t comm_index;   ///< 0x1400.. / 0x1800..
-    std::uint16_t map_index;    ///< 0x1600.. / 0x1A00..
-    bool receive;               ///< RPDO
+    std::uint16_t comm_index;  ///< 0x1400.. / 0x1800..
+    std::uint16_t map_index;   ///< 0x1600.. / 0x1A00..
+    bool receive;              ///< RPDO
     std::uint32_t sync_count = 0;
   };
 
@@ -76,8 +76,10 @@ class VirtualDrive {
   void publish_to_od();
   void boot(std::vector<CanFrame>& out, std::int64_t now_ns);
   [[nodiscard]] std::uint32_t validate_pdo_cob(std::uint16_t comm_index, std::uint32_t value) const;
-  [[nodiscard]] std::uint32_t validate_mapping_count(std::uint16_t map_index, bool receive, std::uint32_t count) const;
-  [[nodiscard]] std::uint32_t validate_mapping_entry(std::uint16_t map_index, bool receive, std::uint32_t entry) const;
+  [[nodiscard]] std::uint32_t validate_mapping_count(std::uint16_t map_index, bool receive,
+                                                     std::uint32_t count) const;
+  [[nodiscard]] std::uint32_t validate_mapping_entry(std::uint16_t map_index, bool receive,
+                                                     std::uint32_t entry) const;
   [[nodiscard]] bool pdo_valid(std::uint16_t comm_index) const;
 
   canopen::DriveConfig config_;
