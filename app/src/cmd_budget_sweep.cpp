@@ -17,6 +17,7 @@
 #include <sstream>
 
 #include "rhp/app/agents.h"
+#include "rhp/app/cli_options.h"
 #include "rhp/app/command.h"
 #include "rhp/app/evaluation.h"
 
@@ -24,13 +25,9 @@ namespace rhp::app {
 namespace {
 
 struct SweepArgs {
-  std::string action_space = "continuous";
+  TaskSetArgs task_set;
   AgentChoice agent;
   std::vector<double> budgets_ms = {10, 25, 50, 100, 200, 0};
-  int tasks = 100;
-  std::uint64_t seed = 1;
-  int threads = 0;
-  std::string config;
   std::string csv = "budget_sweep.csv";
   std::string png = "budget_sweep.png";
   bool no_baseline = false;
@@ -97,12 +94,12 @@ void write_csv(const std::string& path, const std::vector<Row>& rows, const Swee
   out << std::setprecision(6);
   for (const Row& r : rows) {
     const EvalSummary& s = r.summary;
-    out << r.label << "," << r.budget_ms << "," << args.action_space << "," << args.agent.rollouts
-        << "," << args.agent.horizon << "," << args.agent.planner_threads << "," << s.tasks << ","
-        << args.seed << "," << s.success_rate << "," << s.successes << "," << s.drops << ","
-        << s.timeouts << "," << s.action_efficiency_mean << "," << s.action_efficiency_std << ","
-        << s.mean_actions << "," << s.decision_ms_p50 << "," << s.decision_ms_p95 << ","
-        << r.mean_rollouts << "," << s.wall_s << "\n";
+    out << r.label << "," << r.budget_ms << "," << args.task_set.action_space << ","
+        << args.agent.rollouts << "," << args.agent.horizon << "," << args.agent.planner_threads
+        << "," << s.tasks << "," << args.task_set.seed << "," << s.success_rate << ","
+        << s.successes << "," << s.drops << "," << s.timeouts << "," << s.action_efficiency_mean
+        << "," << s.action_efficiency_std << "," << s.mean_actions << "," << s.decision_ms_p50
+        << "," << s.decision_ms_p95 << "," << r.mean_rollouts << "," << s.wall_s << "\n";
   }
   if (!out) throw std::runtime_error("error writing CSV file '" + path + "'");
 }
@@ -216,10 +213,10 @@ void write_png(const std::string& path, const std::vector<Row>& rows, const Swee
   const int h = 340;
   cv::Mat img(h + 40, 3 * w, CV_8UC3, cv::Scalar(255, 255, 255));
   std::ostringstream header;
-  header << "rhp budget-sweep: " << args.action_space << " actions, " << args.tasks
-         << " tasks (seed " << args.seed << "), N=" << args.agent.rollouts
-         << " H=" << args.agent.horizon << ", " << args.agent.planner_threads
-         << " planner thread(s); 'none' = N roll-outs, no deadline";
+  header << "rhp budget-sweep: " << args.task_set.action_space << " actions, "
+         << args.task_set.tasks << " tasks (seed " << args.task_set.seed
+         << "), N=" << args.agent.rollouts << " H=" << args.agent.horizon << ", "
+         << args.agent.planner_threads << " planner thread(s); 'none' = N roll-outs, no deadline";
   cv::putText(img, header.str(), {10, 25}, cv::FONT_HERSHEY_SIMPLEX, 0.55, cv::Scalar(0, 0, 0), 1,
               cv::LINE_AA);
   const std::string ref = baseline != nullptr ? "policy alone" : "";
@@ -235,34 +232,17 @@ void write_png(const std::string& path, const std::vector<Row>& rows, const Swee
 
 void setup_budget_sweep(CLI::App& sub) {
   auto args = std::make_shared<SweepArgs>();
-  sub.add_option("--action-space", args->action_space, "discrete or continuous")
-      ->check(CLI::IsMember({"discrete", "continuous"}));
-  sub.add_option("--heuristic", args->agent.heuristic, "scripted, or a model file");
+  add_task_set_options(sub, args->task_set);
+  add_search_options(sub, args->agent);
   sub.add_option("--budgets", args->budgets_ms, "budgets per decision in ms (0: no deadline)")
       ->delimiter(',')
       ->check(CLI::Range(0.0, 60000.0));
-  sub.add_option("--rollouts", args->agent.rollouts, "RHP roll-outs per wave (N)")
-      ->check(CLI::Range(1, 4096));
-  sub.add_option("--horizon", args->agent.horizon, "RHP actions per roll-out (H)")
-      ->check(CLI::Range(1, 64));
-  sub.add_option("--planner-threads", args->agent.planner_threads, "worker threads per search")
-      ->check(CLI::Range(1, 64));
-  sub.add_option("--tasks", args->tasks, "number of random tasks")->check(CLI::Range(1, 100000));
-  sub.add_option("--seed", args->seed, "task seed");
-  sub.add_option("--threads", args->threads, "episodes in parallel (0: one per core)")
-      ->check(CLI::Range(0, 256));
-  sub.add_option("--config", args->config, "simulation YAML (default: embedded defaults)");
   sub.add_option("--csv", args->csv, "CSV output, one row per budget");
   sub.add_option("--png", args->png, "PNG plot output");
   sub.add_flag("--no-baseline", args->no_baseline, "skip the policy-alone reference run");
   sub.add_flag("--quiet", args->quiet, "no progress line");
   sub.callback([args]() {
-    EvalOptions options;
-    if (!args->config.empty()) options.sim = sim::load_sim_config_file(args->config);
-    options.space = sim::parse_action_space_kind(args->action_space);
-    options.tasks = args->tasks;
-    options.seed = args->seed;
-    options.threads = args->threads;
+    EvalOptions options = eval_options_for(args->task_set);
     options.progress = false;
 
     std::vector<double> budgets = args->budgets_ms;
@@ -271,7 +251,7 @@ void setup_budget_sweep(CLI::App& sub) {
     // without deadline or the policy alone weighs like a small budget.
     auto weight = [](double b) { return b > 0.0 ? b : (b == 0.0 ? 30.0 : 1.0); };
     double total_units = 0.0;
-    for (double b : budgets) total_units += weight(b) * args->tasks;
+    for (double b : budgets) total_units += weight(b) * options.tasks;
     const double scale = 100000.0 / std::max(total_units, 1.0);
     ProgressReporter progress("budget-sweep", 100000, !args->quiet);
     SweepCounters counters;
