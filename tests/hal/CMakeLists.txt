@@ -21,4 +21,6 @@ add_dependencies(test_hal_vcan rhp)
 add_test(NAME hal_vcan_vm
          COMMAND ${PROJECT_SOURCE_DIR}/tools/vcan_vm.sh --cache ${CMAKE_BINARY_DIR}/vcan-vm
                  -- $<TARGET_FILE:test_hal_vcan>)
-set_tests_properties(hal_vcan_vm PROPERTIES LABELS vcan TIMEOUT 900)
+# RUN_SERIAL: the emulated VM takes a whole core for a minute; timing-sensitive tests must not
+# share the machine with it.
+set_tests_properties(hal_vcan_vm PROPERTIES LABELS vcan TIMEOUT 900 RUN_SERIAL TRUE)
