@@ -6,9 +6,16 @@
 #   arm_cli_test.sh <rhp binary> <cell.yaml> <scratch dir>
 set -u
 rhp=$1
-cell=$2
+shipped_cell=$2
 scratch=$3
 mkdir -p "$scratch"
+# The shipped cell supervises tightly (TPDO timeout 3 cycles = 12 ms, heartbeat 50 ms), right for
+# the robot. Here the virtual arm is an ordinary process on a shared, possibly sanitizer-slowed
+# machine; this test is about the tool's behaviour, so it widens the supervision windows.
+cell="$scratch/cell.yaml"
+sed -e 's/pdo_timeout_cycles: [0-9]*/pdo_timeout_cycles: 25/' \
+    -e 's/heartbeat_timeout_ms: [0-9]*/heartbeat_timeout_ms: 250/' "$shipped_cell" >"$cell"
+grep -q "pdo_timeout_cycles: 25" "$cell" || { echo "FAIL: could not derive the test cell"; exit 1; }
 bus="loop:armcli-$$"
 failures=0
 
