@@ -253,6 +253,21 @@ void CanopenMaster::configure_all() {
       " ms");
 }
 
+void CanopenMaster::map_pdo(const DriveConfig& d, const char* name, std::uint16_t comm_index,
+                            std::uint16_t map_index, std::uint32_t cob_id,
+                            std::initializer_list<std::pair<std::uint32_t, const char*>> entries) {
+  const std::string pdo(name);
+  sdo_write(d, comm_index, 1, kPdoInvalid | cob_id, 4, ("disabling " + pdo).c_str());
+  sdo_write(d, map_index, 0, 0, 1, ("clearing " + pdo + " mapping").c_str());
+  std::uint8_t sub = 0;
+  for (const auto& [entry, what] : entries)
+    sdo_write(d, map_index, ++sub, entry, 4,
+              ("mapping " + std::string(what) + " to " + pdo).c_str());
+  sdo_write(d, map_index, 0, sub, 1, ("setting " + pdo + " mapping count").c_str());
+  sdo_write(d, comm_index, 2, 1, 1, (pdo + " transmission type synchronous (every SYNC)").c_str());
+  sdo_write(d, comm_index, 1, cob_id, 4, ("enabling " + pdo).c_str());
+}
+
 void CanopenMaster::configure_drive(std::size_t i) {
   const DriveConfig& d = config_.drives[i];
   const std::uint8_t n = d.node_id;
@@ -293,27 +308,12 @@ void CanopenMaster::configure_drive(std::size_t i) {
     throw CanopenError("configuring drive " + d.name + ": device type " + hex(device_type, 8) +
                        " is not a CiA 402 drive (profile 402 = 0x0192 in the low 16 bits)");
   // RPDO1: controlword + target position, acted on at the next SYNC.
-  sdo_write(d, 0x1400, 1, kPdoInvalid | (kCobRpdo1 + n), 4, "disabling RPDO1");
-  sdo_write(d, 0x1600, 0, 0, 1, "clearing RPDO1 mapping");
-  sdo_write(d, 0x1600, 1, kMapControlword, 4, "mapping controlword to RPDO1");
-  sdo_write(d, 0x1600, 2, kMapTargetPosition, 4, "mapping target position to RPDO1");
-  sdo_write(d, 0x1600, 0, 2, 1, "setting RPDO1 mapping count");
-  sdo_write(d, 0x1400, 2, 1, 1, "RPDO1 transmission type synchronous");
-  sdo_write(d, 0x1400, 1, kCobRpdo1 + n, 4, "enabling RPDO1");
+  map_pdo(d, "RPDO1", 0x1400, 0x1600, kCobRpdo1 + n,
+          {{kMapControlword, "controlword"}, {kMapTargetPosition, "target position"}});
   // TPDO1: statusword + position actual; TPDO2: velocity actual; both on every SYNC.
-  sdo_write(d, 0x1800, 1, kPdoInvalid | (kCobTpdo1 + n), 4, "disabling TPDO1");
-  sdo_write(d, 0x1A00, 0, 0, 1, "clearing TPDO1 mapping");
-  sdo_write(d, 0x1A00, 1, kMapStatusword, 4, "mapping statusword to TPDO1");
-  sdo_write(d, 0x1A00, 2, kMapPositionActual, 4, "mapping position actual to TPDO1");
-  sdo_write(d, 0x1A00, 0, 2, 1, "setting TPDO1 mapping count");
-  sdo_write(d, 0x1800, 2, 1, 1, "TPDO1 transmission type synchronous (every SYNC)");
-  sdo_write(d, 0x1800, 1, kCobTpdo1 + n, 4, "enabling TPDO1");
-  sdo_write(d, 0x1801, 1, kPdoInvalid | (kCobTpdo2 + n), 4, "disabling TPDO2");
-  sdo_write(d, 0x1A01, 0, 0, 1, "clearing TPDO2 mapping");
-  sdo_write(d, 0x1A01, 1, kMapVelocityActual, 4, "mapping velocity actual to TPDO2");
-  sdo_write(d, 0x1A01, 0, 1, 1, "setting TPDO2 mapping count");
-  sdo_write(d, 0x1801, 2, 1, 1, "TPDO2 transmission type synchronous (every SYNC)");
-  sdo_write(d, 0x1801, 1, kCobTpdo2 + n, 4, "enabling TPDO2");
+  map_pdo(d, "TPDO1", 0x1800, 0x1A00, kCobTpdo1 + n,
+          {{kMapStatusword, "statusword"}, {kMapPositionActual, "position actual"}});
+  map_pdo(d, "TPDO2", 0x1801, 0x1A01, kCobTpdo2 + n, {{kMapVelocityActual, "velocity actual"}});
   // Heartbeat producer, SYNC period, cyclic synchronous position mode.
   sdo_write(d, 0x1017, 0, static_cast<std::uint32_t>(config_.heartbeat_producer_ms), 2,
             "heartbeat producer time 0x1017");

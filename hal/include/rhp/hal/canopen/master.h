@@ -42,11 +42,13 @@
 #include <deque>
 #include <functional>
 #include <future>
+#include <initializer_list>
 #include <memory>
 #include <mutex>
 #include <stdexcept>
 #include <string>
 #include <thread>
+#include <utility>
 #include <vector>
 
 #include "rhp/hal/can/bus.h"
@@ -229,6 +231,12 @@ class CanopenMaster {
 
   void configure_all();                 // worker thread
   void configure_drive(std::size_t i);  // worker thread
+  /// Maps one PDO over SDO in the order CiA 301 requires: invalidate the COB-ID, clear the
+  /// mapping, write the entries, set their count, set synchronous transmission (every SYNC),
+  /// validate the COB-ID. `comm_index` is 0x1400+/0x1800+, `map_index` 0x1600+/0x1A00+.
+  void map_pdo(const DriveConfig& d, const char* name, std::uint16_t comm_index,
+               std::uint16_t map_index, std::uint32_t cob_id,
+               std::initializer_list<std::pair<std::uint32_t, const char*>> entries);
   void sdo_write(const DriveConfig& d, std::uint16_t index, std::uint8_t sub, std::uint32_t value,
                  std::uint8_t size, const char* step);
   std::uint32_t sdo_read(const DriveConfig& d, std::uint16_t index, std::uint8_t sub,
