@@ -63,7 +63,7 @@ void ensure_ode_ready_for_this_thread() {
   }
 }
 
-struct World::Impl {
+struct World::Impl : WorldScalarState {
   const WorldConfig* config = nullptr;
   dWorldID world = nullptr;
   dSpaceID space = nullptr;
@@ -79,14 +79,6 @@ struct World::Impl {
   dGeomID finger_right = nullptr;
   std::vector<dGeomID> canonical_geom_order;  ///< every geom of the space, in creation order
   dJointID weld = nullptr;
-  double gripper_x = 0.0;
-  double gripper_y = 0.0;
-  double gripper_yaw = 0.0;
-  double jaw_gap = 0.0;
-  bool jaw_closed = false;
-  int grasped = -1;
-  double sim_time_s = 0.0;
-  std::uint64_t steps = 0;
 
   ~Impl() {
     if (weld != nullptr) dJointDestroy(weld);
@@ -428,14 +420,7 @@ WorldSnapshot World::snapshot() const {
     b.linear_velocity = {v[0], v[1], v[2]};
     b.angular_velocity = {a[0], a[1], a[2]};
   }
-  snap.gripper_x = w.gripper_x;
-  snap.gripper_y = w.gripper_y;
-  snap.gripper_yaw = w.gripper_yaw;
-  snap.jaw_gap = w.jaw_gap;
-  snap.jaw_closed = w.jaw_closed;
-  snap.grasped = w.grasped;
-  snap.sim_time_s = w.sim_time_s;
-  snap.steps = w.steps;
+  static_cast<WorldScalarState&>(snap) = w;
   return snap;
 }
 
@@ -468,13 +453,8 @@ void World::restore(const WorldSnapshot& snap) {
     dBodySetTorque(w.bodies[i], 0.0, 0.0, 0.0);
     dBodyEnable(w.bodies[i]);
   }
-  w.gripper_x = snap.gripper_x;
-  w.gripper_y = snap.gripper_y;
-  w.gripper_yaw = snap.gripper_yaw;
-  w.jaw_gap = snap.jaw_gap;
-  w.jaw_closed = snap.jaw_closed;
-  w.sim_time_s = snap.sim_time_s;
-  w.steps = snap.steps;
+  static_cast<WorldScalarState&>(w) = snap;
+  w.grasped = -1;  // re-established with its weld below
   w.place_gripper(0.0, 0.0, 0.0);
   w.place_fingers();
   if (snap.grasped >= 0) w.attach_weld(snap.grasped);

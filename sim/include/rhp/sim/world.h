@@ -27,8 +27,21 @@
 
 namespace rhp::sim {
 
+/// The World's own state beside ODE's bodies: the kinematic gripper, the grasp and the clock.
+/// The World keeps exactly this (it derives from it), so a snapshot copies it whole.
+struct WorldScalarState {
+  double gripper_x = 0.0;
+  double gripper_y = 0.0;
+  double gripper_yaw = 0.0;
+  double jaw_gap = 0.0;
+  bool jaw_closed = false;
+  int grasped = -1;  ///< index of the grasped object, or -1
+  double sim_time_s = 0.0;
+  std::uint64_t steps = 0;
+};
+
 /// Full dynamic state of a World (everything `execute` reads that can change).
-struct WorldSnapshot {
+struct WorldSnapshot : WorldScalarState {
   struct Body {
     std::array<double, 3> position{};
     std::array<double, 4> quaternion{};  ///< (w, x, y, z)
@@ -36,14 +49,6 @@ struct WorldSnapshot {
     std::array<double, 3> angular_velocity{};
   };
   std::vector<Body> objects;
-  double gripper_x = 0.0;
-  double gripper_y = 0.0;
-  double gripper_yaw = 0.0;
-  double jaw_gap = 0.0;
-  bool jaw_closed = false;
-  int grasped = -1;
-  double sim_time_s = 0.0;
-  std::uint64_t steps = 0;
 };
 
 /// What one executed action did.
