@@ -2,6 +2,8 @@
 // stale request dropped when a newer one arrives; cancel.
 #include <gtest/gtest.h>
 
+#include <future>
+#include <memory>
 #include <thread>
 
 #include "planner_fixture.h"
@@ -149,15 +151,48 @@ TEST(PlannerThread, CancelPublishesBestSoFarAsFinal) {
 TEST(PlannerThread, DestructorStopsARunningSearch) {
   SimConfig sim;
   PlannerOptions o;
+  o.rollouts = 4;
+  o.horizon = 2;
   o.max_rollouts = 1000000;
   auto thread = std::make_unique<PlannerThread>(std::make_unique<heuristic::ScriptedHeuristic>(sim),
                                                 sim, ActionSpaceKind::kContinuous, o);
   PlanRequest req = make_request(sim, generated_task(sim, 35), 1);
-  req.deadline = Clock::now() + std::chrono::hours(1);
+  req.deadline = Clock::now() + std::chrono::hours(1);  // anytime: waves until stopped
   thread->submit(req);
-  std::this_thread::sleep_for(std::chrono::milliseconds(20));
-  thread.reset();  // joins; would hang for an hour if the search ignored shutdown
-  SUCCEED();
+  // The search is running: a best-so-far of request 1 has been published, no final result yet.
+  const auto give_up = Clock::now() + std::chrono::seconds(60);
+  const PlanResult* r = nullptr;
+  while (Clock::now() < give_up) {
+    r = thread->poll();
+    if (r != nullptr) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  ASSERT_NE(r, nullptr) << "no best-so-far within 60 s: the search never ran";
+  EXPECT_EQ(r->request_id, 1u);
+  EXPECT_FALSE(r->final);
+  EXPECT_EQ(r->stop, StopReason::kNone);
+  const PlannerThreadStats s = thread->stats();
+  EXPECT_EQ(s.searches_started, 1u);
+  EXPECT_EQ(s.final_results_published, 0u);
+  EXPECT_EQ(s.searches_cancelled, 0u);
+  EXPECT_EQ(s.searches_stale, 0u);
+
+  // Destroy it on another thread so that a destructor ignoring shutdown fails this test instead of
+  // hanging it for the hour of the deadline. The bound is generous (a safety property: the
+  // destructor stops the search at its next check and joins; not a speed claim).
+  auto done = std::make_shared<std::promise<double>>();
+  std::future<double> destroyed = done->get_future();
+  std::thread destroyer([done, owned = std::move(thread)]() mutable {
+    const auto start = Clock::now();
+    owned.reset();  // cancels the running search and joins the planner thread
+    done->set_value(std::chrono::duration<double>(Clock::now() - start).count());
+  });
+  if (destroyed.wait_for(std::chrono::seconds(5)) != std::future_status::ready) {
+    destroyer.detach();
+    FAIL() << "~PlannerThread did not return within 5 s of a running search";
+  }
+  destroyer.join();
+  EXPECT_LT(destroyed.get(), 5.0);
 }
 
 }  // namespace
