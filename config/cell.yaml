@@ -28,7 +28,7 @@ drives:
     node_id: 5
     sim: {min_counts: 0, max_counts: 100000, max_velocity_cps: 200000, max_accel_cps2: 2000000, lag_s: 0.02, initial_counts: 50000}
 
-# --- arm: owned by the arm/control-loop side (issue 4 §3, §4). Units in the key names; angles rad.
+# --- arm: the SCARA arm and its control loop. Units in the key names; angles rad.
 arm:
   kinematics:
     link1_m: 0.55            # shoulder axis to elbow axis

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Runs a command on a real vcan0 interface inside a small qemu VM, for hosts whose kernel has no
-# CAN support (DESIGN.md §6). The VM mounts this host's root read-only (9p) and runs the command
+# CAN support (README "The arm over CAN"). The VM mounts this host's root read-only (9p), runs the command
 # in `chroot /host`, with scratch space in /run/tmp (a tmpfs; $TMPDIR); the command's exit status is this script's.
 #
 #   tools/vcan_vm.sh [--cache DIR] [--timeout S] -- COMMAND [ARGS...]
@@ -53,7 +53,7 @@ vmlinuz=$(ls "$kernel_dir"/boot/vmlinuz-* | head -1)
 moddir=$(ls -d "$kernel_dir"/lib/modules/* | head -1)
 [[ -f $vmlinuz && -d $moddir ]] || die "kernel package in $kernel_dir is incomplete"
 
-# --- initramfs: busybox + the modules of DESIGN.md §6 + tools/vcan/init.sh ------------------
+# --- initramfs: busybox + the virtio, 9p and CAN modules + tools/vcan/init.sh ------------------
 initrd="$cache/initrd.gz"
 if [[ ! -f $initrd || "$root/tools/vcan/init.sh" -nt $initrd || "${BASH_SOURCE[0]}" -nt $initrd ]]; then
   stage=$(mktemp -d "$cache/initramfs.XXXXXX")

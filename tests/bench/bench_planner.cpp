@@ -189,7 +189,7 @@ void BM_PlannerOverhead(benchmark::State& state) {
 BENCHMARK(BM_PlannerOverhead)->Iterations(72)->Unit(benchmark::kMillisecond);
 
 /// The scripted policy plus CPU busy-work costing 0.3 ms + 0.6 ms per row of thread CPU time
-/// per call: the measured cost shape of a small CNN (DESIGN.md §6).
+/// per call: the cost shape of a small CNN (about 0.9 ms at batch 1, 0.6 ms per image batched).
 class CnnCostHeuristic final : public sim::Heuristic {
  public:
   explicit CnnCostHeuristic(const sim::SimConfig& cfg) : inner_(cfg), cfg_(cfg) {}

@@ -28,7 +28,7 @@ using rhp::sim::World;
 using rhp::sim::WorldConfig;
 
 /// `objects` alternating boxes and cylinders in a row along +x, the gripper behind the first with
-/// its jaw open: a push of 15 cm moves into the row (DESIGN.md §6's measured scene).
+/// its jaw open: a push of 15 cm moves into the row (the scene one action's cost was measured on).
 Task row_task(int objects) {
   Task t;
   for (int i = 0; i < objects; ++i) {

@@ -3,7 +3,7 @@
 #   test_hal_can_loopback     loopback bus, master + virtual arm (separate `rhp virtual-arm`
 #                             process) over the in-host loopback bus             [integration threads]
 #   test_hal_vcan             the same integration cases on a real vcan0, run inside the VM of
-#                             DESIGN.md §6 by tools/vcan_vm.sh, as ONE ctest entry (one boot)  [vcan]
+#                             tools/vcan_vm.sh, as ONE ctest entry (one boot)  [vcan]
 rhp_add_test(test_hal_can_unit SOURCES test_can_unit.cpp DEPS rhp::hal LABELS unit)
 
 rhp_add_test(test_hal_can_loopback SOURCES test_loopback_bus.cpp test_master_integration.cpp

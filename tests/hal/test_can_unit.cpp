@@ -1,5 +1,5 @@
 // Unit tests of the CAN side: CANopen codec, SDO encode/decode and abort texts, CiA 402 state
-// decoding (DESIGN.md §5 masks) and transitions, error-frame decoding, the SPSC ring, the
+// decoding (CiA 402 masks) and transitions, error-frame decoding, the SPSC ring, the
 // can-utils log format, and the cell configuration fixtures.
 #include <gtest/gtest.h>
 #include <linux/can/error.h>

@@ -8,7 +8,7 @@ namespace {
 TEST(BusLoad, WorstCaseFrameBitsWithStuffing) {
   EXPECT_EQ(can_frame_bits_worst_case(0), 55);   // SYNC
   EXPECT_EQ(can_frame_bits_worst_case(6), 115);  // controlword + target position
-  EXPECT_EQ(can_frame_bits_worst_case(8), 135);  // ~0.13 ms at 1 Mbit/s (DESIGN.md §4)
+  EXPECT_EQ(can_frame_bits_worst_case(8), 135);  // ~0.13 ms at 1 Mbit/s
   EXPECT_THROW((void)can_frame_bits_worst_case(9), std::invalid_argument);
 }
 

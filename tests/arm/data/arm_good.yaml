@@ -1,4 +1,4 @@
-# --- arm: owned by the arm/control-loop side (issue 4 §3, §4). Units in the key names; angles rad.
+# --- arm: the SCARA arm and its control loop. Units in the key names; angles rad.
 arm:
   kinematics:
     link1_m: 0.55            # shoulder axis to elbow axis

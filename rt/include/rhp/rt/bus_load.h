@@ -1,5 +1,5 @@
 #pragma once
-// CAN bus budget of the control cycle (DESIGN.md §4): every cycle carries one SYNC plus the
+// CAN bus budget of the control cycle: every cycle carries one SYNC plus the
 // RPDOs and TPDOs of every drive (the contract's minimum is one of each; this project's master
 // sends TPDO1 and TPDO2, see hal/canopen/codec.h), and each drive's heartbeat adds its share.
 // A configuration whose worst-case wire time per cycle exceeds a share of the period (default

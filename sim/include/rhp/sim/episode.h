@@ -1,5 +1,5 @@
 #pragma once
-// Episode rules of the task (DESIGN.md §1/§3): success when the target is in the region, failure
+// Episode rules of the task (README "The task"): success when the target is in the region, failure
 // when any object drops off the table (checked first: a drop is a failure even if the target is in
 // the region), failure when max_actions have been taken. Rewards per action come from RewardConfig.
 

@@ -1,5 +1,5 @@
 #pragma once
-// Receding horizon planning (DESIGN.md §1): from a root state, stochastic roll-outs of H actions
+// Receding horizon planning (README): from a root state, stochastic roll-outs of H actions
 // sampled from the heuristic's policy, each scored
 //
 //     R = sum_{t=1..T} gamma^(t-1) r_t  +  [T == H and not terminal] gamma^H v(s_H)

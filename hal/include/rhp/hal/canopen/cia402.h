@@ -1,5 +1,5 @@
 #pragma once
-// CiA 402 drive state machine: statusword decoding (masks of DESIGN.md §5), the master's
+// CiA 402 drive state machine: statusword decoding (the CiA 402 state masks), the master's
 // controlword choice towards a goal, and the drive-side transition function used by the
 // virtual arm. Pure functions.
 

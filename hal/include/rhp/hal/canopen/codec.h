@@ -1,6 +1,6 @@
 #pragma once
 // CANopen (CiA 301) frame codec shared by the master and the virtual arm's drive side.
-// Pure functions, no allocation, no I/O. Constants: DESIGN.md §5.
+// Pure functions, no allocation, no I/O. Constants: CiA 301 and CiA 402.
 
 #include <array>
 #include <cstdint>
