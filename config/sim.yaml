@@ -28,7 +28,11 @@ world:
     grasp_lift: 0.004
     workspace_margin: 0.08
 task:
-  min_clutter: 0
+  # Distribution of tasks: `hard` (clutter on the target's way and around it, regions near edges,
+  # push-only targets) or `sparse` (the first generator's uniform clutter, task-for-task as before).
+  # The profile selects the defaults below; any key given here then overrides them.
+  profile: hard
+  min_clutter: 2             # clutter objects besides the target (0..4); rhp eval --objects N forces N-1
   max_clutter: 4
   box_side_min: 0.03
   box_side_max: 0.06
@@ -41,11 +45,28 @@ task:
   friction_min: 0.3
   friction_max: 0.7
   cylinder_probability: 0.4
-  edge_margin: 0.07
-  min_clearance: 0.015
+  edge_margin: 0.07          # target, region and gripper centres this far from the edges (sparse: every object)
+  min_clearance: 0.01        # FCL gap between any two objects (sparse default 0.015)
   region_radius: 0.06
-  min_target_region_distance: 0.15
+  min_target_region_distance: 0.2   # sparse default 0.15
   gripper_clearance: 0.03
+  # Hard profile only (the sparse profile ignores them).
+  clutter_edge_margin: 0.035       # clutter footprints this far from the edges
+  blocker_min_fraction: 0.3        # the blocker lies between these fractions of the target-to-region way,
+  blocker_max_fraction: 0.7
+  blocker_lateral_fraction: 0.8    # off the way by at most this share of both inscribed half-widths
+  min_surrounders: 1               # objects 1-4 cm (FCL gap) from the target
+  max_surrounders: 2
+  surrounder_gap_min: 0.01
+  surrounder_gap_max: 0.04
+  min_jaw_blocked_fraction: 0.5    # graspable targets: share of open-jaw approach directions blocked
+  edge_region_probability: 0.5     # region centre 8-13 cm from one edge, else farther from all edges
+  region_edge_distance_min: 0.08
+  region_edge_distance_max: 0.13
+  push_only_probability: 0.33      # target wider than the open jaw (world.gripper.jaw_open_gap) + margin
+  push_only_margin: 0.01
+  push_only_max_width: 0.12
+  grasp_margin: 0.01               # other targets: narrowest width <= jaw_open_gap - grasp_margin
 reward:
   success: 1.0
   drop: -1.0

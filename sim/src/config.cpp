@@ -60,13 +60,47 @@ WorldConfig load_world(const config::Reader& r) {
 }
 
 TaskConfig load_task(const config::Reader& r, const WorldConfig& world) {
-  r.reject_unknown_keys({"min_clutter", "max_clutter", "box_side_min", "box_side_max",
-                         "cylinder_diameter_min", "cylinder_diameter_max", "height_min",
-                         "height_max", "mass_min_kg", "mass_max_kg", "friction_min", "friction_max",
-                         "cylinder_probability", "edge_margin", "min_clearance", "region_radius",
-                         "min_target_region_distance", "gripper_clearance"});
-  const TaskConfig d;
+  r.reject_unknown_keys({"profile",
+                         "min_clutter",
+                         "max_clutter",
+                         "box_side_min",
+                         "box_side_max",
+                         "cylinder_diameter_min",
+                         "cylinder_diameter_max",
+                         "height_min",
+                         "height_max",
+                         "mass_min_kg",
+                         "mass_max_kg",
+                         "friction_min",
+                         "friction_max",
+                         "cylinder_probability",
+                         "edge_margin",
+                         "min_clearance",
+                         "region_radius",
+                         "min_target_region_distance",
+                         "gripper_clearance",
+                         "clutter_edge_margin",
+                         "blocker_min_fraction",
+                         "blocker_max_fraction",
+                         "blocker_lateral_fraction",
+                         "min_surrounders",
+                         "max_surrounders",
+                         "surrounder_gap_min",
+                         "surrounder_gap_max",
+                         "min_jaw_blocked_fraction",
+                         "edge_region_probability",
+                         "region_edge_distance_min",
+                         "region_edge_distance_max",
+                         "push_only_probability",
+                         "push_only_margin",
+                         "push_only_max_width",
+                         "grasp_margin"});
+  // The profile selects the defaults; every other key then overrides them.
+  const TaskProfile profile =
+      parse_task_profile(r.choice("profile", to_string(TaskProfile::kHard), {"hard", "sparse"}));
+  const TaskConfig d = task_profile_defaults(profile);
   TaskConfig t;
+  t.profile = profile;
   t.min_clutter = r.integer("min_clutter", d.min_clutter, 0, 4);
   t.max_clutter = r.integer("max_clutter", d.max_clutter, 0, 4);
   t.box_side_min = r.number("box_side_min", d.box_side_min, 0.01, 0.2);
@@ -86,6 +120,27 @@ TaskConfig load_task(const config::Reader& r, const WorldConfig& world) {
   t.min_target_region_distance =
       r.number("min_target_region_distance", d.min_target_region_distance, 0.0, 1.0);
   t.gripper_clearance = r.number("gripper_clearance", d.gripper_clearance, 0.0, 0.5);
+  t.clutter_edge_margin = r.number("clutter_edge_margin", d.clutter_edge_margin, 0.0, 0.5);
+  t.blocker_min_fraction = r.number("blocker_min_fraction", d.blocker_min_fraction, 0.05, 0.95);
+  t.blocker_max_fraction = r.number("blocker_max_fraction", d.blocker_max_fraction, 0.05, 0.95);
+  t.blocker_lateral_fraction =
+      r.number("blocker_lateral_fraction", d.blocker_lateral_fraction, 0.0, 0.95);
+  t.min_surrounders = r.integer("min_surrounders", d.min_surrounders, 0, 3);
+  t.max_surrounders = r.integer("max_surrounders", d.max_surrounders, 0, 3);
+  t.surrounder_gap_min = r.number("surrounder_gap_min", d.surrounder_gap_min, 0.0, 0.2);
+  t.surrounder_gap_max = r.number("surrounder_gap_max", d.surrounder_gap_max, 0.0, 0.2);
+  t.min_jaw_blocked_fraction =
+      r.number("min_jaw_blocked_fraction", d.min_jaw_blocked_fraction, 0.0, 0.9);
+  t.edge_region_probability =
+      r.number("edge_region_probability", d.edge_region_probability, 0.0, 1.0);
+  t.region_edge_distance_min =
+      r.number("region_edge_distance_min", d.region_edge_distance_min, 0.0, 0.5);
+  t.region_edge_distance_max =
+      r.number("region_edge_distance_max", d.region_edge_distance_max, 0.0, 0.5);
+  t.push_only_probability = r.number("push_only_probability", d.push_only_probability, 0.0, 1.0);
+  t.push_only_margin = r.number("push_only_margin", d.push_only_margin, 0.0, 0.1);
+  t.push_only_max_width = r.number("push_only_max_width", d.push_only_max_width, 0.02, 0.3);
+  t.grasp_margin = r.number("grasp_margin", d.grasp_margin, 0.0, 0.1);
   auto ordered = [&](const char* lo_key, double lo, const char* hi_key, double hi) {
     if (lo > hi)
       throw r.error(hi_key, "value " + std::to_string(hi) + " must be >= " + lo_key + " (" +
@@ -98,12 +153,33 @@ TaskConfig load_task(const config::Reader& r, const WorldConfig& world) {
   ordered("height_min", t.height_min, "height_max", t.height_max);
   ordered("mass_min_kg", t.mass_min_kg, "mass_max_kg", t.mass_max_kg);
   ordered("friction_min", t.friction_min, "friction_max", t.friction_max);
+  ordered("blocker_min_fraction", t.blocker_min_fraction, "blocker_max_fraction",
+          t.blocker_max_fraction);
+  ordered("min_surrounders", t.min_surrounders, "max_surrounders", t.max_surrounders);
+  ordered("surrounder_gap_min", t.surrounder_gap_min, "surrounder_gap_max", t.surrounder_gap_max);
+  ordered("region_edge_distance_min", t.region_edge_distance_min, "region_edge_distance_max",
+          t.region_edge_distance_max);
   const double usable = std::min(world.table_size_x, world.table_size_y) / 2.0 - t.edge_margin;
   if (usable < 0.05)
     throw r.error("edge_margin", "value " + std::to_string(t.edge_margin) +
                                      " leaves no room on a table of " +
                                      std::to_string(world.table_size_x) + " x " +
                                      std::to_string(world.table_size_y) + " m");
+  if (t.profile == TaskProfile::kHard) {
+    // The rest depends on the gripper too, which a cell file may still replace: the generator
+    // re-checks everything (check_task_config) when it is built.
+    if (t.surrounder_gap_min < t.min_clearance)
+      throw r.error("surrounder_gap_min", "value " + std::to_string(t.surrounder_gap_min) +
+                                              " must be >= min_clearance (" +
+                                              std::to_string(t.min_clearance) + ")");
+    const double half_min = std::min(world.table_size_x, world.table_size_y) / 2.0;
+    if (t.region_edge_distance_max >= half_min - t.region_radius)
+      throw r.error("region_edge_distance_max",
+                    "value " + std::to_string(t.region_edge_distance_max) +
+                        " leaves no room for a region away from the edges of a table of " +
+                        std::to_string(world.table_size_x) + " x " +
+                        std::to_string(world.table_size_y) + " m");
+  }
   return t;
 }
 
@@ -134,6 +210,57 @@ ActionSpaceConfig load_actions(const config::Reader& r) {
 }
 
 }  // namespace
+
+const char* to_string(TaskProfile profile) {
+  return profile == TaskProfile::kSparse ? "sparse" : "hard";
+}
+
+TaskProfile parse_task_profile(const std::string& text) {
+  if (text == "hard") return TaskProfile::kHard;
+  if (text == "sparse") return TaskProfile::kSparse;
+  throw std::invalid_argument("unknown task profile '" + text + "' (allowed: hard, sparse)");
+}
+
+TaskConfig task_profile_defaults(TaskProfile profile) {
+  TaskConfig t;
+  t.profile = profile;
+  if (profile == TaskProfile::kSparse) {
+    // The first generator's distribution; its hard-only fields keep their values, unused.
+    t.min_clutter = 0;
+    t.max_clutter = 4;
+    t.min_clearance = 0.015;
+    t.min_target_region_distance = 0.15;
+  }
+  return t;
+}
+
+namespace {
+
+ExecutionConfig load_execution(const config::Reader& r) {
+  r.reject_unknown_keys(
+      {"mode", "mass_spread", "friction_spread", "position_noise_m", "yaw_noise_rad"});
+  const ExecutionConfig d;
+  ExecutionConfig e;
+  e.mode = parse_execution_mode(r.choice("mode", to_string(d.mode), {"exact", "perturbed"}));
+  e.mass_spread = r.number("mass_spread", d.mass_spread, 0.0, 0.9);
+  e.friction_spread = r.number("friction_spread", d.friction_spread, 0.0, 0.9);
+  e.position_noise_m = r.number("position_noise_m", d.position_noise_m, 0.0, 0.05);
+  e.yaw_noise_rad = r.number("yaw_noise_rad", d.yaw_noise_rad, 0.0, 1.0);
+  return e;
+}
+
+}  // namespace
+
+const char* to_string(ExecutionMode mode) {
+  return mode == ExecutionMode::kExact ? "exact" : "perturbed";
+}
+
+ExecutionMode parse_execution_mode(const std::string& text) {
+  if (text == "exact") return ExecutionMode::kExact;
+  if (text == "perturbed") return ExecutionMode::kPerturbed;
+  throw std::invalid_argument("unknown execution mode '" + text +
+                              "' (allowed: exact, perturbed)");
+}
 
 SimConfig load_sim_config(const config::Reader& root) {
   root.reject_unknown_keys({"world", "task", "reward", "actions"});

@@ -3,3 +3,4 @@ rhp_add_test(test_sim_world SOURCES test_world.cpp DEPS rhp::sim LABELS "unit;th
 rhp_add_test(test_sim_actions SOURCES test_actions.cpp DEPS rhp::sim LABELS unit)
 rhp_add_test(test_sim_config SOURCES test_sim_config.cpp DEPS rhp::sim LABELS unit)
 rhp_add_test(test_sim_renderer SOURCES test_renderer.cpp DEPS rhp::sim LABELS unit)
+rhp_add_test(test_sim_task_profiles SOURCES test_task_profiles.cpp DEPS rhp::sim LABELS unit)

@@ -18,8 +18,9 @@ TEST(TaskGenerator, SameSeedAndIndexGiveTheSameTask) {
   EXPECT_FALSE(a.generate(7, 3) == a.generate(8, 3));
 }
 
-TEST(TaskGenerator, TasksRespectTheDistribution) {
-  const SimConfig config;
+TEST(TaskGenerator, SparseTasksRespectTheDistribution) {
+  SimConfig config;
+  config.task = task_profile_defaults(TaskProfile::kSparse);
   const TaskGenerator generator(config.task, config.world);
   int clutter_counts[5] = {0, 0, 0, 0, 0};
   int cylinders = 0;

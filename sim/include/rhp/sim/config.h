@@ -41,26 +41,93 @@ struct WorldConfig {
   GripperConfig gripper;
 };
 
+/// Task distributions. `kHard` (the default) builds tasks on which clutter matters: a blocker on
+/// the target's straight way to the region, surrounders close around the target, regions near an
+/// edge with clutter towards that edge, targets too wide for the open jaw. `kSparse` is the first
+/// generator's distribution (uniform, non-overlapping clutter), kept task-for-task identical.
+enum class TaskProfile { kHard, kSparse };
+
+const char* to_string(TaskProfile profile);
+/// "hard" or "sparse"; throws std::invalid_argument naming the allowed values.
+TaskProfile parse_task_profile(const std::string& text);
+
+/// Distribution of generated tasks. Units: m, kg; probabilities in [0, 1]. The member defaults are
+/// the hard profile's (task_profile_defaults(TaskProfile::kHard)). Fields marked (hard) are used
+/// by the hard profile only; the sparse profile ignores them.
+///
+/// Hard profile, per task: the target, then clutter objects in this order of priority, as far as
+/// the clutter count (uniform in [min_clutter, max_clutter]) allows:
+///   1. the blocker (count >= 1);
+///   2. the first surrounder (count >= 2);
+///   3. in edge-region tasks, an edge object between the region and the region's edge;
+///   4. further surrounders, up to the task's surrounder count (in [min_surrounders,
+///      max_surrounders]);
+///   5. free clutter anywhere on the table.
+/// So 0 clutter gives the target alone, 1 the blocker only, 2 the blocker and one surrounder.
+/// The edge-region and push-only draws do not depend on the count; in an edge-region task the
+/// blocker itself lies between the target and that edge (the target is farther from the edge than
+/// the region by at least region_radius), so "clutter towards the edge" holds from 1 clutter on.
 struct TaskConfig {
-  int min_clutter = 0;
-  int max_clutter = 4;
-  double box_side_min = 0.03;
+  TaskProfile profile = TaskProfile::kHard;
+  int min_clutter = 2;         ///< clutter objects per task (besides the target), at least ...
+  int max_clutter = 4;         ///< ... and at most (0..4)
+  double box_side_min = 0.03;  ///< box side lengths (m)
   double box_side_max = 0.06;
-  double cylinder_diameter_min = 0.03;
+  double cylinder_diameter_min = 0.03;  ///< cylinder diameters (m)
   double cylinder_diameter_max = 0.06;
-  double height_min = 0.04;
+  double height_min = 0.04;  ///< object heights (m)
   double height_max = 0.06;
   double mass_min_kg = 0.05;
   double mass_max_kg = 0.3;
-  double friction_min = 0.3;
+  double friction_min = 0.3;  ///< Coulomb friction coefficients of the objects
   double friction_max = 0.7;
-  double cylinder_probability = 0.4;
-  double edge_margin = 0.07;     ///< objects are placed at least this far from the table edges
-  double min_clearance = 0.015;  ///< minimum gap between placed objects (checked with FCL)
-  double region_radius = 0.06;
-  double min_target_region_distance = 0.15;
-  double gripper_clearance = 0.03;  ///< initial gripper at least this far from every object
+  double cylinder_probability = 0.4;  ///< probability that an object is a cylinder
+  /// Sparse: every object centre at least this far from the table edges (m). Hard: the target's
+  /// centre, the region centre and the initial gripper at least this far.
+  double edge_margin = 0.07;
+  double min_clearance = 0.01;  ///< minimum gap between any two objects (m, FCL distance)
+  double region_radius = 0.06;  ///< target region disc radius (m)
+  double min_target_region_distance = 0.2;  ///< target centre to region centre, at least (m)
+  double gripper_clearance = 0.03;  ///< initial gripper (open jaw) this far from objects (m)
+
+  /// (hard) Clutter footprints at least this far from the table edges (m, measured to the
+  /// footprint's bounding box, not its centre).
+  double clutter_edge_margin = 0.035;
+  /// (hard) The blocker's centre projects onto the target-to-region segment between these
+  /// fractions of its length ...
+  double blocker_min_fraction = 0.3;
+  double blocker_max_fraction = 0.7;
+  /// (hard) ... and lies at most this fraction of (target + blocker inscribed half-widths) off the
+  /// segment's line, so a straight push of the target hits it whatever the orientations.
+  double blocker_lateral_fraction = 0.8;
+  int min_surrounders = 1;  ///< (hard) surrounders per task, at least (as far as the count allows)
+  int max_surrounders = 2;  ///< (hard) ... and at most
+  /// (hard) FCL gap between a surrounder and the target (m).
+  double surrounder_gap_min = 0.01;
+  double surrounder_gap_max = 0.04;
+  /// (hard) Once the surrounders are placed (one or more), the open jaw moving straight in to be
+  /// centred on a graspable target must sweep a finger through some clutter object from at least
+  /// this fraction of approach directions (analyse_task's jaw_blocked_fraction).
+  double min_jaw_blocked_fraction = 0.5;
+  /// (hard) Probability that the region lies near an edge: region centre between
+  /// region_edge_distance_min and region_edge_distance_max from one table edge (m); otherwise
+  /// farther than region_edge_distance_max from every edge.
+  double edge_region_probability = 0.5;
+  double region_edge_distance_min = 0.08;
+  double region_edge_distance_max = 0.13;
+  /// (hard) Probability that the target is push-only: its narrowest footprint width exceeds the
+  /// open jaw gap (world.gripper.jaw_open_gap) by at least push_only_margin (m), and its footprint
+  /// is at most push_only_max_width (m) across. Other targets are graspable: narrowest width at
+  /// most jaw_open_gap - grasp_margin (m).
+  double push_only_probability = 0.33;
+  double push_only_margin = 0.01;
+  double push_only_max_width = 0.12;
+  double grasp_margin = 0.01;
 };
+
+/// The defaults of a profile: kHard as the TaskConfig member defaults, kSparse as the first
+/// generator's (0..4 clutter, 1.5 cm clearance, 0.15 m target-region distance).
+TaskConfig task_profile_defaults(TaskProfile profile);
 
 struct RewardConfig {
   double success = 1.0;

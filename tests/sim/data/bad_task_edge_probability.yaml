@@ -1,0 +1,3 @@
+task:
+  profile: hard
+  edge_region_probability: 1.5

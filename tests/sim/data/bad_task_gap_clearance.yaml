@@ -1,0 +1,2 @@
+task:
+  min_clearance: 0.02

@@ -1,0 +1,3 @@
+task:
+  min_clutter: 1
+  profile: medium

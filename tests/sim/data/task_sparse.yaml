@@ -1,0 +1,3 @@
+task:
+  profile: sparse
+  max_clutter: 3
