@@ -10,6 +10,21 @@ can:
   pdo_timeout_cycles: 3
   sdo_timeout_ms: 100
   boot_timeout_ms: 2000
+  mode_switch_timeout_ms: 500 # 0x6060 written -> 0x6061 polled until it shows the mode
+  # The drives supervise the master: it sends its own heartbeat (0x700 + master_node_id, state
+  # operational) every master_heartbeat_ms from the control cycle, and writes each drive's
+  # consumer entry 0x1016:01 = master_node_id << 16 | master_heartbeat_timeout_ms. A dead daemon
+  # or a stalled control loop makes every drive perform comm_loss_reaction on its own.
+  master_node_id: 127         # 1..127, not a drive's id (127 = 0x7F, heartbeat COB-ID 0x77F)
+  master_heartbeat_ms: 20
+  master_heartbeat_timeout_ms: 100  # >= 1.5 x master_heartbeat_ms and >= it + 2 SYNC periods
+  comm_loss_reaction: quick-stop    # 0x6007: quick-stop (3) | fault (1)
+  quick_stop_option_code: 6   # 0x605A: 6 = quick-stop ramp, stay in QUICK STOP ACTIVE holding
+                              # position (servo on); 2 = ramp, then switch on disabled (brake)
+  # EMCY policy: code class 0x00 (0x0000 error reset) is logged only; error register 0x1001
+  # bits 0-5 set (generic, current, voltage, temperature, communication, profile) is an error
+  # and stops the cell; bits 0-5 clear (register 0x00, or only manufacturer bit 7) is a
+  # warning: logged and counted, the cell goes on.
 
 drives:
   - name: shoulder

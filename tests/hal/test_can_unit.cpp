@@ -5,6 +5,7 @@
 #include <linux/can/error.h>
 
 #include <fstream>
+#include <memory>
 
 #include "rhp/hal/can/can_log.h"
 #include "rhp/hal/can/frame.h"
@@ -59,6 +60,65 @@ TEST(CanopenCodec, NmtSyncHeartbeatEmcy) {
   EXPECT_STREQ(emcy_text(0x8611), "following error");
   EXPECT_STREQ(emcy_text(0x2310), "current");
   EXPECT_FALSE(decode_emcy(encode_sync()));  // 0x080 without node is SYNC, not EMCY
+}
+
+TEST(CanopenCodec, EmcyClassesFollowTheCia301Table) {
+  struct Case {
+    std::uint16_t code;
+    std::uint8_t cls;
+    const char* text;
+  };
+  const Case cases[] = {
+      {0x0000, 0x00, "error reset / no error"},
+      {0x00FF, 0x00, "error reset / no error"},
+      {0x1000, 0x10, "generic error"},
+      {0x2310, 0x20, "current"},
+      {0x3210, 0x30, "voltage"},
+      {0x4210, 0x40, "temperature"},
+      {0x5530, 0x50, "device hardware"},
+      {0x6100, 0x60, "device software"},
+      {0x7300, 0x70, "additional modules"},
+      {0x8400, 0x80, "monitoring"},
+      {0x9000, 0x90, "external error"},
+      {0xF001, 0xF0, "additional functions"},
+      {0xFF01, 0xFF, "device specific"},
+      {0xA000, 0xA0, "unknown error class"},
+  };
+  for (const Case& c : cases) {
+    EXPECT_EQ(emcy_class(c.code), c.cls) << std::hex << c.code;
+    EXPECT_STREQ(emcy_text(c.code), c.text) << std::hex << c.code;
+  }
+  EXPECT_STREQ(emcy_text(0x8130), "heartbeat / life guard error");
+  EXPECT_STREQ(emcy_class_text(0xFF), "device specific");
+}
+
+TEST(CanopenCodec, EmcyPolicyWarningsDoNotStopErrorsDo) {
+  // Class 0x00: an error is gone, whatever the register still shows.
+  EXPECT_EQ(classify_emcy(0x0000, 0x00), EmcySeverity::kReset);
+  EXPECT_EQ(classify_emcy(0x0000, 0x11), EmcySeverity::kReset);
+  EXPECT_EQ(classify_emcy(0x0012, 0x00), EmcySeverity::kReset);
+  // Error register bits 0-5 clear: the device has no error active -> warning, in every class.
+  for (std::uint16_t code : {0x1000, 0x2310, 0x4210, 0x8130, 0xF001, 0xFF01}) {
+    EXPECT_EQ(classify_emcy(code, 0x00), EmcySeverity::kWarning) << std::hex << code;
+    EXPECT_EQ(classify_emcy(code, kErrRegManufacturer), EmcySeverity::kWarning) << code;
+    EXPECT_EQ(classify_emcy(code, 0x40), EmcySeverity::kWarning) << code;  // reserved bit
+  }
+  // Any standard error bit -> error, with or without the generic bit.
+  for (std::uint8_t reg :
+       {kErrRegGeneric, kErrRegCurrent, kErrRegVoltage, kErrRegTemperature, kErrRegCommunication,
+        kErrRegDeviceProfile, static_cast<std::uint8_t>(kErrRegGeneric | kErrRegManufacturer)}) {
+    EXPECT_EQ(classify_emcy(0x4210, reg), EmcySeverity::kError) << int{reg};
+    EXPECT_EQ(classify_emcy(0xFF01, reg), EmcySeverity::kError) << int{reg};
+  }
+  EXPECT_EQ(classify_emcy(kEmcyHeartbeatError, kErrRegGeneric | kErrRegCommunication),
+            EmcySeverity::kError);
+  EXPECT_STREQ(to_string(EmcySeverity::kWarning), "warning");
+}
+
+TEST(CanopenCodec, ConsumerHeartbeatEntryLayout) {
+  // 0x1016:01: bits 16-23 node id, bits 0-15 time in ms.
+  EXPECT_EQ(encode_consumer_heartbeat(0x7F, 100), 0x007F0064U);
+  EXPECT_EQ(encode_consumer_heartbeat(1, 65535), 0x0001FFFFU);
 }
 
 TEST(CanopenCodec, SdoExpeditedCommandBytesPerDesign) {
@@ -206,6 +266,16 @@ TEST(Cia402, MasterAndDriveSideReachEachGoal) {
             Cia402State::kQuickStopActive);
   EXPECT_EQ(apply_controlword(Cia402State::kSwitchOnDisabled, 0x0F, 0x00, true),
             Cia402State::kSwitchOnDisabled);
+  // Transition 16 (quick stop active -> operation enabled) exists for option codes 5-8 only.
+  EXPECT_EQ(apply_controlword(Cia402State::kQuickStopActive, 0x0F, 0x02, true,
+                              quick_stop_option::kRampAndHold),
+            Cia402State::kOperationEnabled);
+  EXPECT_EQ(apply_controlword(Cia402State::kQuickStopActive, 0x0F, 0x02, true,
+                              quick_stop_option::kRampThenDisable),
+            Cia402State::kQuickStopActive);
+  EXPECT_EQ(apply_controlword(Cia402State::kQuickStopActive, 0x00, 0x02, true,
+                              quick_stop_option::kRampThenDisable),
+            Cia402State::kSwitchOnDisabled);
 }
 
 TEST(CanFrame, ErrorFramesDecodeBusOffPassiveOverflow) {
@@ -224,6 +294,11 @@ TEST(CanFrame, ErrorFramesDecodeBusOffPassiveOverflow) {
   EXPECT_TRUE(info.rx_overflow);
   EXPECT_EQ(info.rx_error_count, 130);
   EXPECT_NE(can::describe(info).find("rec 130"), std::string::npos);
+  f.data[1] = CAN_ERR_CRTL_ACTIVE;
+  EXPECT_TRUE(can::decode_error_frame(f).error_active);
+  EXPECT_NE(can::describe(can::decode_error_frame(f)).find("error-active"), std::string::npos);
+  f.id = CAN_ERR_RESTARTED;
+  EXPECT_TRUE(can::decode_error_frame(f).restarted);
   f.error = false;
   EXPECT_FALSE(can::decode_error_frame(f).error_passive);  // a data frame is not an error frame
 }
@@ -354,6 +429,13 @@ TEST(CellConfig, GoodFixtureAndShippedCellParse) {
   EXPECT_EQ(c.drives[3].sim.initial_counts, 200000);
   EXPECT_EQ(c.drive_index(5), 4);
   EXPECT_EQ(c.drive_index(9), -1);
+  EXPECT_EQ(c.master_node_id, 127);
+  EXPECT_EQ(c.master_heartbeat_ms, 20);
+  EXPECT_EQ(c.master_heartbeat_timeout_ms, 100);
+  EXPECT_EQ(c.comm_loss_reaction, abort_connection_option::kQuickStop);
+  EXPECT_EQ(c.quick_stop_option_code, quick_stop_option::kRampAndHold);
+  EXPECT_EQ(c.mode_switch_timeout_ms, 500);
+  EXPECT_EQ(c.drives[0].sim.mode_switch_ms, 12);  // default: the mode switch takes 3 cycles
 
   const CanCellConfig shipped = load_can_config(rhp::config::default_config_dir() + "/cell.yaml");
   ASSERT_EQ(shipped.drives.size(), 5U);
@@ -361,7 +443,10 @@ TEST(CellConfig, GoodFixtureAndShippedCellParse) {
   for (std::size_t i = 0; i < 5; ++i) {
     EXPECT_EQ(shipped.drives[i].name, names[i]);
     EXPECT_EQ(shipped.drives[i].node_id, i + 1);
+    EXPECT_NE(shipped.drives[i].node_id, shipped.master_node_id);
   }
+  EXPECT_GE(shipped.master_heartbeat_timeout_ms,
+            shipped.min_master_heartbeat_timeout_ms(shipped.sync_period_us));
 }
 
 TEST(CellConfig, BadFixturesAreRefusedWithKeyValueAndRange) {
@@ -379,6 +464,14 @@ TEST(CellConfig, BadFixturesAreRefusedWithKeyValueAndRange) {
       {"bad_node_range.yaml", {"drives[0].node_id", "128", "[1, 127]"}},
       {"bad_no_drives.yaml", {"drives", "missing or empty"}},
       {"bad_sim_limits.yaml", {"drives[0].sim.max_counts", "greater than min_counts (1000)"}},
+      {"bad_master_node_id.yaml",
+       {"drives[1].node_id", "value 2", "master's own node id", "[1, 127] except 2"}},
+      {"bad_master_heartbeat_timeout.yaml",
+       {"can.master_heartbeat_timeout_ms", "value 35", "at least 40", "[40, 65535]",
+        "master_heartbeat_ms (20)", "sync_period_us (10000 us)"}},
+      {"bad_quick_stop_option.yaml", {"can.quick_stop_option_code", "value 5", "2 (", "6 ("}},
+      {"bad_comm_loss_reaction.yaml", {"can.comm_loss_reaction", "'none'", "quick-stop", "fault"}},
+      {"bad_mode_switch.yaml", {"drives[0].sim.mode_switch_ms", "9000", "[0, 5000]"}},
   };
   for (const Case& c : cases) {
     const std::string msg = config_error(c.file);
@@ -428,6 +521,169 @@ TEST(VirtualDrive, SdoServerValidatesMappingAndAccess) {
   drive.handle(encode_nmt(NmtCommand::kStop, 2), 0, out);
   drive.handle(encode_sdo_upload_request(2, 0x1000, 0), 0, out);
   EXPECT_TRUE(out.empty());
+}
+
+// ---- the virtual drive supervising the master (no bus: frames in, frames out) ----
+
+class DriveBench {
+ public:
+  explicit DriveBench(std::int16_t reaction = abort_connection_option::kQuickStop,
+                      std::int16_t qs_option = quick_stop_option::kRampAndHold) {
+    cfg_.name = "wrist";
+    cfg_.node_id = 3;
+    cfg_.sim.initial_counts = 1000;
+    drive_ = std::make_unique<virtual_arm::VirtualDrive>(cfg_, 0);
+    drive_->power_on(0, out_);
+    handle(encode_nmt(NmtCommand::kStart, 3));
+    EXPECT_EQ(write(0x6007, 0, static_cast<std::uint16_t>(reaction), 2), 0U);
+    EXPECT_EQ(write(0x605A, 0, static_cast<std::uint16_t>(qs_option), 2), 0U);
+    EXPECT_EQ(write(0x1016, 1, encode_consumer_heartbeat(127, 50), 4), 0U);
+    for (std::uint16_t cw : {0x06, 0x07, 0x0F}) EXPECT_EQ(write(0x6040, 0, cw, 2), 0U);
+    EXPECT_EQ(drive_->state(), Cia402State::kOperationEnabled);
+  }
+  /// SDO download; returns the abort code (0 = accepted).
+  std::uint32_t write(std::uint16_t index, std::uint8_t sub, std::uint32_t value,
+                      std::uint8_t size) {
+    handle(encode_sdo_download(3, index, sub, value, size));
+    for (const CanFrame& f : out_) {
+      const auto m = decode_sdo(f);
+      if (m && m->kind == SdoKind::kAbort) return m->abort_code;
+      if (m && m->kind == SdoKind::kDownloadReply) return 0;
+    }
+    return 0xFFFFFFFF;
+  }
+  std::uint32_t read(std::uint16_t index, std::uint8_t sub) {
+    handle(encode_sdo_upload_request(3, index, sub));
+    for (const CanFrame& f : out_) {
+      const auto m = decode_sdo(f);
+      if (m && m->kind == SdoKind::kUploadReply) return m->value;
+    }
+    return 0xFFFFFFFF;
+  }
+  void handle(const CanFrame& f, std::int64_t t_ns = -1) {
+    out_.clear();
+    drive_->handle(f, t_ns < 0 ? now_ : t_ns, out_);
+  }
+  void tick_at(std::int64_t t_ns) {
+    now_ = t_ns;
+    out_.clear();
+    drive_->tick(t_ns, out_);
+  }
+  std::vector<Emcy> emcys() const {
+    std::vector<Emcy> e;
+    for (const CanFrame& f : out_)
+      if (const auto m = decode_emcy(f)) e.push_back(*m);
+    return e;
+  }
+  virtual_arm::VirtualDrive& drive() { return *drive_; }
+  std::int64_t now_ = 0;
+
+ private:
+  DriveConfig cfg_;
+  std::unique_ptr<virtual_arm::VirtualDrive> drive_;
+  std::vector<CanFrame> out_;
+};
+
+constexpr std::int64_t kMs = 1'000'000;
+
+TEST(VirtualDrive, AcceptsOnlyTheOptionCodesItImplements) {
+  DriveBench b;
+  for (std::int16_t v : {2, 6}) EXPECT_EQ(b.write(0x605A, 0, std::uint16_t(v), 2), 0U) << v;
+  for (std::int16_t v : {0, 1, 3, 4, 5, 7, 8, -1})
+    EXPECT_EQ(b.write(0x605A, 0, static_cast<std::uint16_t>(v), 2), kAbortValueRange) << v;
+  for (std::int16_t v : {0, 1, 2, 3}) EXPECT_EQ(b.write(0x6007, 0, std::uint16_t(v), 2), 0U) << v;
+  for (std::int16_t v : {4, -1})
+    EXPECT_EQ(b.write(0x6007, 0, static_cast<std::uint16_t>(v), 2), kAbortValueRange) << v;
+  EXPECT_EQ(b.read(0x1016, 0), 1U);
+  EXPECT_EQ(b.write(0x1016, 0, 2, 1), kAbortReadOnly);
+  EXPECT_EQ(b.write(0x1016, 1, 0x01000064, 4), kAbortValueRange);  // reserved bits 24-31
+  EXPECT_EQ(b.write(0x1016, 1, 0x00800064, 4), kAbortValueRange);  // node id 128
+}
+
+TEST(VirtualDrive, DefaultPdosIncludeValidOnesTheMasterMustDisable) {
+  DriveBench b;
+  for (std::uint16_t comm : {0x1401, 0x1802})
+    EXPECT_EQ(b.read(comm, 1) & kPdoInvalid, 0U) << std::hex << comm;  // valid out of reset
+  for (std::uint16_t comm : {0x1400, 0x1402, 0x1403, 0x1800, 0x1801, 0x1803})
+    EXPECT_NE(b.read(comm, 1) & kPdoInvalid, 0U) << std::hex << comm;
+  EXPECT_EQ(b.read(0x1A02, 1), kMapStatusword);
+  // Setting bit 31 alone (read-modify-write) is accepted on a valid PDO.
+  EXPECT_EQ(b.write(0x1802, 1, b.read(0x1802, 1) | kPdoInvalid, 4), 0U);
+}
+
+TEST(VirtualDrive, ModeDisplayFollowsAfterTheSwitchTime) {
+  DriveBench b;  // sim.mode_switch_ms default 12
+  b.tick_at(100 * kMs);
+  EXPECT_EQ(b.read(0x6061, 0), 0U);
+  EXPECT_EQ(b.write(0x6060, 0, 8, 1), 0U);
+  EXPECT_EQ(b.read(0x6061, 0), 0U);  // not yet
+  EXPECT_LE(b.drive().next_due_ns(), 112 * kMs);
+  b.tick_at(111 * kMs);
+  EXPECT_EQ(b.read(0x6061, 0), 0U);
+  b.tick_at(112 * kMs);
+  EXPECT_EQ(b.read(0x6061, 0), 8U);
+}
+
+TEST(VirtualDrive, MasterHeartbeatLossQuickStopsWithEmcyAndHolds) {
+  DriveBench b;
+  // Not armed before the first heartbeat: no timeout however long the silence.
+  b.tick_at(500 * kMs);
+  EXPECT_FALSE(b.drive().master_lost());
+  EXPECT_EQ(b.drive().state(), Cia402State::kOperationEnabled);
+  b.handle(encode_heartbeat(126, NmtState::kOperational), 510 * kMs);  // someone else's
+  b.tick_at(600 * kMs);
+  EXPECT_FALSE(b.drive().master_lost());
+  b.handle(encode_heartbeat(127, NmtState::kOperational), 600 * kMs);
+  EXPECT_EQ(b.drive().next_due_ns(), std::min(b.drive().next_due_ns(), 650 * kMs + 1));
+  b.tick_at(650 * kMs);  // exactly the consumer time: still fine
+  EXPECT_FALSE(b.drive().master_lost());
+  b.tick_at(651 * kMs);
+  EXPECT_TRUE(b.drive().master_lost());
+  EXPECT_EQ(b.drive().master_lost_at_ns(), 651 * kMs);
+  const auto emcys = b.emcys();
+  ASSERT_EQ(emcys.size(), 1U);
+  EXPECT_EQ(emcys[0].error_code, kEmcyHeartbeatError);
+  EXPECT_EQ(emcys[0].error_register, kErrRegGeneric | kErrRegCommunication);
+  EXPECT_EQ(b.drive().state(), Cia402State::kQuickStopActive);
+  const double held = b.drive().position();
+  b.tick_at(900 * kMs);
+  EXPECT_EQ(b.drive().state(), Cia402State::kQuickStopActive);  // option 6: stays, holding
+  EXPECT_EQ(b.drive().position(), held);
+  EXPECT_EQ(b.drive().velocity(), 0.0);
+  EXPECT_TRUE(b.emcys().empty());  // one EMCY per loss
+  // The master comes back: error reset EMCY; the 402 state stays until commanded.
+  b.handle(encode_heartbeat(127, NmtState::kOperational), 910 * kMs);
+  EXPECT_FALSE(b.drive().master_lost());
+  ASSERT_EQ(b.emcys().size(), 1U);
+  EXPECT_EQ(b.emcys()[0].error_code, 0x0000);
+  EXPECT_EQ(b.drive().state(), Cia402State::kQuickStopActive);
+}
+
+TEST(VirtualDrive, CommunicationLossReactionFollows6007And605A) {
+  {
+    DriveBench b(abort_connection_option::kFault);
+    b.handle(encode_heartbeat(127, NmtState::kOperational), 10 * kMs);
+    b.tick_at(61 * kMs);
+    EXPECT_EQ(b.drive().state(), Cia402State::kFaultReactionActive);
+    ASSERT_EQ(b.emcys().size(), 1U);
+    EXPECT_EQ(b.emcys()[0].error_code, kEmcyHeartbeatError);
+    EXPECT_NE(b.emcys()[0].error_register & kErrRegCommunication, 0);
+    b.tick_at(70 * kMs);
+    EXPECT_EQ(b.drive().state(), Cia402State::kFault);
+  }
+  {
+    DriveBench b(abort_connection_option::kQuickStop, quick_stop_option::kRampThenDisable);
+    b.handle(encode_heartbeat(127, NmtState::kOperational), 10 * kMs);
+    b.tick_at(61 * kMs);
+    b.tick_at(70 * kMs);  // stopped: option 2 ends in switch on disabled
+    EXPECT_EQ(b.drive().state(), Cia402State::kSwitchOnDisabled);
+  }
+  {
+    // NMT leaving operational while enabled is a communication loss too.
+    DriveBench b(abort_connection_option::kQuickStop);
+    b.handle(encode_nmt(NmtCommand::kEnterPreOperational, 3));
+    EXPECT_EQ(b.drive().state(), Cia402State::kQuickStopActive);
+  }
 }
 
 }  // namespace

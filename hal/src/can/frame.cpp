@@ -31,6 +31,7 @@ CanErrorInfo decode_error_frame(const CanFrame& frame) {
     info.tx_overflow = (ctrl & CAN_ERR_CRTL_TX_OVERFLOW) != 0;
     info.error_warning = (ctrl & (CAN_ERR_CRTL_RX_WARNING | CAN_ERR_CRTL_TX_WARNING)) != 0;
     info.error_passive = (ctrl & (CAN_ERR_CRTL_RX_PASSIVE | CAN_ERR_CRTL_TX_PASSIVE)) != 0;
+    info.error_active = (ctrl & CAN_ERR_CRTL_ACTIVE) != 0;
   }
   info.tx_error_count = frame.data[6];
   info.rx_error_count = frame.data[7];
@@ -50,6 +51,7 @@ std::string describe(const CanErrorInfo& info) {
   add(info.rx_overflow, "rx-overflow");
   add(info.tx_overflow, "tx-overflow");
   add(info.restarted, "restarted");
+  add(info.error_active, "error-active");
   add(info.tx_timeout, "tx-timeout");
   add(info.lost_arbitration, "lost-arbitration");
   add(info.protocol_violation, "protocol-violation");

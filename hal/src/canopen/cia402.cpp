@@ -128,7 +128,7 @@ std::uint16_t next_controlword(Cia402State state, DriveGoal goal, bool fault_res
 }
 
 Cia402State apply_controlword(Cia402State state, std::uint16_t cw, std::uint16_t previous_cw,
-                              bool fault_cleared) {
+                              bool fault_cleared, std::int16_t quick_stop_option) {
   const bool reset_edge = (cw & 0x80) != 0 && (previous_cw & 0x80) == 0;
   if (state == Cia402State::kFault || state == Cia402State::kFaultReactionActive) {
     return (state == Cia402State::kFault && reset_edge && fault_cleared)
@@ -161,9 +161,11 @@ Cia402State apply_controlword(Cia402State state, std::uint16_t cw, std::uint16_t
       if (quick_stop) return Cia402State::kQuickStopActive;
       return state;
     case Cia402State::kQuickStopActive:
-      // Quick stop option code 6: stay (holding) until disable voltage; enable operation resumes.
+      // Stay (holding) until disable voltage; enable operation resumes only for option codes
+      // 5-8 (transition 16), which stay in quick stop active after the stop.
       if (disable_voltage) return Cia402State::kSwitchOnDisabled;
-      if (enable) return Cia402State::kOperationEnabled;
+      if (enable && quick_stop_option >= 5 && quick_stop_option <= 8)
+        return Cia402State::kOperationEnabled;
       return state;
     default:
       return state;

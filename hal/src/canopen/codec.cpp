@@ -121,36 +121,54 @@ std::optional<Emcy> decode_emcy(const CanFrame& frame) {
 const char* emcy_text(std::uint16_t code) {
   if (code == 0x0000) return "error reset / no error";
   if (code == 0x8611) return "following error";
-  if (code == 0x8130) return "heartbeat / life guard error";
+  if (code == kEmcyHeartbeatError) return "heartbeat / life guard error";
   if (code == 0x8110) return "CAN overrun";
   if (code == 0x8120) return "CAN error passive";
   if (code == 0x8140) return "recovered from bus-off";
-  switch (code & 0xF000) {
-    case 0x1000:
+  return emcy_class_text(emcy_class(code));
+}
+
+const char* emcy_class_text(std::uint8_t cls) {
+  switch (cls) {
+    case 0x00:
+      return "error reset / no error";
+    case 0x10:
       return "generic error";
-    case 0x2000:
+    case 0x20:
       return "current";
-    case 0x3000:
+    case 0x30:
       return "voltage";
-    case 0x4000:
+    case 0x40:
       return "temperature";
-    case 0x5000:
+    case 0x50:
       return "device hardware";
-    case 0x6000:
+    case 0x60:
       return "device software";
-    case 0x7000:
+    case 0x70:
       return "additional modules";
-    case 0x8000:
+    case 0x80:
       return "monitoring";
-    case 0x9000:
+    case 0x90:
       return "external error";
-    case 0xF000:
+    case 0xF0:
       return "additional functions";
-    case 0xFF00:
+    case 0xFF:
       return "device specific";
     default:
       return "unknown error class";
   }
+}
+
+const char* to_string(EmcySeverity severity) {
+  switch (severity) {
+    case EmcySeverity::kReset:
+      return "reset";
+    case EmcySeverity::kWarning:
+      return "warning";
+    case EmcySeverity::kError:
+      return "error";
+  }
+  return "unknown";
 }
 
 CanFrame encode_sdo_download(std::uint8_t node, std::uint16_t index, std::uint8_t sub,

@@ -88,8 +88,28 @@ std::string describe(const MasterEvent& e, const CanCellConfig& config) {
     case MasterEvent::Kind::kDriveState:
       out += std::string("402 state ") + to_string(e.from) + " -> " + to_string(e.to);
       break;
-    case MasterEvent::Kind::kEmcy:
-      out += "EMCY " + hex(e.code, 4) + " (" + emcy_text(static_cast<std::uint16_t>(e.code)) + ")";
+    case MasterEvent::Kind::kEmcy: {
+      const auto code = static_cast<std::uint16_t>(e.code & 0xFFFF);
+      const auto reg = static_cast<std::uint8_t>((e.code >> 16) & 0xFF);
+      const auto severity = static_cast<EmcySeverity>((e.code >> 24) & 0xFF);
+      out += "EMCY " + hex(code, 4) + " (" + emcy_text(code) + "), error register " + hex(reg, 2);
+      switch (severity) {
+        case EmcySeverity::kReset:
+          out += ": error reset";
+          break;
+        case EmcySeverity::kWarning:
+          out += ": warning (error register bits 0-5 clear), not a fault";
+          break;
+        case EmcySeverity::kError:
+          out += ": error";
+          break;
+      }
+      break;
+    }
+    case MasterEvent::Kind::kErrorFramesSuppressed:
+      out += "CAN error frame flood: " + std::to_string(e.code) + " error frames beyond " +
+             std::to_string(CanopenMaster::kMaxErrorFramesPerCycle) +
+             " per cycle only counted so far";
       break;
     case MasterEvent::Kind::kBusError: {
       can::CanFrame f;
@@ -117,6 +137,18 @@ CanopenMaster::CanopenMaster(CanCellConfig config, std::unique_ptr<can::CanBus> 
       sink_(std::move(sink)) {
   if (config_.drives.empty() || config_.drives.size() > kMaxDrives)
     throw CanopenError("CANopen master needs 1.." + std::to_string(kMaxDrives) + " drives");
+  if (config_.drive_index(config_.master_node_id) >= 0)
+    throw CanopenError("can.master_node_id " + std::to_string(config_.master_node_id) +
+                       " is also a drive's node id");
+  // The heartbeat goes out from cycle(): with the SYNC period actually used (a caller may run
+  // the master at another rate than the file's), one late cycle must not stop the drives.
+  const int min_timeout = config_.min_master_heartbeat_timeout_ms(config_.sync_period_us);
+  if (config_.master_heartbeat_timeout_ms < min_timeout)
+    throw CanopenError(
+        "can.master_heartbeat_timeout_ms " + std::to_string(config_.master_heartbeat_timeout_ms) +
+        " is too short for master_heartbeat_ms " + std::to_string(config_.master_heartbeat_ms) +
+        " at a SYNC period of " + std::to_string(config_.sync_period_us) + " us: at least " +
+        std::to_string(min_timeout) + " ms");
   index_of_node_.fill(-1);
   std::vector<can::CanFilter> rt_filters;
   for (std::size_t i = 0; i < config_.drives.size(); ++i) {
@@ -268,6 +300,39 @@ void CanopenMaster::map_pdo(const DriveConfig& d, const char* name, std::uint16_
   sdo_write(d, comm_index, 1, cob_id, 4, ("enabling " + pdo).c_str());
 }
 
+void CanopenMaster::disable_pdos(const DriveConfig& d, const char* kind, std::uint16_t first,
+                                 std::uint16_t last) {
+  for (std::uint32_t comm = first; comm <= last; ++comm) {
+    const auto index = static_cast<std::uint16_t>(comm);
+    const SdoResult r = sdo_->upload(d.node_id, index, 1);
+    if (!r.ok && (r.abort_code == kAbortNoObject || r.abort_code == kAbortNoSubindex))
+      continue;  // the drive has no such PDO: nothing to disable
+    const std::string step = std::string("disabling unused ") + kind + " " + hex(index, 4) + ":01";
+    if (!r.ok) throw CanopenError("configuring drive " + d.name + ": " + step + ": " + r.error);
+    if ((r.value & kPdoInvalid) != 0) continue;  // already not valid
+    // Only bit 31 changes: the CAN-ID of a valid PDO must not be changed in the same write.
+    sdo_write(d, index, 1, r.value | kPdoInvalid, 4, step.c_str());
+  }
+}
+
+void CanopenMaster::set_mode(const DriveConfig& d, std::uint8_t mode) {
+  sdo_write(d, 0x6060, 0, mode, 1, "mode of operation 0x6060 = 8 (CSP)");
+  // A drive may take a while to switch (CiA 402: 0x6061 shows the mode once it is active).
+  const auto start = std::chrono::steady_clock::now();
+  const auto deadline = start + std::chrono::milliseconds(config_.mode_switch_timeout_ms);
+  for (;;) {
+    const std::uint32_t shown =
+        sdo_read(d, 0x6061, 0, "reading mode of operation display 0x6061") & 0xFF;
+    if (shown == mode) return;
+    if (std::chrono::steady_clock::now() >= deadline)
+      throw CanopenError(
+          "configuring drive " + d.name + ": mode of operation display 0x6061 is " +
+          std::to_string(shown) + " after " + std::to_string(config_.mode_switch_timeout_ms) +
+          " ms (can.mode_switch_timeout_ms), expected " + std::to_string(mode) + " (CSP)");
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
+}
+
 void CanopenMaster::configure_drive(std::size_t i) {
   const DriveConfig& d = config_.drives[i];
   const std::uint8_t n = d.node_id;
@@ -307,6 +372,9 @@ void CanopenMaster::configure_drive(std::size_t i) {
   if ((device_type & 0xFFFF) != 402)
     throw CanopenError("configuring drive " + d.name + ": device type " + hex(device_type, 8) +
                        " is not a CiA 402 drive (profile 402 = 0x0192 in the low 16 bits)");
+  // PDOs this project does not use must not put frames on the bus or act on stray ones.
+  disable_pdos(d, "RPDO", 0x1401, 0x1403);
+  disable_pdos(d, "TPDO", 0x1802, 0x1803);
   // RPDO1: controlword + target position, acted on at the next SYNC.
   map_pdo(d, "RPDO1", 0x1400, 0x1600, kCobRpdo1 + n,
           {{kMapControlword, "controlword"}, {kMapTargetPosition, "target position"}});
@@ -319,11 +387,35 @@ void CanopenMaster::configure_drive(std::size_t i) {
             "heartbeat producer time 0x1017");
   sdo_write(d, 0x1006, 0, static_cast<std::uint32_t>(config_.sync_period_us), 4,
             "SYNC period 0x1006");
-  sdo_write(d, 0x6060, 0, 8, 1, "mode of operation 0x6060 = 8 (CSP)");
-  const std::uint32_t mode = sdo_read(d, 0x6061, 0, "reading mode of operation display 0x6061");
-  if ((mode & 0xFF) != 8)
-    throw CanopenError("configuring drive " + d.name + ": mode of operation display 0x6061 is " +
-                       std::to_string(mode & 0xFF) + ", expected 8 (CSP)");
+  // Reactions before the supervision that triggers them: communication loss -> 0x6007, and
+  // what quick stop means on this drive -> 0x605A (not the drive's default).
+  sdo_write(d, 0x6007, 0, static_cast<std::uint16_t>(config_.comm_loss_reaction), 2,
+            config_.comm_loss_reaction == abort_connection_option::kQuickStop
+                ? "abort connection option 0x6007 = 3 (quick stop)"
+                : "abort connection option 0x6007 = 1 (fault)");
+  sdo_write(d, 0x605A, 0, static_cast<std::uint16_t>(config_.quick_stop_option_code), 2,
+            config_.quick_stop_option_code == quick_stop_option::kRampAndHold
+                ? "quick stop option 0x605A = 6 (quick-stop ramp, stay in quick stop active)"
+                : "quick stop option 0x605A = 2 (quick-stop ramp, then switch on disabled)");
+  // The drive supervises the master: consumer heartbeat entry 1 on the master's node id.
+  const std::uint32_t consumers =
+      sdo_read(d, 0x1016, 0, "reading consumer heartbeat entries 0x1016:00") & 0xFF;
+  if (consumers < 1)
+    throw CanopenError("configuring drive " + d.name +
+                       ": 0x1016:00 reports no consumer heartbeat entry; the drive could not "
+                       "supervise the master");
+  sdo_write(
+      d, 0x1016, 1,
+      encode_consumer_heartbeat(config_.master_node_id,
+                                static_cast<std::uint16_t>(config_.master_heartbeat_timeout_ms)),
+      4, "consumer heartbeat 0x1016:01 (master node id, master_heartbeat_timeout_ms)");
+  set_mode(d, 8);
+  // Where the drive is, so that the first RPDO holds it there (never target 0).
+  const auto sw = static_cast<std::uint16_t>(sdo_read(d, 0x6041, 0, "reading statusword 0x6041"));
+  const auto pos =
+      static_cast<std::int32_t>(sdo_read(d, 0x6064, 0, "reading position actual 0x6064"));
+  initial_statusword_[i].store(sw, std::memory_order_relaxed);
+  initial_position_[i].store(pos, std::memory_order_relaxed);
 
   if (service_bus_->send(encode_nmt(NmtCommand::kStart, n)) != can::SendStatus::kOk)
     throw CanopenError("configuring drive " + d.name + ": NMT start could not be sent");
@@ -372,21 +464,7 @@ bool CanopenMaster::all_in(Cia402State state) const noexcept {
 
 void CanopenMaster::handle_frame(const can::CanFrame& f, std::int64_t now_ns) noexcept {
   if (f.error) {
-    const can::CanErrorInfo info = can::decode_error_frame(f);
-    if (info.bus_off) {
-      bus_off_ = true;
-      raise_fault(FaultCause::kBusOff, -1, f.id);
-    }
-    if (info.restarted) bus_off_ = false;
-    if (info.bus_off != last_bus_error_.bus_off ||
-        info.error_passive != last_bus_error_.error_passive || info.rx_overflow ||
-        info.tx_overflow || info.restarted) {
-      MasterEvent e;
-      e.kind = MasterEvent::Kind::kBusError;
-      e.code = (f.id & 0xFFFF) | (static_cast<std::uint32_t>(f.data[1]) << 16);
-      emit(e);
-    }
-    last_bus_error_ = info;
+    handle_error_frame(f, true);
     return;
   }
   if (f.extended || f.rtr) return;
@@ -395,7 +473,6 @@ void CanopenMaster::handle_frame(const can::CanFrame& f, std::int64_t now_ns) no
   if (idx < 0) return;
   const auto i = static_cast<std::size_t>(idx);
   DriveStatus& s = status_[i];
-  bus_off_ = false;  // a data frame arrived: the controller is back on the bus
   switch (function_of(f.id)) {
     case kCobTpdo1:
       if (const auto fb = decode_tpdo1(f)) {
@@ -441,19 +518,43 @@ void CanopenMaster::handle_frame(const can::CanFrame& f, std::int64_t now_ns) no
       break;
     case kCobEmcy:
       if (const auto em = decode_emcy(f)) {
+        const EmcySeverity severity = classify_emcy(em->error_code, em->error_register);
         s.last_emcy_code = em->error_code;
+        s.last_emcy_register = em->error_register;
+        if (severity == EmcySeverity::kWarning) ++s.emcy_warnings;
         MasterEvent e;
         e.kind = MasterEvent::Kind::kEmcy;
         e.drive = static_cast<std::int8_t>(idx);
-        e.code = em->error_code;
+        e.code = em->error_code | (static_cast<std::uint32_t>(em->error_register) << 16) |
+                 (static_cast<std::uint32_t>(severity) << 24);
         emit(e);
-        if (em->error_code != 0 && s.supervised)
+        if (severity == EmcySeverity::kError && s.supervised)
           raise_fault(FaultCause::kEmcy, idx, em->error_code);
       }
       break;
     default:
       break;
   }
+}
+
+void CanopenMaster::handle_error_frame(const can::CanFrame& f, bool full) noexcept {
+  const can::CanErrorInfo info = can::decode_error_frame(f);
+  if (info.bus_off) {
+    bus_off_ = true;
+    raise_fault(FaultCause::kBusOff, -1, f.id);
+  } else if (info.restarted || info.error_active) {
+    bus_off_ = false;  // a state change: the controller is error active again
+  }
+  if (!full) return;
+  if (info.bus_off != last_bus_error_.bus_off ||
+      info.error_passive != last_bus_error_.error_passive || info.rx_overflow || info.tx_overflow ||
+      info.restarted || info.error_active) {
+    MasterEvent e;
+    e.kind = MasterEvent::Kind::kBusError;
+    e.code = (f.id & 0xFFFF) | (static_cast<std::uint32_t>(f.data[1]) << 16);
+    emit(e);
+  }
+  last_bus_error_ = info;
 }
 
 void CanopenMaster::try_fault_reset(std::int64_t now_ns) noexcept {
@@ -522,6 +623,12 @@ CycleResult CanopenMaster::cycle(std::int64_t now_ns) noexcept {
       rt_[i].seen_operational = false;
       rt_[i].target_set = false;
       rt_[i].supervision_start_ns = now_ns;
+      rt_[i].first_rpdo = true;
+      // Start from what the configuration read by SDO, not from "nothing received" zeros.
+      s.statusword = initial_statusword_[i].load(std::memory_order_relaxed);
+      s.state = decode_statusword(s.statusword);
+      s.position_counts = initial_position_[i].load(std::memory_order_relaxed);
+      s.velocity_cps = 0;
       s.supervised = true;
       s.last_heartbeat_ns = now_ns;
       s.last_tpdo_ns = now_ns;
@@ -538,7 +645,23 @@ CycleResult CanopenMaster::cycle(std::int64_t now_ns) noexcept {
   can::CanFrame frame;
   while (result.frames_received < kMaxFramesPerCycle && rt_bus_->receive(frame)) {
     ++result.frames_received;
+    if (frame.error && ++result.error_frames > kMaxErrorFramesPerCycle) {
+      ++result.error_frames_suppressed;
+      handle_error_frame(frame, false);  // bus state only: a bus-off is never lost
+      continue;
+    }
     handle_frame(frame, now_ns);
+  }
+  if (result.error_frames_suppressed > 0) {
+    error_frames_suppressed_ += static_cast<std::uint64_t>(result.error_frames_suppressed);
+    // One line per second of flood at most (250 cycles at the default rate).
+    if (suppressed_reported_cycle_ == 0 || cycle_ - suppressed_reported_cycle_ >= 250) {
+      suppressed_reported_cycle_ = cycle_;
+      MasterEvent e;
+      e.kind = MasterEvent::Kind::kErrorFramesSuppressed;
+      e.code = static_cast<std::uint32_t>(error_frames_suppressed_);
+      emit(e);
+    }
   }
 
   // 3. Timeouts and drive states.
@@ -587,7 +710,11 @@ CycleResult CanopenMaster::cycle(std::int64_t now_ns) noexcept {
     if (r.reset_pulse && (s.state != Cia402State::kFault || ++r.reset_cycles > 200))
       r.reset_pulse = false;
     const DriveGoal goal = faulted ? DriveGoal::kQuickStop : goal_;
-    const std::uint16_t cw = next_controlword(s.state, goal, r.reset_pulse, s.controlword);
+    std::uint16_t cw = next_controlword(s.state, goal, r.reset_pulse, s.controlword);
+    if (r.first_rpdo) {
+      cw = controlword::kQuickStop;  // never enables; stops and holds an enabled drive
+      r.first_rpdo = false;
+    }
     const bool track = !faulted && goal == DriveGoal::kEnabled &&
                        s.state == Cia402State::kOperationEnabled && r.target_set;
     if (s.state != Cia402State::kOperationEnabled) r.target_set = false;
@@ -604,6 +731,21 @@ CycleResult CanopenMaster::cycle(std::int64_t now_ns) noexcept {
   if (st == can::SendStatus::kOk) ++result.frames_sent;
   if (st == can::SendStatus::kDropped) ++result.tx_dropped;
   if (st == can::SendStatus::kError) tx_error = true;
+  // 6. The master's own heartbeat, supervised by every drive (0x1016).
+  if (heartbeat_on_ && now_ns >= next_heartbeat_ns_) {
+    const std::int64_t period = std::int64_t{config_.master_heartbeat_ms} * 1'000'000;
+    const can::SendStatus hb =
+        rt_bus_->send(encode_heartbeat(config_.master_node_id, NmtState::kOperational));
+    if (hb == can::SendStatus::kOk) {
+      ++result.frames_sent;
+      result.heartbeat_sent = true;
+    }
+    if (hb == can::SendStatus::kDropped) ++result.tx_dropped;
+    if (hb == can::SendStatus::kError) tx_error = true;
+    next_heartbeat_ns_ = (next_heartbeat_ns_ == 0 || now_ns - next_heartbeat_ns_ > period)
+                             ? now_ns + period
+                             : next_heartbeat_ns_ + period;
+  }
   consecutive_tx_errors_ = tx_error ? consecutive_tx_errors_ + 1 : 0;
   if (consecutive_tx_errors_ >= 3) raise_fault(FaultCause::kTxFailure, -1, 0);
 

@@ -101,6 +101,7 @@ std::string VirtualArm::apply(const std::string& command, std::int64_t now_ns) {
         << ", 402 " << to_string(d.state()) << ", position " << std::lround(d.position())
         << ", velocity " << std::lround(d.velocity()) << ", target " << d.target()
         << (d.heartbeat_stopped() ? ", heartbeat stopped" : "")
+        << (d.master_lost() ? ", master heartbeat lost" : "")
         << (d.sdo_silent() ? ", sdo silent" : "") << (gates_[i].drop > 0 ? ", dropping" : "")
         << (gates_[i].delay_ms > 0 ? ", delaying" : "");
     }
@@ -111,16 +112,58 @@ std::string VirtualArm::apply(const std::string& command, std::int64_t now_ns) {
     bus_silent_ = verb == "bus-silent";
     return "ok";
   }
-  if (verb == "bus-off") {
+  if (verb == "bus-off" || verb == "bus-restart") {
     CanFrame f;
     f.error = true;
-    f.id = CAN_ERR_BUSOFF;
+    f.id = verb == "bus-off" ? CAN_ERR_BUSOFF : CAN_ERR_RESTARTED;
     f.len = 8;
+    bus_off_injected_ = verb == "bus-off";
     out.push_back(f);
     emit(out, now_ns);
     return "ok";
   }
+  if (verb == "error-flood") {
+    // N controller error frames (error passive, rx overflow) in one burst, optionally with a
+    // bus-off as the last one.
+    int count = 0;
+    try {
+      count = w.size() > 1 ? std::stoi(w[1]) : 0;
+    } catch (const std::exception&) {
+      count = 0;
+    }
+    if (count < 1 || count > 10'000) return "error: error-flood N [bus-off], N in [1, 10000]";
+    const bool with_bus_off = w.size() > 2 && w[2] == "bus-off";
+    CanFrame f;
+    f.error = true;
+    f.id = CAN_ERR_CRTL;
+    f.len = 8;
+    f.data[1] = CAN_ERR_CRTL_RX_PASSIVE | CAN_ERR_CRTL_RX_OVERFLOW;
+    f.data[7] = 130;
+    for (int i = 0; i < count; ++i) {
+      if (with_bus_off && i == count - 1) {
+        f = CanFrame{};
+        f.error = true;
+        f.id = CAN_ERR_BUSOFF;
+        f.len = 8;
+        bus_off_injected_ = true;
+      }
+      out.push_back(f);
+      emit(out, now_ns);
+    }
+    return "ok";
+  }
   if (verb == "clear") {
+    if (bus_off_injected_) {
+      // The controller recovers: a state change back to error active, which is what clears a
+      // bus-off on the master's side.
+      CanFrame f;
+      f.error = true;
+      f.id = CAN_ERR_RESTARTED;
+      f.len = 8;
+      bus_off_injected_ = false;
+      out.push_back(f);
+      emit(out, now_ns);
+    }
     bus_silent_ = false;
     for (auto& g : gates_) g = Gate{};
     for (auto& d : drives_) {
@@ -160,6 +203,18 @@ std::string VirtualArm::apply(const std::string& command, std::int64_t now_ns) {
       for (VirtualDrive* d : targets) gate_of(d).delay_ms = ms;
     } else if (verb == "reboot") {
       for (VirtualDrive* d : targets) d->reboot(now_ns, out);
+    } else if (verb == "warn") {
+      // An EMCY that is a warning by CiA 301 (error register without bits 0-5) unless REGISTER
+      // says otherwise; the drive's state does not change.
+      const auto code =
+          static_cast<std::uint16_t>(w.size() > 2 ? std::stoul(w[2], nullptr, 0) : 0x4210);
+      const auto reg = static_cast<std::uint8_t>(w.size() > 3 ? std::stoul(w[3], nullptr, 0) : 0);
+      for (VirtualDrive* d : targets) d->send_emcy(code, reg, out);
+    } else if (verb == "mode-delay") {
+      if (w.size() < 3) return "error: mode-delay NODE MS";
+      const int ms = std::stoi(w[2]);
+      if (ms < 0 || ms > 60'000) return "error: mode-delay must be in [0, 60000] ms";
+      for (VirtualDrive* d : targets) d->set_mode_switch_ms(ms);
     } else {
       return "error: unknown command '" + verb + "'";
     }

@@ -44,7 +44,8 @@ struct CanErrorInfo {
   bool error_warning = false;  ///< rx or tx error counter >= 96
   bool rx_overflow = false;    ///< controller receive buffer overflow (frames lost)
   bool tx_overflow = false;
-  bool restarted = false;  ///< controller restarted after bus-off
+  bool restarted = false;     ///< controller restarted after bus-off
+  bool error_active = false;  ///< controller back to error active (CAN_ERR_CRTL_ACTIVE)
   bool tx_timeout = false;
   bool lost_arbitration = false;
   bool protocol_violation = false;

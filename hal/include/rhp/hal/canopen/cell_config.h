@@ -12,6 +12,12 @@
 //     pdo_timeout_cycles: 3       # TPDO missing for this many SYNC periods -> fault
 //     sdo_timeout_ms: 100         # per expedited transfer
 //     boot_timeout_ms: 2000       # NMT reset -> boot-up heartbeat
+//     mode_switch_timeout_ms: 500 # 0x6060 written -> 0x6061 must show it within this time
+//     master_node_id: 127         # the master's own node id (its heartbeat is 0x700 + id)
+//     master_heartbeat_ms: 20     # the master's heartbeat period (sent from cycle())
+//     master_heartbeat_timeout_ms: 100  # written to each drive's consumer entry 0x1016:01
+//     comm_loss_reaction: quick-stop    # 0x6007 on every drive: quick-stop (3) | fault (1)
+//     quick_stop_option_code: 6   # 0x605A on every drive: 6 ramp and hold | 2 ramp, disable
 //   drives:
 //     - name: shoulder
 //       node_id: 1
@@ -34,6 +40,7 @@ struct DriveSimConfig {
   double lag_s = 0.01;                            ///< first-order tracking time constant
   std::int32_t following_error_counts = 200'000;  ///< |target - actual| above this -> drive fault
   std::int32_t initial_counts = 0;
+  int mode_switch_ms = 12;  ///< 0x6060 written -> 0x6061 shows the new mode this much later
 };
 
 struct DriveConfig {
@@ -51,9 +58,22 @@ struct CanCellConfig {
   int pdo_timeout_cycles = 3;
   int sdo_timeout_ms = 100;
   int boot_timeout_ms = 2000;
+  int mode_switch_timeout_ms = 500;
+  /// The master is a CANopen node too: it produces a heartbeat (0x700 + master_node_id, state
+  /// operational) every master_heartbeat_ms from cycle(), and configures every drive to consume
+  /// it (0x1016:01 = node id << 16 | master_heartbeat_timeout_ms) and to react to its loss with
+  /// comm_loss_reaction (0x6007). A dead daemon, or a stalled control loop, stops the arm.
+  std::uint8_t master_node_id = 127;
+  int master_heartbeat_ms = 20;
+  int master_heartbeat_timeout_ms = 100;
+  std::int16_t comm_loss_reaction = 3;      ///< 0x6007 abort connection option code
+  std::int16_t quick_stop_option_code = 6;  ///< 0x605A quick stop option code
   std::vector<DriveConfig> drives;
 
   [[nodiscard]] std::int64_t sync_period_ns() const { return std::int64_t{sync_period_us} * 1000; }
+  /// The smallest master_heartbeat_timeout_ms that works with `sync_period_us`: the heartbeat is
+  /// sent from cycle(), so its interval varies by up to one SYNC period (`sync_us`).
+  [[nodiscard]] int min_master_heartbeat_timeout_ms(int sync_us) const;
   /// Index of the drive with that node id, or -1.
   [[nodiscard]] int drive_index(std::uint8_t node_id) const;
 };

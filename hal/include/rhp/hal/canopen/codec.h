@@ -77,9 +77,62 @@ struct Emcy {
 };
 [[nodiscard]] CanFrame encode_emcy(const Emcy& emcy);
 [[nodiscard]] std::optional<Emcy> decode_emcy(const CanFrame& frame);
-/// Short text for the error-code class, e.g. 0x8611 -> "following error", 0x5530 -> "device
-/// hardware".
+/// Short text for the error code: a few well-known codes by name, else the class of its high
+/// byte (CiA 301 table), e.g. 0x8611 -> "following error", 0x5530 -> "device hardware",
+/// 0xFF01 -> "device specific".
 [[nodiscard]] const char* emcy_text(std::uint16_t error_code);
+/// The CiA 301 class of an error code, by its high byte: 0x00 no error / reset, 0x10 generic,
+/// 0x20 current, 0x30 voltage, 0x40 temperature, 0x50 device hardware, 0x60 device software,
+/// 0x70 additional modules, 0x80 monitoring (communication, control), 0x90 external error,
+/// 0xF0 additional functions, 0xFF device specific. Returns the class byte (0x00, 0x10, ...,
+/// 0xF0, 0xFF).
+[[nodiscard]] constexpr std::uint8_t emcy_class(std::uint16_t error_code) {
+  const auto high = static_cast<std::uint8_t>(error_code >> 8);
+  return high == 0xFF ? 0xFF : static_cast<std::uint8_t>(high & 0xF0);
+}
+[[nodiscard]] const char* emcy_class_text(std::uint8_t emcy_class);
+
+// Error register 0x1001 bits (CiA 301 §7.5.2.2). A device sets bit 0 whenever any error is
+// present, plus the bit of the error's kind.
+inline constexpr std::uint8_t kErrRegGeneric = 0x01;
+inline constexpr std::uint8_t kErrRegCurrent = 0x02;
+inline constexpr std::uint8_t kErrRegVoltage = 0x04;
+inline constexpr std::uint8_t kErrRegTemperature = 0x08;
+inline constexpr std::uint8_t kErrRegCommunication = 0x10;
+inline constexpr std::uint8_t kErrRegDeviceProfile = 0x20;
+inline constexpr std::uint8_t kErrRegManufacturer = 0x80;  ///< bit 6 is reserved
+/// Bits 0-5: the standard error kinds. Any of them set means the device is in an error state.
+inline constexpr std::uint8_t kErrRegStandardErrors = 0x3F;
+
+/// What the master makes of an emergency message. The policy (documented in config/cell.yaml):
+///  * kReset: error code class 0x00 (0x0000 "error reset / no error", 0x00xx): the device
+///    reports an error gone. Logged; never a fault.
+///  * kError: any other code with one of error register bits 0-5 set (generic, current,
+///    voltage, temperature, communication, device profile): the device is in an error state.
+///    Stops the cell (quick stop of every drive), whatever the class.
+///  * kWarning: any other code while error register bits 0-5 are all clear (register 0x00, or
+///    only the manufacturer-specific bit 7 / reserved bit 6): by CiA 301 the device has no error
+///    active, it only signals a condition (e.g. a temperature pre-warning). Logged with code,
+///    class and register, counted per drive; does not stop the cell. A drive that really stops
+///    on it still trips the 402-state supervision (fault statusword, left operation enabled).
+enum class EmcySeverity : std::uint8_t { kReset, kWarning, kError };
+[[nodiscard]] constexpr EmcySeverity classify_emcy(std::uint16_t error_code,
+                                                   std::uint8_t error_register) {
+  if (emcy_class(error_code) == 0x00) return EmcySeverity::kReset;
+  return (error_register & kErrRegStandardErrors) != 0 ? EmcySeverity::kError
+                                                       : EmcySeverity::kWarning;
+}
+[[nodiscard]] const char* to_string(EmcySeverity severity);
+
+// Heartbeat / life guard error (CiA 301): a monitored heartbeat was not received in time.
+inline constexpr std::uint16_t kEmcyHeartbeatError = 0x8130;
+
+/// Consumer heartbeat time entry 0x1016 sub 1..n: bits 16-23 node id, bits 0-15 time in ms
+/// (bits 24-31 reserved, 0). Node id 0 or time 0: the entry is not used.
+[[nodiscard]] constexpr std::uint32_t encode_consumer_heartbeat(std::uint8_t node,
+                                                                std::uint16_t time_ms) {
+  return (static_cast<std::uint32_t>(node) << 16) | time_ms;
+}
 
 // ---- SDO, expedited transfers only (segmented/block transfers are answered with an abort) ----
 
@@ -134,6 +187,7 @@ inline constexpr std::uint32_t kAbortNoSubindex = 0x06090011;
 inline constexpr std::uint32_t kAbortValueRange = 0x06090030;
 inline constexpr std::uint32_t kAbortGeneral = 0x08000000;
 inline constexpr std::uint32_t kAbortDeviceState = 0x08000022;
+inline constexpr std::uint32_t kAbortParameterIncompatible = 0x06040043;
 /// Text for an abort code, e.g. 0x06020000 -> "object does not exist in the object dictionary";
 /// unknown codes give "unknown abort code".
 [[nodiscard]] const char* sdo_abort_text(std::uint32_t code);

@@ -1,9 +1,9 @@
 #pragma once
 // CANopen master for the arm's CiA 402 drives: NMT, SYNC producer, one RPDO (controlword +
 // target position) and two TPDOs (statusword + position actual; velocity actual) per drive,
-// heartbeat consumer, EMCY consumer, a CiA 402 state machine per drive, SDO start-up
-// configuration. Units: raw int32 encoder counts and counts/s; scaling to radians/metres is the
-// arm layer's business (hal/arm).
+// heartbeat consumer and producer (the drives supervise the master), EMCY consumer, a CiA 402
+// state machine per drive, SDO start-up configuration. Units: raw int32 encoder counts and
+// counts/s; scaling to radians/metres is the arm layer's business (hal/arm).
 //
 // ---- Threads and who calls what ----
 // * The real-time control thread owns the "RT" API below. It calls cycle() once per control
@@ -19,7 +19,12 @@
 // * faulted_any_thread() may be read from any thread.
 //
 // ---- One cycle (cycle(now_ns)) ----
-//  1. drains received frames (at most kMaxFramesPerCycle): TPDOs, heartbeats, EMCY, error frames;
+//  1. drains received frames (at most kMaxFramesPerCycle): TPDOs, heartbeats, EMCY, error frames.
+//     At most kMaxErrorFramesPerCycle error frames are processed in full (events, log); the rest
+//     of a flood is only counted (error_frames_suppressed()) and folded into the bus state, so
+//     a bus-off among them is never lost. Bus-off clears only when the controller reports a
+//     state change back to error active (CAN_ERR_RESTARTED or CAN_ERR_CRTL_ACTIVE), never
+//     because some data frame arrived;
 //  2. checks per supervised drive: heartbeat timeout, NMT state, TPDO timeout
 //     (pdo_timeout_cycles x sync period), statusword fault, leaving operation enabled uninvited;
 //     and the bus: bus-off, repeated transmit failures;
@@ -29,11 +34,23 @@
 //  4. sends one RPDO per supervised drive (controlword from the 402 state machine towards the
 //     commanded goal; target = the latched set_target() value only in operation enabled, else
 //     position actual), then SYNC. Drives latch RPDOs on SYNC and answer with TPDOs, which the
-//     next cycle() reads.
+//     next cycle() reads. The first RPDO after a drive's configuration always carries the
+//     quick-stop controlword 0x0002 (never enables; an enabled drive stops and holds) and, as
+//     target, the position actual read from 0x6064 by SDO at the end of its configuration;
+//  5. sends the master's heartbeat (0x700 + master_node_id, operational) when it is due
+//     (every master_heartbeat_ms). Each drive consumes it (0x1016) and, if it stops for
+//     master_heartbeat_timeout_ms (daemon killed, control loop stalled), performs its
+//     communication-loss reaction (0x6007, quick stop by default) on its own.
+//
+// ---- EMCY policy (classify_emcy in codec.h) ----
+// Error code class 0x00 ("error reset"): logged. Error register bits 0-5 set: an error, the cell
+// stops (FaultCause::kEmcy). Register bits 0-5 clear: a warning, logged and counted
+// (DriveStatus::emcy_warnings), the cell goes on.
 //
 // Fault reaction latency, by construction (cycles counted from the first cycle in which the
 // evidence is on the bus): EMCY, drive fault statusword, bus-off: 1 cycle; lost TPDOs:
-// pdo_timeout_cycles + 1; lost heartbeat: heartbeat_timeout_ms / sync period + 1.
+// pdo_timeout_cycles + 1; lost heartbeat: heartbeat_timeout_ms / sync period + 1. Drive side,
+// lost master: master_heartbeat_timeout_ms after the last master heartbeat.
 
 #include <array>
 #include <atomic>
@@ -102,6 +119,8 @@ struct DriveStatus {
   std::uint16_t controlword = 0;      ///< last sent
   std::int32_t target_counts = 0;     ///< last sent
   std::uint16_t last_emcy_code = 0;
+  std::uint8_t last_emcy_register = 0;
+  std::uint32_t emcy_warnings = 0;  ///< EMCYs classified as warnings (not faults)
   std::uint64_t tpdo_count = 0;
   std::int64_t last_tpdo_ns = 0;  ///< cycle() time of the last TPDO1
   std::int64_t last_heartbeat_ns = 0;
@@ -125,12 +144,13 @@ struct MasterEvent {
     kBusError,
     kHeartbeatState,
     kSupervisionStarted,
+    kErrorFramesSuppressed,  ///< code = error frames only counted so far (flood)
   };
   Kind kind = Kind::kFault;
   std::int8_t drive = -1;
   std::uint64_t cycle = 0;
   FaultCause cause = FaultCause::kNone;
-  std::uint32_t code = 0;
+  std::uint32_t code = 0;  ///< kEmcy: error code | register << 16 | EmcySeverity << 24
   Cia402State from = Cia402State::kUnknown;
   Cia402State to = Cia402State::kUnknown;
 };
@@ -139,7 +159,10 @@ struct MasterEvent {
 struct CycleResult {
   int frames_received = 0;
   int frames_sent = 0;
-  int tx_dropped = 0;  ///< RPDO/SYNC not queued (ENOBUFS), this cycle
+  int tx_dropped = 0;               ///< RPDO/SYNC not queued (ENOBUFS), this cycle
+  int error_frames = 0;             ///< error frames received this cycle
+  int error_frames_suppressed = 0;  ///< of those, beyond kMaxErrorFramesPerCycle: only counted
+  bool heartbeat_sent = false;      ///< the master's own heartbeat went out this cycle
   bool faulted = false;
 };
 
@@ -147,6 +170,7 @@ class CanopenMaster {
  public:
   using LogSink = std::function<void(const std::string&)>;
   static constexpr int kMaxFramesPerCycle = 256;
+  static constexpr int kMaxErrorFramesPerCycle = 8;
   static constexpr std::size_t kMaxDrives = 16;
 
   /// Takes two bus objects on the same CAN interface: `rt_bus` for the RT path, `service_bus`
@@ -167,10 +191,15 @@ class CanopenMaster {
 
   // ---- non-RT API (blocking; runs on the worker thread) ----
 
-  /// NMT reset communication, boot-up wait, SDO configuration (device type check, RPDO1 /
-  /// TPDO1 / TPDO2 mapping, transmission type synchronous, heartbeat producer time, SYNC
-  /// period, mode of operation 8 = CSP, verified through 0x6061) and NMT start of every drive,
-  /// one after another. The future throws CanopenError naming drive, step and SDO abort text.
+  /// NMT reset communication, boot-up wait, SDO configuration and NMT start of every drive, one
+  /// after another. Per drive: device type check (0x1000, profile 402); unused PDOs disabled
+  /// (bit 31 of the COB-ID in 0x1401-0x1403 and 0x1802-0x1803, read-modify-write; PDOs the
+  /// drive does not have are skipped); RPDO1 / TPDO1 / TPDO2 mapping, synchronous; heartbeat
+  /// producer time 0x1017; SYNC period 0x1006; abort connection option 0x6007 and quick stop
+  /// option 0x605A from the config; consumer heartbeat 0x1016:01 on the master's heartbeat;
+  /// mode of operation 0x6060 = 8 (CSP), then 0x6061 polled until it shows 8 (at most
+  /// mode_switch_timeout_ms); statusword 0x6041 and position actual 0x6064 read for the first
+  /// RPDO. The future throws CanopenError naming drive, step and SDO abort text.
   std::future<void> configure_async();
   /// configure_async().get().
   void configure();
@@ -194,6 +223,9 @@ class CanopenMaster {
   /// goal becomes kDisabled, drives in Fault get a fault-reset edge, and kFaultCleared is
   /// logged. Otherwise kFaultResetRefused is logged and the fault stays.
   void request_fault_reset() noexcept;
+  /// Fault injection for tests of the drives' supervision: stops (false) or resumes (true) the
+  /// master's own heartbeat while everything else goes on.
+  void set_heartbeat_producer(bool on) noexcept { heartbeat_on_ = on; }
 
   [[nodiscard]] const DriveStatus& drive(std::size_t i) const noexcept { return status_[i]; }
   [[nodiscard]] std::size_t drive_count() const noexcept { return config_.drives.size(); }
@@ -204,6 +236,12 @@ class CanopenMaster {
   /// True if every drive is supervised and in `state`.
   [[nodiscard]] bool all_in(Cia402State state) const noexcept;
   [[nodiscard]] std::uint64_t cycle_count() const noexcept { return cycle_; }
+  /// The bus is off (an error frame said so, and none since said error active again).
+  [[nodiscard]] bool bus_off() const noexcept { return bus_off_; }
+  /// Error frames beyond kMaxErrorFramesPerCycle in their cycle, since construction.
+  [[nodiscard]] std::uint64_t error_frames_suppressed() const noexcept {
+    return error_frames_suppressed_;
+  }
 
   // ---- any thread ----
   [[nodiscard]] bool faulted_any_thread() const noexcept {
@@ -227,6 +265,7 @@ class CanopenMaster {
     /// Boot-ups received that an NMT reset of ours explains (compared with resets_requested_).
     std::uint32_t bootups_explained = 0;
     Cia402State reported_state = Cia402State::kUnknown;
+    bool first_rpdo = false;  ///< the next RPDO is the first since configuration
   };
 
   void configure_all();                 // worker thread
@@ -237,6 +276,11 @@ class CanopenMaster {
   void map_pdo(const DriveConfig& d, const char* name, std::uint16_t comm_index,
                std::uint16_t map_index, std::uint32_t cob_id,
                std::initializer_list<std::pair<std::uint32_t, const char*>> entries);
+  /// Sets bit 31 of the COB-ID of every PDO in [first, last] that is valid (unused PDOs).
+  void disable_pdos(const DriveConfig& d, const char* kind, std::uint16_t first,
+                    std::uint16_t last);
+  /// Writes 0x6060 = `mode` and polls 0x6061 until it shows `mode`.
+  void set_mode(const DriveConfig& d, std::uint8_t mode);
   void sdo_write(const DriveConfig& d, std::uint16_t index, std::uint8_t sub, std::uint32_t value,
                  std::uint8_t size, const char* step);
   std::uint32_t sdo_read(const DriveConfig& d, std::uint16_t index, std::uint8_t sub,
@@ -247,6 +291,8 @@ class CanopenMaster {
   void log(const std::string& line);
 
   void handle_frame(const can::CanFrame& frame, std::int64_t now_ns) noexcept;
+  /// Bus state from an error frame (bus-off, back to error active); `full` also emits events.
+  void handle_error_frame(const can::CanFrame& frame, bool full) noexcept;
   void raise_fault(FaultCause cause, int drive, std::uint32_t code) noexcept;
   void try_fault_reset(std::int64_t now_ns) noexcept;
   void emit(MasterEvent event) noexcept;
@@ -268,6 +314,10 @@ class CanopenMaster {
   bool bus_off_ = false;
   int consecutive_tx_errors_ = 0;
   std::uint64_t cycle_ = 0;
+  bool heartbeat_on_ = true;
+  std::int64_t next_heartbeat_ns_ = 0;  ///< 0: send in the first cycle
+  std::uint64_t error_frames_suppressed_ = 0;
+  std::uint64_t suppressed_reported_cycle_ = 0;
   can::CanErrorInfo last_bus_error_{};
 
   // Shared between worker and RT thread.
@@ -276,6 +326,10 @@ class CanopenMaster {
   /// the RT side tells a boot-up we caused from a reboot even when a stale pre-reset heartbeat
   /// is still queued on the RT socket behind it.
   std::array<std::atomic<std::uint32_t>, kMaxDrives> resets_requested_{};
+  /// Read by SDO at the end of a drive's configuration (before its epoch is published): the
+  /// state and position the first RPDO starts from.
+  std::array<std::atomic<std::uint16_t>, kMaxDrives> initial_statusword_{};
+  std::array<std::atomic<std::int32_t>, kMaxDrives> initial_position_{};
   std::atomic<bool> faulted_shared_{false};
   can::SpscRing<MasterEvent, 1024> events_;
 

@@ -14,8 +14,13 @@
 //   sdo-silent NODE                stop answering SDO requests   | sdo-answer NODE
 //   bus-silent                     send nothing at all           | bus-resume
 //   bus-off                        put a bus-off error frame on the bus (controller fault)
+//   bus-restart                    put a "controller restarted" error frame on the bus
+//   error-flood N [bus-off]        N error-passive error frames at once (the last a bus-off)
+//   warn NODE [CODE [REGISTER]]    EMCY CODE (default 0x4210) with error register REGISTER
+//                                  (default 0x00: a warning), no state change
+//   mode-delay NODE MS             0x6061 follows a 0x6060 write MS ms later (default: sim)
 //   reboot NODE                    power-cycle the drive (boot-up, unconfigured)
-//   clear                          undo every injection
+//   clear                          undo every injection (after bus-off: a restarted frame)
 // Command-line injections use the same commands, scheduled: "<ms after start>:<command>".
 
 #include <atomic>
@@ -72,6 +77,7 @@ class VirtualArm {
   std::vector<Gate> gates_;
   std::deque<Delayed> delayed_;
   bool bus_silent_ = false;
+  bool bus_off_injected_ = false;
   std::mt19937 rng_{12345};
   int control_fd_ = -1;
   std::vector<std::pair<int, std::string>> schedule_;

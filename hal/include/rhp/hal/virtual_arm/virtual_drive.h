@@ -9,8 +9,16 @@
 // position mode: the position follows the target through a first-order lag (lag_s) limited in
 // velocity and acceleration and clamped to software limits; quick stop and fault reaction
 // decelerate at max_accel_cps2; a following error beyond its window faults the drive (EMCY 0x8611).
-// Leaving NMT operational while operation is enabled triggers a quick stop (communication loss
-// reaction). All times are CLOCK_MONOTONIC ns given by the caller.
+//
+// The drive supervises the master: heartbeat consumer 0x1016 (one entry; monitoring starts with
+// the first heartbeat after the entry is written, CiA 301). On a timeout it sends EMCY 0x8130
+// (error register generic + communication) and performs the communication-loss reaction of
+// 0x6007 (0 none, 1 fault, 2 disable voltage, 3 quick stop; default 1); the same reaction
+// applies when NMT leaves operational while operation is enabled. Quick stop follows 0x605A
+// (accepted: 2 ramp then switch on disabled, 6 ramp and stay in quick stop active holding
+// position; others are refused with abort 0x06090030), decelerating at 0x6085. A write of
+// 0x6060 shows in 0x6061 only mode_switch_ms later (sim config), so masters must poll.
+// All times are CLOCK_MONOTONIC ns given by the caller.
 
 #include <cstdint>
 #include <string>
@@ -41,6 +49,10 @@ class VirtualDrive {
   // Fault injection.
   void set_heartbeat_stopped(bool stopped) { heartbeat_stopped_ = stopped; }
   void set_sdo_silent(bool silent) { sdo_silent_ = silent; }
+  /// Time from a 0x6060 write until 0x6061 shows the new mode (default: sim.mode_switch_ms).
+  void set_mode_switch_ms(int ms) { mode_switch_ms_ = ms; }
+  /// Sends an EMCY without changing state (a warning when `error_register` bits 0-5 are clear).
+  void send_emcy(std::uint16_t code, std::uint8_t error_register, std::vector<CanFrame>& out);
   /// Raises a drive fault with EMCY `code` (fault reaction, then Fault; a fault reset clears it).
   void inject_fault(std::uint16_t code, std::int64_t now_ns, std::vector<CanFrame>& out);
   /// Power cycle: reset node (application and communication), boot-up.
@@ -56,6 +68,11 @@ class VirtualDrive {
   [[nodiscard]] bool heartbeat_stopped() const { return heartbeat_stopped_; }
   [[nodiscard]] bool sdo_silent() const { return sdo_silent_; }
   [[nodiscard]] const ObjectDictionary& od() const { return od_; }
+  /// The master's heartbeat is missing (consumer timed out, none received since).
+  [[nodiscard]] bool master_lost() const { return consumer_lost_; }
+  /// CLOCK_MONOTONIC time of the last consumer timeout (0 if none).
+  [[nodiscard]] std::int64_t master_lost_at_ns() const { return consumer_lost_at_ns_; }
+  [[nodiscard]] std::uint32_t master_timeouts() const { return consumer_timeouts_; }
 
  private:
   struct PdoMap {
@@ -67,7 +84,12 @@ class VirtualDrive {
 
   void build_od();
   void handle_nmt(const canopen::NmtRequest& req, std::int64_t now_ns, std::vector<CanFrame>& out);
-  void handle_sdo(const canopen::SdoMessage& msg, std::vector<CanFrame>& out);
+  void handle_sdo(const canopen::SdoMessage& msg, std::int64_t now_ns, std::vector<CanFrame>& out);
+  void on_heartbeat(const canopen::Heartbeat& hb, std::int64_t now_ns, std::vector<CanFrame>& out);
+  void check_consumer(std::int64_t now_ns, std::vector<CanFrame>& out);
+  /// The 0x6007 reaction; with `emcy`, first an EMCY `code` with the communication bit.
+  void comm_loss_reaction(std::uint16_t code, bool emcy, std::vector<CanFrame>& out);
+  [[nodiscard]] std::int64_t consumer_time_ns() const;
   void handle_rpdo(const CanFrame& frame);
   void on_sync(std::int64_t now_ns, std::vector<CanFrame>& out);
   void apply_controlword(std::uint16_t cw, std::int64_t now_ns, std::vector<CanFrame>& out);
@@ -100,6 +122,13 @@ class VirtualDrive {
   bool heartbeat_stopped_ = false;
   bool sdo_silent_ = false;
   std::uint16_t fault_code_ = 0;
+  int mode_switch_ms_ = 0;
+  std::int64_t mode_due_ns_ = 0;  ///< 0x6061 takes 0x6060's value then; 0 = nothing pending
+  bool consumer_armed_ = false;
+  bool consumer_lost_ = false;
+  std::int64_t consumer_last_ns_ = 0;
+  std::int64_t consumer_lost_at_ns_ = 0;
+  std::uint32_t consumer_timeouts_ = 0;
 };
 
 }  // namespace rhp::hal::virtual_arm
