@@ -2,6 +2,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <stdexcept>
 
 #include "rhp/app/agents.h"
 #include "rhp/app/cli_options.h"
@@ -15,6 +16,7 @@ struct EvalArgs {
   TaskSetArgs task_set;
   AgentChoice agent;
   int first = 0;
+  int repeats = 1;
   std::string json;
   std::string csv;
   std::string video;
@@ -32,6 +34,7 @@ void setup_eval(CLI::App& sub) {
       ->check(CLI::Range(0.0, 60000.0));
   sub.add_option("--first-task", args->first, "index of the first task")
       ->check(CLI::Range(0, 1 << 30));
+  add_repeats_option(sub, args->repeats);
   sub.add_option("--json", args->json, "write the summary as JSON");
   sub.add_option("--csv", args->csv, "write one CSV row per episode");
   sub.add_option("--video", args->video, "write one video per episode into this directory");
@@ -41,6 +44,9 @@ void setup_eval(CLI::App& sub) {
   sub.callback([args]() {
     EvalOptions options = eval_options_for(args->task_set);
     options.first_task_index = args->first;
+    options.repeats = args->repeats;
+    if (!args->replay.empty() && args->repeats != 1)
+      throw std::invalid_argument("--repeats must be 1 with --replay (a task file is one set)");
     options.video_dir = args->video;
     if (!args->replay.empty()) options.replay = read_task_file(args->replay);
     options.progress = !args->quiet;
@@ -50,7 +56,12 @@ void setup_eval(CLI::App& sub) {
     std::cout << summary.to_text();
     if (!args->json.empty()) {
       std::ofstream out(args->json);
-      out << summary.to_json().dump(2) << "\n";
+      nlohmann::json j = summary.to_json();
+      j["seed"] = options.seed;
+      j["first_task"] = options.first_task_index;
+      j["task_profile"] = sim::to_string(options.sim.task.profile);
+      j["objects"] = args->task_set.objects;  // 0: as the task profile draws it
+      out << j.dump(2) << "\n";
       if (!out) throw std::runtime_error("cannot write JSON file '" + args->json + "'");
     }
     if (!args->csv.empty()) write_episode_csv(args->csv, summary.episodes);

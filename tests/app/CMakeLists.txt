@@ -1,4 +1,5 @@
-rhp_add_test(test_evaluation SOURCES test_evaluation.cpp DEPS rhp::app LABELS "unit;threads")
+rhp_add_test(test_evaluation SOURCES test_evaluation.cpp test_reporting.cpp DEPS rhp::app
+             LABELS "unit;threads")
 
 # `rhp arm` against `rhp virtual-arm` over the loopback bus, driven as a user would.
 add_test(NAME arm_cli_end_to_end

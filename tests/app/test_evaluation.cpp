@@ -108,6 +108,33 @@ TEST(Evaluation, RhpAgentRunsEpisodesThroughTheSameHarness) {
   EXPECT_GT(s.decision_ms_p50, 0.0);
 }
 
+TEST(Evaluation, RepeatsRunDisjointConsecutiveTaskSets) {
+  EvalOptions options = small_run(2);
+  options.tasks = 2;
+  options.repeats = 3;
+  options.first_task_index = 5;
+  const EvalSummary s = run_evaluation(options, make_agent_factory(AgentChoice{}, options.sim));
+  ASSERT_EQ(s.tasks, 6);
+  ASSERT_EQ(s.episodes.size(), 6u);
+  // Repeat r holds tasks 5 + 2r and 6 + 2r, all of the same seed.
+  for (int i = 0; i < 6; ++i) EXPECT_EQ(s.episodes[static_cast<std::size_t>(i)].task.index, 5 + i);
+  EXPECT_EQ(s.repeats.k, 3);
+  ASSERT_EQ(s.repeats.success_rates.size(), 3u);
+  // The second repeat is exactly the run of its two tasks on their own.
+  EvalOptions second = small_run(1);
+  second.tasks = 2;
+  second.first_task_index = 7;
+  const EvalSummary alone = run_evaluation(second, make_agent_factory(AgentChoice{}, second.sim));
+  EXPECT_EQ(alone.episodes[0].task, s.episodes[2].task);
+  EXPECT_EQ(alone.episodes[1].actions, s.episodes[3].actions);
+  EXPECT_DOUBLE_EQ(s.repeats.success_rates[1], alone.success_rate);
+  EXPECT_DOUBLE_EQ(s.repeats.action_efficiency_means[1], alone.action_efficiency_mean);
+  // Replaying a task file is one set: repeats are refused there.
+  options.replay = {s.episodes[0].task};
+  EXPECT_THROW(run_evaluation(options, make_agent_factory(AgentChoice{}, options.sim)),
+               std::invalid_argument);
+}
+
 TEST(Evaluation, PercentileInterpolates) {
   EXPECT_DOUBLE_EQ(percentile({}, 50), 0.0);
   EXPECT_DOUBLE_EQ(percentile({3, 1, 2}, 50), 2.0);

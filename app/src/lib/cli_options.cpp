@@ -1,6 +1,41 @@
 #include "rhp/app/cli_options.h"
 
+#include <stdexcept>
+
 namespace rhp::app {
+namespace {
+
+/// Validator for an integer in [lo, hi]; the message names the value and the allowed range
+/// (CLI11 prefixes the flag).
+CLI::Validator int_in_range(int lo, int hi, const std::string& meaning) {
+  const std::string range = std::to_string(lo) + ".." + std::to_string(hi);
+  return CLI::Validator(
+      [lo, hi, range, meaning](std::string& value) -> std::string {
+        int parsed = 0;
+        std::size_t used = 0;
+        try {
+          parsed = std::stoi(value, &used);
+        } catch (const std::exception&) {
+          used = 0;
+        }
+        if (used == 0 || used != value.size() || parsed < lo || parsed > hi)
+          return "value '" + value + "' is not allowed: expected an integer in " + range + " (" +
+                 meaning + ")";
+        return "";
+      },
+      "INT in " + range);
+}
+
+CLI::Validator task_profile_name() {
+  return CLI::Validator(
+      [](std::string& value) -> std::string {
+        if (value == "hard" || value == "sparse") return "";
+        return "value '" + value + "' is not a task profile: expected hard or sparse";
+      },
+      "hard|sparse");
+}
+
+}  // namespace
 
 void add_task_set_options(CLI::App& sub, TaskSetArgs& args) {
   sub.add_option("--action-space", args.action_space, "discrete or continuous")
@@ -10,6 +45,21 @@ void add_task_set_options(CLI::App& sub, TaskSetArgs& args) {
   sub.add_option("--threads", args.threads, "episodes in parallel (0: one per core)")
       ->check(CLI::Range(0, 256));
   sub.add_option("--config", args.config, "simulation YAML (default: embedded defaults)");
+  sub.add_option("--task-profile", args.task_profile,
+                 "task distribution: hard (the default) or sparse; replaces the whole task "
+                 "section, also one read from --config")
+      ->check(task_profile_name());
+  sub.add_option("--objects", args.objects,
+                 "exactly N objects per task (target + N-1 clutter), N in 1..5; applied after "
+                 "--config and --task-profile")
+      ->check(int_in_range(kMinObjects, kMaxObjects, "target plus 0-4 clutter objects"));
+}
+
+void add_repeats_option(CLI::App& sub, int& repeats) {
+  sub.add_option("--repeats", repeats,
+                 "K disjoint task sets of --tasks tasks each (same seed, task indices first + "
+                 "r * tasks + [0, tasks)); reports mean +- sample std across them")
+      ->check(int_in_range(1, kMaxRepeats, "number of task sets"));
 }
 
 void add_search_options(CLI::App& sub, AgentChoice& agent) {
@@ -27,6 +77,16 @@ EvalOptions eval_options_for(const TaskSetArgs& args) {
   EvalOptions options;
   if (!args.config.empty()) options.sim = sim::load_sim_config_file(args.config);
   options.space = sim::parse_action_space_kind(args.action_space);
+  if (!args.task_profile.empty())
+    options.sim.task = sim::task_profile_defaults(sim::parse_task_profile(args.task_profile));
+  if (args.objects != 0) {
+    if (args.objects < kMinObjects || args.objects > kMaxObjects)
+      throw std::invalid_argument("--objects " + std::to_string(args.objects) +
+                                  ": expected an integer in " + std::to_string(kMinObjects) + ".." +
+                                  std::to_string(kMaxObjects));
+    options.sim.task.min_clutter = args.objects - 1;
+    options.sim.task.max_clutter = args.objects - 1;
+  }
   options.tasks = args.tasks;
   options.seed = args.seed;
   options.threads = args.threads;

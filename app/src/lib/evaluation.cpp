@@ -9,10 +9,12 @@
 #include <cstdio>
 #include <fstream>
 #include <iomanip>
+#include <map>
 #include <mutex>
 #include <sstream>
 #include <stdexcept>
 #include <thread>
+#include <tuple>
 
 #include "rhp/sim/task_generator.h"
 
@@ -46,7 +48,9 @@ double percentile(std::vector<double> values, double pct) {
 EpisodeRecord run_episode(const sim::Task& task, const sim::SimConfig& sim,
                           sim::ActionSpaceKind space, sim::Agent& agent, std::uint64_t seed,
                           const std::string& video_path) {
-  sim::Episode episode(task, sim, space);
+  const std::uint64_t episode_seed =
+      sim::Rng::derive(seed, static_cast<std::uint64_t>(task.index)).next_u64();
+  sim::Episode episode(task, sim, space, episode_seed);
   std::unique_ptr<sim::VideoRecorder> video;
   std::vector<cv::Mat> frames;  // one per action, for the contact sheet
   sim::Renderer renderer;
@@ -64,11 +68,10 @@ EpisodeRecord run_episode(const sim::Task& task, const sim::SimConfig& sim,
   EpisodeRecord record;
   record.task = task;
   record.objects = static_cast<int>(task.objects.size());
-  const std::uint64_t episode_seed =
-      sim::Rng::derive(seed, static_cast<std::uint64_t>(task.index)).next_u64();
   while (!episode.done()) {
-    const sim::Decision decision = agent.decide(episode.world(), episode.action_space(),
-                                                episode_seed, episode.actions_taken());
+    const sim::Decision decision =
+        agent.decide(episode.observe(), episode.action_space(), episode_seed,
+                     episode.actions_taken());
     record.decision_ms.push_back(decision.decision_ms);
     const sim::StepResult step = episode.step(decision.action);
     if (video) {
@@ -96,16 +99,64 @@ EpisodeRecord run_episode(const sim::Task& task, const sim::SimConfig& sim,
   return record;
 }
 
-EvalSummary summarise(std::vector<EpisodeRecord> episodes) {
+std::pair<double, double> wilson_interval(int successes, int trials, double z) {
+  if (trials <= 0) return {0.0, 1.0};
+  const double n = trials;
+  const double p = static_cast<double>(successes) / n;
+  const double z2 = z * z;
+  const double denom = 1.0 + z2 / n;
+  const double centre = (p + z2 / (2.0 * n)) / denom;
+  const double half = z * std::sqrt(p * (1.0 - p) / n + z2 / (4.0 * n * n)) / denom;
+  return {std::max(0.0, centre - half), std::min(1.0, centre + half)};
+}
+
+double sample_std(const std::vector<double>& values) {
+  if (values.size() < 2) return 0.0;
+  double sum = 0.0;
+  for (double v : values) sum += v;
+  const double mean = sum / values.size();
+  double var = 0.0;
+  for (double v : values) var += (v - mean) * (v - mean);
+  return std::sqrt(var / (values.size() - 1));
+}
+
+namespace {
+
+double mean_of(const std::vector<double>& values) {
+  if (values.empty()) return 0.0;
+  double sum = 0.0;
+  for (double v : values) sum += v;
+  return sum / values.size();
+}
+
+/// Success rate and mean efficiency (over successes; 0 if none) of records [begin, end).
+std::pair<double, double> rate_and_efficiency(std::vector<EpisodeRecord>::const_iterator begin,
+                                              std::vector<EpisodeRecord>::const_iterator end) {
+  int n = 0;
+  std::vector<double> efficiencies;
+  for (auto it = begin; it != end; ++it, ++n)
+    if (it->outcome == sim::Outcome::kSuccess) efficiencies.push_back(it->efficiency);
+  return {n > 0 ? static_cast<double>(efficiencies.size()) / n : 0.0, mean_of(efficiencies)};
+}
+
+}  // namespace
+
+EvalSummary summarise(std::vector<EpisodeRecord> episodes, int repeats) {
+  if (repeats < 1) throw std::invalid_argument("repeats must be >= 1");
+  if (episodes.size() % static_cast<std::size_t>(repeats) != 0)
+    throw std::invalid_argument(std::to_string(episodes.size()) + " episodes do not split into " +
+                                std::to_string(repeats) + " repeats of equal size");
   EvalSummary s;
   s.tasks = static_cast<int>(episodes.size());
   std::vector<double> efficiencies;
   std::vector<double> decisions;
   double actions = 0.0;
+  double success_actions = 0.0;
   for (const EpisodeRecord& e : episodes) {
     if (e.outcome == sim::Outcome::kSuccess) {
       ++s.successes;
       efficiencies.push_back(e.efficiency);
+      success_actions += e.actions;
     }
     if (e.outcome == sim::Outcome::kDropped) ++s.drops;
     if (e.outcome == sim::Outcome::kTimeout) ++s.timeouts;
@@ -117,17 +168,54 @@ EvalSummary summarise(std::vector<EpisodeRecord> episodes) {
     s.success_rate = static_cast<double>(s.successes) / s.tasks;
     s.mean_actions = actions / s.tasks;
   }
+  std::tie(s.success_rate_ci95_low, s.success_rate_ci95_high) =
+      wilson_interval(s.successes, s.tasks);
   if (!efficiencies.empty()) {
-    double sum = 0.0;
-    for (double e : efficiencies) sum += e;
-    s.action_efficiency_mean = sum / efficiencies.size();
+    s.mean_actions_success = success_actions / efficiencies.size();
+    s.action_efficiency_mean = mean_of(efficiencies);
     double var = 0.0;
     for (double e : efficiencies)
       var += (e - s.action_efficiency_mean) * (e - s.action_efficiency_mean);
-    s.action_efficiency_std = std::sqrt(var / efficiencies.size());
+    s.action_efficiency_std = std::sqrt(var / efficiencies.size());  // population std
   }
   s.decision_ms_p50 = percentile(decisions, 50.0);
   s.decision_ms_p95 = percentile(decisions, 95.0);
+
+  std::map<int, std::vector<const EpisodeRecord*>> by_objects;
+  for (const EpisodeRecord& e : episodes) by_objects[e.objects].push_back(&e);
+  for (const auto& [objects, group] : by_objects) {
+    ObjectCountSummary g;
+    g.objects = objects;
+    g.tasks = static_cast<int>(group.size());
+    double group_actions = 0.0;
+    double group_efficiency = 0.0;
+    for (const EpisodeRecord* e : group) {
+      if (e->outcome != sim::Outcome::kSuccess) continue;
+      ++g.successes;
+      group_actions += e->actions;
+      group_efficiency += e->efficiency;
+    }
+    g.success_rate = static_cast<double>(g.successes) / g.tasks;
+    if (g.successes > 0) {
+      g.mean_actions = group_actions / g.successes;
+      g.action_efficiency_mean = group_efficiency / g.successes;
+    }
+    s.by_objects.push_back(g);
+  }
+
+  s.repeats.k = repeats;
+  const std::size_t per_repeat = episodes.size() / static_cast<std::size_t>(repeats);
+  for (int r = 0; r < repeats; ++r) {
+    const auto begin = episodes.cbegin() + static_cast<std::ptrdiff_t>(r * per_repeat);
+    const auto [rate, efficiency] =
+        rate_and_efficiency(begin, begin + static_cast<std::ptrdiff_t>(per_repeat));
+    s.repeats.success_rates.push_back(rate);
+    s.repeats.action_efficiency_means.push_back(efficiency);
+  }
+  s.repeats.success_rate_mean = mean_of(s.repeats.success_rates);
+  s.repeats.success_rate_std = sample_std(s.repeats.success_rates);
+  s.repeats.action_efficiency_mean_mean = mean_of(s.repeats.action_efficiency_means);
+  s.repeats.action_efficiency_mean_std = sample_std(s.repeats.action_efficiency_means);
   s.episodes = std::move(episodes);
   return s;
 }
@@ -156,6 +244,11 @@ EvalSummary run_evaluation(const EvalOptions& original, const AgentFactory& make
   EvalOptions options = original;
   if (!options.replay.empty()) options.tasks = static_cast<int>(options.replay.size());
   if (options.tasks < 1) throw std::invalid_argument("--tasks must be >= 1");
+  if (options.repeats < 1) throw std::invalid_argument("--repeats must be >= 1");
+  if (!options.replay.empty() && options.repeats != 1)
+    throw std::invalid_argument("--repeats must be 1 when replaying a task file");
+  const int tasks_per_repeat = options.tasks;
+  options.tasks *= options.repeats;  // repeat r: indices first + r * tasks_per_repeat + [0, tasks)
   sim::validate(options.sim);
   const sim::TaskGenerator generator(options.sim.task, options.sim.world);
   const int threads = std::max(
@@ -206,7 +299,7 @@ EvalSummary run_evaluation(const EvalOptions& original, const AgentFactory& make
   if (failure) std::rethrow_exception(failure);
   progress.finish(std::to_string(successes.load()) + " successes");
 
-  EvalSummary summary = summarise(std::move(records));
+  EvalSummary summary = summarise(std::move(records), options.tasks / tasks_per_repeat);
   summary.agent = agent_name;
   summary.action_space = sim::to_string(options.space);
   summary.wall_s = now_s() - start;
@@ -214,32 +307,74 @@ EvalSummary run_evaluation(const EvalOptions& original, const AgentFactory& make
 }
 
 nlohmann::json EvalSummary::to_json() const {
+  nlohmann::json groups = nlohmann::json::array();
+  for (const ObjectCountSummary& g : by_objects)
+    groups.push_back({{"objects", g.objects},
+                      {"tasks", g.tasks},
+                      {"successes", g.successes},
+                      {"success_rate", g.success_rate},
+                      {"mean_actions", g.mean_actions},
+                      {"action_efficiency_mean", g.action_efficiency_mean}});
   return nlohmann::json{{"agent", agent},
                         {"action_space", action_space},
                         {"tasks", tasks},
                         {"successes", successes},
                         {"success_rate", success_rate},
+                        {"success_rate_ci95", {success_rate_ci95_low, success_rate_ci95_high}},
                         {"action_efficiency_mean", action_efficiency_mean},
                         {"action_efficiency_std", action_efficiency_std},
                         {"mean_actions", mean_actions},
+                        {"mean_actions_success", mean_actions_success},
                         {"drops", drops},
                         {"timeouts", timeouts},
                         {"clipped_actions", clipped_actions},
                         {"decision_ms_p50", decision_ms_p50},
                         {"decision_ms_p95", decision_ms_p95},
-                        {"wall_s", wall_s}};
+                        {"wall_s", wall_s},
+                        {"by_objects", groups},
+                        {"repeats",
+                         {{"k", repeats.k},
+                          {"tasks_per_repeat", repeats.k > 0 ? tasks / repeats.k : 0},
+                          {"success_rate_mean", repeats.success_rate_mean},
+                          {"success_rate_std", repeats.success_rate_std},
+                          {"action_efficiency_mean_mean", repeats.action_efficiency_mean_mean},
+                          {"action_efficiency_mean_std", repeats.action_efficiency_mean_std},
+                          {"success_rates", repeats.success_rates},
+                          {"action_efficiency_means", repeats.action_efficiency_means}}}};
 }
 
 std::string EvalSummary::to_text() const {
   std::ostringstream out;
   out << std::fixed << std::setprecision(3);
   out << agent << ", " << action_space << " actions, " << tasks << " tasks\n"
-      << "  success rate       " << success_rate * 100.0 << " %  (" << successes << " successes, "
-      << drops << " drops, " << timeouts << " timeouts)\n"
+      << "  success rate       " << success_rate * 100.0 << " %  (95% CI "
+      << success_rate_ci95_low * 100.0 << " - " << success_rate_ci95_high * 100.0 << " %, Wilson; "
+      << successes << " successes, " << drops << " drops, " << timeouts << " timeouts)\n"
       << "  action efficiency  " << action_efficiency_mean << " +- " << action_efficiency_std
-      << "  (objects / actions, over successes)\n"
-      << "  mean actions       " << mean_actions << "\n"
-      << "  decision time      p50 " << decision_ms_p50 << " ms, p95 " << decision_ms_p95 << " ms\n"
+      << "  (objects / actions, mean +- population std over successes)\n"
+      << "  mean actions       " << mean_actions << " over all episodes, " << mean_actions_success
+      << " over successes\n";
+  if (repeats.k > 1) {
+    out << "  over " << repeats.k << " repeats of " << tasks / repeats.k
+        << " tasks (mean +- sample std across repeats)\n"
+        << "    success rate     " << repeats.success_rate_mean * 100.0 << " +- "
+        << repeats.success_rate_std * 100.0 << " %\n"
+        << "    efficiency mean  " << repeats.action_efficiency_mean_mean << " +- "
+        << repeats.action_efficiency_mean_std << "\n";
+  }
+  if (!by_objects.empty()) {
+    out << "  by object count    objects  tasks  success %  actions (successes)  efficiency\n";
+    for (const ObjectCountSummary& g : by_objects) {
+      out << "                     " << std::setw(7) << g.objects << std::setw(7) << g.tasks
+          << std::setw(11) << g.success_rate * 100.0;
+      if (g.successes > 0)
+        out << std::setw(21) << g.mean_actions << std::setw(12) << g.action_efficiency_mean << "\n";
+      else
+        out << std::setw(21) << "-" << std::setw(12) << "-"
+            << "\n";
+    }
+  }
+  out << "  decision time      p50 " << decision_ms_p50 << " ms, p95 " << decision_ms_p95 << " ms\n"
       << "  clipped actions    " << clipped_actions << "\n"
       << "  wall time          " << wall_s << " s\n";
   return out.str();

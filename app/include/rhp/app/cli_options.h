@@ -18,14 +18,30 @@ struct TaskSetArgs {
   std::uint64_t seed = 1;
   int threads = 0;
   std::string config;
+  std::string task_profile;  ///< empty: the profile of --config, or the embedded default
+  int objects = 0;           ///< 0: as the task profile draws it; 1..5: exactly this many
 };
 
-/// --action-space, --tasks, --seed, --threads, --config.
+/// Allowed values of --objects: the target plus 0..4 clutter objects.
+constexpr int kMinObjects = 1;
+constexpr int kMaxObjects = 5;
+/// Allowed values of --repeats.
+constexpr int kMaxRepeats = 100;
+
+/// --action-space, --tasks, --seed, --threads, --config, --task-profile, --objects.
+///
+/// Precedence of the task distribution, lowest first: the embedded defaults; the --config file
+/// (its `task` section); --task-profile, which replaces the whole `task` section by that profile's
+/// defaults (values a --config file set there are dropped); --objects, which fixes the clutter
+/// count (min_clutter = max_clutter = N - 1) of whatever profile results.
 void add_task_set_options(CLI::App& sub, TaskSetArgs& args);
+/// --repeats K (1..kMaxRepeats): K disjoint task sets of --tasks tasks each.
+void add_repeats_option(CLI::App& sub, int& repeats);
 /// --heuristic, --rollouts, --horizon, --planner-threads (the search itself, not its budget).
 void add_search_options(CLI::App& sub, AgentChoice& agent);
-/// EvalOptions for the task set: loads and validates --config (throws config::ConfigError) and
-/// parses the action space.
+/// EvalOptions for the task set: loads and validates --config (throws config::ConfigError), parses
+/// the action space, applies --task-profile and --objects in the order documented above (throws
+/// std::invalid_argument naming the flag for a bad value).
 EvalOptions eval_options_for(const TaskSetArgs& args);
 
 }  // namespace rhp::app

@@ -7,6 +7,7 @@
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "rhp/sim/agent.h"
@@ -25,6 +26,9 @@ struct EvalOptions {
   int tasks = 100;
   std::uint64_t seed = 1;
   int first_task_index = 0;
+  /// K disjoint task sets of `tasks` tasks each, run as one pool of K * tasks episodes: repeat r
+  /// holds the task indices first_task_index + r * tasks + [0, tasks). Must be 1 with `replay`.
+  int repeats = 1;
   int threads = 0;  ///< 0: one per core
   /// If non-empty, these tasks are run instead of generated ones (`tasks` is ignored).
   std::vector<sim::Task> replay;
@@ -43,6 +47,31 @@ struct EpisodeRecord {
   std::vector<double> decision_ms;
 };
 
+/// Episodes of one object count (target plus clutter).
+struct ObjectCountSummary {
+  int objects = 0;
+  int tasks = 0;
+  int successes = 0;
+  double success_rate = 0.0;
+  double mean_actions = 0.0;            ///< over successful episodes; 0 if none
+  double action_efficiency_mean = 0.0;  ///< over successful episodes; 0 if none
+};
+
+/// Spread across K repeats (disjoint task sets of equal size): the mean and the SAMPLE standard
+/// deviation (divisor K - 1) of each repeat's success rate and mean action efficiency. With K = 1
+/// the standard deviations are 0 (undefined). A repeat without successes has efficiency mean 0.
+struct RepeatSummary {
+  int k = 1;
+  double success_rate_mean = 0.0;
+  double success_rate_std = 0.0;
+  double action_efficiency_mean_mean = 0.0;
+  double action_efficiency_mean_std = 0.0;
+  std::vector<double> success_rates;            ///< per repeat, in repeat order
+  std::vector<double> action_efficiency_means;  ///< per repeat, in repeat order
+};
+
+/// Summary over the pooled episodes. The action efficiency (objects / actions) is averaged over
+/// successful episodes only; its std is the POPULATION standard deviation (divisor n) over them.
 struct EvalSummary {
   std::string agent;
   std::string action_space;
@@ -51,13 +80,18 @@ struct EvalSummary {
   int drops = 0;
   int timeouts = 0;
   double success_rate = 0.0;
+  double success_rate_ci95_low = 0.0;  ///< Wilson score interval, z = 1.96
+  double success_rate_ci95_high = 1.0;
   double action_efficiency_mean = 0.0;
   double action_efficiency_std = 0.0;
-  double mean_actions = 0.0;
+  double mean_actions = 0.0;          ///< over all episodes (failures count their actions)
+  double mean_actions_success = 0.0;  ///< over successful episodes; 0 if none
   double decision_ms_p50 = 0.0;
   double decision_ms_p95 = 0.0;
   int clipped_actions = 0;
   double wall_s = 0.0;
+  std::vector<ObjectCountSummary> by_objects;  ///< ascending object count, counts present only
+  RepeatSummary repeats;
   std::vector<EpisodeRecord> episodes;
 
   [[nodiscard]] nlohmann::json to_json() const;
@@ -72,8 +106,17 @@ EpisodeRecord run_episode(const sim::Task& task, const sim::SimConfig& sim,
 
 EvalSummary run_evaluation(const EvalOptions& options, const AgentFactory& make_agent);
 
-/// Summary statistics of a set of episode records.
-EvalSummary summarise(std::vector<EpisodeRecord> episodes);
+/// Summary statistics of a set of episode records. With `repeats` K > 1 the records are K
+/// consecutive groups of equal size (repeat r = records [r * n / K, (r + 1) * n / K)); throws
+/// std::invalid_argument if K < 1 or the count is not a multiple of K.
+EvalSummary summarise(std::vector<EpisodeRecord> episodes, int repeats = 1);
+
+/// Wilson score interval of a binomial proportion `successes` / `trials` at normal quantile z
+/// (1.96: 95 %). Returns {0, 1} for no trials.
+std::pair<double, double> wilson_interval(int successes, int trials, double z = 1.96);
+
+/// Sample standard deviation (divisor n - 1) of values; 0 for fewer than two.
+double sample_std(const std::vector<double>& values);
 
 /// Per-episode CSV: index, task JSON, outcome, actions, objects, efficiency, clipped, reward.
 void write_episode_csv(const std::string& path, const std::vector<EpisodeRecord>& episodes);
