@@ -1,18 +1,21 @@
 # Tests of the CAN side (rhp::hal can/, canopen/, virtual_arm/).
 #   test_hal_can_unit         codec, 402, SDO, log format, config fixtures       [unit]
 #   test_hal_can_loopback     loopback bus, master + virtual arm (separate `rhp virtual-arm`
-#                             process) over the in-host loopback bus             [integration threads]
+#                             process) over the in-host loopback bus; drives supervising a
+#                             master process that gets SIGKILLed                 [integration threads]
 #   test_hal_vcan             the same integration cases on a real vcan0, run inside the VM of
 #                             tools/vcan_vm.sh, as ONE ctest entry (one boot)  [vcan]
 rhp_add_test(test_hal_can_unit SOURCES test_can_unit.cpp DEPS rhp::hal LABELS unit)
 
 rhp_add_test(test_hal_can_loopback SOURCES test_loopback_bus.cpp test_master_integration.cpp
+             test_drive_supervision.cpp
              DEPS rhp::hal LABELS "integration;threads" TIMEOUT 300)
 target_compile_definitions(test_hal_can_loopback PRIVATE RHP_BIN="$<TARGET_FILE:rhp>")
 add_dependencies(test_hal_can_loopback rhp)
 
 # Not discovered by gtest (it needs vcan0): registered once, run inside the VM.
-add_executable(test_hal_vcan test_master_integration.cpp test_vcan_extra.cpp)
+add_executable(test_hal_vcan test_master_integration.cpp test_drive_supervision.cpp
+               test_vcan_extra.cpp)
 target_link_libraries(test_hal_vcan PRIVATE rhp::options rhp::hal GTest::gtest GTest::gtest_main)
 target_compile_definitions(test_hal_vcan PRIVATE RHP_VCAN_TEST=1 RHP_BIN="$<TARGET_FILE:rhp>"
                            RHP_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")

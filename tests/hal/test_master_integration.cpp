@@ -9,7 +9,11 @@
 //   * fault reaction, cycles from the injection to the cycle in which the master latched the
 //     fault and sent quick stop: EMCY, bus-off, reboot <= 2; lost TPDOs (drop, delay, bus
 //     silent) <= pdo_timeout_cycles + 3 (timeout, frame in flight, jitter); lost heartbeat <=
-//     ceil(heartbeat_timeout / T) + 2.
+//     ceil(heartbeat_timeout / T) + 2;
+//   * drives supervising the master: from the cycle the master stops its heartbeat until every
+//     drive reports quick stop active in its TPDO: <= ceil(master_heartbeat_timeout / T) + 4
+//     (timeout, EMCY/TPDO in flight, jitter), and not before master_heartbeat_timeout -
+//     master_heartbeat_ms - 2 T (the drives must not stop early).
 #include <gtest/gtest.h>
 #include <sched.h>
 #include <signal.h>
@@ -17,10 +21,12 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstdio>
 #include <ctime>
 #include <mutex>
+#include <thread>
 
 #include "rhp/hal/can/can_log.h"
 #include "rhp/hal/canopen/master.h"
@@ -44,6 +50,44 @@ std::int64_t monotonic_ns() {
   clock_gettime(CLOCK_MONOTONIC, &ts);
   return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
 }
+
+/// A passive participant on the bus that records every frame it sees (an independent view of
+/// the wire, not the master's own log).
+class BusObserver {
+ public:
+  explicit BusObserver(const std::string& iface)
+      : bus_(can::open_bus(iface,
+                           kVcan ? can::BusSelection::kRequireReal : can::BusSelection::kAuto)) {
+    bus_->set_filters({});
+    thread_ = std::thread([this] {
+      can::CanFrame f;
+      while (!stop_.load()) {
+        (void)bus_->wait_readable(2);
+        while (bus_->receive(f)) {
+          std::lock_guard<std::mutex> lock(mutex_);
+          frames_.push_back(f);
+        }
+      }
+    });
+  }
+  ~BusObserver() {
+    stop_.store(true);
+    thread_.join();
+  }
+  BusObserver(const BusObserver&) = delete;
+  BusObserver& operator=(const BusObserver&) = delete;
+  std::vector<can::CanFrame> frames() {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return frames_;
+  }
+
+ private:
+  std::unique_ptr<can::CanBus> bus_;
+  std::atomic<bool> stop_{false};
+  std::mutex mutex_;
+  std::vector<can::CanFrame> frames_;
+  std::thread thread_;
+};
 
 class MasterWithVirtualArm : public ::testing::Test {
  protected:
@@ -257,10 +301,26 @@ TEST_F(MasterWithVirtualArm, BootsConfiguresAndEnablesAllDrives) {
   }
   // Start-up configuration really landed in the drives' object dictionaries.
   for (const DriveConfig& d : config_.drives) {
-    EXPECT_EQ(master_->sdo_upload(d.node_id, 0x6061, 0).get().value, 8U);
-    EXPECT_EQ(master_->sdo_upload(d.node_id, 0x1017, 0).get().value,
-              static_cast<std::uint32_t>(config_.heartbeat_producer_ms));
-    EXPECT_EQ(master_->sdo_upload(d.node_id, 0x1A00, 2).get().value, kMapPositionActual);
+    auto read = [&](std::uint16_t index, std::uint8_t sub) {
+      const SdoResult r = master_->sdo_upload(d.node_id, index, sub).get();
+      EXPECT_TRUE(r.ok) << r.error;
+      return r.value;
+    };
+    EXPECT_EQ(read(0x6061, 0), 8U);
+    EXPECT_EQ(read(0x1017, 0), static_cast<std::uint32_t>(config_.heartbeat_producer_ms));
+    EXPECT_EQ(read(0x1A00, 2), kMapPositionActual);
+    // The drive supervises the master, and reacts as configured (not by its defaults).
+    EXPECT_EQ(
+        read(0x1016, 1),
+        encode_consumer_heartbeat(config_.master_node_id,
+                                  static_cast<std::uint16_t>(config_.master_heartbeat_timeout_ms)));
+    EXPECT_EQ(read(0x6007, 0), static_cast<std::uint32_t>(config_.comm_loss_reaction));
+    EXPECT_EQ(read(0x605A, 0), static_cast<std::uint32_t>(config_.quick_stop_option_code));
+    // Unused PDOs disabled (bit 31), used ones valid.
+    for (std::uint16_t comm : {0x1401, 0x1402, 0x1403, 0x1802, 0x1803})
+      EXPECT_NE(read(comm, 1) & kPdoInvalid, 0U) << d.name << " " << std::hex << comm;
+    for (std::uint16_t comm : {0x1400, 0x1800, 0x1801})
+      EXPECT_EQ(read(comm, 1) & kPdoInvalid, 0U) << d.name << " " << std::hex << comm;
   }
   EXPECT_FALSE(master_->faulted());
   master_->command(DriveGoal::kDisabled);
@@ -416,6 +476,179 @@ TEST_F(MasterWithVirtualArm, CommandLineInjectionIsHonoured) {
   EXPECT_EQ(master_->fault().cause, FaultCause::kEmcy);
   EXPECT_EQ(master_->fault().code, 0x4310U);
   EXPECT_EQ(master_->fault().drive, 0);
+}
+
+TEST_F(MasterWithVirtualArm, FirstRpdoAfterConfigurationIsSafeAndHoldsTheActualPosition) {
+  ASSERT_NO_FATAL_FAILURE(start_arm());
+  BusObserver wire(config_.interface);
+  std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  master_->command(DriveGoal::kEnabled);  // asked early: the first RPDO still must not enable
+  ASSERT_NO_FATAL_FAILURE(configure_while_cycling());
+  for (int i = 0; i < 20; ++i) cycle_once();
+  std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  const std::vector<can::CanFrame> frames = wire.frames();
+  for (const DriveConfig& d : config_.drives) {
+    const auto first = std::find_if(frames.begin(), frames.end(), [&](const can::CanFrame& f) {
+      return !f.error && f.id == kCobRpdo1 + d.node_id;
+    });
+    ASSERT_NE(first, frames.end()) << d.name << ": no RPDO on the bus";
+    const auto cmd = decode_rpdo1(*first);
+    ASSERT_TRUE(cmd);
+    EXPECT_EQ(cmd->controlword, controlword::kQuickStop) << d.name;
+    EXPECT_NE(cmd->target_counts, 0) << d.name;
+    EXPECT_EQ(cmd->target_counts, d.sim.initial_counts) << d.name << ": target = position actual";
+    // Unused PDOs were disabled before NMT start: the drive's default TPDO3 never shows up.
+    EXPECT_EQ(std::count_if(frames.begin(), frames.end(),
+                            [&](const can::CanFrame& f) {
+                              return !f.error && f.id == kCobTpdo1 + 0x200 + d.node_id;
+                            }),
+              0)
+        << d.name;
+  }
+  EXPECT_TRUE(master_->all_in(Cia402State::kOperationEnabled) ||
+              run_until([&] { return master_->all_in(Cia402State::kOperationEnabled); }, 50));
+}
+
+TEST_F(MasterWithVirtualArm, ModeDisplayIsPolledUntilTheDriveSwitched) {
+  ASSERT_NO_FATAL_FAILURE(start_arm());
+  const int delay_ms = config_.mode_switch_timeout_ms / 4;
+  ASSERT_EQ(arm("mode-delay all " + std::to_string(delay_ms)).rfind("ok", 0), 0U);
+  const auto t0 = std::chrono::steady_clock::now();
+  ASSERT_NO_FATAL_FAILURE(configure_while_cycling());
+  const auto ms =
+      std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::steady_clock::now() - t0)
+          .count();
+  EXPECT_GE(ms, static_cast<long>(config_.drives.size()) * delay_ms) << "did not wait";
+  for (const DriveConfig& d : config_.drives)
+    EXPECT_EQ(master_->sdo_upload(d.node_id, 0x6061, 0).get().value, 8U);
+}
+
+TEST_F(MasterWithVirtualArm, ModeThatNeverShowsFailsConfigurationNamingTheTimeout) {
+  ASSERT_NO_FATAL_FAILURE(start_arm());
+  ASSERT_EQ(
+      arm("mode-delay 3 " + std::to_string(4 * config_.mode_switch_timeout_ms)).rfind("ok", 0), 0U);
+  try {
+    configure_while_cycling();
+    ADD_FAILURE() << "configuration succeeded although 0x6061 never showed CSP";
+  } catch (const CanopenError& e) {
+    const std::string msg = e.what();
+    EXPECT_NE(msg.find("drive wrist"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("0x6061 is 0 after"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("can.mode_switch_timeout_ms"), std::string::npos) << msg;
+  }
+}
+
+TEST_F(MasterWithVirtualArm, EmcyWarningsAreLoggedErrorsStopTheCell) {
+  ASSERT_NO_FATAL_FAILURE(boot_and_enable());
+  const int settle = 25;
+  // Error register 0x00: a warning (temperature pre-warning), the cell goes on.
+  ASSERT_EQ(arm("warn 2 0x4210 0x00").rfind("ok", 0), 0U);
+  for (int i = 0; i < settle; ++i) cycle_once();
+  EXPECT_FALSE(master_->faulted()) << to_string(master_->fault().cause);
+  EXPECT_EQ(master_->drive(1).emcy_warnings, 1U);
+  EXPECT_EQ(master_->drive(1).last_emcy_code, 0x4210);
+  EXPECT_TRUE(logged("EMCY 0x4210 (temperature), error register 0x00: warning"));
+  // Only the manufacturer-specific bit: a warning too, in any class.
+  ASSERT_EQ(arm("warn 5 0xFF01 0x80").rfind("ok", 0), 0U);
+  // Error reset: never a fault.
+  ASSERT_EQ(arm("warn 1 0x0000 0x00").rfind("ok", 0), 0U);
+  for (int i = 0; i < settle; ++i) cycle_once();
+  EXPECT_FALSE(master_->faulted()) << to_string(master_->fault().cause);
+  EXPECT_EQ(master_->drive(4).emcy_warnings, 1U);
+  EXPECT_TRUE(logged("EMCY 0xFF01 (device specific), error register 0x80: warning"));
+  EXPECT_TRUE(logged("EMCY 0x0000 (error reset / no error), error register 0x00: error reset"));
+  EXPECT_TRUE(master_->all_in(Cia402State::kOperationEnabled));
+  // The same code with the temperature bit of the error register: an error, the cell stops.
+  inject_and_measure("warn 4 0x4210 0x08", FaultCause::kEmcy, 2);
+  EXPECT_EQ(master_->fault().code, 0x4210U);
+  EXPECT_EQ(master_->fault().drive, 3);
+  ASSERT_NO_FATAL_FAILURE(recover());
+}
+
+TEST_F(MasterWithVirtualArm, ErrorFrameFloodIsBoundedAndBusOffLatchesUntilErrorActive) {
+  ASSERT_NO_FATAL_FAILURE(boot_and_enable());
+  for (int i = 0; i < 10; ++i) cycle_once();
+  ASSERT_EQ(arm("error-flood 120").rfind("ok", 0), 0U);
+  int received = 0, suppressed = 0;
+  for (int i = 0; i < 25; ++i) {
+    cycle_once();
+    EXPECT_LE(last_result_.error_frames - last_result_.error_frames_suppressed,
+              CanopenMaster::kMaxErrorFramesPerCycle);
+    received += last_result_.error_frames;
+    suppressed += last_result_.error_frames_suppressed;
+  }
+  std::printf("[flood] 120 error frames: %d received, %d only counted\n", received, suppressed);
+  EXPECT_GE(received, 60);
+  EXPECT_GE(suppressed, received - 25 * CanopenMaster::kMaxErrorFramesPerCycle);
+  EXPECT_GT(suppressed, 0);
+  EXPECT_EQ(master_->error_frames_suppressed(), static_cast<std::uint64_t>(suppressed));
+  EXPECT_FALSE(master_->faulted())
+      << "error passive is no fault: " << to_string(master_->fault().cause);
+  EXPECT_TRUE(logged("CAN error frame flood"));
+
+  // A bus-off at the end of a flood, beyond the per-cycle limit, still stops the cell.
+  inject_and_measure("error-flood 120 bus-off", FaultCause::kBusOff, 3);
+  EXPECT_TRUE(master_->bus_off());
+  // Good frames (TPDOs, heartbeats) keep arriving; the bus-off stays until a state change.
+  const std::uint64_t tpdos = master_->drive(0).tpdo_count;
+  for (int i = 0; i < 20; ++i) cycle_once();
+  EXPECT_GT(master_->drive(0).tpdo_count, tpdos);
+  EXPECT_TRUE(master_->bus_off());
+  master_->request_fault_reset();
+  cycle_once();
+  EXPECT_TRUE(master_->faulted());
+  EXPECT_TRUE(logged("fault reset refused: CAN bus-off persists"));
+  ASSERT_EQ(arm("bus-restart").rfind("ok", 0), 0U);
+  EXPECT_TRUE(run_until([&] { return !master_->bus_off(); }, 25));
+  ASSERT_NO_FATAL_FAILURE(recover());
+}
+
+TEST_F(MasterWithVirtualArm, DrivesQuickStopOnTheirOwnWhenTheMasterHeartbeatStops) {
+  ASSERT_NO_FATAL_FAILURE(boot_and_enable());
+  for (int i = 0; i < 2 * cycles_for_ms(config_.master_heartbeat_timeout_ms); ++i) cycle_once();
+  ASSERT_FALSE(master_->faulted()) << to_string(master_->fault().cause);
+  ASSERT_TRUE(master_->all_in(Cia402State::kOperationEnabled));
+  const std::uint64_t start = master_->cycle_count();
+  master_->set_heartbeat_producer(false);
+  const int bound = cycles_for_ms(config_.master_heartbeat_timeout_ms) + 4;
+  const bool all_stopped = run_until(
+      [&] {
+        for (std::size_t i = 0; i < master_->drive_count(); ++i)
+          if (master_->drive(i).state != Cia402State::kQuickStopActive) return false;
+        return true;
+      },
+      bound + 100);
+  ASSERT_TRUE(all_stopped) << "drives did not quick stop without the master's heartbeat";
+  const int cycles = static_cast<int>(master_->cycle_count() - start);
+  std::printf(
+      "[reaction] master heartbeat stopped -> all drives quick stop active after %d cycles (T = "
+      "%d us, master_heartbeat_timeout_ms %d, bound %d)\n",
+      cycles, config_.sync_period_us, config_.master_heartbeat_timeout_ms, bound);
+  EXPECT_LE(cycles, bound);
+  EXPECT_GE(cycles,
+            cycles_for_ms(config_.master_heartbeat_timeout_ms - config_.master_heartbeat_ms) - 2)
+      << "the drives stopped before their timeout";
+  // Every drive told why (EMCY 0x8130, an error): the master latched a fault too.
+  EXPECT_TRUE(master_->faulted());
+  EXPECT_TRUE(master_->fault().cause == FaultCause::kEmcy ||
+              master_->fault().cause == FaultCause::kDriveLeftEnabled)
+      << to_string(master_->fault().cause);
+  EXPECT_TRUE(logged("EMCY 0x8130 (heartbeat / life guard error), error register 0x11: error"));
+  // Holding: positions do not move while in quick stop.
+  std::vector<std::int32_t> held;
+  for (std::size_t i = 0; i < master_->drive_count(); ++i)
+    held.push_back(master_->drive(i).position_counts);
+  for (int i = 0; i < 25; ++i) cycle_once();
+  for (std::size_t i = 0; i < master_->drive_count(); ++i) {
+    EXPECT_EQ(master_->drive(i).state, Cia402State::kQuickStopActive);
+    EXPECT_EQ(master_->drive(i).position_counts, held[i]) << config_.drives[i].name;
+  }
+  // The heartbeat resumes: the drives' consumers re-arm, and the arm can be enabled again.
+  master_->set_heartbeat_producer(true);
+  ASSERT_NO_FATAL_FAILURE(recover());
+  for (int i = 0; i < 2 * cycles_for_ms(config_.master_heartbeat_timeout_ms); ++i) cycle_once();
+  EXPECT_FALSE(master_->faulted()) << to_string(master_->fault().cause);
+  EXPECT_TRUE(master_->all_in(Cia402State::kOperationEnabled));
 }
 
 }  // namespace
