@@ -2,7 +2,8 @@
 //
 //   rhp rt-bench --rate 250 --seconds 60 --json out/rt_bench_250.json
 //
-// One run: `rhp virtual-arm` as a separate process (SCHED_FIFO below the loop) on the loopback
+// One run: `rhp virtual-arm` as a separate process (SCHED_FIFO below the loop if permitted; the
+// report says which scheduling it really got) on the loopback
 // bus (or --iface vcan0 where the kernel has CAN), the CANopen master and the arm controller on
 // the ControlLoop thread (SCHED_FIFO, mlockall, CPU affinity from arm.rt), the arm configured,
 // enabled, homed and then streaming straight-line moves; once moving, stress-ng loads every core
@@ -12,6 +13,9 @@
 // Prints wake-up latency p50/p99/max of the loop and of cyclictest and their ratios, overruns,
 // periods skipped, compute time and CPU time per cycle. Judge the loop by ratio_p99 (goal <= 1.5)
 // and overruns (goal 0 at 250 Hz): single absolute times on shared machines mean little.
+// A run in which the CANopen master faulted is not a measurement: the window ends at the fault,
+// the report says "INVALID RUN" with the cause, the JSON has "valid": false, and the exit code
+// is 3. Loop figures only count from runs without faults.
 #include <fcntl.h>
 #include <sched.h>
 #include <signal.h>
@@ -35,6 +39,7 @@
 
 #include "rhp/app/command.h"
 #include "rhp/config/reader.h"
+#include "rhp/hal/canopen/master.h"
 #include "rhp/rt/arm_session.h"
 
 extern char** environ;
@@ -48,7 +53,8 @@ struct BenchOptions {
   std::string config;
   std::string iface;
   bool stress = true;
-  int cyclictest_cpu = -2;  // -2: "the other core"; -1: no affinity
+  int cyclictest_cpu = -2;          // -2: "the other core"; -1: no affinity
+  std::vector<std::string> inject;  // passed to the virtual arm: "<ms>:<command>"
 };
 
 /// A child process; terminated (SIGTERM, then SIGKILL) and reaped on destruction.
@@ -76,7 +82,12 @@ class Child {
       posix_spawnattr_setschedparam(&attr, &param);
       posix_spawnattr_setflags(&attr, POSIX_SPAWN_SETSCHEDULER);
     }
-    const int rc = posix_spawnp(&pid_, args[0], &actions, &attr, args.data(), environ);
+    int rc = posix_spawnp(&pid_, args[0], &actions, &attr, args.data(), environ);
+    if (rc == EPERM && fifo_priority > 0) {
+      // SCHED_FIFO not permitted: start it anyway, at normal priority (the caller reports it).
+      posix_spawnattr_setflags(&attr, 0);
+      rc = posix_spawnp(&pid_, args[0], &actions, &attr, args.data(), environ);
+    }
     posix_spawn_file_actions_destroy(&actions);
     posix_spawnattr_destroy(&attr);
     if (rc != 0) {
@@ -180,6 +191,24 @@ CyclictestResult parse_cyclictest_histogram(const std::string& path) {
   return r;
 }
 
+/// "SCHED_FIFO 70", "SCHED_OTHER", ... of a running process.
+std::string scheduling_of(pid_t pid) {
+  const int policy = sched_getscheduler(pid);
+  sched_param sp{};
+  if (policy < 0 || sched_getparam(pid, &sp) != 0)
+    return std::string("unknown (") + std::strerror(errno) + ")";
+  switch (policy) {
+    case SCHED_FIFO:
+      return "SCHED_FIFO " + std::to_string(sp.sched_priority);
+    case SCHED_RR:
+      return "SCHED_RR " + std::to_string(sp.sched_priority);
+    case SCHED_OTHER:
+      return "SCHED_OTHER";
+    default:
+      return "policy " + std::to_string(policy);
+  }
+}
+
 std::string self_exe() {
   char buf[4096];
   const ssize_t n = readlink("/proc/self/exe", buf, sizeof(buf) - 1);
@@ -200,10 +229,20 @@ int run_bench(const BenchOptions& o) {
 
   const rt::RtSettings rt_settings = rt::read_rt_settings(
       config::Reader::load_file(o.config).section("arm").optional_section("rt"));
-  // The virtual arm first, so it is listening when the master boots the drives.
-  Child arm({self_exe(), "virtual-arm", "--iface", iface, "--config", o.config, "--seconds",
-             std::to_string(o.seconds + 30.0)},
-            "", 70);
+  // The virtual arm first, so it is listening when the master boots the drives. The drives are
+  // real-time too (they supervise the master's heartbeat and answer every SYNC): SCHED_FIFO just
+  // below the loop, set by the virtual arm itself so that a refusal only costs the priority.
+  const int arm_priority = std::max(1, rt_settings.fifo_priority - 10);
+  std::vector<std::string> arm_args{self_exe(),        "virtual-arm",
+                                    "--iface",         iface,
+                                    "--config",        o.config,
+                                    "--seconds",       std::to_string(o.seconds + 30.0),
+                                    "--fifo-priority", std::to_string(arm_priority)};
+  for (const std::string& spec : o.inject) {
+    arm_args.push_back("--inject");
+    arm_args.push_back(spec);
+  }
+  Child arm(arm_args, "", arm_priority);
   int other_cpu = -1;
   if (ncpu > 1) {
     other_cpu = (std::max(0, rt_settings.cpu) + 1) % ncpu;
@@ -217,6 +256,17 @@ int run_bench(const BenchOptions& o) {
     }
   }
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  std::string arm_sched = scheduling_of(arm.pid());
+  for (int i = 0; i < 20 && arm_sched.rfind("SCHED_FIFO", 0) != 0; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));  // it may still set it itself
+    arm_sched = scheduling_of(arm.pid());
+  }
+  const bool arm_fifo = arm_sched.rfind("SCHED_FIFO", 0) == 0;
+  std::cerr << "rhp.rt-bench: virtual arm (the drives) runs at " << arm_sched
+            << (arm_fifo ? ""
+                         : " -- SCHED_FIFO was not permitted; the drives' timing competes "
+                           "with the load")
+            << "\n";
 
   rt::ArmSessionOptions so;
   so.config_path = o.config;
@@ -285,13 +335,48 @@ int run_bench(const BenchOptions& o) {
   Child cyclictest(ct_args, "/dev/null", 0);
   session.loop().request_stats_reset();
 
+  // A fault ends the window: what follows is a stopped arm, not the loop under test.
+  bool faulted = false;
+  hal::canopen::FaultInfo fault;
+  std::string run_error;
   const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(o.seconds);
   while (std::chrono::steady_clock::now() < end) {
-    keep_moving();
-    (void)session.snapshot(1.0);
+    try {
+      keep_moving();
+      const rt::ArmSnapshot snap = session.snapshot(1.0);
+      if (snap.master == hal::canopen::MasterState::kFaulted ||
+          session.master().faulted_any_thread()) {
+        faulted = true;
+        fault = snap.fault;
+        break;
+      }
+    } catch (const std::exception& e) {
+      run_error = e.what();
+      break;
+    }
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
   const rt::ArmSnapshot last = session.snapshot(1.0);
+  if (!faulted && (last.master == hal::canopen::MasterState::kFaulted ||
+                   session.master().faulted_any_thread())) {
+    faulted = true;
+    fault = last.fault;
+  }
+  if (faulted && fault.cause == hal::canopen::FaultCause::kNone) fault = last.fault;
+  const bool valid = !faulted && run_error.empty();
+  std::string invalid_reason;
+  if (faulted) {
+    invalid_reason =
+        std::string("the CANopen master faulted: ") + hal::canopen::to_string(fault.cause) +
+        (fault.drive >= 0 &&
+                 static_cast<std::size_t>(fault.drive) < session.can_config().drives.size()
+             ? " (drive " +
+                   session.can_config().drives[static_cast<std::size_t>(fault.drive)].name + ")"
+             : std::string()) +
+        ", code " + std::to_string(fault.code) + ", cycle " + std::to_string(fault.cycle);
+  } else if (!run_error.empty()) {
+    invalid_reason = "the run stopped: " + run_error;
+  }
   const std::uint64_t motions_done = motion.completed() - done_before;
   const std::uint64_t motions_rejected = motion.rejected();
   const std::uint64_t setpoint_failures = session.controller().setpoint_failures();
@@ -337,8 +422,16 @@ int run_bench(const BenchOptions& o) {
       static_cast<unsigned long long>(motions_done),
       static_cast<unsigned long long>(motions_rejected),
       static_cast<unsigned long long>(setpoint_failures));
-  std::cout << text << "  " << session.bus_load().message << "\n"
+  std::cout << text << "  virtual arm (drives): " << arm_sched << "\n"
+            << "  " << session.bus_load().message << "\n"
             << "  rt setup: " << s.rt_report.summary();
+  if (!valid) {
+    const std::string line =
+        "rt-bench: INVALID RUN: " + invalid_reason +
+        " -- the loop figures above are not a measurement (only runs without faults count)";
+    std::cout << line << "\n";
+    std::cerr << "rhp." << line << "\n";
+  }
 
   if (!o.json.empty()) {
     nlohmann::json j;
@@ -376,12 +469,18 @@ int run_bench(const BenchOptions& o) {
     j["moves_completed"] = motions_done;
     j["moves_rejected"] = motions_rejected;
     j["setpoint_failures"] = setpoint_failures;
+    j["valid"] = valid;
+    j["master_faulted"] = faulted;
+    j["invalid_reason"] = invalid_reason;
+    j["virtual_arm_sched"] = arm_sched;
+    j["virtual_arm_fifo"] = arm_fifo;
     std::ofstream out(o.json);
     out << j.dump(2) << "\n";
     if (!out) {
       throw std::runtime_error("cannot write " + o.json);
     }
   }
+  if (!valid) return 3;
   return ct.ok ? 0 : 1;
 }
 
@@ -395,6 +494,9 @@ void setup_rt_bench(CLI::App& sub) {
   sub.add_option("--config", o->config, "cell description")->check(CLI::ExistingFile);
   sub.add_option("--iface", o->iface, "CAN interface; default: a private loopback bus");
   sub.add_flag("!--no-stress", o->stress, "do not load the cores with stress-ng");
+  sub.add_option("--inject", o->inject,
+                 "fault injection into the virtual arm, '<ms after its start>:<command>' "
+                 "(repeatable; a faulted run is reported invalid, exit code 3)");
   sub.add_option("--cyclictest-cpu", o->cyclictest_cpu,
                  "CPU for cyclictest (-1: none; default: the core next to the loop's)");
   sub.callback([o] {

@@ -4,9 +4,14 @@
 //   rhp virtual-arm --iface vcan0 --config config/cell.yaml --control arm1
 //   rhp virtual-arm --iface loop:test --inject "2000:stop-heartbeat 2" --seconds 10
 //   rhp virtual-arm --control arm1 --send "emcy 3 0x2310"
+//   rhp virtual-arm --iface loop:bench --fifo-priority 70    # SCHED_FIFO if permitted
+#include <sched.h>
+
 #include <atomic>
+#include <cerrno>
 #include <chrono>
 #include <csignal>
+#include <cstring>
 #include <iostream>
 #include <memory>
 #include <thread>
@@ -31,7 +36,22 @@ struct Options {
   std::vector<std::string> inject;
   std::string send;
   double seconds = 0.0;
+  int fifo_priority = 0;
 };
+
+/// Runs this process at SCHED_FIFO `priority` if permitted; says which way it went.
+void set_realtime(int priority) {
+  if (priority <= 0) return;
+  sched_param sp{};
+  sp.sched_priority = priority;
+  if (sched_setscheduler(0, SCHED_FIFO, &sp) == 0) {
+    std::cerr << "rhp.virtual-arm: running at SCHED_FIFO " << priority << "\n";
+  } else {
+    const int err = errno;
+    std::cerr << "rhp.virtual-arm: SCHED_FIFO " << priority << " not permitted ("
+              << std::strerror(err) << "): running at normal priority\n";
+  }
+}
 
 int run_virtual_arm(const Options& o) {
   using namespace rhp::hal;
@@ -44,6 +64,7 @@ int run_virtual_arm(const Options& o) {
     std::cout << reply << "\n";
     return reply.rfind("ok", 0) == 0 ? 0 : 1;
   }
+  set_realtime(o.fifo_priority);
   canopen::CanCellConfig config = canopen::load_can_config(o.config);
   if (!o.iface.empty()) config.interface = o.iface;
   auto bus = can::open_bus(config.interface, can::BusSelection::kAuto,
@@ -93,6 +114,9 @@ void setup(CLI::App& sub) {
   sub.add_option("--send", opts->send,
                  "client mode: send one command to the --control channel and print the reply");
   sub.add_option("--seconds", opts->seconds, "run for this long (default: until SIGINT/SIGTERM)");
+  sub.add_option("--fifo-priority", opts->fifo_priority,
+                 "run the drives at SCHED_FIFO with this priority (1..99) if permitted")
+      ->check(CLI::Range(0, 99));
   sub.callback([opts] { rhp::app::set_exit_code(run_virtual_arm(*opts)); });
 }
 
