@@ -59,7 +59,8 @@ TaskProfile parse_task_profile(const std::string& text);
 /// the clutter count (uniform in [min_clutter, max_clutter]) allows:
 ///   1. the blocker (count >= 1);
 ///   2. the first surrounder (count >= 2);
-///   3. in edge-region tasks, an edge object between the region and the region's edge;
+///   3. in edge-region tasks, an edge object between the region and the region's edge (its
+///      footprint 0 to 4 cm farther from that edge than clutter_edge_margin);
 ///   4. further surrounders, up to the task's surrounder count (in [min_surrounders,
 ///      max_surrounders]);
 ///   5. free clutter anywhere on the table.

@@ -1,6 +1,8 @@
 #pragma once
 // Seeded, reproducible task generation. generate(seed, index) depends on nothing but its
 // arguments and the configs: the same (seed, index) gives the same Task on every run and thread.
+// The distribution is TaskConfig::profile's (see TaskProfile and TaskConfig in config.h);
+// analyse_task measures what a task is made of, for tests and reports.
 
 #include <cstdint>
 
@@ -63,6 +65,8 @@ struct TaskFeatures {
   double min_clutter_edge_distance = 0.0;  ///< clutter footprints' bounding boxes to the edges (m)
 };
 
+/// Measures `task` with `config`'s definitions (blocker fractions, surrounder gap, region edge
+/// distance, grasp margin) and `world`'s table and gripper. Works on tasks of either profile.
 TaskFeatures analyse_task(const Task& task, const TaskConfig& config, const WorldConfig& world);
 
 /// Planar clearance between two objects' footprints (FCL signed distance; negative if they
@@ -73,8 +77,10 @@ double object_clearance(const ObjectSpec& a, const ObjectSpec& b);
 double footprint_min_width(const ObjectSpec& spec);
 
 /// Throws std::invalid_argument (naming the keys) if `task` cannot produce tasks with `world`'s
-/// table and gripper: e.g. no graspable target size below the jaw gap, or no push-only size
-/// within push_only_max_width. The sparse profile needs nothing beyond config loading.
+/// table and gripper. Both profiles: clutter counts within 0..4 and ordered size ranges. Hard
+/// profile also: ordered hard-only ranges, surrounder_gap_min >= min_clearance, a graspable target
+/// size at most jaw_open_gap - grasp_margin, a push-only size within push_only_max_width, room
+/// for a region away from the edges.
 void check_task_config(const TaskConfig& task, const WorldConfig& world);
 
 class TaskGenerator {
