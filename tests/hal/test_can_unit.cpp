@@ -679,6 +679,18 @@ TEST(VirtualDrive, CommunicationLossReactionFollows6007And605A) {
     EXPECT_EQ(b.drive().state(), Cia402State::kSwitchOnDisabled);
   }
   {
+    // A drive that is not powered (switch on disabled) only reports the loss.
+    DriveBench b(abort_connection_option::kFault);
+    EXPECT_EQ(b.write(0x6040, 0, 0x00, 2), 0U);  // disable voltage
+    EXPECT_EQ(b.drive().state(), Cia402State::kSwitchOnDisabled);
+    b.handle(encode_heartbeat(127, NmtState::kOperational), 10 * kMs);
+    b.tick_at(61 * kMs);
+    EXPECT_TRUE(b.drive().master_lost());
+    ASSERT_EQ(b.emcys().size(), 1U);
+    EXPECT_EQ(b.emcys()[0].error_code, kEmcyHeartbeatError);
+    EXPECT_EQ(b.drive().state(), Cia402State::kSwitchOnDisabled);
+  }
+  {
     // NMT leaving operational while enabled is a communication loss too.
     DriveBench b(abort_connection_option::kQuickStop);
     b.handle(encode_nmt(NmtCommand::kEnterPreOperational, 3));

@@ -679,9 +679,10 @@ CycleResult CanopenMaster::cycle(std::int64_t now_ns) noexcept {
     if (s.state == Cia402State::kFault || s.state == Cia402State::kFaultReactionActive) {
       if (!rt_[i].reset_pulse) raise_fault(FaultCause::kDriveFault, idx, s.statusword);
     }
+    // Uninvited only: not after our own quick stop (the first RPDO after configuration).
     if (rt_[i].reported_state == Cia402State::kOperationEnabled &&
         s.state != Cia402State::kOperationEnabled && goal_ == DriveGoal::kEnabled &&
-        state_ != MasterState::kFaulted)
+        state_ != MasterState::kFaulted && s.controlword != controlword::kQuickStop)
       raise_fault(FaultCause::kDriveLeftEnabled, idx, s.statusword);
     if (s.state != rt_[i].reported_state) {
       MasterEvent e;

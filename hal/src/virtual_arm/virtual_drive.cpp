@@ -270,7 +270,10 @@ void VirtualDrive::check_consumer(std::int64_t now_ns, std::vector<CanFrame>& ou
 
 void VirtualDrive::comm_loss_reaction(std::uint16_t code, bool emcy, std::vector<CanFrame>& out) {
   const auto reaction = static_cast<std::int16_t>(od_.get(0x6007));
-  if (reaction == abort_connection_option::kFault) {
+  const bool powered =
+      state_ == Cia402State::kReadyToSwitchOn || state_ == Cia402State::kSwitchedOn ||
+      state_ == Cia402State::kOperationEnabled || state_ == Cia402State::kQuickStopActive;
+  if (reaction == abort_connection_option::kFault && powered) {
     od_.set(0x1001, 0, od_.get(0x1001) | kErrRegCommunication);
     enter_fault(code, out);  // sends the EMCY itself
     return;

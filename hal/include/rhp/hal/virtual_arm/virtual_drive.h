@@ -13,12 +13,14 @@
 // The drive supervises the master: heartbeat consumer 0x1016 (one entry; monitoring starts with
 // the first heartbeat after the entry is written, CiA 301). On a timeout it sends EMCY 0x8130
 // (error register generic + communication) and performs the communication-loss reaction of
-// 0x6007 (0 none, 1 fault, 2 disable voltage, 3 quick stop; default 1); the same reaction
-// applies when NMT leaves operational while operation is enabled. Quick stop follows 0x605A
-// (accepted: 2 ramp then switch on disabled, 6 ramp and stay in quick stop active holding
-// position; others are refused with abort 0x06090030), decelerating at 0x6085. A write of
-// 0x6060 shows in 0x6061 only mode_switch_ms later (sim config), so masters must poll.
-// All times are CLOCK_MONOTONIC ns given by the caller.
+// 0x6007 (0 none, 1 fault, 2 disable voltage, 3 quick stop; default 1) on a powered drive (ready
+// to switch on .. quick stop active; a drive in switch on disabled only reports); the same
+// reaction applies when NMT leaves operational while operation is enabled. The heartbeat of
+// the master coming back clears the communication error (EMCY 0x0000), not the 402 state. Quick
+// stop follows 0x605A (accepted: 2 ramp then switch on disabled, 6 ramp and stay in quick stop
+// active holding position; others are refused with abort 0x06090030), decelerating at 0x6085. A
+// write of 0x6060 shows in 0x6061 only mode_switch_ms later (sim config), so masters must poll. All
+// times are CLOCK_MONOTONIC ns given by the caller.
 
 #include <cstdint>
 #include <string>
