@@ -43,6 +43,19 @@ drives:
     node_id: 5
     sim: {min_counts: 0, max_counts: 100000, max_velocity_cps: 200000, max_accel_cps2: 2000000, lag_s: 0.02, initial_counts: 50000}
 
+# --- gripper: the parallel-jaw gripper, one description for the simulation (planner model and
+# executed world) and the arm (its gripper joint's open/closed positions). rhp::config::GripperSpec.
+gripper:
+  jaw_open_m: 0.08           # inner gap between the fingers when open
+  jaw_closed_m: 0.0          # inner gap when closed on nothing
+  jaw_speed_mps: 0.1         # rate of change of the gap (<= the gripper joint's max_vel)
+  finger_length_m: 0.02      # along the approach axis
+  finger_width_m: 0.012      # along the closing axis
+  finger_height_m: 0.06
+  grip_force_n: 10.0         # squeeze of each finger
+  push_force_n: 8.0          # largest planar force of the tool
+  push_torque_nm: 1.0        # largest torque about the vertical axis
+
 # --- arm: the SCARA arm and its control loop. Units in the key names; angles rad.
 arm:
   kinematics:
@@ -72,8 +85,6 @@ arm:
     max_yaw_rate_radps: 1.0
     max_yaw_accel_radps2: 4.0
     max_time_scale: 4.0        # largest slow-down to meet joint vel/acc limits before refusing
-    jaw_open_m: 0.08
-    jaw_closed_m: 0.0
     work_height_m: 0.05        # lift position for planar table work
   control:
     rate_hz: 250               # 1..1000; refused if the CAN cycle traffic exceeds bus_load_limit

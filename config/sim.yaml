@@ -17,16 +17,11 @@ world:
   contact_erp: 0.3
   contact_cfm: 0.0001
   drop_depth: 0.02
-  gripper:
-    finger_length: 0.02
-    finger_width: 0.012
-    finger_height: 0.06
-    finger_clearance: 0.003
-    jaw_open_gap: 0.11
-    jaw_closed_gap: 0.004
-    jaw_speed: 0.25
-    grasp_lift: 0.004
-    workspace_margin: 0.08
+  gripper:                   # the jaw, fingers and force limits: config/cell.yaml `gripper:`
+    finger_clearance: 0.003  # finger bottoms above the table top
+    workspace_margin: 0.08   # the tool may move this far beyond the table edges
+    palm_mass_kg: 0.5        # the moving tool's mass
+    finger_mass_kg: 0.05
 task:
   # Distribution of tasks: `hard` (clutter on the target's way and around it, regions near edges,
   # push-only targets) or `sparse` (the first generator's uniform clutter, task-for-task as before).
@@ -47,18 +42,21 @@ task:
   cylinder_probability: 0.4
   edge_margin: 0.07          # target, region and gripper centres this far from the edges (sparse: every object)
   min_clearance: 0.01        # FCL gap between any two objects (sparse default 0.015)
-  region_radius: 0.06
-  min_target_region_distance: 0.2   # sparse default 0.15
+  region_radius: 0.05              # sparse default 0.06
+  min_target_region_distance: 0.25  # sparse default 0.15
   gripper_clearance: 0.03
   # Hard profile only (the sparse profile ignores them).
   clutter_edge_margin: 0.035       # clutter footprints this far from the edges
   blocker_min_fraction: 0.3        # the blocker lies between these fractions of the target-to-region way,
   blocker_max_fraction: 0.7
   blocker_lateral_fraction: 0.8    # off the way by at most this share of both inscribed half-widths
-  min_surrounders: 1               # objects 1-4 cm (FCL gap) from the target
+  obstacle_mass_min_kg: 0.5        # blocker and surrounders are heavy: shoving them takes much of the tool's force
+  obstacle_mass_max_kg: 1.2
+  edge_heading_max_angle: 0.7853981634  # edge tasks: the way heads for the edge within 45 degrees
+  min_surrounders: 2               # objects 1-2.5 cm (FCL gap) from the target
   max_surrounders: 2
   surrounder_gap_min: 0.01
-  surrounder_gap_max: 0.04
+  surrounder_gap_max: 0.025
   min_jaw_blocked_fraction: 0.5    # graspable targets: share of open-jaw approach directions blocked
   edge_region_probability: 0.5     # region centre 8-13 cm from one edge, else farther from all edges
   region_edge_distance_min: 0.08
@@ -78,3 +76,9 @@ actions:
   discrete_turn: 0.3926990817          # 22.5 degrees
   continuous_max_translation: 0.15
   continuous_max_rotation: 0.7853981634  # 45 degrees
+execution:
+  mode: perturbed            # perturbed: the executed world differs from the planner's model; exact
+  mass_spread: 0.3           # executed mass = nominal x U(0.7, 1.3)
+  friction_spread: 0.3       # executed friction = nominal x U(0.7, 1.3)
+  position_noise_m: 0.003    # observed planar position noise (std, per axis)
+  yaw_noise_rad: 0.05        # observed yaw noise (std)

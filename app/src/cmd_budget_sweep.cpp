@@ -58,15 +58,15 @@ class CountingAgent final : public sim::Agent {
   CountingAgent(std::unique_ptr<sim::Agent> inner, SweepCounters& counters)
       : inner_(std::move(inner)), counters_(counters) {}
   std::string name() const override { return inner_->name(); }
-  sim::Decision decide(const sim::World& world, const sim::ActionSpace& space, std::uint64_t seed,
-                       int decision_index) override {
+  sim::Decision decide(const sim::Observation& observation, const sim::ActionSpace& space,
+                       std::uint64_t seed, int decision_index) override {
     if (decision_index == 0) {
       std::lock_guard<std::mutex> lock(counters_.mutex);
       counters_.done_units += counters_.unit_per_episode;
       if (counters_.progress != nullptr)
         counters_.progress->update(static_cast<int>(counters_.done_units), counters_.detail);
     }
-    const sim::Decision d = inner_->decide(world, space, seed, decision_index);
+    const sim::Decision d = inner_->decide(observation, space, seed, decision_index);
     counters_.decisions.fetch_add(1);
     counters_.rollouts.fetch_add(d.rollouts);
     return d;

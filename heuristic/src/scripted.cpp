@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <vector>
 
 namespace rhp::heuristic {
 namespace {
@@ -49,6 +50,38 @@ double gaussian_log_density(double x, double mean, double sigma) {
 
 }  // namespace
 
+namespace {
+
+/// The narrowest width of an object's footprint (m).
+double narrowest_width(const SceneObject& o) {
+  return o.shape == sim::ShapeKind::kCylinder ? o.size_x : std::min(o.size_x, o.size_y);
+}
+
+/// Distance from point p to the segment a-b.
+double distance_to_segment(double px, double py, double ax, double ay, double bx, double by) {
+  const double dx = bx - ax;
+  const double dy = by - ay;
+  const double len2 = dx * dx + dy * dy;
+  const double t =
+      len2 > 0.0 ? std::clamp(((px - ax) * dx + (py - ay) * dy) / len2, 0.0, 1.0) : 0.0;
+  return std::hypot(px - (ax + t * dx), py - (ay + t * dy));
+}
+
+/// A point the open jaw can stand at without overlapping another object (except `ignore`).
+double clearance_at(const SceneState& s, double x, double y, int ignore) {
+  const double jaw_radius = s.jaw_open_gap / 2.0 + s.finger_width;
+  double clearance = std::numeric_limits<double>::infinity();
+  for (int i = 0; i < static_cast<int>(s.objects.size()); ++i) {
+    if (i == ignore || s.objects[static_cast<std::size_t>(i)].dropped) continue;
+    const SceneObject& o = s.objects[static_cast<std::size_t>(i)];
+    clearance =
+        std::min(clearance, std::hypot(o.x - x, o.y - y) - footprint_radius(o) - jaw_radius);
+  }
+  return clearance;
+}
+
+}  // namespace
+
 ContinuousVector scripted_nominal_action(const SceneState& s, const sim::ActionSpace& space,
                                          const ScriptedConfig& config) {
   const SceneObject& target = s.target();
@@ -66,31 +99,127 @@ ContinuousVector scripted_nominal_action(const SceneState& s, const sim::ActionS
     to_gripper_frame(s, wx, wy, lx, ly);
     return ContinuousVector{lx, ly, std::clamp(wrap(dyaw), -hi[2], hi[2]), jaw};
   };
+  // Go to a pose (x, y, yaw), passing around the target if the straight way would sweep it.
+  const double target_radius = footprint_radius(target);
+  auto go_to = [&](double x, double y, double yaw) {
+    const double keep_off = target_radius + s.jaw_open_gap / 2.0 + s.finger_width + 0.01;
+    const double gripper_angle = std::atan2(g.y - target.y, g.x - target.x);
+    const double goal_angle = std::atan2(y - target.y, x - target.x);
+    const double turn = wrap(goal_angle - gripper_angle);
+    if (distance_to_segment(target.x, target.y, g.x, g.y, x, y) < keep_off &&
+        std::abs(turn) > 0.5) {
+      // The straight way would sweep the target: circle around it instead, at least keep_off
+      // away, at most 1 rad of the way per action.
+      const double radius = std::max(keep_off + 0.01, std::hypot(g.x - target.x, g.y - target.y));
+      const double angle = gripper_angle + std::clamp(turn, -1.0, 1.0);
+      const double wx = target.x + radius * std::cos(angle);
+      const double wy = target.y + radius * std::sin(angle);
+      return move_world(wx - g.x, wy - g.y, yaw - g.yaw, 0.0);
+    }
+    return move_world(x - g.x, y - g.y, yaw - g.yaw, 0.0);
+  };
 
   // Carrying the target: bring it to the region centre.
   if (g.grasped == sim::Task::kTargetIndex)
     return move_world(s.region_x - target.x, s.region_y - target.y, 0.0, 0.0);
   // Holding something else, or closed on nothing: open.
   if (g.jaw_closed) return {0.0, 0.0, 0.0, -1.0};
-  // Target between the open fingers: grasp.
-  if (between_fingers(s, target)) return {0.0, 0.0, 0.0, 1.0};
 
-  // Approach the target from the gripper's side, jaw open, facing it; advance onto it once
-  // lined up so that it ends between the fingers.
-  const double to_target_x = target.x - g.x;
-  const double to_target_y = target.y - g.y;
-  const double to_target = std::max(std::hypot(to_target_x, to_target_y), 1e-9);
-  const double ux = to_target_x / to_target;
-  const double uy = to_target_y / to_target;
-  const double approach_yaw = std::atan2(uy, ux);
-  const double yaw_error = wrap(approach_yaw - g.yaw);
-  const double standoff = footprint_radius(target) + config.approach_gap;
-  if (to_target > standoff + 0.01) {
-    // Close in to the stand-off point while turning to face the target.
-    return move_world(to_target_x - ux * standoff, to_target_y - uy * standoff, yaw_error, 0.0);
+  const double to_region_x = s.region_x - target.x;
+  const double to_region_y = s.region_y - target.y;
+  const double to_region = std::max(std::hypot(to_region_x, to_region_y), 1e-9);
+  const double ux = to_region_x / to_region;
+  const double uy = to_region_y / to_region;
+
+  if (narrowest_width(target) > s.jaw_open_gap - config.grasp_margin) {
+    // Too wide for the jaw: push it. Line up behind it on the region's line, facing the region
+    // with the jaw open (both fingers on its face), then push towards the region centre.
+    const double push_yaw = std::atan2(uy, ux);
+    const double standoff = target_radius + s.finger_length / 2.0 + config.approach_gap;
+    const double bx = target.x - ux * standoff;
+    const double by = target.y - uy * standoff;
+    double lx = 0.0;
+    double ly = 0.0;
+    to_gripper_frame(s, bx - g.x, by - g.y, lx, ly);
+    const bool lined_up =
+        std::abs(ly) < 0.015 && lx < 0.03 && lx > -0.08 && std::abs(wrap(push_yaw - g.yaw)) < 0.15;
+    if (!lined_up) return go_to(bx, by, push_yaw);
+    // Push so that the target's centre reaches the region centre (the fingers touch its back).
+    const double contact_gap = std::max(0.0, lx) + config.approach_gap;
+    return move_world(ux * (to_region + contact_gap), uy * (to_region + contact_gap),
+                      push_yaw - g.yaw, 0.0);
   }
-  if (std::abs(yaw_error) > 0.15) return {0.0, 0.0, std::clamp(yaw_error, -hi[2], hi[2]), 0.0};
-  return move_world(to_target_x, to_target_y, yaw_error, 0.0);
+
+  // Graspable. Target between the open fingers: grasp.
+  if (between_fingers(s, target)) return {0.0, 0.0, 0.0, 1.0};
+  // Choose the approach: the jaw must close across the target's narrow side (a box whose other
+  // side is too wide), and from the side whose pre-grasp point is free and nearest.
+  // A cylinder fits any way: candidates around the gripper's bearing to it (straight on first), so
+  // that the choice stays put while the gripper closes in. A box: its four sides, less those too
+  // wide for the jaw.
+  const double bearing = std::atan2(target.y - g.y, target.x - g.x);
+  std::vector<double> approach_yaws;
+  const bool wide_x =
+      target.shape == sim::ShapeKind::kBox && target.size_x > s.jaw_open_gap - config.grasp_margin;
+  const bool wide_y =
+      target.shape == sim::ShapeKind::kBox && target.size_y > s.jaw_open_gap - config.grasp_margin;
+  for (int k = 0; k < 8; ++k) {
+    if (target.shape == sim::ShapeKind::kCylinder) {
+      approach_yaws.push_back(bearing + k * M_PI / 4.0);
+      continue;
+    }
+    if (k % 2 == 1) continue;
+    // The jaw closes along the gripper's y axis: approaching along the box's x axis (even k/2)
+    // closes across its y side.
+    const bool along_x = (k / 2) % 2 == 0;
+    if (along_x && wide_y) continue;
+    if (!along_x && wide_x) continue;
+    approach_yaws.push_back(target.yaw + k * M_PI / 4.0);
+  }
+  const double standoff = target_radius + s.finger_length / 2.0 + config.pregrasp_gap;
+  // Cost of an approach: how far it turns away from the gripper's bearing to the target and from
+  // its current heading (both stable while the gripper closes in, so the choice sticks), the width
+  // the jaw closes across (narrow sides leave slack for noise), and whether its pre-grasp point is
+  // blocked or off the table.
+  double best_cost = std::numeric_limits<double>::infinity();
+  double best_yaw = bearing;
+  for (double yaw : approach_yaws) {
+    const double px = target.x - std::cos(yaw) * standoff;
+    const double py = target.y - std::sin(yaw) * standoff;
+    const double closing_width = target.shape == sim::ShapeKind::kCylinder ? target.size_x
+                                 : std::abs(std::remainder(yaw - target.yaw, M_PI)) < 0.1
+                                     ? target.size_y
+                                     : target.size_x;
+    double cost = 0.5 * std::abs(wrap(yaw - bearing)) + 0.5 * std::abs(wrap(yaw - g.yaw)) +
+                  8.0 * closing_width;
+    if (clearance_at(s, px, py, sim::Task::kTargetIndex) < 0.0) cost += 2.0;
+    if (std::abs(px) > s.table_size_x / 2.0 || std::abs(py) > s.table_size_y / 2.0) cost += 1.5;
+    if (cost < best_cost) {
+      best_cost = cost;
+      best_yaw = yaw;
+    }
+  }
+  const double ax = std::cos(best_yaw);
+  const double ay = std::sin(best_yaw);
+  const double px = target.x - ax * standoff;
+  const double py = target.y - ay * standoff;
+  double lx = 0.0;
+  double ly = 0.0;
+  to_gripper_frame(s, px - g.x, py - g.y, lx, ly);
+  const bool lined_up =
+      std::abs(ly) < 0.012 && lx < 0.03 && lx > -0.1 && std::abs(wrap(best_yaw - g.yaw)) < 0.2;
+  if (!lined_up) return go_to(px, py, best_yaw);
+  // Advance onto the target so that it ends between the fingers.
+  return move_world(target.x - g.x, target.y - g.y, best_yaw - g.yaw, 0.0);
+}
+
+std::array<double, 4> scripted_noise_sigma(const ContinuousVector& nominal,
+                                           const ScriptedConfig& config) {
+  const double translation = config.translation_noise +
+                             config.translation_noise_share * std::hypot(nominal[0], nominal[1]);
+  const double rotation =
+      config.rotation_noise + config.rotation_noise_share * std::abs(nominal[2]);
+  return {translation, translation, rotation, config.jaw_noise};
 }
 
 ScriptedHeuristic::ScriptedHeuristic(const sim::SimConfig& sim, const ScriptedConfig& config)
@@ -105,8 +234,7 @@ sim::PolicySample ScriptedHeuristic::sample(const SceneState& state, const sim::
   const ContinuousVector nominal = scripted_nominal_action(state, space, config_);
   sim::PolicySample out;
   if (space.kind() == sim::ActionSpaceKind::kContinuous) {
-    const std::array<double, 4> sigma = {config_.translation_noise, config_.translation_noise,
-                                         config_.rotation_noise, config_.jaw_noise};
+    const std::array<double, 4> sigma = scripted_noise_sigma(nominal, config_);
     for (std::size_t i = 0; i < 4; ++i) {
       out.raw[i] = nominal[i] + sigma[i] * rng.normal();
       out.log_prob += gaussian_log_density(out.raw[i], nominal[i], sigma[i]);

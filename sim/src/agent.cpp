@@ -6,12 +6,11 @@ namespace rhp::sim {
 
 PolicyAgent::PolicyAgent(std::unique_ptr<Heuristic> heuristic) : heuristic_(std::move(heuristic)) {}
 
-Decision PolicyAgent::decide(const World& world, const ActionSpace& space, std::uint64_t seed,
-                             int decision_index) {
+Decision PolicyAgent::decide(const Observation& observation, const ActionSpace& space,
+                             std::uint64_t seed, int decision_index) {
   const auto start = std::chrono::steady_clock::now();
-  world.scene_state(state_);
   Rng rng = Rng::derive(seed, static_cast<std::uint64_t>(decision_index));
-  std::vector<const SceneState*> states = {&state_};
+  std::vector<const SceneState*> states = {&observation.scene};
   std::vector<Rng*> rngs = {&rng};
   heuristic_->evaluate(states, space, rngs, outputs_);
   Decision d;

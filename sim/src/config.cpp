@@ -7,23 +7,20 @@ namespace rhp::sim {
 namespace {
 
 GripperConfig load_gripper(const config::Reader& r, const GripperConfig& d) {
-  r.reject_unknown_keys({"finger_length", "finger_width", "finger_height", "finger_clearance",
-                         "jaw_open_gap", "jaw_closed_gap", "jaw_speed", "grasp_lift",
-                         "workspace_margin"});
-  GripperConfig g;
-  g.finger_length = r.number("finger_length", d.finger_length, 0.005, 0.1);
-  g.finger_width = r.number("finger_width", d.finger_width, 0.002, 0.05);
-  g.finger_height = r.number("finger_height", d.finger_height, 0.01, 0.2);
+  // The jaw and fingers are the cell's gripper description: refuse them here with a pointer there.
+  for (const char* moved : {"finger_length", "finger_width", "finger_height", "jaw_open_gap",
+                            "jaw_closed_gap", "jaw_speed", "grasp_lift"}) {
+    if (r.has(moved))
+      throw r.error(moved,
+                    "the gripper's geometry, speed and forces are the cell's gripper description "
+                    "(the `gripper:` section of config/cell.yaml), not a simulation setting");
+  }
+  r.reject_unknown_keys({"finger_clearance", "workspace_margin", "palm_mass_kg", "finger_mass_kg"});
+  GripperConfig g = d;
   g.finger_clearance = r.number("finger_clearance", d.finger_clearance, 0.0, 0.02);
-  g.jaw_open_gap = r.number("jaw_open_gap", d.jaw_open_gap, 0.02, 0.3);
-  g.jaw_closed_gap = r.number("jaw_closed_gap", d.jaw_closed_gap, 0.0, 0.05);
-  g.jaw_speed = r.number("jaw_speed", d.jaw_speed, 0.01, 2.0);
-  g.grasp_lift = r.number("grasp_lift", d.grasp_lift, 0.0, 0.05);
   g.workspace_margin = r.number("workspace_margin", d.workspace_margin, 0.0, 0.5);
-  if (g.jaw_closed_gap >= g.jaw_open_gap)
-    throw r.error("jaw_closed_gap", "value " + std::to_string(g.jaw_closed_gap) +
-                                        " must be smaller than jaw_open_gap (" +
-                                        std::to_string(g.jaw_open_gap) + ")");
+  g.palm_mass_kg = r.number("palm_mass_kg", d.palm_mass_kg, 0.01, 20.0);
+  g.finger_mass_kg = r.number("finger_mass_kg", d.finger_mass_kg, 0.001, 5.0);
   return g;
 }
 
@@ -83,6 +80,9 @@ TaskConfig load_task(const config::Reader& r, const WorldConfig& world) {
                          "blocker_min_fraction",
                          "blocker_max_fraction",
                          "blocker_lateral_fraction",
+                         "obstacle_mass_min_kg",
+                         "edge_heading_max_angle",
+                         "obstacle_mass_max_kg",
                          "min_surrounders",
                          "max_surrounders",
                          "surrounder_gap_min",
@@ -125,6 +125,10 @@ TaskConfig load_task(const config::Reader& r, const WorldConfig& world) {
   t.blocker_max_fraction = r.number("blocker_max_fraction", d.blocker_max_fraction, 0.05, 0.95);
   t.blocker_lateral_fraction =
       r.number("blocker_lateral_fraction", d.blocker_lateral_fraction, 0.0, 0.95);
+  t.edge_heading_max_angle =
+      r.number("edge_heading_max_angle", d.edge_heading_max_angle, 0.1, M_PI / 2.0);
+  t.obstacle_mass_min_kg = r.number("obstacle_mass_min_kg", d.obstacle_mass_min_kg, 0.005, 5.0);
+  t.obstacle_mass_max_kg = r.number("obstacle_mass_max_kg", d.obstacle_mass_max_kg, 0.005, 5.0);
   t.min_surrounders = r.integer("min_surrounders", d.min_surrounders, 0, 3);
   t.max_surrounders = r.integer("max_surrounders", d.max_surrounders, 0, 3);
   t.surrounder_gap_min = r.number("surrounder_gap_min", d.surrounder_gap_min, 0.0, 0.2);
@@ -152,6 +156,8 @@ TaskConfig load_task(const config::Reader& r, const WorldConfig& world) {
           t.cylinder_diameter_max);
   ordered("height_min", t.height_min, "height_max", t.height_max);
   ordered("mass_min_kg", t.mass_min_kg, "mass_max_kg", t.mass_max_kg);
+  ordered("obstacle_mass_min_kg", t.obstacle_mass_min_kg, "obstacle_mass_max_kg",
+          t.obstacle_mass_max_kg);
   ordered("friction_min", t.friction_min, "friction_max", t.friction_max);
   ordered("blocker_min_fraction", t.blocker_min_fraction, "blocker_max_fraction",
           t.blocker_max_fraction);
@@ -230,22 +236,69 @@ TaskConfig task_profile_defaults(TaskProfile profile) {
     t.max_clutter = 4;
     t.min_clearance = 0.015;
     t.min_target_region_distance = 0.15;
+    t.region_radius = 0.06;
   }
   return t;
 }
 
+namespace {
+
+ExecutionConfig load_execution(const config::Reader& r) {
+  r.reject_unknown_keys(
+      {"mode", "mass_spread", "friction_spread", "position_noise_m", "yaw_noise_rad"});
+  const ExecutionConfig d;
+  ExecutionConfig e;
+  e.mode = parse_execution_mode(r.choice("mode", to_string(d.mode), {"exact", "perturbed"}));
+  e.mass_spread = r.number("mass_spread", d.mass_spread, 0.0, 0.9);
+  e.friction_spread = r.number("friction_spread", d.friction_spread, 0.0, 0.9);
+  e.position_noise_m = r.number("position_noise_m", d.position_noise_m, 0.0, 0.05);
+  e.yaw_noise_rad = r.number("yaw_noise_rad", d.yaw_noise_rad, 0.0, 1.0);
+  return e;
+}
+
+}  // namespace
+
+const char* to_string(ExecutionMode mode) {
+  return mode == ExecutionMode::kExact ? "exact" : "perturbed";
+}
+
+ExecutionMode parse_execution_mode(const std::string& text) {
+  if (text == "exact") return ExecutionMode::kExact;
+  if (text == "perturbed") return ExecutionMode::kPerturbed;
+  throw std::invalid_argument("unknown execution mode '" + text + "' (allowed: exact, perturbed)");
+}
+
 SimConfig load_sim_config(const config::Reader& root) {
-  root.reject_unknown_keys({"world", "task", "reward", "actions"});
+  root.reject_unknown_keys({"world", "task", "reward", "actions", "execution"});
   SimConfig c;
   c.world = load_world(root.optional_section("world"));
   c.task = load_task(root.optional_section("task"), c.world);
   c.reward = load_reward(root.optional_section("reward"));
   c.actions = load_actions(root.optional_section("actions"));
+  c.execution = load_execution(root.optional_section("execution"));
   return c;
 }
 
 SimConfig load_sim_config_file(const std::string& path) {
   return load_sim_config(config::Reader::load_file(path));
+}
+
+GripperConfig gripper_from_spec(const config::GripperSpec& spec, GripperConfig base) {
+  base.finger_length = spec.finger_length_m;
+  base.finger_width = spec.finger_width_m;
+  base.finger_height = spec.finger_height_m;
+  base.jaw_open_gap = spec.jaw_open_m;
+  base.jaw_closed_gap = spec.jaw_closed_m;
+  base.jaw_speed = spec.jaw_speed_mps;
+  base.grip_force = spec.grip_force_n;
+  base.push_force = spec.push_force_n;
+  base.push_torque = spec.push_torque_nm;
+  return base;
+}
+
+void apply_cell_gripper(SimConfig& config, const std::string& cell_path) {
+  config.world.gripper =
+      gripper_from_spec(config::load_gripper_spec(cell_path), config.world.gripper);
 }
 
 void validate(const SimConfig& c) {

@@ -2,6 +2,8 @@
 
 #include <stdexcept>
 
+#include "rhp/sim/execution.h"
+
 namespace rhp::sim {
 
 const char* to_string(Outcome outcome) {
@@ -36,12 +38,40 @@ double action_efficiency(int objects, int actions) {
   return actions > 0 ? static_cast<double>(objects) / actions : 0.0;
 }
 
-Episode::Episode(const Task& task, const SimConfig& config, ActionSpaceKind space)
+namespace {
+// Stream of an episode's perturbation and observation noise, apart from the agent's streams.
+constexpr std::uint64_t kExecutionStream = 0x65786563ULL;  // "exec"
+
+Task make_executed_task(const Task& task, const ExecutionConfig& execution, Rng& rng) {
+  return execution.mode == ExecutionMode::kPerturbed ? perturb_task(task, execution, rng) : task;
+}
+}  // namespace
+
+Episode::Episode(const Task& task, const SimConfig& config, ActionSpaceKind space,
+                 std::uint64_t execution_seed)
     : config_(config),
-      world_(task, config_.world),
+      nominal_task_(task),
+      execution_rng_(Rng::derive(execution_seed, kExecutionStream)),
+      world_(make_executed_task(task, config_.execution, execution_rng_), config_.world),
       space_(make_action_space(space, config.actions)) {
   // A task can start solved or broken only if it was built by hand; judge it before any action.
   outcome_ = judge(world_, 0, config_.reward);
+}
+
+const Observation& Episode::observe() {
+  observation_.model = &nominal_task_;
+  observation_.actions_taken = actions_;
+  if (config_.execution.mode == ExecutionMode::kExact) {
+    world_.scene_state(observation_.scene);
+    exact_state_ = world_.snapshot();
+    observation_.exact_state = &exact_state_;
+  } else {
+    SceneState truth;
+    world_.scene_state(truth);
+    observe_scene(truth, config_.execution, execution_rng_, observation_.scene);
+    observation_.exact_state = nullptr;
+  }
+  return observation_;
 }
 
 StepResult Episode::step(const Action& action) {

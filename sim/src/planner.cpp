@@ -189,7 +189,8 @@ Planner::Planner(std::unique_ptr<Heuristic> heuristic, const SimConfig& sim,
 Planner::~Planner() = default;
 
 void Planner::prepare_lanes(const Task& task) {
-  if (have_task_ && task == task_) return;
+  // The lanes' Worlds serve every root of the same model (objects and region): a root sets poses.
+  if (have_task_ && same_model(task, task_)) return;
   for (auto& lane : lanes_) {
     lane->world = std::make_unique<World>(task, sim_.world);
     ++worlds_built_;
@@ -520,7 +521,8 @@ RhpAgent::RhpAgent(std::unique_ptr<Heuristic> heuristic, const SimConfig& sim,
                    const PlannerOptions& options, double budget_ms)
     : heuristic_name_(heuristic ? heuristic->name() : std::string()),
       planner_(std::move(heuristic), sim, options),
-      budget_ms_(budget_ms) {
+      budget_ms_(budget_ms),
+      root_builder_(sim.world) {
   if (!(budget_ms_ >= 0.0)) throw std::invalid_argument("RhpAgent: budget_ms must be >= 0");
 }
 
@@ -540,19 +542,24 @@ std::uint64_t RhpAgent::decision_seed(std::uint64_t seed, int decision_index) {
   return Rng::derive(seed, static_cast<std::uint64_t>(decision_index)).next_u64();
 }
 
-Decision RhpAgent::decide(const World& world, const ActionSpace& space, std::uint64_t seed,
-                          int decision_index) {
+Decision RhpAgent::decide(const Observation& observation, const ActionSpace& space,
+                          std::uint64_t seed, int decision_index) {
   const auto start = Clock::now();
   const TerminationCondition stop =
       budget_ms_ > 0.0 ? TerminationCondition::deadline(
                              start + std::chrono::duration_cast<Clock::duration>(
                                          std::chrono::duration<double, std::milli>(budget_ms_)))
                        : TerminationCondition::rollout_limit(planner_.options().rollouts);
-  snapshot_ = world.snapshot();
+  if (observation.model == nullptr)
+    throw std::invalid_argument("RhpAgent::decide: the observation has no model task");
+  // Exact execution plans from the executed state itself; otherwise the root is the model in the
+  // observed scene (real-to-sim).
+  const WorldSnapshot* snapshot = observation.exact_state;
+  if (snapshot == nullptr) snapshot = &root_builder_.root(observation.scene, *observation.model);
   SearchRoot root;
-  root.task = &world.task();
-  root.snapshot = &snapshot_;
-  root.actions_taken = decision_index;
+  root.task = observation.model;
+  root.snapshot = snapshot;
+  root.actions_taken = observation.actions_taken;
   root.seed = decision_seed(seed, decision_index);
   last_ = &planner_.search(root, space, stop);
   Decision d;

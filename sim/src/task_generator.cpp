@@ -498,9 +498,15 @@ bool build_hard(Rng& rng, const TaskConfig& c, const WorldConfig& w, const HardP
     placed =
         edge_distance(target, w) >= c.clutter_edge_margin &&
         std::hypot(t.region_x - target.x, t.region_y - target.y) >= c.min_target_region_distance;
-    if (placed && edge >= 0)
+    if (placed && edge >= 0) {
       placed = distance_to_edge(target.x, target.y, edge, w) >=
                distance_to_edge(t.region_x, t.region_y, edge, w) + t.region_radius;
+      // The way to the region heads for the edge: a straight shove carries on towards it.
+      const auto n = edge_normal(edge);
+      const double len = std::hypot(t.region_x - target.x, t.region_y - target.y);
+      placed = placed && ((t.region_x - target.x) * n[0] + (t.region_y - target.y) * n[1]) >=
+                             std::cos(c.edge_heading_max_angle) * len;
+    }
   }
   if (!placed) return false;
   t.objects.push_back(target);
@@ -514,6 +520,7 @@ bool build_hard(Rng& rng, const TaskConfig& c, const WorldConfig& w, const HardP
     const double px = -dy / len;
     const double py = dx / len;
     ObjectSpec o = random_object();
+    o.mass_kg = rng.uniform(c.obstacle_mass_min_kg, c.obstacle_mass_max_kg);
     const double reach = inscribed_half_width(target) + inscribed_half_width(o);
     placed = false;
     for (int a = 0; a < kPlaceAttempts && !placed; ++a) {
@@ -533,6 +540,7 @@ bool build_hard(Rng& rng, const TaskConfig& c, const WorldConfig& w, const HardP
   int surrounders_placed = 0;
   auto place_surrounder = [&]() {
     ObjectSpec o = random_object();
+    o.mass_kg = rng.uniform(c.obstacle_mass_min_kg, c.obstacle_mass_max_kg);
     for (int a = 0; a < kPlaceAttempts; ++a) {
       const double bearing = rng.uniform(-M_PI, M_PI);
       const double ux = std::cos(bearing);
@@ -575,8 +583,14 @@ bool build_hard(Rng& rng, const TaskConfig& c, const WorldConfig& w, const HardP
     for (int a = 0; a < kPlaceAttempts && !placed; ++a) {
       const auto h = half_extents(o);
       const double depth = c.clutter_edge_margin + rng.uniform(0.0, 0.04);
+      // On (or near) the continuation of the way beyond the region: where a shove ends up.
+      const double edge_depth = distance_to_edge(t.region_x, t.region_y, edge, w) - depth - h[0];
+      const double dn = distance_to_edge(target.x, target.y, edge, w) -
+                        distance_to_edge(t.region_x, t.region_y, edge, w);
+      const double l_line = lr + (lr - lt) * (dn > 1e-9 ? edge_depth / dn : 0.0);
       const double l =
-          rng.uniform(std::min(lt, lr) - t.region_radius, std::max(lt, lr) + t.region_radius);
+          std::clamp(l_line + rng.uniform(-0.5, 0.5) * t.region_radius,
+                     std::min(lt, lr) - t.region_radius, std::max(lt, lr) + t.region_radius);
       if (along_y) {
         o.x = n[0] * (half_x - depth - h[0]);
         o.y = l;

@@ -15,8 +15,32 @@ namespace {
 
 // Geom tags stored in dGeomGetData: the table, a finger, or object i (kObjectTagBase + i).
 constexpr std::intptr_t kTableTag = 1;
-constexpr std::intptr_t kFingerTag = 2;
+constexpr std::intptr_t kLeftFingerTag = 2;
+constexpr std::intptr_t kRightFingerTag = 3;
 constexpr std::intptr_t kObjectTagBase = 16;
+
+bool is_finger(std::intptr_t tag) {
+  return tag == kLeftFingerTag || tag == kRightFingerTag;
+}
+
+// Tool control. The motors are velocity servos: each step they are asked for the reference
+// velocity plus a correction of the position error (gain 0.5 per step), within the force limits.
+// Height, roll and pitch are held with forces far above anything the task produces.
+constexpr double kTrackingGainPerStep = 0.5;
+constexpr double kHoldForceN = 500.0;
+constexpr double kHoldTorqueNm = 50.0;
+constexpr double kFingerHoldForceN = 200.0;
+// The tool is short of its target after a motion by more than this: it stalled (m, rad).
+constexpr double kStallDistance = 0.01;
+constexpr double kStallYaw = 0.05;
+// A jaw motion ends when both fingers move slower than this share of their commanded speed.
+constexpr double kJawStallShare = 0.1;
+// A close that ends within this of the closed gap closed on nothing (m).
+constexpr double kMinGraspGap = 0.003;
+// Contacts correct penetration at most this fast (m/s): observed poses (with noise) may overlap by
+// millimetres, and must not shoot objects apart when a root is built from them.
+constexpr double kMaxCorrectingVel = 0.05;
+constexpr double kFingerFriction = 0.6;
 
 double yaw_of_quaternion(const dReal* q) {
   // q = (w, x, y, z); yaw of the ZYX decomposition.
@@ -64,6 +88,8 @@ void ensure_ode_ready_for_this_thread() {
 }
 
 struct World::Impl : WorldScalarState {
+  enum class FingerMode { kOpen, kClose, kHold };
+
   const WorldConfig* config = nullptr;
   dWorldID world = nullptr;
   dSpaceID space = nullptr;
@@ -74,11 +100,22 @@ struct World::Impl : WorldScalarState {
   std::vector<dGeomID> geoms;
   std::vector<double> rest_height;  ///< centre height of each object resting upright
   std::vector<double> friction;
-  dBodyID gripper = nullptr;
-  dGeomID finger_left = nullptr;
-  dGeomID finger_right = nullptr;
+  dBodyID palm = nullptr;
+  std::array<dBodyID, 2> finger_body{};  ///< left (+y), right (-y)
+  std::array<dGeomID, 2> finger_geom{};
+  std::array<dJointID, 2> slider{};
+  dJointID lmotor = nullptr;
+  dJointID amotor = nullptr;
   std::vector<dGeomID> canonical_geom_order;  ///< every geom of the space, in creation order
   dJointID weld = nullptr;
+  double tool_z = 0.0;  ///< height of the palm and finger centres
+
+  // Per step (not state: recomputed every step from the scalar state and the action phase).
+  double feedforward_vx = 0.0;
+  double feedforward_vy = 0.0;
+  double feedforward_wz = 0.0;
+  FingerMode finger_mode = FingerMode::kOpen;
+  std::array<std::vector<char>, 2> touching;  ///< finger f touched object i in the last step
 
   ~Impl() {
     if (weld != nullptr) dJointDestroy(weld);
@@ -98,12 +135,14 @@ struct World::Impl : WorldScalarState {
   void collide(dGeomID a, dGeomID b) {
     const auto tag_a = reinterpret_cast<std::intptr_t>(dGeomGetData(a));
     const auto tag_b = reinterpret_cast<std::intptr_t>(dGeomGetData(b));
-    const bool finger_a = tag_a == kFingerTag;
-    const bool finger_b = tag_b == kFingerTag;
+    const bool finger_a = is_finger(tag_a);
+    const bool finger_b = is_finger(tag_b);
     if (finger_a && finger_b) return;
-    // The kinematic gripper never touches the static table (it moves above it).
+    // The fingers move above the table top (finger_clearance) and never touch it.
     if ((finger_a || finger_b) && (tag_a == kTableTag || tag_b == kTableTag)) return;
     if (grasped >= 0) {
+      // The grasped object is held by the palm: the fingers' contacts with it would only fight
+      // the hold.
       const std::intptr_t grasped_tag = kObjectTagBase + grasped;
       if ((finger_a && tag_b == grasped_tag) || (finger_b && tag_a == grasped_tag)) return;
     }
@@ -113,6 +152,14 @@ struct World::Impl : WorldScalarState {
     dContactGeom contact_geoms[kMaxContacts];
     const int max_contacts = std::clamp(config->max_contacts, 1, kMaxContacts);
     const int n = dCollide(a, b, max_contacts, contact_geoms, sizeof(dContactGeom));
+    if (n == 0) return;
+    if (finger_a || finger_b) {
+      const std::intptr_t finger_tag = finger_a ? tag_a : tag_b;
+      const std::intptr_t other = finger_a ? tag_b : tag_a;
+      if (other >= kObjectTagBase)
+        touching[finger_tag == kLeftFingerTag ? 0 : 1]
+                [static_cast<std::size_t>(other - kObjectTagBase)] = 1;
+    }
     dBodyID body_a = dGeomGetBody(a);
     dBodyID body_b = dGeomGetBody(b);
     for (int i = 0; i < n; ++i) {
@@ -129,28 +176,102 @@ struct World::Impl : WorldScalarState {
 
   double surface_friction(std::intptr_t tag) const {
     if (tag == kTableTag) return config->table_friction;
-    if (tag == kFingerTag) return 0.6;
+    if (is_finger(tag)) return kFingerFriction;
     return friction[static_cast<std::size_t>(tag - kObjectTagBase)];
   }
 
-  /// Places the kinematic gripper at the stored pose, moving with the given planar velocity.
-  void place_gripper(double vx, double vy, double wz) {
-    const GripperConfig& g = config->gripper;
-    dBodySetPosition(gripper, gripper_x, gripper_y, g.finger_clearance + g.finger_height / 2.0);
-    dQuaternion q;
-    yaw_quaternion(gripper_yaw, q);
-    dBodySetQuaternion(gripper, q);
-    dBodySetLinearVel(gripper, vx, vy, 0.0);
-    dBodySetAngularVel(gripper, 0.0, 0.0, wz);
+  // --- The tool's actual state -----------------------------------------------------------------
+
+  void palm_pose(double& x, double& y, double& yaw) const {
+    const dReal* p = dBodyGetPosition(palm);
+    x = p[0];
+    y = p[1];
+    yaw = yaw_of_quaternion(dBodyGetQuaternion(palm));
   }
 
-  void place_fingers() {
-    const double offset = jaw_gap / 2.0 + config->gripper.finger_width / 2.0;
-    dGeomSetOffsetPosition(finger_left, 0.0, offset, 0.0);
-    dGeomSetOffsetPosition(finger_right, 0.0, -offset, 0.0);
+  /// Finger f's centre along the palm's closing (y) axis, in the palm frame.
+  double finger_offset(int f) const {
+    dVector3 local;
+    const dReal* p = dBodyGetPosition(finger_body[static_cast<std::size_t>(f)]);
+    dBodyGetPosRelPoint(palm, p[0], p[1], p[2], local);
+    return local[1];
+  }
+
+  double actual_jaw_gap() const {
+    return finger_offset(0) - finger_offset(1) - config->gripper.finger_width;
+  }
+
+  // --- Control, applied before every step ------------------------------------------------------
+
+  void apply_controls() {
+    const GripperConfig& g = config->gripper;
+    const double k = kTrackingGainPerStep / config->step_s;
+    double x = 0.0;
+    double y = 0.0;
+    double yaw = 0.0;
+    palm_pose(x, y, yaw);
+    double vx = feedforward_vx + k * (gripper_x - x);
+    double vy = feedforward_vy + k * (gripper_y - y);
+    const double v_limit = 2.0 * config->max_linear_speed;
+    const double v = std::hypot(vx, vy);
+    if (v > v_limit) {
+      vx *= v_limit / v;
+      vy *= v_limit / v;
+    }
+    const double w_limit = 2.0 * config->max_angular_speed;
+    const double wz =
+        std::clamp(feedforward_wz + k * wrap_angle(gripper_yaw - yaw), -w_limit, w_limit);
+    const double vz = k * (tool_z - dBodyGetPosition(palm)[2]);
+    // The planar force limit holds along the motion: axis 0 points along the commanded velocity.
+    const double heading = v > 1e-9 ? std::atan2(vy, vx) : yaw;
+    const double ch = std::cos(heading);
+    const double sh = std::sin(heading);
+    dJointSetLMotorAxis(lmotor, 0, 0, ch, sh, 0.0);
+    dJointSetLMotorAxis(lmotor, 1, 0, -sh, ch, 0.0);
+    dJointSetLMotorParam(lmotor, dParamVel, ch * vx + sh * vy);
+    dJointSetLMotorParam(lmotor, dParamVel2, -sh * vx + ch * vy);
+    dJointSetLMotorParam(lmotor, dParamVel3, vz);
+    dJointSetLMotorParam(lmotor, dParamFMax, g.push_force);
+    dJointSetLMotorParam(lmotor, dParamFMax2, g.push_force);
+    dJointSetLMotorParam(lmotor, dParamFMax3, kHoldForceN);
+    // Keep the palm upright: rotate its z axis u back onto +z (angular velocity k * u x z).
+    const dReal* r = dBodyGetRotation(palm);
+    dJointSetAMotorParam(amotor, dParamVel, k * r[6]);
+    dJointSetAMotorParam(amotor, dParamVel2, -k * r[2]);
+    dJointSetAMotorParam(amotor, dParamVel3, wz);
+    dJointSetAMotorParam(amotor, dParamFMax, kHoldTorqueNm);
+    dJointSetAMotorParam(amotor, dParamFMax2, kHoldTorqueNm);
+    dJointSetAMotorParam(amotor, dParamFMax3, g.push_torque);
+    // Fingers: ODE measures a slider's position as body 1 (the palm) relative to body 2 (the
+    // finger) along the axis, so the left finger closing towards -y increases its position; 0 is
+    // the open jaw. Each servos to its open or closed position at up to jaw_speed / 2 with
+    // grip_force, so a finger stopped by an object squeezes it with grip_force.
+    const double half_speed = g.jaw_speed / 2.0;
+    const double travel = (g.jaw_open_gap - g.jaw_closed_gap) / 2.0;
+    for (int f = 0; f < 2; ++f) {
+      const double closing = f == 0 ? 1.0 : -1.0;
+      const double position = dJointGetSliderPosition(slider[static_cast<std::size_t>(f)]);
+      double vel = 0.0;
+      double fmax = g.grip_force;
+      switch (finger_mode) {
+        case FingerMode::kOpen:
+          vel = std::clamp(k * (0.0 - position), -half_speed, half_speed);
+          break;
+        case FingerMode::kClose:
+          vel = std::clamp(k * (closing * travel - position), -half_speed, half_speed);
+          break;
+        case FingerMode::kHold:
+          fmax = kFingerHoldForceN;
+          break;
+      }
+      dJointSetSliderParam(slider[static_cast<std::size_t>(f)], dParamVel, vel);
+      dJointSetSliderParam(slider[static_cast<std::size_t>(f)], dParamFMax, fmax);
+    }
   }
 
   void raw_step() {
+    apply_controls();
+    for (auto& t : touching) std::fill(t.begin(), t.end(), 0);
     dSpaceCollide(space, this, &near_callback);
     dWorldStep(world, config->step_s);
     dJointGroupEmpty(contacts);
@@ -169,21 +290,13 @@ struct World::Impl : WorldScalarState {
     return true;
   }
 
-  /// Object `index`'s centre in the gripper frame.
-  void object_in_gripper_frame(int index, double& lx, double& ly) const {
-    const dReal* p = dBodyGetPosition(bodies[static_cast<std::size_t>(index)]);
-    const double dx = p[0] - gripper_x;
-    const double dy = p[1] - gripper_y;
-    const double c = std::cos(gripper_yaw);
-    const double s = std::sin(gripper_yaw);
-    lx = c * dx + s * dy;
-    ly = -s * dx + c * dy;
-  }
-
+  /// The grasp holds the object in the plane (x, y and every rotation fixed to the palm) but leaves
+  /// it free vertically, so its weight rests on the table and table friction acts on it while it
+  /// is carried: a slider joint along the vertical.
   void attach_weld(int index) {
-    weld = dJointCreateFixed(world, nullptr);
-    dJointAttach(weld, gripper, bodies[static_cast<std::size_t>(index)]);
-    dJointSetFixed(weld);
+    weld = dJointCreateSlider(world, nullptr);
+    dJointAttach(weld, palm, bodies[static_cast<std::size_t>(index)]);
+    dJointSetSliderAxis(weld, 0.0, 0.0, 1.0);
     grasped = index;
   }
 
@@ -191,6 +304,106 @@ struct World::Impl : WorldScalarState {
     if (weld != nullptr) dJointDestroy(weld);
     weld = nullptr;
     grasped = -1;
+  }
+
+  FingerMode finger_mode_at_rest() const {
+    if (grasped >= 0) return FingerMode::kHold;
+    return jaw_closed ? FingerMode::kClose : FingerMode::kOpen;
+  }
+
+  // --- Building --------------------------------------------------------------------------------
+
+  /// Writes the tool's bodies (palm and fingers) for a planar pose and jaw gap, at rest.
+  void place_tool(double x, double y, double yaw, double gap,
+                  std::array<WorldSnapshot::Body, 3>& out) const {
+    dQuaternion q;
+    yaw_quaternion(yaw, q);
+    const double c = std::cos(yaw);
+    const double s = std::sin(yaw);
+    const double offset = gap / 2.0 + config->gripper.finger_width / 2.0;
+    const double lateral[3] = {0.0, offset, -offset};
+    for (std::size_t b = 0; b < 3; ++b) {
+      out[b].position = {x - s * lateral[b], y + c * lateral[b], tool_z};
+      out[b].quaternion = {q[0], q[1], q[2], q[3]};
+      out[b].linear_velocity = {0.0, 0.0, 0.0};
+      out[b].angular_velocity = {0.0, 0.0, 0.0};
+    }
+  }
+
+  void set_body(dBodyID body, const WorldSnapshot::Body& b) {
+    dBodySetPosition(body, b.position[0], b.position[1], b.position[2]);
+    const dQuaternion q = {b.quaternion[0], b.quaternion[1], b.quaternion[2], b.quaternion[3]};
+    dBodySetQuaternion(body, q);
+    dBodySetLinearVel(body, b.linear_velocity[0], b.linear_velocity[1], b.linear_velocity[2]);
+    dBodySetAngularVel(body, b.angular_velocity[0], b.angular_velocity[1], b.angular_velocity[2]);
+    dBodySetForce(body, 0.0, 0.0, 0.0);
+    dBodySetTorque(body, 0.0, 0.0, 0.0);
+    dBodyEnable(body);
+  }
+
+  static WorldSnapshot::Body get_body(dBodyID body) {
+    WorldSnapshot::Body b;
+    const dReal* p = dBodyGetPosition(body);
+    const dReal* q = dBodyGetQuaternion(body);
+    const dReal* v = dBodyGetLinearVel(body);
+    const dReal* a = dBodyGetAngularVel(body);
+    b.position = {p[0], p[1], p[2]};
+    b.quaternion = {q[0], q[1], q[2], q[3]};
+    b.linear_velocity = {v[0], v[1], v[2]};
+    b.angular_velocity = {a[0], a[1], a[2]};
+    return b;
+  }
+
+  /// Creates the palm, fingers and their joints with the jaw open at the task's initial pose.
+  void build_tool(double x, double y, double yaw) {
+    const GripperConfig& g = config->gripper;
+    tool_z = g.finger_clearance + g.finger_height / 2.0;
+    std::array<WorldSnapshot::Body, 3> pose{};
+    place_tool(x, y, yaw, g.jaw_open_gap, pose);
+    palm = dBodyCreate(world);
+    dMass mass;
+    dMassSetBoxTotal(&mass, g.palm_mass_kg, 0.04, g.jaw_open_gap + 2.0 * g.finger_width, 0.02);
+    dBodySetMass(palm, &mass);
+    dBodySetGravityMode(palm, 0);
+    set_body(palm, pose[0]);
+    const dReal* rot = dBodyGetRotation(palm);
+    const double axis_y[3] = {rot[1], rot[5], rot[9]};  // the palm's closing axis in the world
+    for (std::size_t f = 0; f < 2; ++f) {
+      finger_body[f] = dBodyCreate(world);
+      dMassSetBoxTotal(&mass, g.finger_mass_kg, g.finger_length, g.finger_width, g.finger_height);
+      dBodySetMass(finger_body[f], &mass);
+      dBodySetGravityMode(finger_body[f], 0);
+      set_body(finger_body[f], pose[f + 1]);
+      finger_geom[f] = dCreateBox(space, g.finger_length, g.finger_width, g.finger_height);
+      dGeomSetBody(finger_geom[f], finger_body[f]);
+      dGeomSetData(finger_geom[f],
+                   reinterpret_cast<void*>(f == 0 ? kLeftFingerTag : kRightFingerTag));
+      // Slider position 0 is the open jaw; closing, the left finger's position grows (see
+      // apply_controls), the right one's shrinks.
+      slider[f] = dJointCreateSlider(world, nullptr);
+      dJointAttach(slider[f], palm, finger_body[f]);
+      dJointSetSliderAxis(slider[f], axis_y[0], axis_y[1], axis_y[2]);
+      // No joint stops: a motor leaving a stop it was pushed against gets ODE's documented one-step
+      // excess force (a 2 cm jump of the finger here). The motors servo to the open and closed
+      // positions instead (apply_controls).
+    }
+    lmotor = dJointCreateLMotor(world, nullptr);
+    dJointAttach(lmotor, palm, nullptr);
+    dJointSetLMotorNumAxes(lmotor, 3);
+    dJointSetLMotorAxis(lmotor, 0, 0, 1.0, 0.0, 0.0);
+    dJointSetLMotorAxis(lmotor, 1, 0, 0.0, 1.0, 0.0);
+    dJointSetLMotorAxis(lmotor, 2, 0, 0.0, 0.0, 1.0);
+    amotor = dJointCreateAMotor(world, nullptr);
+    dJointAttach(amotor, palm, nullptr);
+    dJointSetAMotorMode(amotor, dAMotorUser);
+    dJointSetAMotorNumAxes(amotor, 3);
+    dJointSetAMotorAxis(amotor, 0, 0, 1.0, 0.0, 0.0);
+    dJointSetAMotorAxis(amotor, 1, 0, 0.0, 1.0, 0.0);
+    dJointSetAMotorAxis(amotor, 2, 0, 0.0, 0.0, 1.0);
+    gripper_x = x;
+    gripper_y = y;
+    gripper_yaw = yaw;
+    jaw_gap = g.jaw_open_gap;
   }
 };
 
@@ -208,6 +421,7 @@ World::World(const Task& task, const WorldConfig& config)
   dWorldSetAutoDisableFlag(w.world, 0);
   dWorldSetERP(w.world, 0.2);
   dWorldSetCFM(w.world, 1e-6);
+  dWorldSetContactMaxCorrectingVel(w.world, kMaxCorrectingVel);
   w.space = dSimpleSpaceCreate(nullptr);
   w.contacts = dJointGroupCreate(0);
 
@@ -241,26 +455,13 @@ World::World(const Task& task, const WorldConfig& config)
     w.rest_height.push_back(spec.height / 2.0);
     w.friction.push_back(spec.friction);
   }
+  for (auto& t : w.touching) t.assign(task_.objects.size(), 0);
 
-  const GripperConfig& g = config_.gripper;
-  w.gripper = dBodyCreate(w.world);
-  dBodySetKinematic(w.gripper);
-  w.finger_left = dCreateBox(w.space, g.finger_length, g.finger_width, g.finger_height);
-  w.finger_right = dCreateBox(w.space, g.finger_length, g.finger_width, g.finger_height);
-  for (dGeomID finger : {w.finger_left, w.finger_right}) {
-    dGeomSetBody(finger, w.gripper);
-    dGeomSetData(finger, reinterpret_cast<void*>(kFingerTag));
-  }
+  w.build_tool(task_.gripper_x, task_.gripper_y, task_.gripper_yaw);
   w.canonical_geom_order.push_back(w.table);
   w.canonical_geom_order.insert(w.canonical_geom_order.end(), w.geoms.begin(), w.geoms.end());
-  w.canonical_geom_order.push_back(w.finger_left);
-  w.canonical_geom_order.push_back(w.finger_right);
-  w.gripper_x = task_.gripper_x;
-  w.gripper_y = task_.gripper_y;
-  w.gripper_yaw = task_.gripper_yaw;
-  w.jaw_gap = g.jaw_open_gap;
-  w.place_gripper(0.0, 0.0, 0.0);
-  w.place_fingers();
+  w.canonical_geom_order.push_back(w.finger_geom[0]);
+  w.canonical_geom_order.push_back(w.finger_geom[1]);
 }
 
 World::~World() = default;
@@ -271,131 +472,119 @@ std::uint64_t World::total_steps() const {
 
 void World::step(int steps) {
   ensure_ode_ready_for_this_thread();
-  impl_->place_gripper(0.0, 0.0, 0.0);
-  for (int i = 0; i < steps; ++i) impl_->raw_step();
+  Impl& w = *impl_;
+  w.feedforward_vx = w.feedforward_vy = w.feedforward_wz = 0.0;
+  w.finger_mode = w.finger_mode_at_rest();
+  for (int i = 0; i < steps; ++i) w.raw_step();
 }
 
 ActionResult World::execute(const Action& action) {
   ensure_ode_ready_for_this_thread();
   Impl& w = *impl_;
   const WorldConfig& cfg = config_;
+  const GripperConfig& g = cfg.gripper;
   ActionResult result;
   const std::uint64_t steps_before = w.steps;
+  w.finger_mode = w.finger_mode_at_rest();
 
-  // 1. Straight-line motion from the current pose, expressed in the gripper's start frame.
-  const double c = std::cos(w.gripper_yaw);
-  const double s = std::sin(w.gripper_yaw);
-  const double x0 = w.gripper_x;
-  const double y0 = w.gripper_y;
-  const double yaw0 = w.gripper_yaw;
+  // 1. Straight-line motion from the tool's actual pose, expressed in its frame at the start.
+  double x0 = 0.0;
+  double y0 = 0.0;
+  double yaw0 = 0.0;
+  w.palm_pose(x0, y0, yaw0);
+  const double c = std::cos(yaw0);
+  const double s = std::sin(yaw0);
   double x1 = x0 + c * action.dx - s * action.dy;
   double y1 = y0 + s * action.dx + c * action.dy;
-  const double limit_x = cfg.table_size_x / 2.0 + cfg.gripper.workspace_margin;
-  const double limit_y = cfg.table_size_y / 2.0 + cfg.gripper.workspace_margin;
+  const double limit_x = cfg.table_size_x / 2.0 + g.workspace_margin;
+  const double limit_y = cfg.table_size_y / 2.0 + g.workspace_margin;
   if (std::abs(x1) > limit_x || std::abs(y1) > limit_y) {
     result.workspace_clamped = true;
     x1 = std::clamp(x1, -limit_x, limit_x);
     y1 = std::clamp(y1, -limit_y, limit_y);
   }
+  const double yaw1 = yaw0 + action.dyaw;
   const double distance = std::hypot(x1 - x0, y1 - y0);
   const double duration =
       std::max(distance / cfg.max_linear_speed, std::abs(action.dyaw) / cfg.max_angular_speed);
   const int motion_steps = static_cast<int>(std::ceil(duration / cfg.step_s - 1e-9));
   if (motion_steps > 0) {
     const double motion_time = motion_steps * cfg.step_s;
-    const double vx = (x1 - x0) / motion_time;
-    const double vy = (y1 - y0) / motion_time;
-    const double wz = action.dyaw / motion_time;
-    for (int k = 0; k < motion_steps; ++k) {
+    w.feedforward_vx = (x1 - x0) / motion_time;
+    w.feedforward_vy = (y1 - y0) / motion_time;
+    w.feedforward_wz = action.dyaw / motion_time;
+    for (int k = 1; k <= motion_steps; ++k) {
       const double f = static_cast<double>(k) / motion_steps;
       w.gripper_x = x0 + f * (x1 - x0);
       w.gripper_y = y0 + f * (y1 - y0);
       w.gripper_yaw = yaw0 + f * action.dyaw;
-      w.place_gripper(vx, vy, wz);
       w.raw_step();
     }
   }
+  w.feedforward_vx = w.feedforward_vy = w.feedforward_wz = 0.0;
   w.gripper_x = x1;
   w.gripper_y = y1;
-  w.gripper_yaw = wrap_angle(yaw0 + action.dyaw);
-  w.place_gripper(0.0, 0.0, 0.0);
-
-  // 2. Jaw command: the fingers move at jaw_speed; closing on an object between the fingers
-  //    grasps it (it is centred between the jaws, lifted and welded to the gripper).
-  const GripperConfig& g = cfg.gripper;
-  double target_gap = w.jaw_gap;
-  int grasp_candidate = -1;
-  if (action.jaw == JawCommand::kClose && !w.jaw_closed) {
-    double best_offset = 1e9;
-    for (int i = 0; i < static_cast<int>(w.bodies.size()); ++i) {
-      if (is_dropped(i)) continue;
-      double lx = 0.0;
-      double ly = 0.0;
-      w.object_in_gripper_frame(i, lx, ly);
-      const ObjectSpec& spec = task_.objects[static_cast<std::size_t>(i)];
-      double half_width = spec.size_x / 2.0;  // cylinder: radius
-      if (spec.shape == ShapeKind::kBox) {
-        const dReal* q = dBodyGetQuaternion(w.bodies[static_cast<std::size_t>(i)]);
-        const double rel = yaw_of_quaternion(q) - w.gripper_yaw;
-        half_width = std::abs(spec.size_x / 2.0 * std::sin(rel)) +
-                     std::abs(spec.size_y / 2.0 * std::cos(rel));
-      }
-      const bool between_tips = std::abs(lx) <= g.finger_length / 2.0 + 0.01;
-      const bool fits = std::abs(ly) + half_width <= w.jaw_gap / 2.0 + 0.002;
-      if (between_tips && fits && std::abs(ly) < best_offset) {
-        best_offset = std::abs(ly);
-        grasp_candidate = i;
-        target_gap = std::max(2.0 * half_width + 0.002, g.jaw_closed_gap);
-      }
+  w.gripper_yaw = wrap_angle(yaw1);
+  {
+    double x = 0.0;
+    double y = 0.0;
+    double yaw = 0.0;
+    w.palm_pose(x, y, yaw);
+    if (std::hypot(x1 - x, y1 - y) > kStallDistance ||
+        std::abs(wrap_angle(yaw1 - yaw)) > kStallYaw) {
+      // Jammed: the tool stops where the force limit left it instead of straining on.
+      result.stalled = true;
+      w.gripper_x = x;
+      w.gripper_y = y;
+      w.gripper_yaw = yaw;
     }
-    if (grasp_candidate < 0) target_gap = g.jaw_closed_gap;
-    w.jaw_closed = true;
-  } else if (action.jaw == JawCommand::kOpen && w.jaw_closed) {
-    w.release_weld();
-    target_gap = g.jaw_open_gap;
-    w.jaw_closed = false;
   }
-  if (target_gap != w.jaw_gap) {
-    if (grasp_candidate >= 0) w.grasped = grasp_candidate;  // no finger contacts while closing
-    const double per_step = g.jaw_speed * cfg.step_s;
-    const int jaw_steps =
-        static_cast<int>(std::ceil(std::abs(target_gap - w.jaw_gap) / per_step - 1e-9));
-    const double start_gap = w.jaw_gap;
-    for (int k = 1; k <= jaw_steps; ++k) {
-      w.jaw_gap = start_gap + (target_gap - start_gap) * k / jaw_steps;
-      w.place_fingers();
+
+  // 2. Jaw command: the fingers move at jaw_speed with grip_force until they stop (on an object,
+  //    or at their end stop). Closing grasps an object only if both fingers touch it at the end.
+  const bool close = action.jaw == JawCommand::kClose && !w.jaw_closed;
+  const bool open = action.jaw == JawCommand::kOpen && w.jaw_closed;
+  if (close || open) {
+    if (open) w.release_weld();
+    w.jaw_closed = close;
+    w.jaw_gap = close ? g.jaw_closed_gap : g.jaw_open_gap;
+    w.finger_mode = close ? Impl::FingerMode::kClose : Impl::FingerMode::kOpen;
+    const double travel = (g.jaw_open_gap - g.jaw_closed_gap) / 2.0;
+    const double half_speed = g.jaw_speed / 2.0;
+    const int max_steps =
+        static_cast<int>(std::ceil(travel / half_speed / cfg.step_s)) + 10;  // + 0.1 s at 10 ms
+    int slow_steps = 0;
+    for (int k = 0; k < max_steps; ++k) {
       w.raw_step();
+      const double rate_left = std::abs(dJointGetSliderPositionRate(w.slider[0]));
+      const double rate_right = std::abs(dJointGetSliderPositionRate(w.slider[1]));
+      const bool slow =
+          rate_left < kJawStallShare * half_speed && rate_right < kJawStallShare * half_speed;
+      slow_steps = slow && k >= 2 ? slow_steps + 1 : 0;
+      if (slow_steps >= 2) break;
     }
-    w.jaw_gap = target_gap;
-    w.place_fingers();
-  }
-  if (grasp_candidate >= 0) {
-    dBodyID body = w.bodies[static_cast<std::size_t>(grasp_candidate)];
-    double lx = 0.0;
-    double ly = 0.0;
-    w.object_in_gripper_frame(grasp_candidate, lx, ly);
-    const double c1 = std::cos(w.gripper_yaw);
-    const double s1 = std::sin(w.gripper_yaw);
-    const double cx = w.gripper_x + c1 * lx;
-    const double cy = w.gripper_y + s1 * lx;
-    const double rest = w.rest_height[static_cast<std::size_t>(grasp_candidate)];
-    dBodySetPosition(body, cx, cy, rest + g.grasp_lift);
-    const dReal* q = dBodyGetQuaternion(body);
-    dQuaternion upright;
-    yaw_quaternion(yaw_of_quaternion(q), upright);
-    dBodySetQuaternion(body, upright);
-    dBodySetLinearVel(body, 0.0, 0.0, 0.0);
-    dBodySetAngularVel(body, 0.0, 0.0, 0.0);
-    w.attach_weld(grasp_candidate);
-    result.grasped = true;
+    // Both fingers on the object, and stopped by it (not closed past it).
+    if (close && w.actual_jaw_gap() > g.jaw_closed_gap + kMinGraspGap) {
+      for (int i = 0; i < static_cast<int>(w.bodies.size()); ++i) {
+        const auto index = static_cast<std::size_t>(i);
+        if (w.touching[0][index] && w.touching[1][index] && !is_dropped(i)) {
+          w.attach_weld(i);
+          w.finger_mode = Impl::FingerMode::kHold;
+          result.grasped = true;
+          break;
+        }
+      }
+    }
   }
 
-  // 3. Settle: at least settle_min_s, then until every free object is at rest or settle_max_s.
+  // 3. Settle: at least settle_min_s, then until every free object is at rest or settle_max_s;
+  //    a drop ends the action at once (the episode is over).
   const int min_steps = static_cast<int>(std::ceil(cfg.settle_min_s / cfg.step_s - 1e-9));
   const int max_steps =
       std::max(min_steps, static_cast<int>(std::ceil(cfg.settle_max_s / cfg.step_s - 1e-9)));
   for (int k = 0; k < max_steps; ++k) {
     w.raw_step();
+    if (any_dropped()) break;
     if (k + 1 >= min_steps && w.objects_at_rest()) {
       result.settled = true;
       break;
@@ -409,18 +598,42 @@ WorldSnapshot World::snapshot() const {
   const Impl& w = *impl_;
   WorldSnapshot snap;
   snap.objects.resize(w.bodies.size());
-  for (std::size_t i = 0; i < w.bodies.size(); ++i) {
-    const dReal* p = dBodyGetPosition(w.bodies[i]);
-    const dReal* q = dBodyGetQuaternion(w.bodies[i]);
-    const dReal* v = dBodyGetLinearVel(w.bodies[i]);
-    const dReal* a = dBodyGetAngularVel(w.bodies[i]);
-    auto& b = snap.objects[i];
-    b.position = {p[0], p[1], p[2]};
-    b.quaternion = {q[0], q[1], q[2], q[3]};
-    b.linear_velocity = {v[0], v[1], v[2]};
-    b.angular_velocity = {a[0], a[1], a[2]};
-  }
+  for (std::size_t i = 0; i < w.bodies.size(); ++i) snap.objects[i] = Impl::get_body(w.bodies[i]);
+  snap.gripper[0] = Impl::get_body(w.palm);
+  snap.gripper[1] = Impl::get_body(w.finger_body[0]);
+  snap.gripper[2] = Impl::get_body(w.finger_body[1]);
   static_cast<WorldScalarState&>(snap) = w;
+  return snap;
+}
+
+WorldSnapshot World::snapshot_of_scene(const SceneState& scene) const {
+  const Impl& w = *impl_;
+  if (scene.objects.size() != w.bodies.size())
+    throw std::invalid_argument("World::snapshot_of_scene: scene has " +
+                                std::to_string(scene.objects.size()) + " objects, world has " +
+                                std::to_string(w.bodies.size()));
+  WorldSnapshot snap;
+  snap.objects.resize(w.bodies.size());
+  for (std::size_t i = 0; i < w.bodies.size(); ++i) {
+    const SceneObject& o = scene.objects[i];
+    dQuaternion q;
+    yaw_quaternion(o.yaw, q);
+    auto& b = snap.objects[i];
+    b.position = {o.x, o.y, w.rest_height[i]};
+    b.quaternion = {q[0], q[1], q[2], q[3]};
+  }
+  const GripperConfig& g = config_.gripper;
+  const double gap = std::clamp(scene.gripper.jaw_gap, g.jaw_closed_gap, g.jaw_open_gap);
+  w.place_tool(scene.gripper.x, scene.gripper.y, scene.gripper.yaw, gap, snap.gripper);
+  snap.gripper_x = scene.gripper.x;
+  snap.gripper_y = scene.gripper.y;
+  snap.gripper_yaw = scene.gripper.yaw;
+  snap.jaw_closed = scene.gripper.jaw_closed;
+  snap.jaw_gap = scene.gripper.jaw_closed ? g.jaw_closed_gap : g.jaw_open_gap;
+  snap.grasped =
+      scene.gripper.grasped >= 0 && scene.gripper.grasped < static_cast<int>(w.bodies.size())
+          ? scene.gripper.grasped
+          : -1;
   return snap;
 }
 
@@ -440,23 +653,12 @@ void World::restore(const WorldSnapshot& snap) {
     dSpaceRemove(w.space, geom);
     dSpaceAdd(w.space, geom);
   }
-  for (std::size_t i = 0; i < w.bodies.size(); ++i) {
-    const auto& b = snap.objects[i];
-    dBodySetPosition(w.bodies[i], b.position[0], b.position[1], b.position[2]);
-    const dQuaternion q = {b.quaternion[0], b.quaternion[1], b.quaternion[2], b.quaternion[3]};
-    dBodySetQuaternion(w.bodies[i], q);
-    dBodySetLinearVel(w.bodies[i], b.linear_velocity[0], b.linear_velocity[1],
-                      b.linear_velocity[2]);
-    dBodySetAngularVel(w.bodies[i], b.angular_velocity[0], b.angular_velocity[1],
-                       b.angular_velocity[2]);
-    dBodySetForce(w.bodies[i], 0.0, 0.0, 0.0);
-    dBodySetTorque(w.bodies[i], 0.0, 0.0, 0.0);
-    dBodyEnable(w.bodies[i]);
-  }
+  for (std::size_t i = 0; i < w.bodies.size(); ++i) w.set_body(w.bodies[i], snap.objects[i]);
+  w.set_body(w.palm, snap.gripper[0]);
+  w.set_body(w.finger_body[0], snap.gripper[1]);
+  w.set_body(w.finger_body[1], snap.gripper[2]);
   static_cast<WorldScalarState&>(w) = snap;
   w.grasped = -1;  // re-established with its weld below
-  w.place_gripper(0.0, 0.0, 0.0);
-  w.place_fingers();
   if (snap.grasped >= 0) w.attach_weld(snap.grasped);
 }
 
@@ -465,8 +667,7 @@ bool World::is_dropped(int index) const {
   const dReal* p = dBodyGetPosition(w.bodies[static_cast<std::size_t>(index)]);
   if (std::abs(p[0]) > config_.table_size_x / 2.0 || std::abs(p[1]) > config_.table_size_y / 2.0)
     return true;
-  return p[2] < w.rest_height[static_cast<std::size_t>(index)] - config_.drop_depth &&
-         index != w.grasped;
+  return p[2] < w.rest_height[static_cast<std::size_t>(index)] - config_.drop_depth;
 }
 
 bool World::any_dropped() const {
@@ -496,6 +697,7 @@ void World::scene_state(SceneState& out) const {
   out.region_radius = task_.region_radius;
   out.finger_length = config_.gripper.finger_length;
   out.finger_width = config_.gripper.finger_width;
+  out.jaw_open_gap = config_.gripper.jaw_open_gap;
   out.objects.resize(w.bodies.size());
   for (std::size_t i = 0; i < w.bodies.size(); ++i) {
     const ObjectSpec& spec = task_.objects[i];
@@ -512,10 +714,8 @@ void World::scene_state(SceneState& out) const {
     o.is_target = static_cast<int>(i) == Task::kTargetIndex;
     o.dropped = is_dropped(static_cast<int>(i));
   }
-  out.gripper.x = w.gripper_x;
-  out.gripper.y = w.gripper_y;
-  out.gripper.yaw = w.gripper_yaw;
-  out.gripper.jaw_gap = w.jaw_gap;
+  w.palm_pose(out.gripper.x, out.gripper.y, out.gripper.yaw);
+  out.gripper.jaw_gap = w.actual_jaw_gap();
   out.gripper.jaw_closed = w.jaw_closed;
   out.gripper.grasped = w.grasped;
 }

@@ -1,1 +1,1 @@
-rhp_add_test(test_config SOURCES test_reader.cpp DEPS rhp::config LABELS unit)
+rhp_add_test(test_config SOURCES test_reader.cpp test_gripper.cpp DEPS rhp::config LABELS unit)

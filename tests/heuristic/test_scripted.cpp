@@ -93,8 +93,10 @@ TEST(ScriptedPolicy, ContinuousLogProbIsTheGaussianDensityOfTheSample) {
   sim::Rng rng(3);
   std::vector<sim::HeuristicOutput> out;
   heuristic.evaluate({&s}, *space, {&rng}, out);
-  const std::array<double, 4> sigma = {sc.translation_noise, sc.translation_noise,
-                                       sc.rotation_noise, sc.jaw_noise};
+  const std::array<double, 4> sigma = scripted_noise_sigma(mean, sc);
+  // The noise grows with the move: a 10 cm nominal step is noisier than a fine correction.
+  EXPECT_GT(scripted_noise_sigma({0.1, 0.0, 0.0, 0.0}, sc)[0],
+            scripted_noise_sigma({0.005, 0.0, 0.0, 0.0}, sc)[0] + 0.009);
   double expected = 0.0;
   for (std::size_t i = 0; i < 4; ++i) {
     const double z = (out[0].sample.raw[i] - mean[i]) / sigma[i];

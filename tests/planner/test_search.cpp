@@ -301,7 +301,7 @@ TEST_F(SearchTest, RhpAgentDecidesWithNRollouts) {
   PlannerOptions o = options(8, 4);
   RhpAgent agent(scripted.clone(), sim_, o, 0.0);
   Episode episode(generated_task(sim_, 13), sim_, ActionSpaceKind::kContinuous);
-  const Decision d = agent.decide(episode.world(), episode.action_space(), 1, 0);
+  const Decision d = agent.decide(episode.observe(), episode.action_space(), 1, 0);
   EXPECT_EQ(d.rollouts, 8);
   EXPECT_EQ(d.action, agent.last_result().action);
   EXPECT_NE(agent.name().find("rhp"), std::string::npos);

@@ -40,6 +40,27 @@ TEST(SimConfig, PartialFileOverridesOnlyItsKeys) {
   EXPECT_DOUBLE_EQ(c.world.step_s, SimConfig{}.world.step_s);
 }
 
+TEST(SimConfig, TheSimulatedGripperIsTheCellsGripper) {
+  // The simulation's embedded gripper is the cell's description (config/cell.yaml `gripper:`).
+  const SimConfig defaults;
+  const GripperConfig from_cell =
+      gripper_from_spec(config::load_gripper_spec(config::default_config_dir() + "/cell.yaml"));
+  EXPECT_DOUBLE_EQ(defaults.world.gripper.jaw_open_gap, from_cell.jaw_open_gap);
+  EXPECT_DOUBLE_EQ(defaults.world.gripper.jaw_closed_gap, from_cell.jaw_closed_gap);
+  EXPECT_DOUBLE_EQ(defaults.world.gripper.jaw_speed, from_cell.jaw_speed);
+  EXPECT_DOUBLE_EQ(defaults.world.gripper.finger_length, from_cell.finger_length);
+  EXPECT_DOUBLE_EQ(defaults.world.gripper.finger_width, from_cell.finger_width);
+  EXPECT_DOUBLE_EQ(defaults.world.gripper.finger_height, from_cell.finger_height);
+  EXPECT_DOUBLE_EQ(defaults.world.gripper.grip_force, from_cell.grip_force);
+  EXPECT_DOUBLE_EQ(defaults.world.gripper.push_force, from_cell.push_force);
+  EXPECT_DOUBLE_EQ(defaults.world.gripper.push_torque, from_cell.push_torque);
+  SimConfig applied;
+  applied.world.gripper.finger_clearance = 0.005;
+  apply_cell_gripper(applied, std::string(RHP_TEST_DATA_DIR) + "/../../arm/data/arm_good.yaml");
+  EXPECT_DOUBLE_EQ(applied.world.gripper.finger_clearance, 0.005) << "simulation-only field kept";
+  EXPECT_DOUBLE_EQ(applied.world.gripper.jaw_open_gap, 0.08);
+}
+
 TEST(SimConfig, BadFixturesAreRefusedWithKeyValueAndRange) {
   const std::string step = load_error(data("bad_step.yaml"));
   EXPECT_NE(step.find("bad_step.yaml:2"), std::string::npos) << step;
@@ -56,8 +77,13 @@ TEST(SimConfig, BadFixturesAreRefusedWithKeyValueAndRange) {
   EXPECT_NE(unknown.find("unknown key"), std::string::npos) << unknown;
 
   const std::string type = load_error(data("bad_type.yaml"));
-  EXPECT_NE(type.find("world.gripper.jaw_open_gap"), std::string::npos) << type;
+  EXPECT_NE(type.find("world.gripper.finger_clearance"), std::string::npos) << type;
   EXPECT_NE(type.find("'wide' is not a number"), std::string::npos) << type;
+
+  const std::string moved = load_error(data("bad_moved_gripper_key.yaml"));
+  EXPECT_NE(moved.find("bad_moved_gripper_key.yaml:4"), std::string::npos) << moved;
+  EXPECT_NE(moved.find("world.gripper.jaw_open_gap"), std::string::npos) << moved;
+  EXPECT_NE(moved.find("config/cell.yaml"), std::string::npos) << moved;
 
   const std::string syntax = load_error(data("bad_syntax.yaml"));
   EXPECT_NE(syntax.find("bad_syntax.yaml:"), std::string::npos) << syntax;

@@ -215,8 +215,10 @@ void expect_valid(const Task& t, const TaskConfig& c, const WorldConfig& w) {
   for (std::size_t i = 0; i < t.objects.size(); ++i) {
     const ObjectSpec& o = t.objects[i];
     EXPECT_GE(edge_clearance(o, w), c.clutter_edge_margin - 1e-9) << id << " object " << i;
-    EXPECT_GE(o.mass_kg, c.mass_min_kg);
-    EXPECT_LE(o.mass_kg, c.mass_max_kg);
+    // Clutter masses come from the general range, the heavy blocker's and surrounders' from the
+    // obstacle range (checked per role in HardTasksKeepEveryGuarantee).
+    EXPECT_GE(o.mass_kg, std::min(c.mass_min_kg, c.obstacle_mass_min_kg));
+    EXPECT_LE(o.mass_kg, std::max(c.mass_max_kg, c.obstacle_mass_max_kg));
     EXPECT_GE(o.friction, c.friction_min);
     EXPECT_LE(o.friction, c.friction_max);
     if (o.shape == ShapeKind::kCylinder) {
@@ -345,6 +347,14 @@ TEST(TaskProfile, HardTasksKeepEveryGuarantee) {
         ++edge;
         EXPECT_GE(re.distance, c.region_edge_distance_min - 1e-9) << id;
         EXPECT_TRUE(clutter_between_target_and_edge(t, w, re.edge)) << id;
+        // The way to the region heads for that edge (within edge_heading_max_angle of its
+        // outward normal), so a straight shove carries on towards it.
+        const double nx = re.edge == 0 ? 1.0 : re.edge == 1 ? -1.0 : 0.0;
+        const double ny = re.edge == 2 ? 1.0 : re.edge == 3 ? -1.0 : 0.0;
+        const double wx = t.region_x - target.x;
+        const double wy = t.region_y - target.y;
+        EXPECT_GE(wx * nx + wy * ny, std::cos(c.edge_heading_max_angle) * std::hypot(wx, wy) - 1e-9)
+            << id;
       }
       // Push-only targets wider than the jaw (capped), the rest graspable.
       const double wmin = min_width(target);
@@ -362,6 +372,9 @@ TEST(TaskProfile, HardTasksKeepEveryGuarantee) {
       const TaskFeatures f = analyse_task(t, c, w);
       EXPECT_EQ(f.clutter, n - 1);
       EXPECT_TRUE(f.has_blocker) << id;
+      // The generator places the blocker first: it is object 1, and heavy.
+      EXPECT_GE(t.objects[1].mass_kg, c.obstacle_mass_min_kg) << id;
+      EXPECT_LE(t.objects[1].mass_kg, c.obstacle_mass_max_kg) << id;
       EXPECT_EQ(f.region_near_edge, re.distance <= c.region_edge_distance_max) << id;
       EXPECT_EQ(f.target_push_only, wmin > jaw) << id;
       EXPECT_EQ(f.target_graspable, wmin <= jaw - c.grasp_margin) << id;

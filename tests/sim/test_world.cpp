@@ -17,6 +17,7 @@ bool bitwise_equal(const WorldSnapshot& a, const WorldSnapshot& b) {
   for (std::size_t i = 0; i < a.objects.size(); ++i) {
     if (std::memcmp(&a.objects[i], &b.objects[i], sizeof(WorldSnapshot::Body)) != 0) return false;
   }
+  if (std::memcmp(a.gripper.data(), b.gripper.data(), sizeof(a.gripper)) != 0) return false;
   return std::memcmp(&a.gripper_x, &b.gripper_x, sizeof(double)) == 0 &&
          std::memcmp(&a.gripper_y, &b.gripper_y, sizeof(double)) == 0 &&
          std::memcmp(&a.gripper_yaw, &b.gripper_yaw, sizeof(double)) == 0 &&
@@ -103,10 +104,14 @@ TEST_F(WorldTest, RestoreThenReplayReproducesTheTrajectoryBitForBit) {
     world.execute(replay[i]);
     ASSERT_TRUE(bitwise_equal(world.snapshot(), first[i])) << "diverged at action " << i;
   }
-  // A restored snapshot taken while grasping is restored with its grasp.
+  // A snapshot is restored with its grasp, the same in another World of the task (compared
+  // restore-to-restore: setting a rotation renormalises it).
+  const WorldSnapshot last = world.snapshot();
   World other(task_, config_.world);
-  other.restore(world.snapshot());
+  other.restore(last);
+  world.restore(last);
   EXPECT_TRUE(bitwise_equal(other.snapshot(), world.snapshot()));
+  EXPECT_EQ(other.snapshot().grasped, last.grasped);
 }
 
 TEST_F(WorldTest, RestoredWorldsWithDifferentHistoriesReplayIdentically) {
@@ -209,7 +214,7 @@ TEST(WorldPhysics, ClosingOnNothingGraspsNothing) {
   const ActionResult closed = world.execute({0.0, 0.0, 0.0, JawCommand::kClose});
   EXPECT_FALSE(closed.grasped);
   EXPECT_TRUE(world.scene_state().gripper.jaw_closed);
-  EXPECT_NEAR(world.scene_state().gripper.jaw_gap, config.world.gripper.jaw_closed_gap, 1e-9);
+  EXPECT_NEAR(world.scene_state().gripper.jaw_gap, config.world.gripper.jaw_closed_gap, 1e-4);
 }
 
 TEST(WorldPhysics, GripperIsClampedToTheWorkspace) {
@@ -219,7 +224,141 @@ TEST(WorldPhysics, GripperIsClampedToTheWorkspace) {
   for (int i = 0; i < 4; ++i) r = world.execute({-0.15, 0.0, 0.0, JawCommand::kKeep});
   EXPECT_TRUE(r.workspace_clamped);
   const double limit = config.world.table_size_x / 2.0 + config.world.gripper.workspace_margin;
-  EXPECT_NEAR(world.scene_state().gripper.x, -limit, 1e-9);
+  EXPECT_NEAR(world.scene_state().gripper.x, -limit, 1e-3);
+}
+
+/// A box of the given footprint and mass at (x, y).
+ObjectSpec box_at(double x, double y, double size_x, double size_y, double mass) {
+  ObjectSpec o;
+  o.shape = ShapeKind::kBox;
+  o.size_x = size_x;
+  o.size_y = size_y;
+  o.height = 0.05;
+  o.mass_kg = mass;
+  o.friction = 0.5;
+  o.x = x;
+  o.y = y;
+  return o;
+}
+
+TEST(WorldPhysics, GraspNeedsBothFingersOnTheObjectAndMovesItOnlyByContact) {
+  const SimConfig config;
+  // Centred between the fingers: grasped, and the close moves it by less than 5 mm.
+  {
+    World world(single_object_task(0.0, 0.0, 0.0), config.world);
+    const ActionResult closed = world.execute({0.0, 0.0, 0.0, JawCommand::kClose});
+    ASSERT_TRUE(closed.grasped);
+    const SceneState s = world.scene_state();
+    EXPECT_LT(std::hypot(s.objects[0].x, s.objects[0].y), 0.005);
+    EXPECT_NEAR(s.gripper.jaw_gap, 0.04, 0.003) << "the fingers stop on the 4 cm box";
+    EXPECT_NEAR(s.objects[0].z, 0.025, 0.002) << "a grasped object stays on the table";
+  }
+  // Only one finger can reach it (it sits beside the jaw, level with one finger): not grasped.
+  {
+    Task t = single_object_task(0.0, 0.0, 0.0);
+    t.gripper_y = -0.055;  // the left finger (+y) of a jaw centred 5.5 cm below passes the box
+    World world(t, config.world);
+    const ActionResult closed = world.execute({0.0, 0.0, 0.0, JawCommand::kClose});
+    EXPECT_FALSE(closed.grasped);
+    EXPECT_EQ(world.scene_state().gripper.grasped, -1);
+  }
+  // Wider than the open jaw: the fingers cannot get around it, so it can only be pushed.
+  {
+    Task t;
+    t.objects.push_back(box_at(0.0, 0.0, 0.10, 0.10, 0.2));
+    t.region_x = -0.2;
+    t.region_y = -0.2;
+    t.gripper_x = -0.2;
+    World world(t, config.world);
+    const ActionResult approach = world.execute({0.15, 0.0, 0.0, JawCommand::kKeep});
+    EXPECT_FALSE(approach.grasped);
+    const ActionResult closed = world.execute({0.0, 0.0, 0.0, JawCommand::kClose});
+    EXPECT_FALSE(closed.grasped);
+  }
+}
+
+TEST(WorldPhysics, AJammedPushStallsInsteadOfTunnelling) {
+  const SimConfig config;
+  Task t;
+  t.objects.push_back(box_at(0.0, 0.0, 0.04, 0.04, 0.1));
+  // A 40 kg block right behind it: far more friction than the tool's force limit can overcome.
+  t.objects.push_back(box_at(0.045, 0.0, 0.04, 0.2, 40.0));
+  t.region_x = -0.2;
+  t.region_y = -0.2;
+  t.gripper_x = -0.08;
+  World world(t, config.world);
+  world.execute({0.0, 0.0, 0.0, JawCommand::kClose});
+  const ActionResult push = world.execute({0.15, 0.0, 0.0, JawCommand::kKeep});
+  EXPECT_TRUE(push.stalled);
+  const SceneState s = world.scene_state();
+  // Tool face, object and block stay in order along x: nothing passed through anything.
+  EXPECT_LT(s.gripper.x + config.world.gripper.finger_length / 2.0, s.objects[0].x - 0.019);
+  EXPECT_LT(s.objects[0].x + 0.02, s.objects[1].x - 0.019);
+  EXPECT_NEAR(s.objects[1].x, 0.045, 0.005) << "the block barely moves";
+}
+
+TEST(WorldPhysics, CarryingDragsTheObjectOnTheTable) {
+  const SimConfig config;
+  // A light object is carried; one whose table friction exceeds the tool's force limit is not.
+  for (const double mass : {0.1, 3.0}) {
+    Task t = single_object_task(0.0, 0.0, 0.0);
+    t.objects[0].mass_kg = mass;
+    World heavy(t, config.world);
+    ASSERT_TRUE(heavy.execute({0.0, 0.0, 0.0, JawCommand::kClose}).grasped);
+    const ActionResult carry = heavy.execute({0.1, 0.0, 0.0, JawCommand::kKeep});
+    const SceneState s = heavy.scene_state();
+    EXPECT_NEAR(s.objects[0].z, 0.025, 0.002);
+    if (mass < 1.0) {
+      EXPECT_FALSE(carry.stalled);
+      EXPECT_NEAR(s.objects[0].x, 0.1, 0.01);
+    } else {
+      // mu * m * g = 0.5 * 3 * 9.81 = 14.7 N > push_force (8 N).
+      EXPECT_TRUE(carry.stalled);
+      EXPECT_LT(s.objects[0].x, 0.02);
+    }
+  }
+}
+
+TEST(WorldPhysics, ADropIsVisibleRightAfterThePushThatCausedIt) {
+  const SimConfig config;
+  World world(single_object_task(0.25, 0.0, 0.06), config.world);
+  world.execute({0.0, 0.0, 0.0, JawCommand::kClose});
+  const ActionResult push = world.execute({0.15, 0.0, 0.0, JawCommand::kKeep});
+  // No extra stepping: the action's own steps show the drop, and the settling stopped at once.
+  EXPECT_TRUE(world.any_dropped());
+  EXPECT_EQ(judge(world, 2, config.reward), Outcome::kDropped);
+  const int motion_steps = static_cast<int>(
+      std::ceil(0.15 / config.world.max_linear_speed / config.world.step_s - 1e-9));
+  const int max_settle =
+      static_cast<int>(std::ceil(config.world.settle_max_s / config.world.step_s));
+  EXPECT_LT(push.steps, motion_steps + max_settle);
+}
+
+TEST(WorldPhysics, SnapshotOfAnObservedSceneReproducesIt) {
+  const SimConfig config;
+  const Task task = TaskGenerator(config.task, config.world).generate(5, 2);
+  World world(task, config.world);
+  world.execute({0.05, 0.02, 0.3, JawCommand::kKeep});
+  world.execute({0.0, 0.0, 0.0, JawCommand::kClose});
+  const SceneState observed = world.scene_state();
+  World model(task, config.world);
+  model.restore(model.snapshot_of_scene(observed));
+  const SceneState rebuilt = model.scene_state();
+  ASSERT_EQ(rebuilt.objects.size(), observed.objects.size());
+  for (std::size_t i = 0; i < observed.objects.size(); ++i) {
+    EXPECT_NEAR(rebuilt.objects[i].x, observed.objects[i].x, 1e-9);
+    EXPECT_NEAR(rebuilt.objects[i].y, observed.objects[i].y, 1e-9);
+    EXPECT_NEAR(std::remainder(rebuilt.objects[i].yaw - observed.objects[i].yaw, 2 * M_PI), 0.0,
+                1e-9);
+  }
+  EXPECT_NEAR(rebuilt.gripper.x, observed.gripper.x, 1e-9);
+  EXPECT_NEAR(rebuilt.gripper.yaw, observed.gripper.yaw, 1e-9);
+  EXPECT_NEAR(rebuilt.gripper.jaw_gap, observed.gripper.jaw_gap, 1e-4);
+  EXPECT_EQ(rebuilt.gripper.jaw_closed, observed.gripper.jaw_closed);
+  EXPECT_EQ(rebuilt.gripper.grasped, observed.gripper.grasped);
+  SceneState wrong = observed;
+  wrong.objects.pop_back();
+  EXPECT_THROW((void)model.snapshot_of_scene(wrong), std::invalid_argument);
 }
 
 TEST(Episode, SuccessWhenTheTargetReachesTheRegion) {

@@ -69,9 +69,8 @@ EpisodeRecord run_episode(const sim::Task& task, const sim::SimConfig& sim,
   record.task = task;
   record.objects = static_cast<int>(task.objects.size());
   while (!episode.done()) {
-    const sim::Decision decision =
-        agent.decide(episode.observe(), episode.action_space(), episode_seed,
-                     episode.actions_taken());
+    const sim::Decision decision = agent.decide(episode.observe(), episode.action_space(),
+                                                episode_seed, episode.actions_taken());
     record.decision_ms.push_back(decision.decision_ms);
     const sim::StepResult step = episode.step(decision.action);
     if (video) {

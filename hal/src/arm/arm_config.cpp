@@ -52,7 +52,7 @@ JointLimits read_joint(const config::Reader& j, const JointUnits& units, Encoder
 
 }  // namespace
 
-ArmConfig read_arm_config(const config::Reader& arm) {
+ArmConfig read_arm_config(const config::Reader& arm, const config::GripperSpec& gripper) {
   arm.reject_unknown_keys({"kinematics", "workspace", "joints", "motion", "control", "rt"});
   ArmConfig cfg;
 
@@ -112,8 +112,7 @@ ArmConfig read_arm_config(const config::Reader& arm) {
 
   const config::Reader m = arm.section("motion");
   m.reject_unknown_keys({"max_speed_mps", "max_accel_mps2", "max_yaw_rate_radps",
-                         "max_yaw_accel_radps2", "max_time_scale", "jaw_open_m", "jaw_closed_m",
-                         "work_height_m"});
+                         "max_yaw_accel_radps2", "max_time_scale", "work_height_m"});
   cfg.motion.cartesian.max_speed = m.required_number("max_speed_mps", 1e-4, 5.0);
   cfg.motion.cartesian.max_accel = m.required_number("max_accel_mps2", 1e-4, 50.0);
   cfg.motion.cartesian.max_yaw_rate = m.required_number("max_yaw_rate_radps", 1e-4, 50.0);
@@ -121,12 +120,21 @@ ArmConfig read_arm_config(const config::Reader& arm) {
   cfg.motion.max_time_scale = m.number("max_time_scale", 4.0, 1.0, 100.0);
   const JointLimits& grip = limits[index(Joint::kGripper)];
   const JointLimits& lift = limits[index(Joint::kLift)];
-  cfg.motion.jaw_open = m.required_number("jaw_open_m", grip.min, grip.max);
-  cfg.motion.jaw_closed = m.required_number("jaw_closed_m", grip.min, grip.max);
-  if (!(cfg.motion.jaw_open > cfg.motion.jaw_closed)) {
-    throw m.error("jaw_open_m", "must be greater than jaw_closed_m (" + num(cfg.motion.jaw_closed) +
-                                    "), got " + num(cfg.motion.jaw_open));
+  // The jaw's open and closed gaps come from the cell's gripper description; they must lie in the
+  // gripper joint's range, and the joint must be at least as fast as the jaw.
+  const config::Reader gripper_joint = joints.section("gripper");
+  for (const double gap : {gripper.jaw_open_m, gripper.jaw_closed_m}) {
+    if (gap < grip.min || gap > grip.max)
+      throw gripper_joint.error("max", "the gripper's jaw gap " + num(gap) +
+                                           " m lies outside the joint range [" + num(grip.min) +
+                                           ", " + num(grip.max) + "]");
   }
+  if (grip.max_vel < gripper.jaw_speed_mps)
+    throw gripper_joint.error("max_vel", "value " + num(grip.max_vel) +
+                                             " is slower than the gripper's jaw_speed_mps (" +
+                                             num(gripper.jaw_speed_mps) + ")");
+  cfg.motion.jaw_open = gripper.jaw_open_m;
+  cfg.motion.jaw_closed = gripper.jaw_closed_m;
   cfg.motion.work_height = m.required_number("work_height_m", lift.min, lift.max);
 
   const config::Reader c = arm.optional_section("control");
@@ -145,7 +153,8 @@ ArmConfig read_arm_config(const config::Reader& arm) {
 }
 
 ArmConfig load_arm_config(const std::string& path) {
-  return read_arm_config(config::Reader::load_file(path).section("arm"));
+  const config::Reader root = config::Reader::load_file(path);
+  return read_arm_config(root.section("arm"), config::read_gripper_spec(root.section("gripper")));
 }
 
 }  // namespace rhp::hal::arm

@@ -25,8 +25,6 @@ arm:
     max_yaw_rate_radps: 1.0
     max_yaw_accel_radps2: 4.0
     max_time_scale: 4.0        # largest slow-down to meet joint vel/acc limits before refusing
-    jaw_open_m: 0.08
-    jaw_closed_m: 0.0
     work_height_m: 0.05        # lift position for planar table work
   control:
     rate_hz: 250               # 1..1000; refused if the CAN cycle traffic exceeds bus_load_limit
@@ -37,3 +35,14 @@ arm:
     fifo_priority: 80
     cpu: 1
     prefault_stack_kib: 256
+
+gripper:
+  jaw_open_m: 0.08
+  jaw_closed_m: 0.0
+  jaw_speed_mps: 0.1
+  finger_length_m: 0.02
+  finger_width_m: 0.012
+  finger_height_m: 0.06
+  grip_force_n: 10.0
+  push_force_n: 8.0
+  push_torque_nm: 1.0

@@ -1,3 +1,3 @@
 world:
   gripper:
-    jaw_open_gap: wide
+    finger_clearance: wide

@@ -1,7 +1,10 @@
 #pragma once
-// An Agent chooses the next action of an episode from the current world. Two kinds exist: the
-// heuristic's policy alone (PolicyAgent, `--planner none`) and receding horizon planning (the
-// planner, `--planner rhp`). Agents are used by one thread at a time.
+// An Agent chooses the next action of an episode from an Observation of it: the observed scene
+// (with noise under perturbed execution), the model (object shapes with their prior masses and
+// frictions) and the action count. Never the executed world itself: on the robot there is none to
+// look at. Two kinds exist: the heuristic's policy alone (PolicyAgent, `--planner none`) and
+// receding horizon planning (the planner, `--planner rhp`). Agents are used by one thread at a
+// time.
 
 #include <memory>
 #include <string>
@@ -10,6 +13,15 @@
 #include "rhp/sim/world.h"
 
 namespace rhp::sim {
+
+struct Observation {
+  SceneState scene;             ///< what the agent sees
+  const Task* model = nullptr;  ///< shapes and priors the planner builds its model from
+  int actions_taken = 0;
+  /// Exact execution only: the executed world's full state, which the planner may start from
+  /// (its model is then the executed world). Null under perturbed execution.
+  const WorldSnapshot* exact_state = nullptr;
+};
 
 struct Decision {
   Action action;
@@ -22,10 +34,10 @@ class Agent {
  public:
   virtual ~Agent() = default;
   [[nodiscard]] virtual std::string name() const = 0;
-  /// Chooses the next action in `world`'s current state. `decision_index` counts the episode's
+  /// Chooses the next action from `observation`. `decision_index` counts the episode's
   /// decisions (0-based) and with `seed` makes the choice reproducible.
-  virtual Decision decide(const World& world, const ActionSpace& space, std::uint64_t seed,
-                          int decision_index) = 0;
+  virtual Decision decide(const Observation& observation, const ActionSpace& space,
+                          std::uint64_t seed, int decision_index) = 0;
 };
 
 /// Samples the heuristic's stochastic policy once per decision.
@@ -33,12 +45,11 @@ class PolicyAgent final : public Agent {
  public:
   explicit PolicyAgent(std::unique_ptr<Heuristic> heuristic);
   [[nodiscard]] std::string name() const override { return heuristic_->name() + "+policy"; }
-  Decision decide(const World& world, const ActionSpace& space, std::uint64_t seed,
+  Decision decide(const Observation& observation, const ActionSpace& space, std::uint64_t seed,
                   int decision_index) override;
 
  private:
   std::unique_ptr<Heuristic> heuristic_;
-  SceneState state_;
   std::vector<HeuristicOutput> outputs_;
 };
 

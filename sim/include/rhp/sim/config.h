@@ -5,21 +5,33 @@
 
 #include <string>
 
+#include "rhp/config/gripper.h"
 #include "rhp/config/reader.h"
 
 namespace rhp::sim {
 
+/// The simulated gripper. The jaw and finger geometry, speed and force limits are the cell's
+/// gripper description (rhp::config::GripperSpec, `gripper:` in config/cell.yaml; see
+/// gripper_from_spec): the same in the planner's model, in the executed world and on the arm. The
+/// remaining fields are the simulation's own.
 struct GripperConfig {
   double finger_length = 0.02;  ///< finger extent along the approach (local x) axis
   double finger_width = 0.012;  ///< finger thickness along the closing (local y) axis
   double finger_height = 0.06;
+  double jaw_open_gap = 0.08;       ///< inner gap with the jaw open
+  double jaw_closed_gap = 0.0;      ///< inner gap when closed on nothing
+  double jaw_speed = 0.1;           ///< gap change rate while opening or closing (m/s)
+  double grip_force = 10.0;         ///< each finger's squeezing force (N)
+  double push_force = 8.0;          ///< planar force limit of the tool (N): a jammed push stalls
+  double push_torque = 1.0;         ///< yaw torque limit of the tool (N m)
   double finger_clearance = 0.003;  ///< gap between finger bottoms and the table top
-  double jaw_open_gap = 0.11;       ///< inner gap with the jaw open
-  double jaw_closed_gap = 0.004;    ///< inner gap when closed on nothing
-  double jaw_speed = 0.25;          ///< finger closing speed (m/s, gap change rate)
-  double grasp_lift = 0.004;        ///< a grasped object is lifted this much off the table
   double workspace_margin = 0.08;   ///< gripper may move this far beyond the table edges
+  double palm_mass_kg = 0.5;        ///< the moving tool's mass (its dynamics under the force limit)
+  double finger_mass_kg = 0.05;
 };
+
+/// The simulation's gripper with the cell's description applied (simulation-only fields kept).
+GripperConfig gripper_from_spec(const config::GripperSpec& spec, GripperConfig base = {});
 
 struct WorldConfig {
   double table_size_x = 0.6;
@@ -87,8 +99,8 @@ struct TaskConfig {
   /// centre, the region centre and the initial gripper at least this far.
   double edge_margin = 0.07;
   double min_clearance = 0.01;  ///< minimum gap between any two objects (m, FCL distance)
-  double region_radius = 0.06;  ///< target region disc radius (m)
-  double min_target_region_distance = 0.2;  ///< target centre to region centre, at least (m)
+  double region_radius = 0.05;  ///< target region disc radius (m); sparse 0.06
+  double min_target_region_distance = 0.25;  ///< target centre to region centre, at least (m)
   double gripper_clearance = 0.03;  ///< initial gripper (open jaw) this far from objects (m)
 
   /// (hard) Clutter footprints at least this far from the table edges (m, measured to the
@@ -101,11 +113,19 @@ struct TaskConfig {
   /// (hard) ... and lies at most this fraction of (target + blocker inscribed half-widths) off the
   /// segment's line, so a straight push of the target hits it whatever the orientations.
   double blocker_lateral_fraction = 0.8;
-  int min_surrounders = 1;  ///< (hard) surrounders per task, at least (as far as the count allows)
+  /// (hard) The blocker's and the surrounders' mass: heavy enough that shoving them takes much of
+  /// the tool's force (the cell's push_force), so going around them is often the better way (kg).
+  double obstacle_mass_min_kg = 0.5;
+  /// (hard) In edge tasks the way from the target to the region heads for the edge: within this
+  /// angle of the edge's outward normal (rad), and the edge object lies near the way's
+  /// continuation beyond the region.
+  double edge_heading_max_angle = 0.7853981634;
+  double obstacle_mass_max_kg = 1.2;
+  int min_surrounders = 2;  ///< (hard) surrounders per task, at least (as far as the count allows)
   int max_surrounders = 2;  ///< (hard) ... and at most
   /// (hard) FCL gap between a surrounder and the target (m).
   double surrounder_gap_min = 0.01;
-  double surrounder_gap_max = 0.04;
+  double surrounder_gap_max = 0.025;
   /// (hard) Once the surrounders are placed (one or more), the open jaw moving straight in to be
   /// centred on a graspable target must sweep a finger through some clutter object from at least
   /// this fraction of approach directions (analyse_task's jaw_blocked_fraction).
@@ -145,17 +165,39 @@ struct ActionSpaceConfig {
   double continuous_max_rotation = 0.7853981634;  ///< 45 degrees
 };
 
+/// How an episode's executed world relates to the planner's model (the `execution:` section).
+/// kPerturbed (the default) is the robot's situation: the executed world's per-object masses and
+/// frictions differ from the nominal ones the planner assumes, and the agent sees poses with noise.
+/// kExact executes the planner's own model and shows the agent the exact state.
+enum class ExecutionMode { kExact, kPerturbed };
+const char* to_string(ExecutionMode mode);
+/// "exact" or "perturbed"; throws std::invalid_argument otherwise.
+ExecutionMode parse_execution_mode(const std::string& text);
+
+struct ExecutionConfig {
+  ExecutionMode mode = ExecutionMode::kPerturbed;
+  /// Executed mass and friction of each object: nominal x U(1 - spread, 1 + spread).
+  double mass_spread = 0.3;
+  double friction_spread = 0.3;
+  /// Observation noise: Gaussian, per planar axis (m) and on yaw (rad), standard deviations.
+  double position_noise_m = 0.003;
+  double yaw_noise_rad = 0.05;
+};
+
 struct SimConfig {
   WorldConfig world;
   TaskConfig task;
   RewardConfig reward;
   ActionSpaceConfig actions;
+  ExecutionConfig execution;
 };
 
-/// Reads sections `world`, `task`, `reward`, `actions` (all optional; absent keys keep the
-/// defaults) and validates each value and cross-field constraint. Throws config::ConfigError.
+/// Reads sections `world`, `task`, `reward`, `actions`, `execution` (all optional; absent keys keep
+/// the defaults) and validates each value and cross-field constraint. Throws config::ConfigError.
 SimConfig load_sim_config(const config::Reader& root);
 SimConfig load_sim_config_file(const std::string& path);
+/// Replaces the gripper description of `config` by the `gripper:` section of a cell file.
+void apply_cell_gripper(SimConfig& config, const std::string& cell_path);
 /// Re-checks cross-field constraints of a config built in code; throws std::invalid_argument.
 void validate(const SimConfig& config);
 

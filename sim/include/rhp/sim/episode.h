@@ -7,6 +7,7 @@
 #include <string>
 
 #include "rhp/sim/action.h"
+#include "rhp/sim/agent.h"
 #include "rhp/sim/config.h"
 #include "rhp/sim/world.h"
 
@@ -30,10 +31,17 @@ struct StepResult {
   ActionResult physics;
 };
 
-/// One episode: a World, an action space, the rules and the counters.
+/// One episode: the executed World, an action space, the rules and the counters. Under perturbed
+/// execution (config.execution) the World runs a perturbed copy of `task` (drawn from
+/// `execution_seed`) and observations carry pose noise; `task` itself stays the agent's model.
 class Episode {
  public:
-  Episode(const Task& task, const SimConfig& config, ActionSpaceKind space);
+  Episode(const Task& task, const SimConfig& config, ActionSpaceKind space,
+          std::uint64_t execution_seed = 0);
+
+  /// A fresh observation of the current state (draws new observation noise). The reference stays
+  /// valid until the next call.
+  const Observation& observe();
 
   /// Clips `action` to the action space (counted), executes it, judges the outcome. Throws
   /// std::logic_error if the episode is already over.
@@ -48,10 +56,17 @@ class Episode {
   [[nodiscard]] const World& world() const { return world_; }
   [[nodiscard]] const ActionSpace& action_space() const { return *space_; }
   [[nodiscard]] const SimConfig& config() const { return config_; }
+  /// The task as the agent knows it (nominal masses and frictions) and as executed.
+  [[nodiscard]] const Task& nominal_task() const { return nominal_task_; }
+  [[nodiscard]] const Task& executed_task() const { return world_.task(); }
 
  private:
   SimConfig config_;
+  Task nominal_task_;
+  Rng execution_rng_;
   World world_;
+  Observation observation_;
+  WorldSnapshot exact_state_;
   std::unique_ptr<ActionSpace> space_;
   Outcome outcome_ = Outcome::kRunning;
   int actions_ = 0;

@@ -47,6 +47,7 @@
 #include "rhp/sim/config.h"
 #include "rhp/sim/episode.h"
 #include "rhp/sim/heuristic.h"
+#include "rhp/sim/real_to_sim.h"
 #include "rhp/sim/termination.h"
 #include "rhp/sim/world.h"
 
@@ -110,8 +111,9 @@ struct SearchResult {
   [[nodiscard]] const RolloutRecord* best() const;
 };
 
-/// The root of a search: the task (the planner's Worlds are rebuilt when it changes), the state
-/// to plan from, how many actions the episode has taken (for the timeout rule), and the seed.
+/// The root of a search: the model task (the planner's Worlds are rebuilt only when the model —
+/// objects and region, see same_model — changes), the state to plan from, how many actions the
+/// episode has taken (for the timeout rule), and the seed.
 struct SearchRoot {
   const Task* task = nullptr;
   const WorldSnapshot* snapshot = nullptr;
@@ -192,7 +194,9 @@ class RhpAgent final : public Agent {
   RhpAgent(std::unique_ptr<Heuristic> heuristic, const SimConfig& sim,
            const PlannerOptions& options, double budget_ms);
   [[nodiscard]] std::string name() const override;
-  Decision decide(const World& world, const ActionSpace& space, std::uint64_t seed,
+  /// Plans from the observation's exact state if it has one (exact execution), else from the
+  /// model in the observed scene (RootBuilder).
+  Decision decide(const Observation& observation, const ActionSpace& space, std::uint64_t seed,
                   int decision_index) override;
   [[nodiscard]] const SearchResult& last_result() const { return *last_; }
   [[nodiscard]] Planner& planner() { return planner_; }
@@ -205,7 +209,7 @@ class RhpAgent final : public Agent {
   Planner planner_;
   double budget_ms_;
   const SearchResult* last_ = nullptr;
-  WorldSnapshot snapshot_;
+  RootBuilder root_builder_;
 };
 
 }  // namespace rhp::sim

@@ -98,6 +98,8 @@ struct SceneState {
   /// Gripper finger geometry, for rendering and heuristics (m).
   double finger_length = 0.02;
   double finger_width = 0.01;
+  /// Inner gap of the open jaw: objects narrower than this can be grasped (m).
+  double jaw_open_gap = 0.08;
 
   [[nodiscard]] const SceneObject& target() const { return objects[Task::kTargetIndex]; }
 };

@@ -7,16 +7,26 @@
 //    several may be stepped concurrently from different threads (each World used by one thread
 //    at a time). Stepping uses dWorldStep, which touches no process-global state, so results are
 //    bit-identical whatever runs beside it.
-//  - The gripper is one kinematic body (two finger boxes) moved in the plane at a fixed height;
-//    pushing is contact with the fingers, grasping welds the object between the closed fingers
-//    to the gripper (lifted `grasp_lift` off the table).
-//  - `execute` runs one action: a straight-line motion at bounded speed, then the jaw command,
-//    then settling until objects are still (or settle_max_s). It never throws for a bad action:
-//    the gripper target is clamped to the workspace.
+//  - The gripper is dynamic, as on the arm: a palm body (no gravity) driven in the plane at a fixed
+//    height by velocity motors whose force and torque are bounded by the cell's gripper description
+//    (push_force, push_torque), and two finger bodies on slider joints driven at jaw_speed with
+//    grip_force. A push against more than the tool can move stalls; it never tunnels.
+//  - Grasping is physical: the fingers collide while closing, and an object is grasped only if
+//    both fingers touch it when the close ends (stalled on it). No object is moved to fit the jaw.
+//    A grasped object is held rigidly by the palm and stays on the table, so table friction acts
+//    on it while it is carried (the tool's force limit must overcome it).
+//  - `execute` runs one action: a straight-line motion of the tool reference at bounded speed,
+//    then the jaw command, then settling until objects are still (or settle_max_s, or an object
+//    has dropped). It never throws for a bad action: the target is clamped to the workspace.
+//    If the tool ends the motion more than a tracking tolerance short of its target (a jammed
+//    push), it stops where it is.
 //  - `snapshot`/`restore` capture the full dynamic state. Restoring a snapshot and replaying the
 //    same actions reproduces the trajectory bit for bit (restore-to-restore: restoring normalises
 //    rotations, so compare two restored runs, not a restored run against the original).
+//  - `snapshot_of_scene` builds the state of an observed scene (poses only, objects at rest, no
+//    velocities): the real-to-sim path of the planner's root (see real_to_sim.h).
 
+#include <array>
 #include <cstdint>
 #include <memory>
 #include <vector>
@@ -27,13 +37,13 @@
 
 namespace rhp::sim {
 
-/// The World's own state beside ODE's bodies: the kinematic gripper, the grasp and the clock.
-/// The World keeps exactly this (it derives from it), so a snapshot copies it whole.
+/// The World's own state beside ODE's bodies: the tool's reference pose, the jaw command, the grasp
+/// and the clock. The World keeps exactly this (it derives from it), so a snapshot copies it whole.
 struct WorldScalarState {
-  double gripper_x = 0.0;
+  double gripper_x = 0.0;  ///< tool reference pose the motors hold (table frame)
   double gripper_y = 0.0;
   double gripper_yaw = 0.0;
-  double jaw_gap = 0.0;
+  double jaw_gap = 0.0;  ///< commanded inner gap (open or closed); the actual one is in the bodies
   bool jaw_closed = false;
   int grasped = -1;  ///< index of the grasped object, or -1
   double sim_time_s = 0.0;
@@ -49,6 +59,7 @@ struct WorldSnapshot : WorldScalarState {
     std::array<double, 3> angular_velocity{};
   };
   std::vector<Body> objects;
+  std::array<Body, 3> gripper{};  ///< palm, left finger (+y), right finger (-y)
 };
 
 /// What one executed action did.
@@ -57,6 +68,7 @@ struct ActionResult {
   bool grasped = false;            ///< a close command grasped an object
   int steps = 0;                   ///< ODE steps taken (motion + jaw + settling)
   bool settled = false;            ///< objects came to rest before settle_max_s
+  bool stalled = false;            ///< the tool ended the motion short of its target (force limit)
 };
 
 class World {
@@ -72,6 +84,10 @@ class World {
   void step(int steps);
 
   [[nodiscard]] WorldSnapshot snapshot() const;
+  /// The state of an observed scene in this World: objects upright at rest at the observed planar
+  /// poses, the tool at the observed pose and jaw gap, the observed grasp, no velocities. The
+  /// scene must list this World's objects in its task's order (throws std::invalid_argument).
+  [[nodiscard]] WorldSnapshot snapshot_of_scene(const SceneState& scene) const;
   /// Restores a snapshot taken from a World of the same task. Throws std::invalid_argument if the
   /// snapshot's object count differs.
   void restore(const WorldSnapshot& snapshot);
