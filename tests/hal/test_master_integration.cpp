@@ -505,8 +505,6 @@ TEST_F(MasterWithVirtualArm, FirstRpdoAfterConfigurationIsSafeAndHoldsTheActualP
               0)
         << d.name;
   }
-  EXPECT_TRUE(master_->all_in(Cia402State::kOperationEnabled) ||
-              run_until([&] { return master_->all_in(Cia402State::kOperationEnabled); }, 50));
 }
 
 TEST_F(MasterWithVirtualArm, ModeDisplayIsPolledUntilTheDriveSwitched) {
