@@ -61,6 +61,7 @@ void setup_eval(CLI::App& sub) {
       j["first_task"] = options.first_task_index;
       j["task_profile"] = sim::to_string(options.sim.task.profile);
       j["objects"] = args->task_set.objects;  // 0: as the task profile draws it
+      j["execution"] = sim::to_string(options.sim.execution.mode);
       out << j.dump(2) << "\n";
       if (!out) throw std::runtime_error("cannot write JSON file '" + args->json + "'");
     }

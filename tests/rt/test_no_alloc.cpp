@@ -234,6 +234,7 @@ TEST(NoAlloc, ArmControllerOverTheCanopenMasterDoesNotAllocate) {
   can.interface = "loop:rt-noalloc-" + std::to_string(getpid());
   // Generous supervision: this test checks allocation, not timing (it also runs under TSan).
   can.heartbeat_timeout_ms = 2000;
+  can.master_heartbeat_timeout_ms = 2000;  // the drives watch the master as loosely
   can.pdo_timeout_cycles = 250;
 
   std::atomic<bool> stop_arm{false};

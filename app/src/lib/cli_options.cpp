@@ -53,6 +53,13 @@ void add_task_set_options(CLI::App& sub, TaskSetArgs& args) {
                  "exactly N objects per task (target + N-1 clutter), N in 1..5; applied after "
                  "--config and --task-profile")
       ->check(int_in_range(kMinObjects, kMaxObjects, "target plus 0-4 clutter objects"));
+  sub.add_option("--execution", args.execution,
+                 "perturbed (the default: executed masses and frictions differ from the "
+                 "planner's model, observed poses are noisy) or exact (the model is the world)")
+      ->check(CLI::IsMember({"exact", "perturbed"}));
+  sub.add_option("--cell", args.cell,
+                 "cell file whose gripper: section the simulation uses (default: the embedded "
+                 "one, equal to config/cell.yaml)");
 }
 
 void add_repeats_option(CLI::App& sub, int& repeats) {
@@ -87,6 +94,9 @@ EvalOptions eval_options_for(const TaskSetArgs& args) {
     options.sim.task.min_clutter = args.objects - 1;
     options.sim.task.max_clutter = args.objects - 1;
   }
+  if (!args.execution.empty())
+    options.sim.execution.mode = sim::parse_execution_mode(args.execution);
+  if (!args.cell.empty()) sim::apply_cell_gripper(options.sim, args.cell);
   options.tasks = args.tasks;
   options.seed = args.seed;
   options.threads = args.threads;

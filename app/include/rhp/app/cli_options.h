@@ -20,6 +20,8 @@ struct TaskSetArgs {
   std::string config;
   std::string task_profile;  ///< empty: the profile of --config, or the embedded default
   int objects = 0;           ///< 0: as the task profile draws it; 1..5: exactly this many
+  std::string execution;     ///< empty: as --config says (default perturbed); exact|perturbed
+  std::string cell;          ///< empty: the embedded gripper (config/cell.yaml's); a cell file
 };
 
 /// Allowed values of --objects: the target plus 0..4 clutter objects.
@@ -28,7 +30,8 @@ constexpr int kMaxObjects = 5;
 /// Allowed values of --repeats.
 constexpr int kMaxRepeats = 100;
 
-/// --action-space, --tasks, --seed, --threads, --config, --task-profile, --objects.
+/// --action-space, --tasks, --seed, --threads, --config, --task-profile, --objects, --execution,
+/// --cell (the cell file whose `gripper:` section the simulation uses).
 ///
 /// Precedence of the task distribution, lowest first: the embedded defaults; the --config file
 /// (its `task` section); --task-profile, which replaces the whole `task` section by that profile's
