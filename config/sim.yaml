@@ -6,7 +6,7 @@ world:
   table_thickness: 0.05
   table_friction: 0.5
   gravity: 9.81
-  step_s: 0.01               # ODE dWorldStep
+  step_s: 0.02               # ODE dWorldStep (s): 3 mm of tool travel at full speed
   max_linear_speed: 0.15     # gripper speed along an action (m/s)
   max_angular_speed: 1.5     # gripper yaw rate (rad/s)
   settle_min_s: 0.04

@@ -100,6 +100,7 @@ struct World::Impl : WorldScalarState {
   std::vector<dGeomID> geoms;
   std::vector<double> rest_height;  ///< centre height of each object resting upright
   std::vector<double> friction;
+  std::vector<char> is_cylinder;
   dBodyID palm = nullptr;
   std::array<dBodyID, 2> finger_body{};  ///< left (+y), right (-y)
   std::array<dGeomID, 2> finger_geom{};
@@ -150,7 +151,12 @@ struct World::Impl : WorldScalarState {
     const double mu_b = surface_friction(tag_b);
     constexpr int kMaxContacts = 8;
     dContactGeom contact_geoms[kMaxContacts];
-    const int max_contacts = std::clamp(config->max_contacts, 1, kMaxContacts);
+    int max_contacts = std::clamp(config->max_contacts, 1, kMaxContacts);
+    // A cylinder standing on the table rocks on its rim with 4 contact points and never comes to
+    // rest (ODE's cylinder-box collider); its full rim support takes 8.
+    const std::intptr_t other = tag_a == kTableTag ? tag_b : tag_b == kTableTag ? tag_a : -1;
+    if (other >= kObjectTagBase && is_cylinder[static_cast<std::size_t>(other - kObjectTagBase)])
+      max_contacts = kMaxContacts;
     const int n = dCollide(a, b, max_contacts, contact_geoms, sizeof(dContactGeom));
     if (n == 0) return;
     if (finger_a || finger_b) {
@@ -454,6 +460,7 @@ World::World(const Task& task, const WorldConfig& config)
     w.geoms.push_back(geom);
     w.rest_height.push_back(spec.height / 2.0);
     w.friction.push_back(spec.friction);
+    w.is_cylinder.push_back(spec.shape == ShapeKind::kCylinder ? 1 : 0);
   }
   for (auto& t : w.touching) t.assign(task_.objects.size(), 0);
 

@@ -39,7 +39,7 @@ struct WorldConfig {
   double table_thickness = 0.05;
   double table_friction = 0.5;
   double gravity = 9.81;
-  double step_s = 0.01;               ///< ODE step (dWorldStep)
+  double step_s = 0.02;               ///< ODE step (dWorldStep): 3 mm of tool travel at full speed
   double max_linear_speed = 0.15;     ///< gripper speed along a straight-line action (m/s)
   double max_angular_speed = 1.5;     ///< gripper yaw rate (rad/s)
   double settle_min_s = 0.04;         ///< always simulate at least this long after the motion
