@@ -119,6 +119,19 @@ ContinuousVector scripted_nominal_action(const SceneState& s, const sim::ActionS
     return move_world(x - g.x, y - g.y, yaw - g.yaw, 0.0);
   };
 
+  // Heading tolerance: a discrete space turns in fixed steps, so it cannot line up closer than
+  // half a step.
+  // Likewise its translations: lateral line-up within a bit more than half a step.
+  double yaw_tolerance = 0.0;
+  double lateral_step_tolerance = 0.0;
+  if (space.kind() == sim::ActionSpaceKind::kDiscrete) {
+    for (int i = 0; i < space.primitive_count(); ++i) {
+      const sim::Action p = space.primitive(i);
+      yaw_tolerance = std::max(yaw_tolerance, 0.55 * std::abs(p.dyaw));
+      lateral_step_tolerance = std::max(lateral_step_tolerance, 0.55 * std::hypot(p.dx, p.dy));
+    }
+  }
+
   // Carrying the target: bring it to the region centre.
   if (g.grasped == sim::Task::kTargetIndex)
     return move_world(s.region_x - target.x, s.region_y - target.y, 0.0, 0.0);
@@ -141,8 +154,9 @@ ContinuousVector scripted_nominal_action(const SceneState& s, const sim::ActionS
     double lx = 0.0;
     double ly = 0.0;
     to_gripper_frame(s, bx - g.x, by - g.y, lx, ly);
-    const bool lined_up =
-        std::abs(ly) < 0.015 && lx < 0.03 && lx > -0.08 && std::abs(wrap(push_yaw - g.yaw)) < 0.15;
+    const bool lined_up = std::abs(ly) < std::max(0.02, lateral_step_tolerance) && lx < 0.03 &&
+                          lx > -0.08 &&
+                          std::abs(wrap(push_yaw - g.yaw)) < std::max(0.15, yaw_tolerance);
     if (!lined_up) return go_to(bx, by, push_yaw);
     // Push so that the target's centre reaches the region centre (the fingers touch its back).
     const double contact_gap = std::max(0.0, lx) + config.approach_gap;
@@ -206,8 +220,17 @@ ContinuousVector scripted_nominal_action(const SceneState& s, const sim::ActionS
   double lx = 0.0;
   double ly = 0.0;
   to_gripper_frame(s, px - g.x, py - g.y, lx, ly);
-  const bool lined_up =
-      std::abs(ly) < 0.012 && lx < 0.03 && lx > -0.1 && std::abs(wrap(best_yaw - g.yaw)) < 0.2;
+  // Lined up when the target will end between the fingers with room to spare: the closing
+  // fingers centre it (the grasp is physical), so the lateral tolerance is the jaw's slack.
+  const double closing_width = target.shape == sim::ShapeKind::kCylinder ? target.size_x
+                               : std::abs(std::remainder(best_yaw - target.yaw, M_PI)) < 0.1
+                                   ? target.size_y
+                                   : target.size_x;
+  const double lateral_tolerance =
+      std::max({0.008, (s.jaw_open_gap - closing_width) / 2.0 - config.grasp_slack_margin,
+                lateral_step_tolerance});
+  const bool lined_up = std::abs(ly) < lateral_tolerance && lx < 0.03 && lx > -0.1 &&
+                        std::abs(wrap(best_yaw - g.yaw)) < std::max(0.2, yaw_tolerance);
   if (!lined_up) return go_to(px, py, best_yaw);
   // Advance onto the target so that it ends between the fingers.
   return move_world(target.x - g.x, target.y - g.y, best_yaw - g.yaw, 0.0);

@@ -31,11 +31,12 @@ struct ScriptedConfig {
   /// probability 2 (1 - Phi(kJawDeadband / jaw_noise)), 0.6% at 0.12.
   double jaw_noise = 0.12;
   double discrete_temperature = 0.35;  ///< softmax temperature over primitive distances
-  double approach_gap = 0.03;      ///< push: distance behind the target's edge to line up at (m)
-  double pregrasp_gap = 0.05;      ///< grasp: distance before the target's edge to line up at
-  double grasp_margin = 0.01;      ///< graspable: narrowest width <= open jaw - this (m)
-  double expected_progress = 0.1;  ///< metres per action, for the value estimate
-  double edge_danger = 0.04;       ///< objects closer than this to an edge lower the value (m)
+  double approach_gap = 0.03;         ///< push: distance behind the target's edge to line up at (m)
+  double pregrasp_gap = 0.05;         ///< grasp: distance before the target's edge to line up at
+  double grasp_margin = 0.01;         ///< graspable: narrowest width <= open jaw - this (m)
+  double grasp_slack_margin = 0.004;  ///< line up within the jaw's slack less this (m)
+  double expected_progress = 0.1;     ///< metres per action, for the value estimate
+  double edge_danger = 0.04;          ///< objects closer than this to an edge lower the value (m)
 };
 
 /// The nominal (noise-free) action of the scripted policy, in the given space's units: a raw
