@@ -51,7 +51,7 @@ task:
   blocker_max_fraction: 0.7
   blocker_lateral_fraction: 0.8    # off the way by at most this share of both inscribed half-widths
   obstacle_mass_min_kg: 0.5        # blocker and surrounders are heavy: shoving them takes much of the tool's force
-  obstacle_mass_max_kg: 1.2
+  obstacle_mass_max_kg: 1.4
   edge_heading_max_angle: 0.7853981634  # edge tasks: the way heads for the edge within 45 degrees
   min_surrounders: 2               # objects 1-2.5 cm (FCL gap) from the target
   max_surrounders: 2

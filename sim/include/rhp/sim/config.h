@@ -120,7 +120,7 @@ struct TaskConfig {
   /// angle of the edge's outward normal (rad), and the edge object lies near the way's
   /// continuation beyond the region.
   double edge_heading_max_angle = 0.7853981634;
-  double obstacle_mass_max_kg = 1.2;
+  double obstacle_mass_max_kg = 1.4;
   int min_surrounders = 2;  ///< (hard) surrounders per task, at least (as far as the count allows)
   int max_surrounders = 2;  ///< (hard) ... and at most
   /// (hard) FCL gap between a surrounder and the target (m).
