@@ -131,24 +131,37 @@ TEST(ScriptedValue, PrefersStatesCloserToSuccessAndPenalisesEdgesAndDrops) {
   EXPECT_DOUBLE_EQ(heuristic.value(dropped), config.reward.drop);
 }
 
-TEST(ScriptedPolicy, SolvesMostRandomTasksInTheContinuousSpace) {
-  const sim::SimConfig config;
+TEST(ScriptedPolicy, SolvesLoneTargetsByGraspingOrPushingThem) {
+  // Without clutter the policy alone solves nearly every hard-profile target, graspable and
+  // push-only alike (measured 99.5% over 200 tasks), from noisy observations in the perturbed
+  // world. Fixed seeds: the outcome is deterministic.
+  sim::SimConfig config;
+  config.task.min_clutter = 0;
+  config.task.max_clutter = 0;
   const sim::TaskGenerator generator(config.task, config.world);
   ScriptedHeuristic heuristic(config);
   int successes = 0;
+  int push_only = 0;
   constexpr int kTasks = 12;
   for (int i = 0; i < kTasks; ++i) {
-    sim::Episode episode(generator.generate(5, i), config, ActionSpaceKind::kContinuous);
+    const sim::Task task = generator.generate(5, i);
+    const sim::ObjectSpec& target = task.objects[0];
+    const double narrowest = target.shape == sim::ShapeKind::kCylinder
+                                 ? target.size_x
+                                 : std::min(target.size_x, target.size_y);
+    push_only += narrowest > config.world.gripper.jaw_open_gap ? 1 : 0;
+    sim::Episode episode(task, config, ActionSpaceKind::kContinuous, static_cast<std::uint64_t>(i));
     sim::Rng rng = sim::Rng::derive(5, static_cast<std::uint64_t>(i));
     std::vector<sim::HeuristicOutput> out;
     while (!episode.done()) {
-      const sim::SceneState s = episode.world().scene_state();
-      heuristic.evaluate({&s}, episode.action_space(), {&rng}, out);
+      const sim::Observation& seen = episode.observe();
+      heuristic.evaluate({&seen.scene}, episode.action_space(), {&rng}, out);
       episode.step(out[0].sample.action);
     }
     successes += episode.outcome() == sim::Outcome::kSuccess ? 1 : 0;
   }
-  EXPECT_GE(successes, kTasks * 3 / 4);
+  EXPECT_GE(push_only, 2) << "the task set must hold targets that can only be pushed";
+  EXPECT_GE(successes, kTasks - 1);
 }
 
 }  // namespace
