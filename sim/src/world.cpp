@@ -108,7 +108,7 @@ struct World::Impl : WorldScalarState {
   dJointID lmotor = nullptr;
   dJointID amotor = nullptr;
   std::vector<dGeomID> canonical_geom_order;  ///< every geom of the space, in creation order
-  dJointID weld = nullptr;
+  dJointID grasp_joint = nullptr;
   double tool_z = 0.0;  ///< height of the palm and finger centres
 
   // Per step (not state: recomputed every step from the scalar state and the action phase).
@@ -119,7 +119,7 @@ struct World::Impl : WorldScalarState {
   std::array<std::vector<char>, 2> touching;  ///< finger f touched object i in the last step
 
   ~Impl() {
-    if (weld != nullptr) dJointDestroy(weld);
+    if (grasp_joint != nullptr) dJointDestroy(grasp_joint);
     if (contacts != nullptr) dJointGroupDestroy(contacts);
     if (space != nullptr) dSpaceDestroy(space);  // destroys the geoms it holds
     if (world != nullptr) {
@@ -299,16 +299,16 @@ struct World::Impl : WorldScalarState {
   /// The grasp holds the object in the plane (x, y and every rotation fixed to the palm) but leaves
   /// it free vertically, so its weight rests on the table and table friction acts on it while it
   /// is carried: a slider joint along the vertical.
-  void attach_weld(int index) {
-    weld = dJointCreateSlider(world, nullptr);
-    dJointAttach(weld, palm, bodies[static_cast<std::size_t>(index)]);
-    dJointSetSliderAxis(weld, 0.0, 0.0, 1.0);
+  void attach_grasp(int index) {
+    grasp_joint = dJointCreateSlider(world, nullptr);
+    dJointAttach(grasp_joint, palm, bodies[static_cast<std::size_t>(index)]);
+    dJointSetSliderAxis(grasp_joint, 0.0, 0.0, 1.0);
     grasped = index;
   }
 
-  void release_weld() {
-    if (weld != nullptr) dJointDestroy(weld);
-    weld = nullptr;
+  void release_grasp() {
+    if (grasp_joint != nullptr) dJointDestroy(grasp_joint);
+    grasp_joint = nullptr;
     grasped = -1;
   }
 
@@ -552,7 +552,7 @@ ActionResult World::execute(const Action& action) {
   const bool close = action.jaw == JawCommand::kClose && !w.jaw_closed;
   const bool open = action.jaw == JawCommand::kOpen && w.jaw_closed;
   if (close || open) {
-    if (open) w.release_weld();
+    if (open) w.release_grasp();
     w.jaw_closed = close;
     w.jaw_gap = close ? g.jaw_closed_gap : g.jaw_open_gap;
     w.finger_mode = close ? Impl::FingerMode::kClose : Impl::FingerMode::kOpen;
@@ -575,7 +575,7 @@ ActionResult World::execute(const Action& action) {
       for (int i = 0; i < static_cast<int>(w.bodies.size()); ++i) {
         const auto index = static_cast<std::size_t>(i);
         if (w.touching[0][index] && w.touching[1][index] && !is_dropped(i)) {
-          w.attach_weld(i);
+          w.attach_grasp(i);
           w.finger_mode = Impl::FingerMode::kHold;
           result.grasped = true;
           break;
@@ -651,7 +651,7 @@ void World::restore(const WorldSnapshot& snap) {
     throw std::invalid_argument("World::restore: snapshot has " +
                                 std::to_string(snap.objects.size()) + " objects, world has " +
                                 std::to_string(w.bodies.size()));
-  w.release_weld();
+  w.release_grasp();
   dJointGroupEmpty(w.contacts);
   // Put the space's geoms back into one canonical order: ODE's simple space moves a geom to the
   // front of its list when it becomes dirty, so the order (and with it the order of contact rows
@@ -665,8 +665,8 @@ void World::restore(const WorldSnapshot& snap) {
   w.set_body(w.finger_body[0], snap.gripper[1]);
   w.set_body(w.finger_body[1], snap.gripper[2]);
   static_cast<WorldScalarState&>(w) = snap;
-  w.grasped = -1;  // re-established with its weld below
-  if (snap.grasped >= 0) w.attach_weld(snap.grasped);
+  w.grasped = -1;  // re-established with its grasp joint below
+  if (snap.grasped >= 0) w.attach_grasp(snap.grasped);
 }
 
 bool World::is_dropped(int index) const {
