@@ -154,17 +154,18 @@ struct World::Impl : WorldScalarState {
     int max_contacts = std::clamp(config->max_contacts, 1, kMaxContacts);
     // A cylinder standing on the table rocks on its rim with 4 contact points and never comes to
     // rest (ODE's cylinder-box collider); its full rim support takes 8.
-    const std::intptr_t other = tag_a == kTableTag ? tag_b : tag_b == kTableTag ? tag_a : -1;
-    if (other >= kObjectTagBase && is_cylinder[static_cast<std::size_t>(other - kObjectTagBase)])
+    const std::intptr_t on_table = tag_a == kTableTag ? tag_b : tag_b == kTableTag ? tag_a : -1;
+    if (on_table >= kObjectTagBase &&
+        is_cylinder[static_cast<std::size_t>(on_table - kObjectTagBase)])
       max_contacts = kMaxContacts;
     const int n = dCollide(a, b, max_contacts, contact_geoms, sizeof(dContactGeom));
     if (n == 0) return;
     if (finger_a || finger_b) {
       const std::intptr_t finger_tag = finger_a ? tag_a : tag_b;
-      const std::intptr_t other = finger_a ? tag_b : tag_a;
-      if (other >= kObjectTagBase)
+      const std::intptr_t touched = finger_a ? tag_b : tag_a;
+      if (touched >= kObjectTagBase)
         touching[finger_tag == kLeftFingerTag ? 0 : 1]
-                [static_cast<std::size_t>(other - kObjectTagBase)] = 1;
+                [static_cast<std::size_t>(touched - kObjectTagBase)] = 1;
     }
     dBodyID body_a = dGeomGetBody(a);
     dBodyID body_b = dGeomGetBody(b);
