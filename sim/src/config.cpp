@@ -215,6 +215,19 @@ ActionSpaceConfig load_actions(const config::Reader& r) {
   return a;
 }
 
+ExecutionConfig load_execution(const config::Reader& r) {
+  r.reject_unknown_keys(
+      {"mode", "mass_spread", "friction_spread", "position_noise_m", "yaw_noise_rad"});
+  const ExecutionConfig d;
+  ExecutionConfig e;
+  e.mode = parse_execution_mode(r.choice("mode", to_string(d.mode), {"exact", "perturbed"}));
+  e.mass_spread = r.number("mass_spread", d.mass_spread, 0.0, 0.9);
+  e.friction_spread = r.number("friction_spread", d.friction_spread, 0.0, 0.9);
+  e.position_noise_m = r.number("position_noise_m", d.position_noise_m, 0.0, 0.05);
+  e.yaw_noise_rad = r.number("yaw_noise_rad", d.yaw_noise_rad, 0.0, 1.0);
+  return e;
+}
+
 }  // namespace
 
 const char* to_string(TaskProfile profile) {
@@ -240,23 +253,6 @@ TaskConfig task_profile_defaults(TaskProfile profile) {
   }
   return t;
 }
-
-namespace {
-
-ExecutionConfig load_execution(const config::Reader& r) {
-  r.reject_unknown_keys(
-      {"mode", "mass_spread", "friction_spread", "position_noise_m", "yaw_noise_rad"});
-  const ExecutionConfig d;
-  ExecutionConfig e;
-  e.mode = parse_execution_mode(r.choice("mode", to_string(d.mode), {"exact", "perturbed"}));
-  e.mass_spread = r.number("mass_spread", d.mass_spread, 0.0, 0.9);
-  e.friction_spread = r.number("friction_spread", d.friction_spread, 0.0, 0.9);
-  e.position_noise_m = r.number("position_noise_m", d.position_noise_m, 0.0, 0.05);
-  e.yaw_noise_rad = r.number("yaw_noise_rad", d.yaw_noise_rad, 0.0, 1.0);
-  return e;
-}
-
-}  // namespace
 
 const char* to_string(ExecutionMode mode) {
   return mode == ExecutionMode::kExact ? "exact" : "perturbed";

@@ -66,9 +66,8 @@ const Observation& Episode::observe() {
     exact_state_ = world_.snapshot();
     observation_.exact_state = &exact_state_;
   } else {
-    SceneState truth;
-    world_.scene_state(truth);
-    observe_scene(truth, config_.execution, execution_rng_, observation_.scene);
+    world_.scene_state(truth_);
+    observe_scene(truth_, config_.execution, execution_rng_, observation_.scene);
     observation_.exact_state = nullptr;
   }
   return observation_;

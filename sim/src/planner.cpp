@@ -521,8 +521,7 @@ RhpAgent::RhpAgent(std::unique_ptr<Heuristic> heuristic, const SimConfig& sim,
                    const PlannerOptions& options, double budget_ms)
     : heuristic_name_(heuristic ? heuristic->name() : std::string()),
       planner_(std::move(heuristic), sim, options),
-      budget_ms_(budget_ms),
-      root_builder_(sim.world) {
+      budget_ms_(budget_ms) {
   if (!(budget_ms_ >= 0.0)) throw std::invalid_argument("RhpAgent: budget_ms must be >= 0");
 }
 
@@ -555,7 +554,11 @@ Decision RhpAgent::decide(const Observation& observation, const ActionSpace& spa
   // Exact execution plans from the executed state itself; otherwise the root is the model in the
   // observed scene (real-to-sim).
   const WorldSnapshot* snapshot = observation.exact_state;
-  if (snapshot == nullptr) snapshot = &root_builder_.root(observation.scene, *observation.model);
+  if (snapshot == nullptr) {
+    root_ = World::snapshot_of_scene(*observation.model, planner_.sim_config().world,
+                                     observation.scene);
+    snapshot = &root_;
+  }
   SearchRoot root;
   root.task = observation.model;
   root.snapshot = snapshot;

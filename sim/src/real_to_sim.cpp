@@ -37,13 +37,6 @@ Task model_task_from_scene(const SceneState& scene, const std::vector<ObjectPrio
   return task;
 }
 
-std::vector<ObjectPrior> nominal_priors(const Task& task) {
-  std::vector<ObjectPrior> priors;
-  priors.reserve(task.objects.size());
-  for (const ObjectSpec& o : task.objects) priors.push_back({o.mass_kg, o.friction});
-  return priors;
-}
-
 bool same_model(const Task& a, const Task& b) {
   if (a.objects.size() != b.objects.size()) return false;
   if (a.region_x != b.region_x || a.region_y != b.region_y || a.region_radius != b.region_radius)
@@ -56,18 +49,6 @@ bool same_model(const Task& a, const Task& b) {
       return false;
   }
   return true;
-}
-
-RootBuilder::RootBuilder(const WorldConfig& world) : world_config_(world) {}
-
-const WorldSnapshot& RootBuilder::root(const SceneState& observed, const Task& model) {
-  if (!world_ || !same_model(model, model_)) {
-    world_ = std::make_unique<World>(model, world_config_);
-    model_ = model;
-    ++worlds_built_;
-  }
-  root_ = world_->snapshot_of_scene(observed);
-  return root_;
 }
 
 }  // namespace rhp::sim

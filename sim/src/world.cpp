@@ -58,6 +58,29 @@ double wrap_angle(double a) {
   return std::remainder(a, 2.0 * M_PI);
 }
 
+/// Height of the palm's and the fingers' centres above the table top.
+double tool_height(const GripperConfig& g) {
+  return g.finger_clearance + g.finger_height / 2.0;
+}
+
+/// The tool's bodies (palm, left finger, right finger) at a planar pose and jaw gap, at rest.
+void place_tool(const GripperConfig& g, double x, double y, double yaw, double gap,
+                std::array<WorldSnapshot::Body, 3>& out) {
+  dQuaternion q;
+  yaw_quaternion(yaw, q);
+  const double c = std::cos(yaw);
+  const double s = std::sin(yaw);
+  const double offset = gap / 2.0 + g.finger_width / 2.0;
+  const double lateral[3] = {0.0, offset, -offset};
+  const double z = tool_height(g);
+  for (std::size_t b = 0; b < 3; ++b) {
+    out[b].position = {x - s * lateral[b], y + c * lateral[b], z};
+    out[b].quaternion = {q[0], q[1], q[2], q[3]};
+    out[b].linear_velocity = {0.0, 0.0, 0.0};
+    out[b].angular_velocity = {0.0, 0.0, 0.0};
+  }
+}
+
 }  // namespace
 
 namespace {
@@ -109,7 +132,6 @@ struct World::Impl : WorldScalarState {
   dJointID amotor = nullptr;
   std::vector<dGeomID> canonical_geom_order;  ///< every geom of the space, in creation order
   dJointID grasp_joint = nullptr;
-  double tool_z = 0.0;  ///< height of the palm and finger centres
 
   // Per step (not state: recomputed every step from the scalar state and the action phase).
   double feedforward_vx = 0.0;
@@ -228,7 +250,7 @@ struct World::Impl : WorldScalarState {
     const double w_limit = 2.0 * config->max_angular_speed;
     const double wz =
         std::clamp(feedforward_wz + k * wrap_angle(gripper_yaw - yaw), -w_limit, w_limit);
-    const double vz = k * (tool_z - dBodyGetPosition(palm)[2]);
+    const double vz = k * (tool_height(g) - dBodyGetPosition(palm)[2]);
     // The planar force limit holds along the motion: axis 0 points along the commanded velocity.
     const double heading = v > 1e-9 ? std::atan2(vy, vx) : yaw;
     const double ch = std::cos(heading);
@@ -238,17 +260,11 @@ struct World::Impl : WorldScalarState {
     dJointSetLMotorParam(lmotor, dParamVel, ch * vx + sh * vy);
     dJointSetLMotorParam(lmotor, dParamVel2, -sh * vx + ch * vy);
     dJointSetLMotorParam(lmotor, dParamVel3, vz);
-    dJointSetLMotorParam(lmotor, dParamFMax, g.push_force);
-    dJointSetLMotorParam(lmotor, dParamFMax2, g.push_force);
-    dJointSetLMotorParam(lmotor, dParamFMax3, kHoldForceN);
     // Keep the palm upright: rotate its z axis u back onto +z (angular velocity k * u x z).
     const dReal* r = dBodyGetRotation(palm);
     dJointSetAMotorParam(amotor, dParamVel, k * r[6]);
     dJointSetAMotorParam(amotor, dParamVel2, -k * r[2]);
     dJointSetAMotorParam(amotor, dParamVel3, wz);
-    dJointSetAMotorParam(amotor, dParamFMax, kHoldTorqueNm);
-    dJointSetAMotorParam(amotor, dParamFMax2, kHoldTorqueNm);
-    dJointSetAMotorParam(amotor, dParamFMax3, g.push_torque);
     // Fingers: ODE measures a slider's position as body 1 (the palm) relative to body 2 (the
     // finger) along the axis, so the left finger closing towards -y increases its position; 0 is
     // the open jaw. Each servos to its open or closed position at up to jaw_speed / 2 with
@@ -320,23 +336,6 @@ struct World::Impl : WorldScalarState {
 
   // --- Building --------------------------------------------------------------------------------
 
-  /// Writes the tool's bodies (palm and fingers) for a planar pose and jaw gap, at rest.
-  void place_tool(double x, double y, double yaw, double gap,
-                  std::array<WorldSnapshot::Body, 3>& out) const {
-    dQuaternion q;
-    yaw_quaternion(yaw, q);
-    const double c = std::cos(yaw);
-    const double s = std::sin(yaw);
-    const double offset = gap / 2.0 + config->gripper.finger_width / 2.0;
-    const double lateral[3] = {0.0, offset, -offset};
-    for (std::size_t b = 0; b < 3; ++b) {
-      out[b].position = {x - s * lateral[b], y + c * lateral[b], tool_z};
-      out[b].quaternion = {q[0], q[1], q[2], q[3]};
-      out[b].linear_velocity = {0.0, 0.0, 0.0};
-      out[b].angular_velocity = {0.0, 0.0, 0.0};
-    }
-  }
-
   void set_body(dBodyID body, const WorldSnapshot::Body& b) {
     dBodySetPosition(body, b.position[0], b.position[1], b.position[2]);
     const dQuaternion q = {b.quaternion[0], b.quaternion[1], b.quaternion[2], b.quaternion[3]};
@@ -364,9 +363,8 @@ struct World::Impl : WorldScalarState {
   /// Creates the palm, fingers and their joints with the jaw open at the task's initial pose.
   void build_tool(double x, double y, double yaw) {
     const GripperConfig& g = config->gripper;
-    tool_z = g.finger_clearance + g.finger_height / 2.0;
     std::array<WorldSnapshot::Body, 3> pose{};
-    place_tool(x, y, yaw, g.jaw_open_gap, pose);
+    place_tool(g, x, y, yaw, g.jaw_open_gap, pose);
     palm = dBodyCreate(world);
     dMass mass;
     dMassSetBoxTotal(&mass, g.palm_mass_kg, 0.04, g.jaw_open_gap + 2.0 * g.finger_width, 0.02);
@@ -400,6 +398,10 @@ struct World::Impl : WorldScalarState {
     dJointSetLMotorAxis(lmotor, 0, 0, 1.0, 0.0, 0.0);
     dJointSetLMotorAxis(lmotor, 1, 0, 0.0, 1.0, 0.0);
     dJointSetLMotorAxis(lmotor, 2, 0, 0.0, 0.0, 1.0);
+    // The force limits never change: the planar ones are the cell's, height is held firmly.
+    dJointSetLMotorParam(lmotor, dParamFMax, g.push_force);
+    dJointSetLMotorParam(lmotor, dParamFMax2, g.push_force);
+    dJointSetLMotorParam(lmotor, dParamFMax3, kHoldForceN);
     amotor = dJointCreateAMotor(world, nullptr);
     dJointAttach(amotor, palm, nullptr);
     dJointSetAMotorMode(amotor, dAMotorUser);
@@ -407,6 +409,9 @@ struct World::Impl : WorldScalarState {
     dJointSetAMotorAxis(amotor, 0, 0, 1.0, 0.0, 0.0);
     dJointSetAMotorAxis(amotor, 1, 0, 0.0, 1.0, 0.0);
     dJointSetAMotorAxis(amotor, 2, 0, 0.0, 0.0, 1.0);
+    dJointSetAMotorParam(amotor, dParamFMax, kHoldTorqueNm);
+    dJointSetAMotorParam(amotor, dParamFMax2, kHoldTorqueNm);
+    dJointSetAMotorParam(amotor, dParamFMax3, g.push_torque);
     gripper_x = x;
     gripper_y = y;
     gripper_yaw = yaw;
@@ -614,32 +619,32 @@ WorldSnapshot World::snapshot() const {
   return snap;
 }
 
-WorldSnapshot World::snapshot_of_scene(const SceneState& scene) const {
-  const Impl& w = *impl_;
-  if (scene.objects.size() != w.bodies.size())
+WorldSnapshot World::snapshot_of_scene(const Task& model, const WorldConfig& config,
+                                       const SceneState& scene) {
+  if (scene.objects.size() != model.objects.size())
     throw std::invalid_argument("World::snapshot_of_scene: scene has " +
-                                std::to_string(scene.objects.size()) + " objects, world has " +
-                                std::to_string(w.bodies.size()));
+                                std::to_string(scene.objects.size()) + " objects, the model has " +
+                                std::to_string(model.objects.size()));
   WorldSnapshot snap;
-  snap.objects.resize(w.bodies.size());
-  for (std::size_t i = 0; i < w.bodies.size(); ++i) {
+  snap.objects.resize(model.objects.size());
+  for (std::size_t i = 0; i < model.objects.size(); ++i) {
     const SceneObject& o = scene.objects[i];
     dQuaternion q;
     yaw_quaternion(o.yaw, q);
     auto& b = snap.objects[i];
-    b.position = {o.x, o.y, w.rest_height[i]};
+    b.position = {o.x, o.y, model.objects[i].height / 2.0};  // upright, resting on the table
     b.quaternion = {q[0], q[1], q[2], q[3]};
   }
-  const GripperConfig& g = config_.gripper;
+  const GripperConfig& g = config.gripper;
   const double gap = std::clamp(scene.gripper.jaw_gap, g.jaw_closed_gap, g.jaw_open_gap);
-  w.place_tool(scene.gripper.x, scene.gripper.y, scene.gripper.yaw, gap, snap.gripper);
+  place_tool(g, scene.gripper.x, scene.gripper.y, scene.gripper.yaw, gap, snap.gripper);
   snap.gripper_x = scene.gripper.x;
   snap.gripper_y = scene.gripper.y;
   snap.gripper_yaw = scene.gripper.yaw;
   snap.jaw_closed = scene.gripper.jaw_closed;
   snap.jaw_gap = scene.gripper.jaw_closed ? g.jaw_closed_gap : g.jaw_open_gap;
   snap.grasped =
-      scene.gripper.grasped >= 0 && scene.gripper.grasped < static_cast<int>(w.bodies.size())
+      scene.gripper.grasped >= 0 && scene.gripper.grasped < static_cast<int>(model.objects.size())
           ? scene.gripper.grasped
           : -1;
   return snap;

@@ -171,6 +171,23 @@ TEST_F(SearchTest, WorldsAreBuiltOncePerTask) {
   EXPECT_EQ(planner.worlds_built(), 6);
 }
 
+TEST_F(SearchTest, RhpAgentPlansFromObservationsAndKeepsItsWorldsForTheEpisode) {
+  SimConfig perturbed = sim_;
+  perturbed.execution.mode = ExecutionMode::kPerturbed;
+  heuristic::ScriptedHeuristic scripted(perturbed);
+  RhpAgent agent(scripted.clone(), perturbed, options(4, 2), 0.0);
+  Episode episode(generated_task(perturbed, 21), perturbed, ActionSpaceKind::kContinuous, 3);
+  for (int k = 0; k < 4 && !episode.done(); ++k) {
+    const Observation& seen = episode.observe();
+    ASSERT_EQ(seen.exact_state, nullptr) << "perturbed execution shows no exact state";
+    const Decision d = agent.decide(seen, episode.action_space(), 1, episode.actions_taken());
+    EXPECT_EQ(d.rollouts, 4);
+    episode.step(d.action);
+  }
+  // Every root is the same model (objects and region) in a new observed scene: no rebuilds.
+  EXPECT_EQ(agent.planner().worlds_built(), 4);
+}
+
 TEST_F(SearchTest, RepeatedSearchIsReproducible) {
   heuristic::ScriptedHeuristic scripted(sim_);
   Planner planner(scripted.clone(), sim_, options(4, 3));

@@ -5,6 +5,7 @@
 #include <thread>
 
 #include "rhp/sim/episode.h"
+#include "rhp/sim/real_to_sim.h"
 #include "rhp/sim/task_generator.h"
 #include "rhp/sim/world.h"
 
@@ -342,7 +343,7 @@ TEST(WorldPhysics, SnapshotOfAnObservedSceneReproducesIt) {
   world.execute({0.0, 0.0, 0.0, JawCommand::kClose});
   const SceneState observed = world.scene_state();
   World model(task, config.world);
-  model.restore(model.snapshot_of_scene(observed));
+  model.restore(World::snapshot_of_scene(task, config.world, observed));
   const SceneState rebuilt = model.scene_state();
   ASSERT_EQ(rebuilt.objects.size(), observed.objects.size());
   for (std::size_t i = 0; i < observed.objects.size(); ++i) {
@@ -358,7 +359,49 @@ TEST(WorldPhysics, SnapshotOfAnObservedSceneReproducesIt) {
   EXPECT_EQ(rebuilt.gripper.grasped, observed.gripper.grasped);
   SceneState wrong = observed;
   wrong.objects.pop_back();
-  EXPECT_THROW((void)model.snapshot_of_scene(wrong), std::invalid_argument);
+  EXPECT_THROW((void)World::snapshot_of_scene(task, config.world, wrong), std::invalid_argument);
+}
+
+TEST(RealToSim, ModelTaskTakesShapesAndPosesFromTheSceneAndMassesFromThePriors) {
+  const SimConfig config;
+  const Task task = TaskGenerator(config.task, config.world).generate(5, 3);
+  World world(task, config.world);
+  const SceneState scene = world.scene_state();
+  std::vector<ObjectPrior> priors;
+  for (std::size_t i = 0; i < scene.objects.size(); ++i)
+    priors.push_back({0.1 + 0.01 * static_cast<double>(i), 0.4});
+  const Task model = model_task_from_scene(scene, priors);
+  ASSERT_EQ(model.objects.size(), task.objects.size());
+  for (std::size_t i = 0; i < model.objects.size(); ++i) {
+    EXPECT_EQ(model.objects[i].shape, task.objects[i].shape);
+    EXPECT_DOUBLE_EQ(model.objects[i].size_x, task.objects[i].size_x);
+    EXPECT_DOUBLE_EQ(model.objects[i].height, task.objects[i].height);
+    EXPECT_DOUBLE_EQ(model.objects[i].x, scene.objects[i].x);
+    EXPECT_DOUBLE_EQ(model.objects[i].mass_kg, priors[i].mass_kg);
+    EXPECT_DOUBLE_EQ(model.objects[i].friction, 0.4);
+  }
+  EXPECT_DOUBLE_EQ(model.region_x, task.region_x);
+  EXPECT_DOUBLE_EQ(model.region_radius, task.region_radius);
+  priors.pop_back();
+  EXPECT_THROW((void)model_task_from_scene(scene, priors), std::invalid_argument);
+}
+
+TEST(RealToSim, SameModelIgnoresPosesButNotObjectsOrRegion) {
+  const SimConfig config;
+  const Task task = TaskGenerator(config.task, config.world).generate(5, 4);
+  Task moved = task;
+  moved.objects[1].x += 0.05;
+  moved.gripper_yaw += 1.0;
+  EXPECT_TRUE(same_model(task, moved));
+  Task heavier = task;
+  heavier.objects[0].mass_kg *= 1.3;
+  EXPECT_FALSE(same_model(task, heavier));
+  Task elsewhere = task;
+  elsewhere.region_x += 0.01;
+  EXPECT_FALSE(same_model(task, elsewhere));
+  Task fewer = task;
+  fewer.objects.pop_back();
+  EXPECT_FALSE(same_model(task, fewer));
 }
 
 TEST(Episode, SuccessWhenTheTargetReachesTheRegion) {

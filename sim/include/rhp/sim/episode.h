@@ -66,6 +66,7 @@ class Episode {
   Rng execution_rng_;
   World world_;
   Observation observation_;
+  SceneState truth_;  ///< scratch: the executed state an observation is drawn from
   WorldSnapshot exact_state_;
   std::unique_ptr<ActionSpace> space_;
   Outcome outcome_ = Outcome::kRunning;

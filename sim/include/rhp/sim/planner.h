@@ -195,7 +195,7 @@ class RhpAgent final : public Agent {
            const PlannerOptions& options, double budget_ms);
   [[nodiscard]] std::string name() const override;
   /// Plans from the observation's exact state if it has one (exact execution), else from the
-  /// model in the observed scene (RootBuilder).
+  /// model in the observed scene (World::snapshot_of_scene, real_to_sim.h).
   Decision decide(const Observation& observation, const ActionSpace& space, std::uint64_t seed,
                   int decision_index) override;
   [[nodiscard]] const SearchResult& last_result() const { return *last_; }
@@ -209,7 +209,7 @@ class RhpAgent final : public Agent {
   Planner planner_;
   double budget_ms_;
   const SearchResult* last_ = nullptr;
-  RootBuilder root_builder_;
+  WorldSnapshot root_;  ///< the last real-to-sim root
 };
 
 }  // namespace rhp::sim

@@ -13,12 +13,10 @@
 //                  observed planar poses, the tool at its observed pose and jaw, the observed
 //                  grasp, no velocities (RootBuilder::root, World::snapshot_of_scene).
 
-#include <memory>
 #include <vector>
 
 #include "rhp/sim/config.h"
 #include "rhp/sim/types.h"
-#include "rhp/sim/world.h"
 
 namespace rhp::sim {
 
@@ -34,30 +32,8 @@ struct ObjectPrior {
 /// scene's first object is not the target (the Task convention).
 Task model_task_from_scene(const SceneState& scene, const std::vector<ObjectPrior>& priors);
 
-/// The nominal priors of a task: its own masses and frictions (what the generator specified).
-std::vector<ObjectPrior> nominal_priors(const Task& task);
-
 /// True if Worlds built from `a` serve as Worlds of `b`: the same objects (shape, size, height,
 /// mass, friction, in order) and the same target region. Poses may differ: a root sets them.
 bool same_model(const Task& a, const Task& b);
-
-/// Builds planner roots from observations for one model at a time (keeps one World of the model,
-/// rebuilt only when the model changes). Used by one thread at a time.
-class RootBuilder {
- public:
-  explicit RootBuilder(const WorldConfig& world);
-  /// The root state of `model` in the observed scene. The scene must list the model's objects in
-  /// order (throws std::invalid_argument otherwise).
-  const WorldSnapshot& root(const SceneState& observed, const Task& model);
-  /// Worlds built so far (for tests of the reuse rule).
-  [[nodiscard]] int worlds_built() const { return worlds_built_; }
-
- private:
-  WorldConfig world_config_;
-  Task model_;
-  std::unique_ptr<World> world_;
-  WorldSnapshot root_;
-  int worlds_built_ = 0;
-};
 
 }  // namespace rhp::sim

@@ -84,10 +84,11 @@ class World {
   void step(int steps);
 
   [[nodiscard]] WorldSnapshot snapshot() const;
-  /// The state of an observed scene in this World: objects upright at rest at the observed planar
-  /// poses, the tool at the observed pose and jaw gap, the observed grasp, no velocities. The
-  /// scene must list this World's objects in its task's order (throws std::invalid_argument).
-  [[nodiscard]] WorldSnapshot snapshot_of_scene(const SceneState& scene) const;
+  /// The state of an observed scene in a World of `model`: objects upright at rest at the observed
+  /// planar poses, the tool at the observed pose and jaw gap, the observed grasp, no velocities.
+  /// The scene must list the model's objects in order (throws std::invalid_argument).
+  [[nodiscard]] static WorldSnapshot snapshot_of_scene(const Task& model, const WorldConfig& config,
+                                                       const SceneState& scene);
   /// Restores a snapshot taken from a World of the same task. Throws std::invalid_argument if the
   /// snapshot's object count differs.
   void restore(const WorldSnapshot& snapshot);
