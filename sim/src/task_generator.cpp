@@ -175,6 +175,25 @@ int nearest_edge(double x, double y, const WorldConfig& w) {
   return best;
 }
 
+/// A random object of the task distribution, at the origin with a random yaw. The draws' order is
+/// part of the task format: the sparse profile's tasks depend on it.
+ObjectSpec random_object_spec(const TaskConfig& c, Rng& rng) {
+  ObjectSpec o;
+  const bool cylinder = rng.uniform() < c.cylinder_probability;
+  o.shape = cylinder ? ShapeKind::kCylinder : ShapeKind::kBox;
+  if (cylinder) {
+    o.size_x = o.size_y = rng.uniform(c.cylinder_diameter_min, c.cylinder_diameter_max);
+  } else {
+    o.size_x = rng.uniform(c.box_side_min, c.box_side_max);
+    o.size_y = rng.uniform(c.box_side_min, c.box_side_max);
+  }
+  o.height = rng.uniform(c.height_min, c.height_max);
+  o.mass_kg = rng.uniform(c.mass_min_kg, c.mass_max_kg);
+  o.friction = rng.uniform(c.friction_min, c.friction_max);
+  o.yaw = rng.uniform(-M_PI, M_PI);
+  return o;
+}
+
 }  // namespace
 
 Rng::Rng(std::uint64_t seed) {
@@ -234,22 +253,7 @@ Task TaskGenerator::generate_sparse(std::uint64_t seed, int index) const {
   const double half_x = world_.table_size_x / 2.0 - task_.edge_margin;
   const double half_y = world_.table_size_y / 2.0 - task_.edge_margin;
 
-  auto random_object = [&]() {
-    ObjectSpec o;
-    const bool cylinder = rng.uniform() < task_.cylinder_probability;
-    o.shape = cylinder ? ShapeKind::kCylinder : ShapeKind::kBox;
-    if (cylinder) {
-      o.size_x = o.size_y = rng.uniform(task_.cylinder_diameter_min, task_.cylinder_diameter_max);
-    } else {
-      o.size_x = rng.uniform(task_.box_side_min, task_.box_side_max);
-      o.size_y = rng.uniform(task_.box_side_min, task_.box_side_max);
-    }
-    o.height = rng.uniform(task_.height_min, task_.height_max);
-    o.mass_kg = rng.uniform(task_.mass_min_kg, task_.mass_max_kg);
-    o.friction = rng.uniform(task_.friction_min, task_.friction_max);
-    o.yaw = rng.uniform(-M_PI, M_PI);
-    return o;
-  };
+  auto random_object = [&]() { return random_object_spec(task_, rng); };
 
   constexpr int kAttempts = 2000;
   // Target.
@@ -314,10 +318,6 @@ Task TaskGenerator::generate_sparse(std::uint64_t seed, int index) const {
   if (!gripper_placed)
     throw std::runtime_error("task generator: no room for the gripper clear of the objects");
   return t;
-}
-
-double object_clearance(const ObjectSpec& a, const ObjectSpec& b) {
-  return clearance(a, b);
 }
 
 double footprint_min_width(const ObjectSpec& spec) {
@@ -421,22 +421,7 @@ bool build_hard(Rng& rng, const TaskConfig& c, const WorldConfig& w, const HardP
   const double half_y = w.table_size_y / 2.0;
   const double jaw = w.gripper.jaw_open_gap;
 
-  auto random_object = [&]() {
-    ObjectSpec o;
-    const bool cylinder = rng.uniform() < c.cylinder_probability;
-    o.shape = cylinder ? ShapeKind::kCylinder : ShapeKind::kBox;
-    if (cylinder) {
-      o.size_x = o.size_y = rng.uniform(c.cylinder_diameter_min, c.cylinder_diameter_max);
-    } else {
-      o.size_x = rng.uniform(c.box_side_min, c.box_side_max);
-      o.size_y = rng.uniform(c.box_side_min, c.box_side_max);
-    }
-    o.height = rng.uniform(c.height_min, c.height_max);
-    o.mass_kg = rng.uniform(c.mass_min_kg, c.mass_max_kg);
-    o.friction = rng.uniform(c.friction_min, c.friction_max);
-    o.yaw = rng.uniform(-M_PI, M_PI);
-    return o;
-  };
+  auto random_object = [&]() { return random_object_spec(c, rng); };
   auto clear_of_all = [&](const ObjectSpec& o, std::size_t skip = SIZE_MAX) {
     for (std::size_t i = 0; i < t.objects.size(); ++i) {
       if (i == skip) continue;

@@ -109,16 +109,6 @@ std::pair<double, double> wilson_interval(int successes, int trials, double z) {
   return {std::max(0.0, centre - half), std::min(1.0, centre + half)};
 }
 
-double sample_std(const std::vector<double>& values) {
-  if (values.size() < 2) return 0.0;
-  double sum = 0.0;
-  for (double v : values) sum += v;
-  const double mean = sum / values.size();
-  double var = 0.0;
-  for (double v : values) var += (v - mean) * (v - mean);
-  return std::sqrt(var / (values.size() - 1));
-}
-
 namespace {
 
 double mean_of(const std::vector<double>& values) {
@@ -127,6 +117,18 @@ double mean_of(const std::vector<double>& values) {
   for (double v : values) sum += v;
   return sum / values.size();
 }
+
+}  // namespace
+
+double sample_std(const std::vector<double>& values) {
+  if (values.size() < 2) return 0.0;
+  const double mean = mean_of(values);
+  double var = 0.0;
+  for (double v : values) var += (v - mean) * (v - mean);
+  return std::sqrt(var / (values.size() - 1));
+}
+
+namespace {
 
 /// Success rate and mean efficiency (over successes; 0 if none) of records [begin, end).
 std::pair<double, double> rate_and_efficiency(std::vector<EpisodeRecord>::const_iterator begin,
@@ -246,8 +248,7 @@ EvalSummary run_evaluation(const EvalOptions& original, const AgentFactory& make
   if (options.repeats < 1) throw std::invalid_argument("--repeats must be >= 1");
   if (!options.replay.empty() && options.repeats != 1)
     throw std::invalid_argument("--repeats must be 1 when replaying a task file");
-  const int tasks_per_repeat = options.tasks;
-  options.tasks *= options.repeats;  // repeat r: indices first + r * tasks_per_repeat + [0, tasks)
+  options.tasks *= options.repeats;  // repeat r: indices first + r * original.tasks + [0, tasks)
   sim::validate(options.sim);
   const sim::TaskGenerator generator(options.sim.task, options.sim.world);
   const int threads = std::max(
@@ -298,7 +299,7 @@ EvalSummary run_evaluation(const EvalOptions& original, const AgentFactory& make
   if (failure) std::rethrow_exception(failure);
   progress.finish(std::to_string(successes.load()) + " successes");
 
-  EvalSummary summary = summarise(std::move(records), options.tasks / tasks_per_repeat);
+  EvalSummary summary = summarise(std::move(records), options.repeats);
   summary.agent = agent_name;
   summary.action_space = sim::to_string(options.space);
   summary.wall_s = now_s() - start;
@@ -333,7 +334,7 @@ nlohmann::json EvalSummary::to_json() const {
                         {"by_objects", groups},
                         {"repeats",
                          {{"k", repeats.k},
-                          {"tasks_per_repeat", repeats.k > 0 ? tasks / repeats.k : 0},
+                          {"tasks_per_repeat", tasks / repeats.k},  // summarise() guarantees k >= 1
                           {"success_rate_mean", repeats.success_rate_mean},
                           {"success_rate_std", repeats.success_rate_std},
                           {"action_efficiency_mean_mean", repeats.action_efficiency_mean_mean},

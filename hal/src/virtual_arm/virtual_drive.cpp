@@ -9,8 +9,7 @@ using namespace rhp::hal::canopen;
 
 namespace {
 
-constexpr std::uint32_t kDeviceType = 0x00020192;  // CiA 402, servo drive
-constexpr std::uint8_t kErrorRegisterGeneric = kErrRegGeneric;
+constexpr std::uint32_t kDeviceType = 0x00020192;     // CiA 402, servo drive
 constexpr std::uint16_t kEmcyCommunication = 0x8100;  // communication, generic (NMT left op.)
 
 std::uint32_t as_u32(std::int32_t v) {
@@ -510,7 +509,7 @@ void VirtualDrive::enter_fault(std::uint16_t code, std::vector<CanFrame>& out) {
   state_ = Cia402State::kFaultReactionActive;
   fault_code_ = code;
   od_.set(0x603F, 0, code);
-  od_.set(0x1001, 0, od_.get(0x1001) | kErrorRegisterGeneric);
+  od_.set(0x1001, 0, od_.get(0x1001) | kErrRegGeneric);
   Emcy e;
   e.node = config_.node_id;
   e.error_code = code;

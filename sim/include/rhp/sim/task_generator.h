@@ -69,10 +69,6 @@ struct TaskFeatures {
 /// distance, grasp margin) and `world`'s table and gripper. Works on tasks of either profile.
 TaskFeatures analyse_task(const Task& task, const TaskConfig& config, const WorldConfig& world);
 
-/// Planar clearance between two objects' footprints (FCL signed distance; negative if they
-/// overlap).
-double object_clearance(const ObjectSpec& a, const ObjectSpec& b);
-
 /// Narrowest width of an object's footprint (box: its shorter side; cylinder: its diameter).
 double footprint_min_width(const ObjectSpec& spec);
 
