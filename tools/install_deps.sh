@@ -12,6 +12,8 @@ packages=(
   libcli11-dev libspdlog-dev libgtest-dev libgmock-dev libbenchmark-dev
   # CAN tools, the vcan VM, real-time measurement and load
   can-utils iproute2 qemu-system-x86 busybox-static cpio kmod rt-tests stress-ng
+  # the evaluation matrix's table (tools/matrix_table.py)
+  python3
 )
 
 missing=()
