@@ -352,6 +352,16 @@ TEST_F(MasterWithVirtualArm, SdoAbortsAndTimeoutsAreDecoded) {
   }
 }
 
+// The feedback trails the command by the drive's lag plus the transport delay: RPDO out, the
+// virtual arm's step, TPDO back, the master's next cycle. That is 3 cycles on a plain build. An
+// instrumented build runs the virtual-arm process several times slower, so its reply lands up to
+// three cycles later; the allowance grows for that, the tracking law it checks does not.
+#if defined(RHP_SANITIZED)
+constexpr double kTransportDelayCycles = 6.0;
+#else
+constexpr double kTransportDelayCycles = 3.0;
+#endif
+
 TEST_F(MasterWithVirtualArm, FollowsAJointSpaceTrajectoryWithinTolerance) {
   ASSERT_NO_FATAL_FAILURE(boot_and_enable());
   const std::size_t n = master_->drive_count();
@@ -364,7 +374,7 @@ TEST_F(MasterWithVirtualArm, FollowsAJointSpaceTrajectoryWithinTolerance) {
     start[i] = master_->drive(i).position_counts;
     amp[i] = 0.1 * (sim.max_counts - sim.min_counts) / 2.0;
     const double v_peak = amp[i] * M_PI * f_hz;
-    tol[i] = v_peak * (sim.lag_s + 3 * period_s) + 100.0;
+    tol[i] = v_peak * (sim.lag_s + kTransportDelayCycles * period_s) + 100.0;
   }
   const std::int64_t t0 = monotonic_ns();
   std::vector<std::int32_t> sent(n);
@@ -468,7 +478,12 @@ TEST_F(MasterWithVirtualArm, EveryFrameInAndOutIsLoggedInCanUtilsFormat) {
 
 TEST_F(MasterWithVirtualArm, CommandLineInjectionIsHonoured) {
   // Scheduled injection from the virtual arm's command line (no control channel involved).
+  // Late enough that configuration and enabling are done first, also on a slow instrumented build.
+#if defined(RHP_SANITIZED)
+  const int at_ms = 8000;
+#else
   const int at_ms = kVcan ? 8000 : 2500;
+#endif
   ASSERT_NO_FATAL_FAILURE(start_arm({"--inject", std::to_string(at_ms) + ":emcy 1 0x4310"}));
   ASSERT_NO_FATAL_FAILURE(configure_while_cycling());
   ASSERT_NO_FATAL_FAILURE(enable_all());
