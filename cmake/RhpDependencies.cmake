@@ -11,3 +11,7 @@ find_package(fcl REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(ODE REQUIRED IMPORTED_TARGET ode)
 pkg_check_modules(CCD REQUIRED IMPORTED_TARGET ccd)
+# libtorch (Debian's libtorch-dev ships TorchConfig.cmake in the default search path). Found here so
+# that its imported targets are visible everywhere; only rhp::heuristic_learned and the programs
+# that use it link them (see heuristic/CMakeLists.txt).
+find_package(Torch REQUIRED)

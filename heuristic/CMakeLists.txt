@@ -1,6 +1,26 @@
-# rhp::heuristic — heuristics that implement sim's Heuristic interface: the scripted heuristic
-# now; the learned CNN+DNN (libtorch), RRT demonstrations and training later.
-file(GLOB_RECURSE RHP_HEURISTIC_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
+# rhp::heuristic — heuristics that implement sim's Heuristic interface without libtorch: the
+# scripted heuristic (sources: src/*.cpp, not recursive, so that src/learned/ stays out).
+file(GLOB RHP_HEURISTIC_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
 rhp_add_library(heuristic
   SOURCES ${RHP_HEURISTIC_SOURCES}
   PUBLIC_DEPS rhp::sim)
+
+# rhp::heuristic_learned — the learned CNN+DNN heuristic (libtorch): abstract image, network,
+# batched inference, LearnedHeuristic, model files, loss math (sources: src/learned/*.cpp, headers:
+# include/rhp/heuristic/learned/). Only this target and the programs that need it link libtorch:
+# rhp::heuristic, rhp::rt and the real-time binaries do not. Headers that include torch say so in
+# their first line; image.h, model_info.h and learned_heuristic.h are torch-free.
+file(GLOB RHP_HEURISTIC_LEARNED_SOURCES CONFIGURE_DEPENDS
+     ${CMAKE_CURRENT_SOURCE_DIR}/src/learned/*.cpp)
+set(RHP_SOURCE_REVISION_CPP ${CMAKE_CURRENT_BINARY_DIR}/generated/source_revision.cpp)
+# Runs on every build; rewrites the generated file only when `git describe` changes.
+add_custom_target(rhp_source_revision
+  COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DOUTPUT=${RHP_SOURCE_REVISION_CPP}
+          -P ${PROJECT_SOURCE_DIR}/cmake/RhpSourceRevision.cmake
+  BYPRODUCTS ${RHP_SOURCE_REVISION_CPP}
+  COMMENT "Source revision for model files"
+  VERBATIM)
+rhp_add_library(heuristic_learned
+  SOURCES ${RHP_HEURISTIC_LEARNED_SOURCES} ${RHP_SOURCE_REVISION_CPP}
+  PUBLIC_DEPS rhp::heuristic torch)
+add_dependencies(rhp_heuristic_learned rhp_source_revision)

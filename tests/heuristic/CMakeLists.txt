@@ -1,1 +1,7 @@
 rhp_add_test(test_scripted_heuristic SOURCES test_scripted.cpp DEPS rhp::heuristic LABELS unit)
+# The learned heuristic (libtorch): abstract image, loss math, network and inference, model files.
+# Not labelled "threads": it runs libtorch with 2 OpenMP threads, which TSan cannot follow.
+rhp_add_test(test_learned_heuristic
+             SOURCES test_learned_image.cpp test_learned_losses.cpp test_learned_network.cpp
+                     test_learned_model_file.cpp
+             DEPS rhp::heuristic_learned LABELS unit)
