@@ -6,3 +6,7 @@ foreach(source ${RHP_BENCH_SOURCES})
   add_executable(${name} ${source})
   target_link_libraries(${name} PRIVATE rhp::options rhp::app benchmark::benchmark PkgConfig::ODE)
 endforeach()
+# The network benchmark needs libtorch; no other benchmark links it.
+if(TARGET bench_network)
+  target_link_libraries(bench_network PRIVATE rhp::heuristic_learned)
+endif()
