@@ -18,7 +18,10 @@ include(cmake/RhpDependencies.cmake)
 
 enable_testing()
 
-# Libraries, in dependency order: config <- sim <- heuristic <- rt <- app; config <- hal <- rt.
+# Libraries, in dependency order: config <- sim <- heuristic <- app; config <- hal <- rt <- app.
+# rt/lockfree (rhp::lockfree: lock-free primitives and the clock, std only) comes first: sim, hal
+# and rt all use it.
+add_subdirectory(rt/lockfree)
 add_subdirectory(config)
 add_subdirectory(sim)
 add_subdirectory(heuristic)

@@ -1,6 +1,8 @@
-# rhp::rt — the real-time runtime: control thread, planner handoff, deadlines, timing statistics,
-# RT bootstrap (SCHED_FIFO, mlockall, affinity).
+# rhp::rt — the real-time runtime: control thread, arm controller, deadlines, timing statistics,
+# RT log, RT bootstrap (SCHED_FIFO, mlockall, affinity). It links hal (the CANopen master it
+# drives) and rhp::lockfree, never sim or heuristic: the planner reaches the runtime only through
+# app's wiring, so neither ODE nor libtorch is linked into a binary that only needs the runtime.
 file(GLOB_RECURSE RHP_RT_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
 rhp_add_library(rt
   SOURCES ${RHP_RT_SOURCES}
-  PUBLIC_DEPS rhp::hal rhp::heuristic rhp::sim Threads::Threads)
+  PUBLIC_DEPS rhp::lockfree rhp::hal Threads::Threads)

@@ -3,6 +3,6 @@
 file(GLOB_RECURSE RHP_SIM_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
 rhp_add_library(sim
   SOURCES ${RHP_SIM_SOURCES}
-  PUBLIC_DEPS rhp::config Eigen3::Eigen nlohmann_json::nlohmann_json Threads::Threads
+  PUBLIC_DEPS rhp::lockfree rhp::config Eigen3::Eigen nlohmann_json::nlohmann_json Threads::Threads
               opencv_core opencv_imgproc opencv_imgcodecs opencv_videoio
   PRIVATE_DEPS PkgConfig::ODE PkgConfig::CCD fcl)

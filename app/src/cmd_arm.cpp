@@ -16,10 +16,10 @@
 #include <memory>
 #include <thread>
 
+#include "rhp/app/arm_session.h"
 #include "rhp/app/command.h"
 #include "rhp/config/reader.h"
 #include "rhp/hal/arm/trajectory.h"
-#include "rhp/rt/arm_session.h"
 
 namespace {
 
@@ -46,7 +46,7 @@ int run_arm(const ArmOptions& o) {
   sigaction(SIGINT, &sa, nullptr);
   sigaction(SIGTERM, &sa, nullptr);
 
-  rt::ArmSessionOptions so;
+  app::ArmSessionOptions so;
   so.config_path = o.config;
   so.iface = o.iface;
   so.can_log_path = o.can_log;
@@ -55,7 +55,7 @@ int run_arm(const ArmOptions& o) {
   }
   so.cancel = &g_cancel;
   so.log = [](const std::string& line) { std::cerr << "rhp.arm: " << line << "\n"; };
-  rt::ArmSession session(so);
+  app::ArmSession session(so);
   std::cerr << "rhp.arm: " << session.bus_load().message << "\n";
   session.start();
   int rc = 0;
@@ -90,7 +90,7 @@ int run_arm(const ArmOptions& o) {
       } catch (...) {
         try {
           session.disable();
-        } catch (const rt::ArmSessionError& e) {
+        } catch (const app::ArmSessionError& e) {
           std::cerr << "rhp.arm: " << e.what() << "\n";
         }
         throw;
@@ -100,7 +100,7 @@ int run_arm(const ArmOptions& o) {
   } catch (const hal::arm::MotionRefused& e) {
     std::cerr << "rhp.arm: " << o.action << " refused before motion: " << e.what() << "\n";
     rc = 1;
-  } catch (const rt::ArmSessionError& e) {
+  } catch (const app::ArmSessionError& e) {
     std::cerr << "rhp.arm: " << o.action << " failed: " << e.what() << "\n";
     rc = 1;
   }

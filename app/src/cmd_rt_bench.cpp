@@ -37,10 +37,10 @@
 #include <sstream>
 #include <thread>
 
+#include "rhp/app/arm_session.h"
 #include "rhp/app/command.h"
 #include "rhp/config/reader.h"
 #include "rhp/hal/canopen/master.h"
-#include "rhp/rt/arm_session.h"
 
 extern char** environ;
 
@@ -268,13 +268,13 @@ int run_bench(const BenchOptions& o) {
                            "with the load")
             << "\n";
 
-  rt::ArmSessionOptions so;
+  app::ArmSessionOptions so;
   so.config_path = o.config;
   so.iface = iface;
   so.rate_hz = o.rate_hz;
   so.allow_overload_on_loopback = true;
   so.log = [](const std::string& line) { std::cerr << "rhp.rt-bench: " << line << "\n"; };
-  rt::ArmSession session(so);
+  app::ArmSession session(so);
   std::cerr << "rhp.rt-bench: " << session.bus_load().message << "\n";
   session.start();
   session.enable(5.0);

@@ -44,14 +44,6 @@ ArmController::ArmController(const hal::arm::ArmConfig& arm, hal::canopen::Canop
       drive_of_joint_(map_joints(master)),
       motion_(arm.model, arm.motion.home) {}
 
-bool ArmController::latest(ArmSnapshot& out) noexcept {
-  bool any = false;
-  while (snapshots_.try_pop(out)) {
-    any = true;
-  }
-  return any;
-}
-
 JointVector ArmController::measured() const noexcept {
   JointVector q{};
   for (std::size_t j = 0; j < kJointCount; ++j) {
@@ -110,7 +102,7 @@ CycleStatus ArmController::on_cycle(const CycleContext& context) noexcept {
   }
   was_enabled_ = enabled;
 
-  (void)master_.cycle(context.wake_ns);
+  (void)master_.cycle();
 
   const MasterState state = master_.state();
   if (state != last_master_state_ && log_ != nullptr) {
@@ -139,7 +131,7 @@ CycleStatus ArmController::on_cycle(const CycleContext& context) noexcept {
   snap.setpoint = motion_.setpoint();
   snap.all_enabled = enabled;
   snap.motion_active = motion_.active();
-  (void)snapshots_.try_push(snap);
+  snapshots_.write(snap);
   return CycleStatus::kContinue;
 }
 
@@ -151,7 +143,7 @@ void ArmController::on_stop(StopReason /*reason*/) noexcept {
   }
   if (any_enabled) {
     master_.command(DriveGoal::kQuickStop);
-    (void)master_.cycle(monotonic_now_ns());
+    (void)master_.cycle();
   }
 }
 

@@ -31,18 +31,10 @@ std::int64_t period_ns_of(double rate_hz) {
   return static_cast<std::int64_t>(std::llround(1e9 / rate_hz));
 }
 
-ControlLoop::ControlLoop(const LoopConfig& config, ControlCycle& cycle, Clock& clock)
+ControlLoop::ControlLoop(const LoopConfig& config, ControlCycle& cycle, lockfree::Clock& clock)
     : config_(config),
       cycle_(cycle),
       clock_(clock),
-      period_ns_(period_ns_of(config.rate_hz)),
-      stats_(std::make_unique<LoopStats>()) {}
-
-ControlLoop::ControlLoop(const LoopConfig& config, ControlCycle& cycle)
-    : config_(config),
-      cycle_(cycle),
-      own_clock_(std::make_unique<MonotonicClock>()),
-      clock_(*own_clock_),
       period_ns_(period_ns_of(config.rate_hz)),
       stats_(std::make_unique<LoopStats>()) {}
 
@@ -89,7 +81,7 @@ void ControlLoop::run_cycles() {
   LoopStats& stats = *stats_;
   stats.period_ns = period_ns_;
   const std::int64_t t0 = clock_.now_ns();
-  std::int64_t cpu0 = thread_cpu_now_ns();
+  std::int64_t cpu0 = lockfree::thread_cpu_now_ns();
   std::int64_t first_deadline = t0 + period_ns_;
   std::uint64_t period_index = 1;
   std::int64_t deadline = t0 + period_ns_;
@@ -134,7 +126,7 @@ void ControlLoop::run_cycles() {
       for (auto& bin : stats.skip_bursts) {
         bin = 0;
       }
-      cpu0 = thread_cpu_now_ns();
+      cpu0 = lockfree::thread_cpu_now_ns();
       first_deadline = deadline + period_ns_;
       reset_requested_.store(false, std::memory_order_release);
     }
@@ -156,7 +148,7 @@ void ControlLoop::run_cycles() {
       deadline += period_ns_;
     }
   }
-  stats.thread_cpu_ns = thread_cpu_now_ns() - cpu0;
+  stats.thread_cpu_ns = lockfree::thread_cpu_now_ns() - cpu0;
   stats.elapsed_ns = end - first_deadline;
   stats.stop_reason = reason;
   cycle_.on_stop(reason);

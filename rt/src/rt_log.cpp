@@ -3,8 +3,6 @@
 #include <chrono>
 #include <cstring>
 
-#include "rhp/rt/clock.h"
-
 namespace rhp::rt {
 
 const char* to_string(LogLevel level) noexcept {
@@ -46,8 +44,10 @@ std::size_t format_log_line(const LogRecord& record, char* out, std::size_t out_
   return len;
 }
 
-RtLog::RtLog(Sinks sinks)
-    : sinks_(sinks), lines_(std::make_unique<SpscQueue<LogRecord, kLineCapacity>>()) {}
+RtLog::RtLog(Sinks sinks, const lockfree::Clock& clock)
+    : sinks_(sinks),
+      clock_(clock),
+      lines_(std::make_unique<lockfree::SpscQueue<LogRecord, kLineCapacity>>()) {}
 
 RtLog::~RtLog() {
   stop();
@@ -78,7 +78,7 @@ bool RtLog::log(LogLevel level, const char* format, std::initializer_list<double
     return true;
   }
   LogRecord record;
-  record.realtime_ns = realtime_now_ns();
+  record.stamp_ns = clock_.now_ns();
   record.format = format;
   record.level = level;
   for (double a : args) {
@@ -87,11 +87,27 @@ bool RtLog::log(LogLevel level, const char* format, std::initializer_list<double
     }
     record.args[record.arg_count++] = a;
   }
-  if (!lines_->try_push(record)) {
-    dropped_lines_.fetch_add(1, std::memory_order_relaxed);
-    return false;
+  return lines_->try_push(record);  // a full queue counts the drop itself
+}
+
+void RtLog::write_header(std::int64_t stamp_ns) {
+  header_written_ = true;
+  if (sinks_.text == nullptr) {
+    return;
   }
-  return true;
+  // Measured against the system's monotonic clock: exact for MonotonicClock, meaningless (and
+  // said so) for a virtual clock that does not follow it.
+  const std::int64_t offset = lockfree::wall_minus_monotonic_ns();
+  const std::int64_t skew = clock_.now_ns() - lockfree::monotonic_now_ns();
+  const bool follows_monotonic = skew > -lockfree::kNsPerSecond && skew < lockfree::kNsPerSecond;
+  std::fprintf(sinks_.text,
+               "[%lld.%06lld] [rt] [info] time stamps: seconds on the monotonic clock%s; "
+               "wall = stamp + %lld.%09lld s\n",
+               static_cast<long long>(stamp_ns / lockfree::kNsPerSecond),
+               static_cast<long long>((stamp_ns % lockfree::kNsPerSecond) / 1000),
+               follows_monotonic ? "" : " (virtual time: the wall offset does not apply)",
+               static_cast<long long>(offset / lockfree::kNsPerSecond),
+               static_cast<long long>(offset % lockfree::kNsPerSecond));
 }
 
 std::size_t RtLog::drain() {
@@ -99,10 +115,13 @@ std::size_t RtLog::drain() {
   char buffer[512];
   LogRecord line;
   while (lines_->try_pop(line)) {
+    if (!header_written_) {
+      write_header(line.stamp_ns);  // the first record's stamp: the log never goes backwards
+    }
     if (sinks_.text != nullptr) {
       format_log_line(line, buffer, sizeof(buffer));
-      const long long sec = line.realtime_ns / kNsPerSecond;
-      const long long usec = (line.realtime_ns % kNsPerSecond) / 1000;
+      const long long sec = line.stamp_ns / lockfree::kNsPerSecond;
+      const long long usec = (line.stamp_ns % lockfree::kNsPerSecond) / 1000;
       std::fprintf(sinks_.text, "[%lld.%06lld] [rt] [%s] %s\n", sec, usec, to_string(line.level),
                    buffer);
     }

@@ -425,7 +425,8 @@ const SearchResult& Planner::search(const SearchRoot& root, const ActionSpace& s
     step_lanes(*workers_[static_cast<std::size_t>(w)], step_t);
   };
 
-  double last_wave_ms = 0.0;
+  // Wave durations are measured on the stop condition's clock, the one its deadline is on.
+  std::int64_t last_wave_ns = 0;
   StopReason reason = StopReason::kNone;
   for (wave_ = 0;; ++wave_) {
     const int first = wave_ * n;
@@ -436,15 +437,12 @@ const SearchResult& Planner::search(const SearchRoot& root, const ActionSpace& s
     reason = stop.check(completed_.load());
     if (reason != StopReason::kNone) break;
     if (wave_ > 0 && options_.skip_unfinishable_waves && stop.has_deadline()) {
-      const auto finish =
-          Clock::now() + std::chrono::duration_cast<Clock::duration>(
-                             std::chrono::duration<double, std::milli>(last_wave_ms));
-      if (finish > stop.deadline_time()) {
+      if (last_wave_ns > stop.remaining_ns()) {
         reason = StopReason::kDeadline;
         break;
       }
     }
-    const auto wave_start = Clock::now();
+    const std::int64_t wave_start_ns = stop.clock().now_ns();
     ++result_.waves;
     result_.rollouts_started += std::min(n, index_limit_ - first);
 
@@ -471,7 +469,7 @@ const SearchResult& Planner::search(const SearchRoot& root, const ActionSpace& s
     update_best();
     count_rollouts();
     completed_.store(result_.rollouts_completed);
-    last_wave_ms = ms_since(wave_start);
+    last_wave_ns = stop.clock().now_ns() - wave_start_ns;
     if (abort_.load()) {
       reason = static_cast<StopReason>(stop_reason_.load());
       break;

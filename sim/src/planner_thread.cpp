@@ -8,10 +8,8 @@
 namespace rhp::sim {
 namespace {
 
-using Clock = std::chrono::steady_clock;
-
-double ms_between(Clock::time_point a, Clock::time_point b) {
-  return std::chrono::duration<double, std::milli>(b - a).count();
+double ms_between(std::int64_t a_ns, std::int64_t b_ns) {
+  return static_cast<double>(b_ns - a_ns) * 1e-6;
 }
 
 }  // namespace
@@ -22,7 +20,8 @@ PlannerThread::PlannerThread(std::unique_ptr<Heuristic> heuristic, const SimConf
     : sim_(sim),
       space_(make_action_space(space, sim.actions)),
       planner_(std::move(heuristic), sim, planner),
-      options_(options) {
+      options_(options),
+      clock_(options.clock != nullptr ? *options.clock : lockfree::monotonic_clock()) {
   if (options_.max_objects < 1 || options_.max_summaries < 0)
     throw std::invalid_argument("PlannerThread: max_objects must be >= 1, max_summaries >= 0");
   requests_.for_each_slot([&](PlanRequest& r) {
@@ -50,7 +49,7 @@ bool PlannerThread::submit(const PlanRequest& request) {
   // Member-wise copy-assignment: the vectors inside Task and WorldSnapshot reuse the slot's
   // reserved capacity, so this does not allocate for scenes of up to max_objects objects.
   slot = request;
-  slot.submitted = Clock::now();
+  slot.submitted_ns = clock_.now_ns();
   const bool overwritten = requests_.publish();
   requests_submitted_.fetch_add(1, std::memory_order_relaxed);
   if (overwritten) requests_overwritten_.fetch_add(1, std::memory_order_relaxed);
@@ -82,9 +81,9 @@ PlannerThreadStats PlannerThread::stats() const noexcept {
 }
 
 void PlannerThread::publish(const SearchResult& result, const PlanRequest& request,
-                            Clock::time_point started, bool final, StopReason reason) {
+                            std::int64_t started_ns, bool final, StopReason reason) {
   PlanResult& out = results_.back();
-  const Clock::time_point now = Clock::now();
+  const std::int64_t now_ns = clock_.now_ns();
   out.request_id = request.id;
   out.valid = true;
   out.final = final;
@@ -96,10 +95,10 @@ void PlannerThread::publish(const SearchResult& result, const PlanRequest& reque
   out.rollouts_truncated = result.rollouts_truncated;
   out.waves = result.waves;
   out.stop = reason;
-  out.queue_ms = ms_between(request.submitted, started);
-  out.search_ms = ms_between(started, now);
-  out.deadline_missed = now > request.deadline;
-  out.published_at = now;
+  out.queue_ms = ms_between(request.submitted_ns, started_ns);
+  out.search_ms = ms_between(started_ns, now_ns);
+  out.deadline_missed = now_ns > request.deadline_ns;
+  out.published_ns = now_ns;
   const std::size_t n =
       std::min(result.rollouts.size(), static_cast<std::size_t>(options_.max_summaries));
   out.rollouts.resize(n);
@@ -138,14 +137,14 @@ void PlannerThread::run() {
     if (stopping_.load(std::memory_order_acquire)) break;
     if (!requests_.update()) continue;  // woken for a request already taken
     const PlanRequest& request = requests_.front();
-    const Clock::time_point started = Clock::now();
+    const std::int64_t started_ns = clock_.now_ns();
     searches_started_.fetch_add(1, std::memory_order_relaxed);
     const std::uint64_t epoch = cancel_epoch_.load(std::memory_order_acquire);
     const TerminationCondition cancelled = TerminationCondition::predicate(
         [this, epoch] { return cancel_epoch_.load(std::memory_order_acquire) != epoch; });
     TerminationCondition stop = stale | TerminationCondition::cancelled_by(shutdown_);
-    if (request.deadline != Clock::time_point::max()) {
-      stop = stop | TerminationCondition::deadline(request.deadline);
+    if (request.deadline_ns != PlanRequest::kNoDeadline) {
+      stop = stop | TerminationCondition::deadline_ns(request.deadline_ns, clock_);
     } else {
       stop = stop | TerminationCondition::rollout_limit(planner_.options().rollouts);
     }
@@ -157,7 +156,7 @@ void PlannerThread::run() {
     root.seed = request.seed;
     const SearchResult& result =
         planner_.search(root, *space_, stop, [&](const SearchResult& so_far) {
-          publish(so_far, request, started, false, StopReason::kNone);
+          publish(so_far, request, started_ns, false, StopReason::kNone);
         });
     const bool cancelled_flag = cancel_epoch_.load(std::memory_order_acquire) != epoch;
     if (result.stop == StopReason::kPredicate && !cancelled_flag) {
@@ -170,7 +169,7 @@ void PlannerThread::run() {
       reason = StopReason::kCancelled;
       searches_cancelled_.fetch_add(1, std::memory_order_relaxed);
     }
-    publish(result, request, started, true, reason);
+    publish(result, request, started_ns, true, reason);
   }
 }
 

@@ -32,10 +32,22 @@ TerminationCondition TerminationCondition::rollout_limit(int count) {
   return c;
 }
 
-TerminationCondition TerminationCondition::deadline(Clock::time_point when) {
+TerminationCondition TerminationCondition::deadline_ns(std::int64_t when_ns,
+                                                       const lockfree::Clock& clock) {
   TerminationCondition c;
-  c.deadline_ = when;
+  c.deadline_ns_ = when_ns;
+  c.clock_ = &clock;
   return c;
+}
+
+TerminationCondition TerminationCondition::deadline(Clock::time_point when) {
+  if (when == Clock::time_point::max()) return TerminationCondition();
+  // Through the distance from now, so nothing assumes what epoch steady_clock counts from.
+  const std::int64_t now_ns = lockfree::monotonic_now_ns();
+  const std::int64_t left_ns =
+      std::chrono::duration_cast<std::chrono::nanoseconds>(when - Clock::now()).count();
+  const std::int64_t when_ns = left_ns >= kNoDeadline - now_ns ? kNoDeadline : now_ns + left_ns;
+  return deadline_ns(when_ns, lockfree::monotonic_clock());
 }
 
 TerminationCondition TerminationCondition::budget(Clock::duration budget) {
@@ -66,7 +78,10 @@ TerminationCondition TerminationCondition::operator|(const TerminationCondition&
   c.tokens_.insert(c.tokens_.end(), other.tokens_.begin(), other.tokens_.end());
   c.predicates_ = predicates_;
   c.predicates_.insert(c.predicates_.end(), other.predicates_.begin(), other.predicates_.end());
-  c.deadline_ = std::min(deadline_, other.deadline_);
+  if (has_deadline() && other.has_deadline() && clock_ != other.clock_)
+    throw std::invalid_argument("TerminationCondition: deadlines on two different clocks");
+  c.deadline_ns_ = std::min(deadline_ns_, other.deadline_ns_);
+  c.clock_ = has_deadline() ? clock_ : other.clock_;
   c.rollout_limit_ = std::min(rollout_limit_, other.rollout_limit_);
   return c;
 }
@@ -74,8 +89,7 @@ TerminationCondition TerminationCondition::operator|(const TerminationCondition&
 StopReason TerminationCondition::check(int rollouts_completed) const {
   for (const CancelToken& t : tokens_)
     if (t.cancelled()) return StopReason::kCancelled;
-  if (deadline_ != Clock::time_point::max() && Clock::now() >= deadline_)
-    return StopReason::kDeadline;
+  if (deadline_ns_ != kNoDeadline && clock_->now_ns() >= deadline_ns_) return StopReason::kDeadline;
   if (rollouts_completed >= rollout_limit_) return StopReason::kRolloutLimit;
   for (const auto& p : predicates_)
     if (p()) return StopReason::kPredicate;

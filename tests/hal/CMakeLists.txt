@@ -1,14 +1,18 @@
 # Tests of the CAN side (rhp::hal can/, canopen/, virtual_arm/).
-#   test_hal_can_unit         codec, 402, SDO, log format, config fixtures       [unit]
+#   test_hal_can_unit         codec, 402, SDO, log format and stamps, bus load, config
+#                             fixtures                                           [unit]
 #   test_hal_can_loopback     loopback bus, master + virtual arm (separate `rhp virtual-arm`
 #                             process) over the in-host loopback bus; drives supervising a
-#                             master process that gets SIGKILLed                 [integration threads]
+#                             master process that gets SIGKILLed; the master's supervision on
+#                             an injected virtual clock; the CAN log's order under two
+#                             producer threads                                   [integration threads]
 #   test_hal_vcan             the same integration cases on a real vcan0, run inside the VM of
 #                             tools/vcan_vm.sh, as ONE ctest entry (one boot)  [vcan]
-rhp_add_test(test_hal_can_unit SOURCES test_can_unit.cpp DEPS rhp::hal LABELS unit)
+rhp_add_test(test_hal_can_unit SOURCES test_can_unit.cpp test_bus_load.cpp DEPS rhp::hal
+             LABELS unit)
 
 rhp_add_test(test_hal_can_loopback SOURCES test_loopback_bus.cpp test_master_integration.cpp
-             test_drive_supervision.cpp
+             test_drive_supervision.cpp test_master_clock.cpp test_can_log_threads.cpp
              DEPS rhp::hal LABELS "integration;threads" TIMEOUT 300)
 target_compile_definitions(test_hal_can_loopback PRIVATE RHP_BIN="$<TARGET_FILE:rhp>")
 add_dependencies(test_hal_can_loopback rhp)

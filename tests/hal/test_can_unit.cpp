@@ -1,6 +1,6 @@
 // Unit tests of the CAN side: CANopen codec, SDO encode/decode and abort texts, CiA 402 state
-// decoding (CiA 402 masks) and transitions, error-frame decoding, the SPSC ring, the
-// can-utils log format, and the cell configuration fixtures.
+// decoding (CiA 402 masks) and transitions, error-frame decoding, the can-utils log format and
+// the CAN logger's stamps, and the cell configuration fixtures.
 #include <gtest/gtest.h>
 #include <linux/can/error.h>
 
@@ -9,7 +9,6 @@
 
 #include "rhp/hal/can/can_log.h"
 #include "rhp/hal/can/frame.h"
-#include "rhp/hal/can/spsc_ring.h"
 #include "rhp/hal/canopen/cell_config.h"
 #include "rhp/hal/canopen/cia402.h"
 #include "rhp/hal/canopen/codec.h"
@@ -303,19 +302,6 @@ TEST(CanFrame, ErrorFramesDecodeBusOffPassiveOverflow) {
   EXPECT_FALSE(can::decode_error_frame(f).error_passive);  // a data frame is not an error frame
 }
 
-TEST(SpscRing, FifoAndCountsDropsWhenFull) {
-  can::SpscRing<int, 4> ring;
-  for (int i = 0; i < 4; ++i) EXPECT_TRUE(ring.try_push(i));
-  EXPECT_FALSE(ring.try_push(99));
-  EXPECT_EQ(ring.dropped(), 1U);
-  int v = -1;
-  for (int i = 0; i < 4; ++i) {
-    ASSERT_TRUE(ring.try_pop(v));
-    EXPECT_EQ(v, i);
-  }
-  EXPECT_FALSE(ring.try_pop(v));
-}
-
 TEST(CanLog, FormatMatchesCanUtilsAndRoundTrips) {
   CanFrame f = can::make_frame(0x181, {1, 2, 3, 4, 5, 6, 7, 8});
   f.timestamp_ns = 1'700'000'000'123'456'789;
@@ -383,16 +369,20 @@ TEST(CanLog, MalformedLinesAreRefusedWithTheirLineNumber) {
   }
 }
 
-TEST(CanLog, LoggerWritesEveryQueuedFrameInTimeOrder) {
+TEST(CanLog, LoggerStampsOnItsClockShiftedByTheRecordedWallOffset) {
   const std::string path = testing::TempDir() + "/rhp_can_logger_test.log";
+  rhp::lockfree::ManualClock clock(1'000 * rhp::lockfree::kNsPerSecond);
+  std::int64_t offset = 0;
   {
-    can::CanLogger logger(path, 5);
+    can::CanLogger logger(path, 5, clock);
+    offset = logger.wall_offset_ns();
     can::CanLogger::Channel& a = logger.add_channel("loop:vcan0");
     can::CanLogger::Channel& b = logger.add_channel("vcan0");
     for (int i = 0; i < 100; ++i) {
       CanFrame f = can::make_frame(0x180 + (i % 5), {static_cast<std::uint8_t>(i)});
-      f.timestamp_ns = 1'700'000'000'000'000'000 + std::int64_t{i} * 1'000'000;
+      f.timestamp_ns = 123;  // a transport's stamp: the log ignores it and stamps on its clock
       EXPECT_TRUE((i % 2 == 0 ? a : b).push(f));
+      clock.advance(1'000'000);
     }
     logger.flush();
     EXPECT_EQ(logger.lines_written(), 100U);
@@ -403,7 +393,22 @@ TEST(CanLog, LoggerWritesEveryQueuedFrameInTimeOrder) {
   for (std::size_t i = 0; i < entries.size(); ++i) {
     EXPECT_EQ(entries[i].iface, "vcan0");  // "loop:" prefix stripped so the log replays on vcan0
     EXPECT_EQ(entries[i].frame.data[0], i);
+    const std::int64_t expected =
+        1'000 * rhp::lockfree::kNsPerSecond + static_cast<std::int64_t>(i) * 1'000'000 + offset;
+    EXPECT_EQ(entries[i].timestamp_ns, expected / 1000 * 1000) << "line " << i + 1;
   }
+  // The offset is recorded beside the log, once.
+  std::ifstream time_file(path + ".time");
+  ASSERT_TRUE(time_file.good());
+  std::string line;
+  std::string recorded;
+  std::string clock_kind;
+  while (std::getline(time_file, line)) {
+    if (line.rfind("wall_minus_monotonic_ns: ", 0) == 0) recorded = line.substr(25);
+    if (line.rfind("clock: ", 0) == 0) clock_kind = line.substr(7);
+  }
+  EXPECT_EQ(recorded, std::to_string(offset));
+  EXPECT_EQ(clock_kind, "virtual");
 }
 
 // ---- configuration fixtures ----

@@ -87,7 +87,7 @@ std::vector<DriveView> parse_status(const std::string& text) {
       const timespec ts{static_cast<time_t>(next / 1'000'000'000),
                         static_cast<long>(next % 1'000'000'000)};
       clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr);
-      (void)master->cycle(now_ns());
+      (void)master->cycle();
     };
     std::future<void> done = master->configure_async();
     while (done.wait_for(std::chrono::seconds(0)) != std::future_status::ready) cycle();

@@ -167,7 +167,7 @@ class MasterWithVirtualArm : public ::testing::Test {
     timespec ts{static_cast<time_t>(next_ns_ / 1'000'000'000),
                 static_cast<long>(next_ns_ % 1'000'000'000)};
     clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr);
-    last_result_ = master_->cycle(monotonic_ns());
+    last_result_ = master_->cycle();
   }
 
   template <typename Pred>

@@ -127,7 +127,8 @@ TEST(PlannerThread, CancelPublishesBestSoFarAsFinal) {
   PlannerThread thread(std::make_unique<heuristic::ScriptedHeuristic>(sim), sim,
                        ActionSpaceKind::kContinuous, o);
   PlanRequest req = make_request(sim, generated_task(sim, 34), 7);
-  req.deadline = Clock::now() + std::chrono::hours(1);  // anytime: waves until cancelled
+  // anytime: waves until cancelled
+  req.deadline_ns = lockfree::monotonic_now_ns() + 3600 * lockfree::kNsPerSecond;
   thread.submit(req);
   // Wait for a best-so-far, then cancel.
   const auto give_up = Clock::now() + std::chrono::seconds(60);
@@ -148,6 +149,44 @@ TEST(PlannerThread, CancelPublishesBestSoFarAsFinal) {
   EXPECT_EQ(thread.stats().searches_cancelled, 1u);
 }
 
+// The request's deadline is on the clock the thread was given: on virtual time the search keeps
+// going, however much real time passes, until the caller moves the clock past the deadline.
+TEST(PlannerThread, DeadlinesAreOnTheInjectedClock) {
+  SimConfig sim;
+  PlannerOptions o;
+  o.rollouts = 4;
+  o.horizon = 2;
+  o.max_rollouts = 1000000;
+  lockfree::ManualClock clock(50 * lockfree::kNsPerSecond);
+  PlannerThreadOptions to;
+  to.clock = &clock;
+  PlannerThread thread(std::make_unique<heuristic::ScriptedHeuristic>(sim), sim,
+                       ActionSpaceKind::kContinuous, o, to);
+  PlanRequest req = make_request(sim, generated_task(sim, 36), 9);
+  req.deadline_ns = clock.now_ns() + 1'000'000;  // 1 ms of virtual time
+  thread.submit(req);
+  // Three waves of real time: on a real clock a 1 ms deadline would have ended the search after
+  // its first wave.
+  const auto give_up = Clock::now() + std::chrono::seconds(60);
+  const PlanResult* r = nullptr;
+  while (Clock::now() < give_up) {
+    r = thread.poll();
+    if (r != nullptr && (r->final || r->rollouts_completed >= 3 * o.rollouts)) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  ASSERT_NE(r, nullptr);
+  ASSERT_FALSE(r->final) << "the search stopped before virtual time reached its deadline";
+  EXPECT_EQ(r->published_ns, 50 * lockfree::kNsPerSecond);
+  clock.advance(2'000'000);
+  r = wait_final(thread, 9);
+  ASSERT_NE(r, nullptr);
+  EXPECT_EQ(r->stop, StopReason::kDeadline);
+  EXPECT_TRUE(r->deadline_missed);  // published at virtual +2 ms, after the +1 ms deadline
+  EXPECT_EQ(r->published_ns, 50 * lockfree::kNsPerSecond + 2'000'000);
+  EXPECT_GE(r->rollouts_completed, 3 * o.rollouts);
+  EXPECT_EQ(thread.stats().deadlines_missed, 1u);
+}
+
 TEST(PlannerThread, DestructorStopsARunningSearch) {
   SimConfig sim;
   PlannerOptions o;
@@ -157,7 +196,8 @@ TEST(PlannerThread, DestructorStopsARunningSearch) {
   auto thread = std::make_unique<PlannerThread>(std::make_unique<heuristic::ScriptedHeuristic>(sim),
                                                 sim, ActionSpaceKind::kContinuous, o);
   PlanRequest req = make_request(sim, generated_task(sim, 35), 1);
-  req.deadline = Clock::now() + std::chrono::hours(1);  // anytime: waves until stopped
+  // anytime: waves until stopped
+  req.deadline_ns = lockfree::monotonic_now_ns() + 3600 * lockfree::kNsPerSecond;
   thread->submit(req);
   // The search is running: a best-so-far of request 1 has been published, no final result yet.
   const auto give_up = Clock::now() + std::chrono::seconds(60);

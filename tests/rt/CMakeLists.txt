@@ -1,9 +1,12 @@
-# Single-threaded, deterministic (virtual clock) tests of the real-time runtime.
-rhp_add_test(test_rt SOURCES test_histogram.cpp test_bus_load.cpp test_control_loop.cpp
-             test_arm_motion.cpp test_rt_setup.cpp
+# Single-threaded, deterministic (virtual clock) tests of the real-time runtime and of the
+# lock-free primitives (rhp::lockfree).
+rhp_add_test(test_rt SOURCES test_histogram.cpp test_control_loop.cpp test_arm_motion.cpp
+             test_rt_setup.cpp test_lockfree.cpp
              DEPS rhp::rt LABELS unit)
-# Two-thread tests (SPSC queue, RT log writer, the loop on its own thread); also run under TSan.
-rhp_add_test(test_rt_threads SOURCES test_spsc_threads.cpp test_loop_thread.cpp
+# Two-thread tests (SPSC queue, mailbox, triple buffer, RT log writer, the loop on its own
+# thread, the arm controller's snapshot mailbox over a CANopen master); also run under TSan.
+rhp_add_test(test_rt_threads SOURCES test_lockfree_threads.cpp test_rt_log.cpp
+             test_loop_thread.cpp test_arm_controller.cpp
              DEPS rhp::rt LABELS threads)
 # Replaces the global operator new to count allocations on the control thread: its own binary.
 # Includes the arm controller over the CANopen master and the virtual arm on the loopback bus.

@@ -1,17 +1,18 @@
 #pragma once
 // Virtual time for the control loop: sleeping jumps to the deadline plus a configurable wake-up
 // latency; a cycle "takes time" by advancing the clock. Deterministic, no wall-time dependence.
+// Single-threaded (the loop's thread only); lockfree::ManualClock is the thread-safe one.
 #include <algorithm>
 #include <cstdint>
 
-#include "rhp/rt/clock.h"
+#include "rhp/lockfree/clock.h"
 
 namespace rhp::rt::testing {
 
-class FakeClock final : public Clock {
+class FakeClock final : public lockfree::Clock {
  public:
   explicit FakeClock(std::int64_t start_ns = 1'000'000'000) : now_(start_ns) {}
-  std::int64_t now_ns() noexcept override { return now_; }
+  std::int64_t now_ns() const noexcept override { return now_; }
   void sleep_until_ns(std::int64_t deadline_ns) noexcept override {
     ++sleeps_;
     now_ = std::max(now_, deadline_ns) + wake_latency_ns_;

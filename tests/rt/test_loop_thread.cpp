@@ -6,7 +6,7 @@
 #include <atomic>
 #include <thread>
 
-#include "rhp/rt/clock.h"
+#include "rhp/lockfree/clock.h"
 #include "rhp/rt/control_loop.h"
 
 namespace rhp::rt {
@@ -16,8 +16,8 @@ class SlowOnce : public ControlCycle {
  public:
   CycleStatus on_cycle(const CycleContext& c) noexcept override {
     if (c.cycle == 20) {
-      const std::int64_t until = monotonic_now_ns() + c.period_ns * 7 / 2;
-      MonotonicClock clock;
+      const std::int64_t until = lockfree::monotonic_now_ns() + c.period_ns * 7 / 2;
+      lockfree::MonotonicClock clock;
       clock.sleep_until_ns(until);  // at least 3.5 periods, longer under load
     }
     last_period_index.store(c.period_index, std::memory_order_relaxed);

@@ -10,6 +10,8 @@
 #include <cstring>
 #include <ctime>
 
+#include "rhp/lockfree/clock.h"
+
 namespace rhp::hal::can {
 namespace {
 
@@ -34,12 +36,6 @@ socklen_t make_address(const std::string& bus, int slot, sockaddr_un& addr) {
   const std::size_t n = std::min(name.size(), sizeof(addr.sun_path) - 1);
   std::memcpy(addr.sun_path + 1, name.data(), n);  // sun_path[0] = 0: abstract namespace
   return static_cast<socklen_t>(offsetof(sockaddr_un, sun_path) + 1 + n);
-}
-
-std::int64_t realtime_ns() {
-  timespec ts{};
-  clock_gettime(CLOCK_REALTIME, &ts);
-  return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
 }
 
 }  // namespace
@@ -157,7 +153,7 @@ bool LoopbackBus::receive(CanFrame& out) noexcept {
       out.rtr = (wire.flags & kFlagRtr) != 0;
       out.error = (wire.flags & kFlagError) != 0;
       std::memcpy(out.data.data(), wire.data, 8);
-      out.timestamp_ns = realtime_ns();
+      out.timestamp_ns = lockfree::monotonic_now_ns();
       if (out.error) {
         count_error_frame(out);
       } else {

@@ -14,17 +14,13 @@
 #include <cstring>
 #include <ctime>
 
+#include "rhp/lockfree/clock.h"
+
 namespace rhp::hal::can {
 namespace {
 
 std::string errno_text(int err) {
   return std::string(std::strerror(err)) + " (errno " + std::to_string(err) + ")";
-}
-
-std::int64_t realtime_ns() {
-  timespec ts{};
-  clock_gettime(CLOCK_REALTIME, &ts);
-  return static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
 }
 
 }  // namespace
@@ -49,7 +45,6 @@ SocketCanBus::SocketCanBus(const std::string& iface) : iface_(iface) {
   if (setsockopt(fd_, SOL_CAN_RAW, CAN_RAW_ERR_FILTER, &err_mask, sizeof(err_mask)) < 0)
     fail("enabling error frames");
   const int on = 1;
-  if (setsockopt(fd_, SOL_SOCKET, SO_TIMESTAMPNS, &on, sizeof(on)) < 0) fail("SO_TIMESTAMPNS");
   if (setsockopt(fd_, SOL_SOCKET, SO_RXQ_OVFL, &on, sizeof(on)) < 0) fail("SO_RXQ_OVFL");
   sockaddr_can addr{};
   addr.can_family = AF_CAN;
@@ -109,7 +104,7 @@ SendStatus SocketCanBus::send(const CanFrame& frame) noexcept {
 bool SocketCanBus::receive(CanFrame& out) noexcept {
   can_frame raw{};
   iovec iov{&raw, sizeof(raw)};
-  alignas(cmsghdr) char control[CMSG_SPACE(sizeof(timespec)) + CMSG_SPACE(sizeof(std::uint32_t))];
+  alignas(cmsghdr) char control[CMSG_SPACE(sizeof(std::uint32_t))];
   msghdr msg{};
   msg.msg_iov = &iov;
   msg.msg_iovlen = 1;
@@ -118,14 +113,10 @@ bool SocketCanBus::receive(CanFrame& out) noexcept {
   const ssize_t n = recvmsg(fd_, &msg, MSG_DONTWAIT);
   if (n < static_cast<ssize_t>(sizeof(raw))) return false;
   out = CanFrame{};
-  out.timestamp_ns = 0;
+  out.timestamp_ns = lockfree::monotonic_now_ns();
   for (cmsghdr* c = CMSG_FIRSTHDR(&msg); c != nullptr; c = CMSG_NXTHDR(&msg, c)) {
     if (c->cmsg_level != SOL_SOCKET) continue;
-    if (c->cmsg_type == SO_TIMESTAMPNS) {
-      timespec ts{};
-      std::memcpy(&ts, CMSG_DATA(c), sizeof(ts));
-      out.timestamp_ns = static_cast<std::int64_t>(ts.tv_sec) * 1'000'000'000 + ts.tv_nsec;
-    } else if (c->cmsg_type == SO_RXQ_OVFL) {
+    if (c->cmsg_type == SO_RXQ_OVFL) {
       std::uint32_t drops = 0;
       std::memcpy(&drops, CMSG_DATA(c), sizeof(drops));
       if (drops != last_drop_count_) {
@@ -134,7 +125,6 @@ bool SocketCanBus::receive(CanFrame& out) noexcept {
       }
     }
   }
-  if (out.timestamp_ns == 0) out.timestamp_ns = realtime_ns();
   out.len = raw.can_dlc > 8 ? 8 : raw.can_dlc;
   std::memcpy(out.data.data(), raw.data, 8);
   if ((raw.can_id & CAN_ERR_FLAG) != 0) {

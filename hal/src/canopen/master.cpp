@@ -130,8 +130,10 @@ std::string describe(const MasterEvent& e, const CanCellConfig& config) {
 }
 
 CanopenMaster::CanopenMaster(CanCellConfig config, std::unique_ptr<can::CanBus> rt_bus,
-                             std::unique_ptr<can::CanBus> service_bus, LogSink sink)
+                             std::unique_ptr<can::CanBus> service_bus, LogSink sink,
+                             const lockfree::Clock& clock)
     : config_(std::move(config)),
+      clock_(clock),
       rt_bus_(std::move(rt_bus)),
       service_bus_(std::move(service_bus)),
       sink_(std::move(sink)) {
@@ -167,12 +169,13 @@ CanopenMaster::CanopenMaster(CanCellConfig config, std::unique_ptr<can::CanBus> 
 
 std::unique_ptr<CanopenMaster> CanopenMaster::open(const CanCellConfig& config,
                                                    can::BusSelection selection,
-                                                   can::CanLogger* logger, LogSink sink) {
+                                                   can::CanLogger* logger, LogSink sink,
+                                                   const lockfree::Clock& clock) {
   auto rt = maybe_logged(can::open_bus(config.interface, selection, sink), logger);
   auto service =
       maybe_logged(can::open_bus(config.interface, selection, [](const std::string&) {}), logger);
-  return std::make_unique<CanopenMaster>(config, std::move(rt), std::move(service),
-                                         std::move(sink));
+  return std::make_unique<CanopenMaster>(config, std::move(rt), std::move(service), std::move(sink),
+                                         clock);
 }
 
 CanopenMaster::~CanopenMaster() {
@@ -426,7 +429,7 @@ void CanopenMaster::configure_drive(std::size_t i) {
 
 void CanopenMaster::emit(MasterEvent event) noexcept {
   event.cycle = cycle_;
-  (void)events_.try_push(event);  // a full ring drops the event; events_dropped() counts it
+  (void)events_.try_push(event);  // a full queue drops the event; events_dropped() counts it
 }
 
 void CanopenMaster::raise_fault(FaultCause cause, int drive, std::uint32_t code) noexcept {
@@ -605,7 +608,8 @@ void CanopenMaster::try_fault_reset(std::int64_t now_ns) noexcept {
   emit(e);
 }
 
-CycleResult CanopenMaster::cycle(std::int64_t now_ns) noexcept {
+CycleResult CanopenMaster::cycle() noexcept {
+  const std::int64_t now_ns = clock_.now_ns();
   ++cycle_;
   CycleResult result;
   const std::size_t count = config_.drives.size();

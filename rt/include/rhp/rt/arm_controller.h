@@ -4,16 +4,20 @@
 //
 // Threads. on_cycle() runs on the control thread (the master's RT API is used only there). Any one
 // other thread (the "operator": CLI, daemon) sends requests (enable, disable, quick stop, fault
-// reset), submits trajectories and reads snapshots, all through wait-free queues.
+// reset) and submits trajectories through wait-free queues (every request counts, in order),
+// and reads the newest snapshot through a latest-value mailbox (only the current state counts:
+// a queue would hand the operator old snapshots first and, when full, drop the newest, so an
+// operator that polled rarely would act on a state from seconds earlier).
 //
 // Behaviour per cycle:
 //  1. apply queued requests to the master (command / request_fault_reset);
 //  2. while every drive is in operation enabled: the setpoint comes from ArmMotion; on the cycle
 //     the drives become enabled the held setpoint is set to the measured position first (no jump);
 //     otherwise the held setpoint follows the measured position and any active motion is dropped;
-//  3. set_target() for each drive, then master.cycle(now): RPDOs + SYNC out, TPDOs in;
-//  4. a snapshot (drive states, positions, setpoint, master state, fault) is queued for the
-//     operator; faults and state changes go to the RT log.
+//  3. set_target() for each drive, then master.cycle(): RPDOs + SYNC out, TPDOs in, timeouts
+//     checked on the master's clock (wire the loop's clock into the master: one time base);
+//  4. a snapshot (drive states, positions, setpoint, master state, fault) is written to the
+//     mailbox for the operator; faults and state changes go to the RT log.
 // A setpoint that cannot be converted to drive counts commands a quick stop.
 //
 // Joints map to drives by name: config `drives:` must name shoulder, elbow, wrist, lift and
@@ -24,10 +28,11 @@
 
 #include "rhp/hal/arm/arm_config.h"
 #include "rhp/hal/canopen/master.h"
+#include "rhp/lockfree/latest_mailbox.h"
+#include "rhp/lockfree/spsc_queue.h"
 #include "rhp/rt/arm_motion.h"
 #include "rhp/rt/control_loop.h"
 #include "rhp/rt/rt_log.h"
-#include "rhp/rt/spsc_queue.h"
 
 namespace rhp::rt {
 
@@ -54,8 +59,9 @@ class ArmController final : public ControlCycle {
   // ---- operator thread ----
   [[nodiscard]] bool request(ArmRequest r) noexcept { return requests_.try_push(r); }
   [[nodiscard]] bool submit(const hal::arm::Trajectory& t) noexcept { return motion_.submit(t); }
-  /// Drains queued snapshots into `out` (newest wins). False if none was queued since last call.
-  [[nodiscard]] bool latest(ArmSnapshot& out) noexcept;
+  /// Copies the newest snapshot, the one of the last completed cycle, into `out`. False (and
+  /// `out` untouched) if no cycle completed since the last successful call.
+  [[nodiscard]] bool latest(ArmSnapshot& out) noexcept { return snapshots_.read(out); }
   [[nodiscard]] const ArmMotion& motion() const noexcept { return motion_; }
   /// Cycles in which a setpoint could not be converted or IK failed (each commanded a quick stop).
   [[nodiscard]] std::uint64_t setpoint_failures() const noexcept {
@@ -75,8 +81,8 @@ class ArmController final : public ControlCycle {
   RtLog* log_;
   std::array<std::size_t, hal::arm::kJointCount> drive_of_joint_{};
   ArmMotion motion_;
-  SpscQueue<ArmRequest, 16> requests_;
-  SpscQueue<ArmSnapshot, 64> snapshots_;
+  lockfree::SpscQueue<ArmRequest, 16> requests_;
+  lockfree::LatestMailbox<ArmSnapshot> snapshots_;
   bool was_enabled_ = false;
   hal::canopen::MasterState last_master_state_ = hal::canopen::MasterState::kUnconfigured;
   std::atomic<std::uint64_t> setpoint_failures_{0};

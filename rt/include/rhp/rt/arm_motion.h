@@ -15,8 +15,8 @@
 #include <cstdint>
 
 #include "rhp/hal/arm/trajectory.h"
+#include "rhp/lockfree/spsc_queue.h"
 #include "rhp/rt/control_loop.h"
-#include "rhp/rt/spsc_queue.h"
 
 namespace rhp::rt {
 
@@ -55,7 +55,7 @@ class ArmMotion {
  private:
   hal::arm::ArmModel model_;
   double max_start_jump_;
-  SpscQueue<hal::arm::Trajectory, 4> queue_;
+  lockfree::SpscQueue<hal::arm::Trajectory, 4> queue_;
   hal::arm::Trajectory current_;
   bool active_ = false;
   std::uint64_t start_period_index_ = 0;

@@ -26,7 +26,7 @@
 #include <memory>
 #include <thread>
 
-#include "rhp/rt/clock.h"
+#include "rhp/lockfree/clock.h"
 #include "rhp/rt/histogram.h"
 #include "rhp/rt/rt_setup.h"
 
@@ -95,10 +95,10 @@ struct LoopStats {
 
 class ControlLoop {
  public:
-  /// `cycle` and `clock` must outlive the loop. Throws std::invalid_argument on a bad rate.
-  ControlLoop(const LoopConfig& config, ControlCycle& cycle, Clock& clock);
-  /// Uses an internal MonotonicClock.
-  ControlLoop(const LoopConfig& config, ControlCycle& cycle);
+  /// `cycle` and `clock` must outlive the loop; `clock` is the process's time base (the one the
+  /// CANopen master and the logs read too). Throws std::invalid_argument on a bad rate.
+  ControlLoop(const LoopConfig& config, ControlCycle& cycle,
+              lockfree::Clock& clock = lockfree::monotonic_clock());
   ~ControlLoop();
   ControlLoop(const ControlLoop&) = delete;
   ControlLoop& operator=(const ControlLoop&) = delete;
@@ -131,8 +131,7 @@ class ControlLoop {
 
   LoopConfig config_;
   ControlCycle& cycle_;
-  std::unique_ptr<MonotonicClock> own_clock_;
-  Clock& clock_;
+  lockfree::Clock& clock_;
   std::int64_t period_ns_;
   std::unique_ptr<LoopStats> stats_;
   std::atomic<bool> stop_requested_{false};

@@ -7,6 +7,11 @@
 // writes the lines. When the queue is full the record is dropped and counted; the RT side never
 // waits. (CAN frames take the same route through hal::can::LoggedBus / CanLogger, which write the
 // can-utils log; this class carries the text lines.)
+//
+// Time: records are stamped on the injected clock (the process's one time base, see
+// rhp/lockfree/clock.h) when log() is called, by the single producer, so a log's stamps never go
+// backwards. Lines show that clock in seconds ("[12345.678901]"); the writer's first line states
+// the wall-clock offset, measured once, that maps them to wall time.
 
 #include <array>
 #include <atomic>
@@ -16,7 +21,8 @@
 #include <memory>
 #include <thread>
 
-#include "rhp/rt/spsc_queue.h"
+#include "rhp/lockfree/clock.h"
+#include "rhp/lockfree/spsc_queue.h"
 
 namespace rhp::rt {
 
@@ -24,7 +30,7 @@ enum class LogLevel : std::uint8_t { kDebug, kInfo, kWarn, kError };
 [[nodiscard]] const char* to_string(LogLevel level) noexcept;
 
 struct LogRecord {
-  std::int64_t realtime_ns = 0;
+  std::int64_t stamp_ns = 0;     ///< on the log's clock
   const char* format = nullptr;  ///< static storage duration; "{}" marks an argument
   std::array<double, 4> args{};
   std::uint8_t arg_count = 0;
@@ -43,7 +49,8 @@ class RtLog {
     LogLevel min_level = LogLevel::kInfo;
   };
 
-  explicit RtLog(Sinks sinks);
+  /// `clock` must outlive the log.
+  explicit RtLog(Sinks sinks, const lockfree::Clock& clock = lockfree::monotonic_clock());
   ~RtLog();  ///< stops the writer after a final drain
   RtLog(const RtLog&) = delete;
   RtLog& operator=(const RtLog&) = delete;
@@ -58,9 +65,7 @@ class RtLog {
   [[nodiscard]] bool log(LogLevel level, const char* format,
                          std::initializer_list<double> args = {}) noexcept;
 
-  [[nodiscard]] std::uint64_t dropped_lines() const noexcept {
-    return dropped_lines_.load(std::memory_order_relaxed);
-  }
+  [[nodiscard]] std::uint64_t dropped_lines() const noexcept { return lines_->dropped(); }
   [[nodiscard]] std::uint64_t written_lines() const noexcept {
     return written_lines_.load(std::memory_order_relaxed);
   }
@@ -70,9 +75,12 @@ class RtLog {
   std::size_t drain();
 
  private:
+  void write_header(std::int64_t stamp_ns);
+
   Sinks sinks_;
-  std::unique_ptr<SpscQueue<LogRecord, kLineCapacity>> lines_;
-  std::atomic<std::uint64_t> dropped_lines_{0};
+  const lockfree::Clock& clock_;
+  std::unique_ptr<lockfree::SpscQueue<LogRecord, kLineCapacity>> lines_;
+  bool header_written_ = false;  ///< consumer side
   std::atomic<std::uint64_t> written_lines_{0};
   std::atomic<bool> running_{false};
   std::thread writer_;

@@ -4,8 +4,8 @@
 //
 // Contract (who owns what, which calls may block):
 //  - The PlannerThread owns its thread, its Planner (worker pool, Worlds, heuristic clones) and
-//    two triple buffers (triple_buffer.h): requests (control -> planner) and results
-//    (planner -> control). All slots are allocated in the constructor.
+//    two triple buffers (rhp/lockfree/triple_buffer.h): requests (control -> planner) and
+//    results (planner -> control). All slots are allocated in the constructor.
 //  - `submit(request)` — called by ONE producer thread (the control thread). Wait-free: it copies
 //    the request into a preallocated slot (no allocation while the scene has at most
 //    `max_objects` objects), publishes it with one atomic exchange and posts a semaphore
@@ -23,32 +23,35 @@
 //    cancels the running search and joins. Nothing else here blocks the caller.
 //  - The search runs on the planner thread (and its pool's helper threads); keep those off the
 //    real-time core.
+//  - Time: request deadlines, queue and search times and publish stamps are int64 ns on the
+//    clock given in PlannerThreadOptions (the process's one time base, rhp/lockfree/clock.h):
+//    on a ManualClock the deadlines pass when the caller moves virtual time.
 
 #include <semaphore.h>
 
 #include <atomic>
-#include <chrono>
 #include <cstdint>
 #include <memory>
 #include <thread>
 #include <vector>
 
+#include "rhp/lockfree/clock.h"
+#include "rhp/lockfree/triple_buffer.h"
 #include "rhp/sim/planner.h"
-#include "rhp/sim/triple_buffer.h"
 
 namespace rhp::sim {
 
 struct PlanRequest {
-  using Clock = std::chrono::steady_clock;
+  static constexpr std::int64_t kNoDeadline = TerminationCondition::kNoDeadline;
   std::uint64_t id = 0;  ///< chosen by the caller, echoed in results (use increasing ids)
   Task task;
   WorldSnapshot snapshot;
   int actions_taken = 0;  ///< actions the episode has taken (timeout rule)
   std::uint64_t seed = 0;
-  /// Absolute deadline. time_point::max(): no deadline, a count-limited search of N roll-outs.
-  /// With a deadline: waves of N roll-outs until it (anytime).
-  Clock::time_point deadline = Clock::time_point::max();
-  Clock::time_point submitted{};  ///< set by submit()
+  /// Absolute deadline, ns on the planner thread's clock. kNoDeadline: a count-limited search of
+  /// N roll-outs. With a deadline: waves of N roll-outs until it (anytime).
+  std::int64_t deadline_ns = kNoDeadline;
+  std::int64_t submitted_ns = 0;  ///< set by submit(), on the planner thread's clock
 };
 
 /// Fixed-size summary of one completed roll-out (for display on the control side).
@@ -67,7 +70,6 @@ struct RolloutSummary {
 };
 
 struct PlanResult {
-  using Clock = std::chrono::steady_clock;
   std::uint64_t request_id = 0;
   bool valid = false;    ///< false only for the initial, never-published slot
   bool final = false;    ///< the search ended; false: best-so-far after a wave
@@ -79,10 +81,10 @@ struct PlanResult {
   int rollouts_truncated = 0;
   int waves = 0;
   StopReason stop = StopReason::kNone;
-  double queue_ms = 0.0;         ///< submit -> search start
-  double search_ms = 0.0;        ///< search start -> this publish
-  bool deadline_missed = false;  ///< published after the request's deadline
-  Clock::time_point published_at{};
+  double queue_ms = 0.0;          ///< submit -> search start
+  double search_ms = 0.0;         ///< search start -> this publish
+  bool deadline_missed = false;   ///< published after the request's deadline
+  std::int64_t published_ns = 0;  ///< on the planner thread's clock
   /// Per roll-out summaries in index order, at most PlannerThreadOptions::max_summaries.
   std::vector<RolloutSummary> rollouts;
 };
@@ -90,6 +92,9 @@ struct PlanResult {
 struct PlannerThreadOptions {
   int max_objects = 16;     ///< request slots are preallocated for this many objects
   int max_summaries = 256;  ///< result slots hold at most this many roll-out summaries
+  /// Time base of deadlines and stamps; must outlive the thread. nullptr: the process's
+  /// monotonic clock.
+  const lockfree::Clock* clock = nullptr;
 };
 
 struct PlannerThreadStats {
@@ -120,15 +125,16 @@ class PlannerThread {
 
  private:
   void run();
-  void publish(const SearchResult& result, const PlanRequest& request,
-               PlanRequest::Clock::time_point started, bool final, StopReason reason);
+  void publish(const SearchResult& result, const PlanRequest& request, std::int64_t started_ns,
+               bool final, StopReason reason);
 
   SimConfig sim_;
   std::unique_ptr<ActionSpace> space_;
   Planner planner_;
   PlannerThreadOptions options_;
-  TripleBuffer<PlanRequest> requests_;
-  TripleBuffer<PlanResult> results_;
+  const lockfree::Clock& clock_;
+  lockfree::TripleBuffer<PlanRequest> requests_;
+  lockfree::TripleBuffer<PlanResult> results_;
   sem_t wake_{};
   std::atomic<bool> stopping_{false};
   CancelToken shutdown_;

@@ -10,6 +10,11 @@
 //    called by roll-out workers concurrently, between actions: custom predicates must be
 //    thread-safe and must not block.
 //  - Copying, combining and constructing may allocate; `check` and `terminate` do not.
+//  - A deadline is an absolute time on a Clock (rhp/lockfree/clock.h, the process's one time
+//    base): the planner thread's requests carry deadlines on the clock it was given, so a
+//    replay or a test on virtual time (ManualClock) decides when the search stops. The
+//    steady_clock overloads are for callers that time themselves on the system's monotonic
+//    clock; they convert to it.
 
 #include <atomic>
 #include <chrono>
@@ -17,6 +22,8 @@
 #include <limits>
 #include <memory>
 #include <vector>
+
+#include "rhp/lockfree/clock.h"
 
 namespace rhp::sim {
 
@@ -47,9 +54,14 @@ class TerminationCondition {
   /// Stops once `count` roll-outs are complete. The search starts no roll-out with an index
   /// >= count, so a count-limited search runs exactly roll-outs 0 .. count-1.
   static TerminationCondition rollout_limit(int count);
-  /// Stops at an absolute steady-clock time.
+  static constexpr std::int64_t kNoDeadline = std::numeric_limits<std::int64_t>::max();
+
+  /// Stops once `clock` reads `when_ns` or later (kNoDeadline: never). `clock` must outlive
+  /// every copy.
+  static TerminationCondition deadline_ns(std::int64_t when_ns, const lockfree::Clock& clock);
+  /// Stops at an absolute steady-clock time (converted to the process's monotonic clock).
   static TerminationCondition deadline(Clock::time_point when);
-  /// Stops `budget` after now.
+  /// Stops `budget` after now, on the process's monotonic clock.
   static TerminationCondition budget(Clock::duration budget);
   static TerminationCondition budget_ms(double ms);
   /// Stops when `token` is cancelled.
@@ -58,6 +70,7 @@ class TerminationCondition {
   static TerminationCondition predicate(std::function<bool()> predicate);
 
   /// Stops when either stops: earliest deadline, smallest roll-out limit, all tokens/predicates.
+  /// Throws std::invalid_argument if both have deadlines on different clocks.
   [[nodiscard]] TerminationCondition operator|(const TerminationCondition& other) const;
 
   /// kNone while the search may go on, else the first reason that holds (cancel, deadline,
@@ -70,14 +83,22 @@ class TerminationCondition {
   void terminate() const noexcept { own_.cancel(); }
 
   [[nodiscard]] int max_rollouts() const { return rollout_limit_; }
-  [[nodiscard]] bool has_deadline() const { return deadline_ != Clock::time_point::max(); }
-  [[nodiscard]] Clock::time_point deadline_time() const { return deadline_; }
+  [[nodiscard]] bool has_deadline() const { return deadline_ns_ != kNoDeadline; }
+  /// The deadline on clock(); kNoDeadline without one.
+  [[nodiscard]] std::int64_t deadline_ns() const { return deadline_ns_; }
+  /// Time left until the deadline on its clock, ns (negative once passed; kNoDeadline without).
+  [[nodiscard]] std::int64_t remaining_ns() const {
+    return has_deadline() ? deadline_ns_ - clock_->now_ns() : kNoDeadline;
+  }
+  /// The clock the deadline is on.
+  [[nodiscard]] const lockfree::Clock& clock() const { return *clock_; }
 
  private:
   CancelToken own_;
   std::vector<CancelToken> tokens_;  ///< includes own_
   std::vector<std::function<bool()>> predicates_;
-  Clock::time_point deadline_ = Clock::time_point::max();
+  std::int64_t deadline_ns_ = kNoDeadline;
+  const lockfree::Clock* clock_ = &lockfree::monotonic_clock();
   int rollout_limit_ = kNoRolloutLimit;
 };
 

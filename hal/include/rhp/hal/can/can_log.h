@@ -3,15 +3,36 @@
 //
 //   (1700000000.123456) vcan0 181#0102030405060708
 //
-// Timestamp: CLOCK_REALTIME seconds with exactly 6 decimals. Identifier: 3 hex digits for a
+// Timestamp: seconds with exactly 6 decimals, on the logger's clock shifted to wall time (see
+// "Time" below). Identifier: 3 hex digits for a
 // standard frame, 8 for an extended or error frame (error frames carry CAN_ERR_FLAG 0x20000000
 // in the identifier, as candump writes them). Data: 0..8 bytes as hex pairs; a remote frame is
 // "<id>#R" (optionally followed by its length digit). Frames of the loopback bus "loop:X" are
 // logged under interface name "X", so a log recorded on a host without CAN replays on a real X.
 //
-// Real-time contract: LoggedBus pushes every frame it sends or receives into a fixed-size SPSC
-// ring (no allocation, no lock, no system call except clock_gettime); CanLogger's own writer
-// thread formats and writes the file. A full ring drops the record and counts it.
+// Real-time contract: LoggedBus pushes every frame it sends or receives into its channel's
+// fixed-size SPSC queue (no allocation, no lock, no system call: a clock read and a few atomic
+// operations); CanLogger's own writer thread formats and writes the file. A full queue drops the
+// record and counts it.
+//
+// Time. One clock (injected; the process's time base, rhp/lockfree/clock.h) stamps every record,
+// sent or received, at the moment its producer hands it to the log. The can-utils format wants
+// wall time, so the logger measures wall - monotonic once when it opens the file, writes
+// stamp + that offset, and records the offset beside the log in "<path>.time" (the can-utils
+// tools accept no comment lines, so it cannot go into the log itself). The log's stamps are
+// therefore never moved by a wall-clock step.
+//
+// Order. Stamps in one log never decrease, across all channels (threads):
+//  - per channel: one producer thread stamps on a monotonic clock at push time, so its queue is
+//    in stamp order (the transport's own receive stamp is not used: a frame received earlier but
+//    read after a send would otherwise go in behind it);
+//  - across channels: the writer holds a record back until no channel can still produce an
+//    earlier one. Each drain it publishes a horizon T (its clock reading); a producer raises its
+//    stamp to at least the horizon it sees and flags itself "in flight" around stamp-and-push.
+//    A channel seen idle after T was published can only push stamps >= T from then on; a
+//    channel seen in flight can only push stamps >= the last one popped from it. The writer
+//    writes, in stamp order, only the records at or below the minimum of those bounds.
+//    (seq_cst on the flag and the horizon gives the one total order the argument needs.)
 
 #include <atomic>
 #include <condition_variable>
@@ -27,7 +48,8 @@
 #include <vector>
 
 #include "rhp/hal/can/bus.h"
-#include "rhp/hal/can/spsc_ring.h"
+#include "rhp/lockfree/clock.h"
+#include "rhp/lockfree/spsc_queue.h"
 
 namespace rhp::hal::can {
 
@@ -42,7 +64,7 @@ class CanLogError : public std::runtime_error {
 };
 
 struct CanLogEntry {
-  std::int64_t timestamp_ns = 0;  ///< CLOCK_REALTIME, µs resolution
+  std::int64_t timestamp_ns = 0;  ///< as written in the log (wall-clock based), µs resolution
   std::string iface;
   CanFrame frame;
 };
@@ -60,27 +82,38 @@ CanLogEntry parse_log_line(std::string_view line, std::size_t line_number,
 /// Reads a whole log; blank lines are skipped, any other malformed line throws with its number.
 std::vector<CanLogEntry> read_log_file(const std::string& path);
 
-/// Writer of a can-utils log fed by per-thread rings.
+/// Writer of a can-utils log fed by per-thread channels.
 class CanLogger {
  public:
   static constexpr std::size_t kRingCapacity = 8192;
 
-  /// One producer's ring. Exactly one thread pushes into a channel.
+  /// One producer's queue. Exactly one thread pushes into a channel.
   class Channel {
    public:
-    /// Queues `frame` (its timestamp must be set). Never blocks; false if the ring is full.
-    bool push(const CanFrame& frame) noexcept { return ring_.try_push(frame); }
-    [[nodiscard]] std::size_t dropped() const noexcept { return ring_.dropped(); }
+    /// Stamps `frame` now (on the logger's clock) and queues it. Never blocks; false (counted)
+    /// if the queue is full.
+    bool push(const CanFrame& frame) noexcept;
+    [[nodiscard]] std::size_t dropped() const noexcept {
+      return static_cast<std::size_t>(ring_.dropped());
+    }
 
    private:
     friend class CanLogger;
-    explicit Channel(std::string iface) : iface_(std::move(iface)) {}
+    Channel(std::string iface, const CanLogger& logger)
+        : iface_(std::move(iface)), logger_(logger) {}
     std::string iface_;
-    SpscRing<CanFrame, kRingCapacity> ring_;
+    const CanLogger& logger_;
+    /// True while the producer is between taking a stamp and having pushed the record.
+    std::atomic<bool> in_flight_{false};
+    lockfree::SpscQueue<CanFrame, kRingCapacity> ring_;
+    // Writer thread only.
+    std::int64_t last_popped_ns_ = INT64_MIN;
   };
 
-  /// Opens (truncates) `path` and starts the writer thread. Throws CanError if it cannot.
-  explicit CanLogger(const std::string& path, int flush_period_ms = 20);
+  /// Opens (truncates) `path`, writes "<path>.time" (the wall-clock offset) and starts the
+  /// writer thread. `clock` must outlive the logger. Throws CanError if it cannot.
+  explicit CanLogger(const std::string& path, int flush_period_ms = 20,
+                     const lockfree::Clock& clock = lockfree::monotonic_clock());
   /// Writes out everything queued, then stops the writer thread.
   ~CanLogger();
   CanLogger(const CanLogger&) = delete;
@@ -96,12 +129,22 @@ class CanLogger {
   /// Records lost in full rings, over all channels.
   [[nodiscard]] std::uint64_t dropped() const;
   [[nodiscard]] const std::string& path() const { return path_; }
+  /// Wall - monotonic, measured once at construction: log stamp = clock stamp + this.
+  [[nodiscard]] std::int64_t wall_offset_ns() const { return wall_offset_ns_; }
 
  private:
+  /// Pops every channel and writes the records no channel can still precede (see "Order").
+  /// With `everything`, writes all it holds (producers have stopped). Returns the clock time the
+  /// drain published as its horizon.
+  std::int64_t drain(bool everything);
+  void write_pending(std::int64_t up_to_ns);
   void run();
-  void drain();
 
   std::string path_;
+  const lockfree::Clock& clock_;
+  std::int64_t wall_offset_ns_ = 0;
+  /// The writer's latest horizon: producers stamp no earlier than this.
+  alignas(lockfree::kCacheLineBytes) std::atomic<std::int64_t> horizon_ns_{INT64_MIN};
   std::FILE* file_ = nullptr;
   int flush_period_ms_;
   std::mutex mutex_;  ///< guards channels_ (set-up) and the stop/flush handshake, never the rings
@@ -112,12 +155,14 @@ class CanLogger {
   std::uint64_t flush_done_ = 0;
   bool stop_ = false;
   std::atomic<std::uint64_t> lines_written_{0};
-  std::vector<std::pair<CanFrame, const Channel*>> batch_;
+  /// Popped, not yet written (writer thread only); kept sorted by stamp, stable per channel.
+  std::vector<std::pair<CanFrame, const Channel*>> pending_;
   std::thread writer_;
 };
 
-/// A bus that logs every frame it sends (stamped with the send time) and receives into a
-/// CanLogger channel, then behaves exactly like the bus it wraps.
+/// A bus that logs every frame it sends (after the send succeeded) and receives (when read) into
+/// a CanLogger channel, then behaves exactly like the bus it wraps. One thread uses a bus (see
+/// bus.h), so one thread pushes into its channel.
 class LoggedBus final : public CanBus {
  public:
   LoggedBus(std::unique_ptr<CanBus> inner, CanLogger& logger);

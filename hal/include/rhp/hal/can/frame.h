@@ -18,8 +18,8 @@ struct CanFrame {
   bool rtr = false;
   bool error = false;
   std::array<std::uint8_t, 8> data{};
-  /// Receive time, CLOCK_REALTIME in ns (kernel timestamp on SocketCAN, read time on the
-  /// loopback bus). 0 on frames built for sending.
+  /// Receive time: CLOCK_MONOTONIC in ns when the transport read the frame. 0 on frames built
+  /// for sending. (The CAN log stamps the frames it records itself, on its clock: can_log.h.)
   std::int64_t timestamp_ns = 0;
 };
 

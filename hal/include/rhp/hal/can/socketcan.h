@@ -2,7 +2,8 @@
 // SocketCAN raw socket transport (Linux PF_CAN/CAN_RAW), e.g. on can0 or vcan0.
 //
 // The socket is non-blocking; error frames of every class are enabled (CAN_RAW_ERR_FILTER) and
-// decoded; receive timestamps come from the kernel (SO_TIMESTAMPNS, CLOCK_REALTIME); socket
+// decoded; a received frame is stamped with CLOCK_MONOTONIC when it is read (the kernel's
+// SO_TIMESTAMPNS stamps are CLOCK_REALTIME, which steps, so they are not used); socket
 // receive-queue drops are reported by the kernel (SO_RXQ_OVFL) and counted in rx_dropped;
 // ENOBUFS on send (the interface's tx queue is full) is counted in tx_dropped, never retried.
 

@@ -9,7 +9,7 @@
 // * The real-time control thread owns the "RT" API below. It calls cycle() once per control
 //   period, right after waking at its absolute deadline, and set_target()/command()/
 //   request_fault_reset()/drive()/state()/fault() around it. These never block, never allocate,
-//   never lock, never log synchronously (events go through an SPSC ring). They are NOT
+//   never lock, never log synchronously (events go through an SPSC queue). They are NOT
 //   thread-safe: one thread only.
 // * Any other thread may call configure()/configure_async() and the SDO calls. They run on the
 //   master's own worker thread, over a second bus object (so SDO/NMT traffic never touches the
@@ -18,7 +18,16 @@
 // * The master's logger thread turns RT events into log lines for the LogSink (default stderr).
 // * faulted_any_thread() may be read from any thread.
 //
-// ---- One cycle (cycle(now_ns)) ----
+// ---- Time ----
+// The master reads the injected Clock (rhp/lockfree/clock.h), the process's one time base: once
+// per cycle() for everything the RT side supervises (heartbeat, TPDO and NMT timeouts, the
+// master's own heartbeat schedule). Wire in the clock the control loop sleeps on; a ManualClock
+// makes every supervision timeout a deterministic function of the time the caller sets.
+// Set-up waits on the worker thread (boot-up, SDO round trips, the mode display poll) bound
+// real I/O on the service bus and use the system's monotonic clock (std::chrono::steady_clock,
+// CLOCK_MONOTONIC): they are not part of a replayable session.
+//
+// ---- One cycle (cycle()) ----
 //  1. drains received frames (at most kMaxFramesPerCycle): TPDOs, heartbeats, EMCY, error frames.
 //     At most kMaxErrorFramesPerCycle error frames are processed in full (events, log); the rest
 //     of a flood is only counted (error_frames_suppressed()) and folded into the bus state, so
@@ -69,11 +78,12 @@
 #include <vector>
 
 #include "rhp/hal/can/bus.h"
-#include "rhp/hal/can/spsc_ring.h"
 #include "rhp/hal/canopen/cell_config.h"
 #include "rhp/hal/canopen/cia402.h"
 #include "rhp/hal/canopen/codec.h"
 #include "rhp/hal/canopen/sdo_client.h"
+#include "rhp/lockfree/clock.h"
+#include "rhp/lockfree/spsc_queue.h"
 
 namespace rhp::hal::can {
 class CanLogger;
@@ -122,7 +132,7 @@ struct DriveStatus {
   std::uint8_t last_emcy_register = 0;
   std::uint32_t emcy_warnings = 0;  ///< EMCYs classified as warnings (not faults)
   std::uint64_t tpdo_count = 0;
-  std::int64_t last_tpdo_ns = 0;  ///< cycle() time of the last TPDO1
+  std::int64_t last_tpdo_ns = 0;  ///< cycle() time (master's clock) of the last TPDO1
   std::int64_t last_heartbeat_ns = 0;
 };
 
@@ -175,14 +185,18 @@ class CanopenMaster {
 
   /// Takes two bus objects on the same CAN interface: `rt_bus` for the RT path, `service_bus`
   /// for NMT/SDO set-up. Starts the worker and logger threads. `sink` receives log lines (from
-  /// the logger and worker threads, serialised); default: stderr.
+  /// the logger and worker threads, serialised); default: stderr. `clock` (must outlive the
+  /// master) is the time base of cycle() (see "Time" above).
   CanopenMaster(CanCellConfig config, std::unique_ptr<can::CanBus> rt_bus,
-                std::unique_ptr<can::CanBus> service_bus, LogSink sink = {});
+                std::unique_ptr<can::CanBus> service_bus, LogSink sink = {},
+                const lockfree::Clock& clock = lockfree::monotonic_clock());
   /// Opens both buses on config.interface with open_bus(selection); with `logger`, every frame
-  /// in and out is logged (can-utils format). Throws can::CanError.
-  static std::unique_ptr<CanopenMaster> open(const CanCellConfig& config,
-                                             can::BusSelection selection = can::BusSelection::kAuto,
-                                             can::CanLogger* logger = nullptr, LogSink sink = {});
+  /// in and out is logged (can-utils format, stamped on the logger's clock). Throws
+  /// can::CanError.
+  static std::unique_ptr<CanopenMaster> open(
+      const CanCellConfig& config, can::BusSelection selection = can::BusSelection::kAuto,
+      can::CanLogger* logger = nullptr, LogSink sink = {},
+      const lockfree::Clock& clock = lockfree::monotonic_clock());
   /// Stops the worker (after its current job) and the logger thread (after a last drain).
   /// Sends nothing: command a stop and run cycle() before destroying a master of a moving arm.
   ~CanopenMaster();
@@ -209,8 +223,8 @@ class CanopenMaster {
 
   // ---- RT API (one thread; never blocks, never allocates) ----
 
-  /// One control cycle at CLOCK_MONOTONIC time `now_ns`. See the header comment.
-  CycleResult cycle(std::int64_t now_ns) noexcept;
+  /// One control cycle at the clock's current time (read once). See the header comment.
+  CycleResult cycle() noexcept;
   /// Latches the CSP target of drive `drive` (index into config().drives) for the next cycle.
   /// Applied only while that drive is in operation enabled and the master is not faulted. The
   /// caller must start from drive(i).position_counts when a drive becomes enabled (no jump
@@ -250,7 +264,10 @@ class CanopenMaster {
   [[nodiscard]] const CanCellConfig& config() const noexcept { return config_; }
   [[nodiscard]] const can::BusStats& rt_bus_stats() const noexcept { return rt_bus_->stats(); }
   /// RT events lost because the event ring was full.
-  [[nodiscard]] std::size_t events_dropped() const noexcept { return events_.dropped(); }
+  [[nodiscard]] std::size_t events_dropped() const noexcept {
+    return static_cast<std::size_t>(events_.dropped());
+  }
+  [[nodiscard]] const lockfree::Clock& clock() const noexcept { return clock_; }
 
  private:
   struct DriveRt {  // RT-thread-private per-drive bookkeeping
@@ -298,6 +315,7 @@ class CanopenMaster {
   void emit(MasterEvent event) noexcept;
 
   CanCellConfig config_;
+  const lockfree::Clock& clock_;
   std::unique_ptr<can::CanBus> rt_bus_;
   std::unique_ptr<can::CanBus> service_bus_;
   LogSink sink_;
@@ -331,7 +349,7 @@ class CanopenMaster {
   std::array<std::atomic<std::uint16_t>, kMaxDrives> initial_statusword_{};
   std::array<std::atomic<std::int32_t>, kMaxDrives> initial_position_{};
   std::atomic<bool> faulted_shared_{false};
-  can::SpscRing<MasterEvent, 1024> events_;
+  lockfree::SpscQueue<MasterEvent, 1024> events_;
 
   // Worker.
   std::uint32_t next_epoch_ = 1;  ///< worker thread only

@@ -15,7 +15,7 @@
 #include <string>
 #include <vector>
 
-namespace rhp::rt {
+namespace rhp::hal::canopen {
 
 /// Worst-case bits on the wire of one standard data frame with `dlc` bytes (0..8), including
 /// bit stuffing and the 3-bit intermission. Throws std::invalid_argument outside 0..8.
@@ -62,4 +62,4 @@ class BusLoadError : public std::runtime_error {
 /// compute_bus_load, then throws BusLoadError("refused: " + message) when over the limit.
 BusLoad check_bus_load(const BusLoadInput& input);
 
-}  // namespace rhp::rt
+}  // namespace rhp::hal::canopen

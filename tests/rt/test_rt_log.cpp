@@ -1,79 +1,16 @@
-// SPSC queue and RT log under two threads: order, no loss, no torn elements; full queue drops and
-// counts instead of blocking.
+// The RT log: a writer thread drains what the RT thread logged, in order, none lost silently;
+// a full queue drops and counts instead of blocking; stamps come from the injected clock.
 #include <gtest/gtest.h>
 
 #include <cstdio>
 #include <string>
 #include <thread>
 
+#include "rhp/lockfree/clock.h"
 #include "rhp/rt/rt_log.h"
-#include "rhp/rt/spsc_queue.h"
 
 namespace rhp::rt {
 namespace {
-
-#if defined(RHP_SANITIZED)
-constexpr std::uint64_t kItems = 200'000;
-#else
-constexpr std::uint64_t kItems = 2'000'000;
-#endif
-
-struct Item {
-  std::uint64_t seq = 0;
-  std::uint64_t check = 0;  // ~seq: a torn copy breaks the relation
-  std::uint64_t pad[2] = {};
-};
-
-TEST(SpscQueue, TwoThreadsTransferEveryElementInOrder) {
-  auto queue = std::make_unique<SpscQueue<Item, 64>>();
-  std::uint64_t push_failures = 0;
-  std::thread producer([&] {
-    for (std::uint64_t i = 1; i <= kItems;) {
-      Item item;
-      item.seq = i;
-      item.check = ~i;
-      if (queue->try_push(item)) {
-        ++i;
-      } else {
-        ++push_failures;
-        std::this_thread::yield();
-      }
-    }
-  });
-  std::uint64_t expected = 1;
-  std::uint64_t bad = 0;
-  while (expected <= kItems) {
-    Item item;
-    if (queue->try_pop(item)) {
-      if (item.seq != expected || item.check != ~expected) {
-        ++bad;
-      }
-      expected = item.seq + 1;
-    } else {
-      std::this_thread::yield();
-    }
-  }
-  producer.join();
-  EXPECT_EQ(bad, 0U);
-  EXPECT_EQ(expected, kItems + 1);
-  Item rest;
-  EXPECT_FALSE(queue->try_pop(rest));
-}
-
-TEST(SpscQueue, FullQueueRefusesAndEmptyQueueReturnsFalse) {
-  SpscQueue<int, 4> q;
-  for (int i = 0; i < 4; ++i) {
-    EXPECT_TRUE(q.try_push(i));
-  }
-  EXPECT_FALSE(q.try_push(99));
-  EXPECT_EQ(q.size_approx(), 4U);
-  int v = -1;
-  for (int i = 0; i < 4; ++i) {
-    ASSERT_TRUE(q.try_pop(v));
-    EXPECT_EQ(v, i);
-  }
-  EXPECT_FALSE(q.try_pop(v));
-}
 
 TEST(RtLog, WriterThreadWritesEveryLineFromTheProducerInOrder) {
   std::FILE* text = std::tmpfile();
@@ -97,6 +34,8 @@ TEST(RtLog, WriterThreadWritesEveryLineFromTheProducerInOrder) {
   }
   std::rewind(text);
   char line[256];
+  ASSERT_NE(std::fgets(line, sizeof(line), text), nullptr);
+  EXPECT_NE(std::string(line).find("time stamps:"), std::string::npos) << "header: " << line;
   int n = 0;
   int out_of_order = 0;
   while (std::fgets(line, sizeof(line), text) != nullptr) {
@@ -122,6 +61,27 @@ TEST(RtLog, FullQueueDropsAndCounts) {
   EXPECT_EQ(accepted, RtLog::kLineCapacity);
   EXPECT_EQ(log.dropped_lines(), 10U);
   EXPECT_EQ(log.drain(), RtLog::kLineCapacity);
+}
+
+TEST(RtLog, StampsComeFromTheInjectedClockAndAHeaderGivesTheWallOffset) {
+  std::FILE* text = std::tmpfile();
+  ASSERT_NE(text, nullptr);
+  lockfree::ManualClock clock(7 * lockfree::kNsPerSecond);
+  RtLog log({text, LogLevel::kInfo}, clock);
+  ASSERT_TRUE(log.log(LogLevel::kInfo, "first"));
+  clock.advance(1'500'000);
+  ASSERT_TRUE(log.log(LogLevel::kInfo, "second"));
+  EXPECT_EQ(log.drain(), 2U);
+  std::rewind(text);
+  char line[256];
+  ASSERT_NE(std::fgets(line, sizeof(line), text), nullptr);
+  EXPECT_NE(std::string(line).find("wall = stamp + "), std::string::npos) << line;
+  EXPECT_NE(std::string(line).find("virtual time"), std::string::npos) << line;
+  ASSERT_NE(std::fgets(line, sizeof(line), text), nullptr);
+  EXPECT_EQ(std::string(line), "[7.000000] [rt] [info] first\n");
+  ASSERT_NE(std::fgets(line, sizeof(line), text), nullptr);
+  EXPECT_EQ(std::string(line), "[7.001500] [rt] [info] second\n");
+  std::fclose(text);
 }
 
 TEST(RtLog, FormatSubstitutesArgumentsAndKeepsExtraBraces) {

@@ -1,8 +1,8 @@
 #include <gtest/gtest.h>
 
-#include "rhp/rt/bus_load.h"
+#include "rhp/hal/canopen/bus_load.h"
 
-namespace rhp::rt {
+namespace rhp::hal::canopen {
 namespace {
 
 TEST(BusLoad, WorstCaseFrameBitsWithStuffing) {
@@ -52,4 +52,4 @@ TEST(BusLoad, ThisProjectsMasterLayoutWithHeartbeats) {
 }
 
 }  // namespace
-}  // namespace rhp::rt
+}  // namespace rhp::hal::canopen

@@ -1,8 +1,8 @@
-#include "rhp/rt/bus_load.h"
+#include "rhp/hal/canopen/bus_load.h"
 
 #include <cstdio>
 
-namespace rhp::rt {
+namespace rhp::hal::canopen {
 
 int can_frame_bits_worst_case(int dlc) {
   if (dlc < 0 || dlc > 8) {
@@ -79,4 +79,4 @@ BusLoad check_bus_load(const BusLoadInput& input) {
   return load;
 }
 
-}  // namespace rhp::rt
+}  // namespace rhp::hal::canopen

@@ -1,4 +1,4 @@
-#include "rhp/rt/arm_session.h"
+#include "rhp/app/arm_session.h"
 
 #include <chrono>
 #include <cmath>
@@ -6,7 +6,7 @@
 #include <iostream>
 #include <thread>
 
-namespace rhp::rt {
+namespace rhp::app {
 
 using hal::arm::Joint;
 using hal::arm::JointVector;
@@ -14,6 +14,15 @@ using hal::arm::kJointCount;
 using hal::arm::kJointNames;
 using hal::canopen::Cia402State;
 using hal::canopen::MasterState;
+using rt::ArmController;
+using rt::ArmMotion;
+using rt::ArmRequest;
+using rt::ArmSnapshot;
+using rt::ControlLoop;
+using rt::LogLevel;
+using rt::LoopConfig;
+using rt::LoopStats;
+using rt::RtLog;
 
 namespace {
 
@@ -30,11 +39,12 @@ bool all_in(const ArmSnapshot& s, Cia402State state) {
 
 ArmSession::ArmSession(const ArmSessionOptions& options)
     : options_(options),
+      clock_(options.clock != nullptr ? *options.clock : lockfree::monotonic_clock()),
       arm_(hal::arm::load_arm_config(options.config_path)),
       can_(hal::canopen::load_can_config(options.config_path)) {
   const config::Reader arm_section = config::Reader::load_file(options.config_path).section("arm");
   LoopConfig loop_cfg;
-  loop_cfg.rt = options.rt ? *options.rt : read_rt_settings(arm_section.optional_section("rt"));
+  loop_cfg.rt = options.rt ? *options.rt : rt::read_rt_settings(arm_section.optional_section("rt"));
   rate_hz_ = options.rate_hz ? *options.rate_hz : arm_.control.rate_hz;
   loop_cfg.rate_hz = rate_hz_;
   if (!options.iface.empty()) {
@@ -43,7 +53,7 @@ ArmSession::ArmSession(const ArmSessionOptions& options)
   // The master's SYNC period is the control period: one SYNC per cycle. The configured TPDO
   // timeout is a cycle count meant for the configured SYNC period: keep its duration when the
   // rate is changed (e.g. 3 cycles at 4 ms stay 12 ms = 12 cycles at 1 kHz).
-  const std::int64_t period_ns = period_ns_of(rate_hz_);
+  const std::int64_t period_ns = rt::period_ns_of(rate_hz_);
   const int configured_period_us = can_.sync_period_us;
   can_.sync_period_us = static_cast<int>(period_ns / 1000);
   if (can_.sync_period_us < configured_period_us) {
@@ -57,27 +67,27 @@ ArmSession::ArmSession(const ArmSessionOptions& options)
 
   const bool loopback_requested =
       can_.interface.rfind("loop:", 0) == 0 || !hal::can::interface_exists(can_.interface);
-  bus_load_ = compute_bus_load(
-      master_bus_load_input(can_.bitrate, rate_hz_, static_cast<int>(can_.drives.size()),
-                            can_.heartbeat_producer_ms, arm_.control.bus_load_limit));
+  bus_load_ = hal::canopen::compute_bus_load(hal::canopen::master_bus_load_input(
+      can_.bitrate, rate_hz_, static_cast<int>(can_.drives.size()), can_.heartbeat_producer_ms,
+      arm_.control.bus_load_limit));
   if (!bus_load_.ok) {
     if (!(loopback_requested && options.allow_overload_on_loopback)) {
-      throw BusLoadError("refused: " + bus_load_.message);
+      throw hal::canopen::BusLoadError("refused: " + bus_load_.message);
     }
     say("warning: " + bus_load_.message +
         " -- over the limit for a real bus; running on the loopback bus, which has no bitrate");
   }
 
   if (!options.can_log_path.empty()) {
-    can_logger_ = std::make_unique<hal::can::CanLogger>(options.can_log_path);
+    can_logger_ = std::make_unique<hal::can::CanLogger>(options.can_log_path, 20, clock_);
   }
-  rt_log_ = std::make_unique<RtLog>(RtLog::Sinks{stderr, LogLevel::kInfo});
+  rt_log_ = std::make_unique<RtLog>(RtLog::Sinks{stderr, LogLevel::kInfo}, clock_);
   auto sink = [this](const std::string& line) { say(line); };
   master_ = hal::canopen::CanopenMaster::open(can_, hal::can::BusSelection::kAuto,
-                                              can_logger_.get(), sink);
+                                              can_logger_.get(), sink, clock_);
   loopback_ = loopback_requested;
   controller_ = std::make_unique<ArmController>(arm_, *master_, rt_log_.get());
-  loop_ = std::make_unique<ControlLoop>(loop_cfg, *controller_);
+  loop_ = std::make_unique<ControlLoop>(loop_cfg, *controller_, clock_);
 }
 
 ArmSession::~ArmSession() {
@@ -323,4 +333,4 @@ std::string ArmSession::describe(const ArmSnapshot& s) const {
   return out;
 }
 
-}  // namespace rhp::rt
+}  // namespace rhp::app
