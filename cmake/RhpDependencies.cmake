@@ -15,3 +15,13 @@ pkg_check_modules(CCD REQUIRED IMPORTED_TARGET ccd)
 # that its imported targets are visible everywhere; only rhp::heuristic_learned and the programs
 # that use it link them (see heuristic/CMakeLists.txt).
 find_package(Torch REQUIRED)
+# rhp_torch_precompiled_headers(<target>): precompiles the libtorch headers rhp uses for the
+# target's sources. A translation unit using them costs 13-30 s of CPU (Release); parsing is then
+# paid once per target, code generation still per unit: measured on heuristic_learned and its test
+# (9 units), 185 s of CPU instead of 230 s. Sources that need no torch opt out with the
+# SKIP_PRECOMPILE_HEADERS source property.
+function(rhp_torch_precompiled_headers target)
+  target_precompile_headers(${target} PRIVATE
+    <torch/types.h> <torch/nn/module.h> <torch/nn/modules/conv.h> <torch/nn/modules/linear.h>
+    <torch/serialize/archive.h>)
+endfunction()

@@ -24,3 +24,6 @@ rhp_add_library(heuristic_learned
   SOURCES ${RHP_HEURISTIC_LEARNED_SOURCES} ${RHP_SOURCE_REVISION_CPP}
   PUBLIC_DEPS rhp::heuristic torch)
 add_dependencies(rhp_heuristic_learned rhp_source_revision)
+rhp_torch_precompiled_headers(rhp_heuristic_learned)
+set_source_files_properties(src/learned/image.cpp src/learned/model_info.cpp
+                            ${RHP_SOURCE_REVISION_CPP} PROPERTIES SKIP_PRECOMPILE_HEADERS ON)

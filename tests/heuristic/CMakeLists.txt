@@ -5,3 +5,5 @@ rhp_add_test(test_learned_heuristic
              SOURCES test_learned_image.cpp test_learned_losses.cpp test_learned_network.cpp
                      test_learned_model_file.cpp
              DEPS rhp::heuristic_learned LABELS unit)
+rhp_torch_precompiled_headers(test_learned_heuristic)
+set_source_files_properties(test_learned_image.cpp PROPERTIES SKIP_PRECOMPILE_HEADERS ON)
