@@ -1,7 +1,8 @@
 // Learned-heuristic benchmarks: the default CNN+DNN on CPU against the scripted heuristic,
 // measured side by side, interleaved in one run (shared machines: read medians and ratios).
 //
-//  BM_HeuristicCall  medians (us) per call, batch 1 and 8, intra-op threads 1 and 2:
+//  BM_HeuristicCall  medians (us) per call, batch 1 and 8, intra-op threads 1 and 2
+//                    (BM_HeuristicCallRetainedMemory: the same with glibc keeping freed memory):
 //                      forward_b<B>_t<T>   the network alone on encoded inputs (InferenceMode)
 //                      learned_b<B>_t<T>   LearnedHeuristic::evaluate: render, features, forward,
 //                                          sampling
@@ -11,6 +12,7 @@
 //  BM_Encode         rendering the abstract image and features of one state (us)
 #include <benchmark/benchmark.h>
 #include <c10/core/InferenceMode.h>
+#include <malloc.h>
 
 #include <algorithm>
 #include <chrono>
@@ -72,7 +74,7 @@ std::vector<sim::SceneState> scenes() {
   return out;
 }
 
-void BM_HeuristicCall(benchmark::State& state) {
+void measure_heuristic_calls(benchmark::State& state) {
   const sim::SimConfig config;
   const auto space = sim::make_action_space(sim::ActionSpaceKind::kContinuous, config.actions);
   heuristic::Model model =
@@ -131,7 +133,21 @@ void BM_HeuristicCall(benchmark::State& state) {
   state.counters["scripted_b1"] = median(scripted_times[0]);
   state.counters["scripted_b8"] = median(scripted_times[1]);
 }
+void BM_HeuristicCall(benchmark::State& state) {
+  measure_heuristic_calls(state);
+}
 BENCHMARK(BM_HeuristicCall)->Iterations(300)->Unit(benchmark::kMillisecond);
+
+/// The same with freed memory kept in the process (glibc: no trimming of the heap top, no mmap
+/// for blocks up to 32 MiB), as a real-time process configures its allocator: each forward
+/// allocates and frees its intermediate tensors, and a page fault costs many microseconds on
+/// these virtual machines. One-way (mallopt cannot be undone), so it runs after the default.
+void BM_HeuristicCallRetainedMemory(benchmark::State& state) {
+  mallopt(M_TRIM_THRESHOLD, 1 << 30);
+  mallopt(M_MMAP_THRESHOLD, 32 << 20);
+  measure_heuristic_calls(state);
+}
+BENCHMARK(BM_HeuristicCallRetainedMemory)->Iterations(300)->Unit(benchmark::kMillisecond);
 
 void BM_Encode(benchmark::State& state) {
   const heuristic::ImageSpec spec;

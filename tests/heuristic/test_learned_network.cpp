@@ -156,6 +156,22 @@ TEST(InferenceEngine, RunsWithoutAutogradAndScalesValues) {
   EXPECT_EQ(engine.run({}).rows, 0);
 }
 
+TEST(InferenceEngine, EncodingReusesItsBuffersForSmallerBatches) {
+  const Model model = model_for(ActionSpaceKind::kContinuous);
+  const std::vector<sim::SceneState> states = scenes(8);
+  const std::vector<const sim::SceneState*> all = pointers(states);
+  const std::vector<const sim::SceneState*> three(all.begin() + 2, all.begin() + 5);
+  EncodedBatch reused;
+  encode_states(all, model.info, reused);
+  const float* storage = reused.image_storage.data_ptr<float>();
+  encode_states(three, model.info, reused);
+  EXPECT_EQ(reused.image_storage.data_ptr<float>(), storage) << "no new allocation";
+  ASSERT_EQ(reused.images.size(0), 3);
+  const EncodedBatch fresh = encode_states(three, model.info);
+  EXPECT_TRUE(torch::equal(reused.images, fresh.images));
+  EXPECT_TRUE(torch::equal(reused.features, fresh.features));
+}
+
 /// All outputs of one evaluate call as raw bytes of the doubles, for bit comparisons.
 std::vector<double> flatten(const std::vector<sim::HeuristicOutput>& out) {
   std::vector<double> v;

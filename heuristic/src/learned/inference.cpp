@@ -11,8 +11,8 @@ namespace {
 
 constexpr double kLog2Pi = 1.8378770664093453;  // ln(2 pi)
 
-bool has_rows(const torch::Tensor& t, std::int64_t rows) {
-  return t.defined() && t.size(0) == rows;
+bool has_capacity(const torch::Tensor& t, std::int64_t rows) {
+  return t.defined() && t.size(0) >= rows;
 }
 
 }  // namespace
@@ -22,11 +22,14 @@ void encode_states(const std::vector<const sim::SceneState*>& states, const Mode
   const auto rows = static_cast<std::int64_t>(states.size());
   const int size = info.image.size_px;
   const int features = info.network.use_state_features ? state_feature_count() : 0;
-  if (!has_rows(out.images, rows) || out.images.size(1) != info.image.channel_count() ||
-      out.images.size(2) != size)
-    out.images = torch::empty({rows, info.image.channel_count(), size, size}, torch::kFloat32);
-  if (!has_rows(out.features, rows) || out.features.size(1) != features)
-    out.features = torch::empty({rows, features}, torch::kFloat32);
+  const int channels = info.image.channel_count();
+  if (!has_capacity(out.image_storage, rows) || out.image_storage.size(1) != channels ||
+      out.image_storage.size(2) != size)
+    out.image_storage = torch::empty({rows, channels, size, size}, torch::kFloat32);
+  if (!has_capacity(out.feature_storage, rows) || out.feature_storage.size(1) != features)
+    out.feature_storage = torch::empty({rows, features}, torch::kFloat32);
+  out.images = out.image_storage.narrow(0, 0, rows);
+  out.features = out.feature_storage.narrow(0, 0, rows);
   float* images = out.images.data_ptr<float>();
   float* feature_rows = out.features.data_ptr<float>();
   const auto image_stride = static_cast<std::size_t>(info.image.element_count());

@@ -13,14 +13,17 @@
 namespace rhp::heuristic {
 
 /// Network inputs of a batch: images [B, C, S, S] and normalised state features [B, F] (F = 0
-/// when the network does not use them), float32, contiguous.
+/// when the network does not use them), float32, contiguous: views of the first B rows of the
+/// storage tensors, which keep the largest batch seen so that smaller batches reuse them.
 struct EncodedBatch {
   torch::Tensor images;
   torch::Tensor features;
+  torch::Tensor image_storage;
+  torch::Tensor feature_storage;
 };
 
-/// Renders and normalises `states` for `info`'s network; reuses `out`'s tensors when their
-/// shapes fit (no allocation then), otherwise allocates them.
+/// Renders and normalises `states` for `info`'s network into `out`, allocating only when the
+/// batch is larger than any before or the shapes changed.
 void encode_states(const std::vector<const sim::SceneState*>& states, const ModelInfo& info,
                    EncodedBatch& out);
 EncodedBatch encode_states(const std::vector<const sim::SceneState*>& states,
