@@ -50,6 +50,9 @@ task:
   blocker_min_fraction: 0.3        # the blocker lies between these fractions of the target-to-region way,
   blocker_max_fraction: 0.7
   blocker_lateral_fraction: 0.8    # off the way by at most this share of both inscribed half-widths
+  way_clutter_min_fraction: 0.15   # clutter beyond blocker, surrounders and edge object: also on the way
+  way_clutter_max_fraction: 0.85
+  gripper_start_max_distance: 0.25  # the gripper starts this close to the target (centres, m)
   obstacle_mass_min_kg: 0.5        # blocker and surrounders are heavy: shoving them takes much of the tool's force
   obstacle_mass_max_kg: 1.4
   edge_heading_max_angle: 0.7853981634  # edge tasks: the way heads for the edge within 45 degrees
@@ -72,7 +75,8 @@ reward:
   discount: 0.95
   max_actions: 35
 actions:
-  discrete_step: 0.05
+  discrete_step: 0.03              # short translation primitives: line up
+  discrete_long_step: 0.1          # long ones, the same 8 directions: travel (0: none)
   discrete_turn: 0.3926990817          # 22.5 degrees
   continuous_max_translation: 0.15
   continuous_max_rotation: 0.7853981634  # 45 degrees

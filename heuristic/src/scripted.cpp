@@ -80,6 +80,45 @@ double clearance_at(const SceneState& s, double x, double y, int ignore) {
   return clearance;
 }
 
+/// The first object (not `ignore`, not dropped) whose footprint comes within `keep_off` (plus
+/// its own radius) of the segment a->b, nearest to a; -1 if none. An object nearest to the
+/// segment at b itself does not count: b is meant to be next to it, the way does not pass it.
+int first_obstruction(const SceneState& s, double ax, double ay, double bx, double by,
+                      double keep_off, int ignore) {
+  int best = -1;
+  double best_distance = std::numeric_limits<double>::infinity();
+  const double dx = bx - ax;
+  const double dy = by - ay;
+  const double len2 = dx * dx + dy * dy;
+  if (len2 <= 0.0) return -1;
+  for (int i = 0; i < static_cast<int>(s.objects.size()); ++i) {
+    const SceneObject& o = s.objects[static_cast<std::size_t>(i)];
+    if (i == ignore || o.dropped) continue;
+    const double reach = footprint_radius(o) + keep_off;
+    if (((o.x - ax) * dx + (o.y - ay) * dy) / len2 >= 1.0) continue;
+    if (distance_to_segment(o.x, o.y, ax, ay, bx, by) >= reach) continue;
+    const double d = std::hypot(o.x - ax, o.y - ay);
+    if (d < best_distance) {
+      best_distance = d;
+      best = i;
+    }
+  }
+  return best;
+}
+
+/// Smallest gap between a disc of `radius` at (x, y) and every object but `ignore` (footprint
+/// discs), and the table edges.
+double disc_clearance(const SceneState& s, double x, double y, double radius, int ignore) {
+  double gap = std::min(s.table_size_x / 2.0 - std::abs(x), s.table_size_y / 2.0 - std::abs(y)) -
+               radius;
+  for (int i = 0; i < static_cast<int>(s.objects.size()); ++i) {
+    const SceneObject& o = s.objects[static_cast<std::size_t>(i)];
+    if (i == ignore || o.dropped) continue;
+    gap = std::min(gap, std::hypot(o.x - x, o.y - y) - footprint_radius(o) - radius);
+  }
+  return gap;
+}
+
 }  // namespace
 
 ContinuousVector scripted_nominal_action(const SceneState& s, const sim::ActionSpace& space,
@@ -99,54 +138,107 @@ ContinuousVector scripted_nominal_action(const SceneState& s, const sim::ActionS
     to_gripper_frame(s, wx, wy, lx, ly);
     return ContinuousVector{lx, ly, std::clamp(wrap(dyaw), -hi[2], hi[2]), jaw};
   };
-  // Go to a pose (x, y, yaw), passing around the target if the straight way would sweep it.
+  // Go to a pose (x, y, yaw), passing around the target rather than sweep it, and around clutter
+  // on the way rather than shove it (shoved clutter ends up anywhere, also over an edge).
   const double target_radius = footprint_radius(target);
+  const double jaw_radius = s.jaw_open_gap / 2.0 + s.finger_width;
+  // Circle around object o (centre ox, oy, footprint radius r) towards the bearing of the goal:
+  // at least keep_off from its footprint, at most 1 rad of the way per action.
+  auto circle_around = [&](double ox, double oy, double r, double keep_off, double x, double y,
+                           double yaw) {
+    const double gripper_angle = std::atan2(g.y - oy, g.x - ox);
+    const double turn = wrap(std::atan2(y - oy, x - ox) - gripper_angle);
+    const double radius = std::max(r + keep_off + 0.01, std::hypot(g.x - ox, g.y - oy));
+    const double angle = gripper_angle + std::clamp(turn, -1.0, 1.0);
+    return move_world(ox + radius * std::cos(angle) - g.x, oy + radius * std::sin(angle) - g.y,
+                      yaw - g.yaw, 0.0);
+  };
   auto go_to = [&](double x, double y, double yaw) {
-    const double keep_off = target_radius + s.jaw_open_gap / 2.0 + s.finger_width + 0.01;
+    const double keep_off = target_radius + jaw_radius + 0.01;
     const double gripper_angle = std::atan2(g.y - target.y, g.x - target.x);
     const double goal_angle = std::atan2(y - target.y, x - target.x);
     const double turn = wrap(goal_angle - gripper_angle);
     if (distance_to_segment(target.x, target.y, g.x, g.y, x, y) < keep_off &&
-        std::abs(turn) > 0.5) {
-      // The straight way would sweep the target: circle around it instead, at least keep_off
-      // away, at most 1 rad of the way per action.
-      const double radius = std::max(keep_off + 0.01, std::hypot(g.x - target.x, g.y - target.y));
-      const double angle = gripper_angle + std::clamp(turn, -1.0, 1.0);
-      const double wx = target.x + radius * std::cos(angle);
-      const double wy = target.y + radius * std::sin(angle);
-      return move_world(wx - g.x, wy - g.y, yaw - g.yaw, 0.0);
+        std::abs(turn) > 0.5)
+      return circle_around(target.x, target.y, target_radius, jaw_radius + 0.01, x, y, yaw);
+    const int in_the_way =
+        first_obstruction(s, g.x, g.y, x, y, jaw_radius + 0.005, sim::Task::kTargetIndex);
+    if (in_the_way >= 0) {
+      const SceneObject& o = s.objects[static_cast<std::size_t>(in_the_way)];
+      return circle_around(o.x, o.y, footprint_radius(o), jaw_radius + 0.005, x, y, yaw);
     }
     return move_world(x - g.x, y - g.y, yaw - g.yaw, 0.0);
   };
 
   // Heading tolerance: a discrete space turns in fixed steps, so it cannot line up closer than
-  // half a step.
-  // Likewise its translations: lateral line-up within a bit more than half a step.
+  // half its smallest turn.
+  // Likewise its translations: lateral line-up within a bit more than half its shortest step.
   double yaw_tolerance = 0.0;
   double lateral_step_tolerance = 0.0;
   if (space.kind() == sim::ActionSpaceKind::kDiscrete) {
+    double smallest_turn = std::numeric_limits<double>::infinity();
+    double shortest_step = std::numeric_limits<double>::infinity();
     for (int i = 0; i < space.primitive_count(); ++i) {
       const sim::Action p = space.primitive(i);
-      yaw_tolerance = std::max(yaw_tolerance, 0.55 * std::abs(p.dyaw));
-      lateral_step_tolerance = std::max(lateral_step_tolerance, 0.55 * std::hypot(p.dx, p.dy));
+      if (p.dyaw != 0.0) smallest_turn = std::min(smallest_turn, std::abs(p.dyaw));
+      const double step = std::hypot(p.dx, p.dy);
+      if (step > 0.0) shortest_step = std::min(shortest_step, step);
+    }
+    if (std::isfinite(smallest_turn)) yaw_tolerance = 0.55 * smallest_turn;
+    if (std::isfinite(shortest_step)) lateral_step_tolerance = 0.55 * shortest_step;
+  }
+
+  // Where the target goes next: the region centre, or, when clutter lies on the straight way
+  // there, a via point beside the first such object, on the side with more room.
+  double goal_x = s.region_x;
+  double goal_y = s.region_y;
+  {
+    const int blocker = first_obstruction(s, target.x, target.y, s.region_x, s.region_y,
+                                          target_radius + 0.005, sim::Task::kTargetIndex);
+    if (blocker >= 0) {
+      const SceneObject& o = s.objects[static_cast<std::size_t>(blocker)];
+      const double dx = s.region_x - target.x;
+      const double dy = s.region_y - target.y;
+      const double len = std::max(std::hypot(dx, dy), 1e-9);
+      const double nx = -dy / len;  // left of the way
+      const double ny = dx / len;
+      const double side_of_blocker = (o.x - target.x) * nx + (o.y - target.y) * ny;
+      const double offset = footprint_radius(o) + target_radius + 0.02;
+      double best_room = -std::numeric_limits<double>::infinity();
+      for (double side : {1.0, -1.0}) {
+        // Pass on the side away from the blocker's offset; the other side only if that is worse.
+        const double vx = o.x + side * nx * offset;
+        const double vy = o.y + side * ny * offset;
+        double room = disc_clearance(s, vx, vy, target_radius, sim::Task::kTargetIndex);
+        if (side * side_of_blocker > 0.0) room -= 0.01;
+        if (room > best_room) {
+          best_room = room;
+          goal_x = vx;
+          goal_y = vy;
+        }
+      }
+      if (best_room < 0.0) {  // no room beside it: straight on, the blocker gets shoved
+        goal_x = s.region_x;
+        goal_y = s.region_y;
+      }
     }
   }
 
-  // Carrying the target: bring it to the region centre.
+  // Carrying the target: bring it to the goal.
   if (g.grasped == sim::Task::kTargetIndex)
-    return move_world(s.region_x - target.x, s.region_y - target.y, 0.0, 0.0);
+    return move_world(goal_x - target.x, goal_y - target.y, 0.0, 0.0);
   // Holding something else, or closed on nothing: open.
   if (g.jaw_closed) return {0.0, 0.0, 0.0, -1.0};
 
-  const double to_region_x = s.region_x - target.x;
-  const double to_region_y = s.region_y - target.y;
-  const double to_region = std::max(std::hypot(to_region_x, to_region_y), 1e-9);
-  const double ux = to_region_x / to_region;
-  const double uy = to_region_y / to_region;
+  const double to_goal_x = goal_x - target.x;
+  const double to_goal_y = goal_y - target.y;
+  const double to_goal = std::max(std::hypot(to_goal_x, to_goal_y), 1e-9);
+  const double ux = to_goal_x / to_goal;
+  const double uy = to_goal_y / to_goal;
 
   if (narrowest_width(target) > s.jaw_open_gap - config.grasp_margin) {
-    // Too wide for the jaw: push it. Line up behind it on the region's line, facing the region
-    // with the jaw open (both fingers on its face), then push towards the region centre.
+    // Too wide for the jaw: push it. Line up behind it on the goal's line, facing it
+    // with the jaw open (both fingers on its face), then push towards the goal.
     const double push_yaw = std::atan2(uy, ux);
     const double standoff = target_radius + s.finger_length / 2.0 + config.approach_gap;
     const double bx = target.x - ux * standoff;
@@ -158,9 +250,9 @@ ContinuousVector scripted_nominal_action(const SceneState& s, const sim::ActionS
                           lx > -0.08 &&
                           std::abs(wrap(push_yaw - g.yaw)) < std::max(0.15, yaw_tolerance);
     if (!lined_up) return go_to(bx, by, push_yaw);
-    // Push so that the target's centre reaches the region centre (the fingers touch its back).
+    // Push so that the target's centre reaches the goal (the fingers touch its back).
     const double contact_gap = std::max(0.0, lx) + config.approach_gap;
-    return move_world(ux * (to_region + contact_gap), uy * (to_region + contact_gap),
+    return move_world(ux * (to_goal + contact_gap), uy * (to_goal + contact_gap),
                       push_yaw - g.yaw, 0.0);
   }
 
@@ -265,10 +357,17 @@ sim::PolicySample ScriptedHeuristic::sample(const SceneState& state, const sim::
     out.action = space.from_vector(out.raw, nullptr);
     return out;
   }
-  // Discrete: softmax over the negative distance of each primitive to the nominal action, with
-  // rotation measured in translation units (one turn primitive weighs as one step primitive).
+  // Discrete: softmax over the negative distance of each primitive to the nominal action, in
+  // units of the shortest step, with rotation measured in translation units (one turn primitive
+  // weighs as one shortest step).
   const ContinuousVector hi = space.upper_bound();
-  const double rot_scale = hi[0] / std::max(hi[2], 1e-9);
+  double unit = hi[0];
+  for (int i = 0; i < space.primitive_count(); ++i) {
+    const sim::Action p = space.primitive(i);
+    const double step = std::hypot(p.dx, p.dy);
+    if (step > 0.0) unit = std::min(unit, step);
+  }
+  const double rot_scale = unit / std::max(hi[2], 1e-9);
   const sim::JawCommand nominal_jaw = nominal[3] >= sim::kJawDeadband    ? sim::JawCommand::kClose
                                       : nominal[3] <= -sim::kJawDeadband ? sim::JawCommand::kOpen
                                                                          : sim::JawCommand::kKeep;
@@ -287,7 +386,7 @@ sim::PolicySample ScriptedHeuristic::sample(const SceneState& state, const sim::
   double max_logit = -std::numeric_limits<double>::infinity();
   for (int i = 0; i < n; ++i) {
     const sim::Action p = space.primitive(i);
-    double d = std::hypot(p.dx - nx, p.dy - ny, p.dyaw * rot_scale - nr) / hi[0];
+    double d = std::hypot(p.dx - nx, p.dy - ny, p.dyaw * rot_scale - nr) / unit;
     if (p.jaw != nominal_jaw) d += 1.5;
     logits[static_cast<std::size_t>(i)] = -d / config_.discrete_temperature;
     max_logit = std::max(max_logit, logits[static_cast<std::size_t>(i)]);

@@ -29,27 +29,34 @@ ActionSpaceKind parse_action_space_kind(const std::string& text) {
 
 namespace {
 
-/// Fixed primitives: 8 translations of `step` in the gripper frame, two turns, open, close.
+/// Fixed primitives: 8 translations of `step` in the gripper frame (forward, back, left, right and
+/// the diagonals), the same 8 of `long_step` if it is set (> 0: travel in few steps, line up with
+/// the short ones), two turns, open, close.
 class DiscreteActionSpace final : public ActionSpace {
  public:
   explicit DiscreteActionSpace(const ActionSpaceConfig& config) {
-    const double d = config.discrete_step;
-    const double r = d / std::sqrt(2.0);
     const double t = config.discrete_turn;
-    primitives_ = {
-        {{d, 0, 0, JawCommand::kKeep}, "forward"},
-        {{-d, 0, 0, JawCommand::kKeep}, "back"},
-        {{0, d, 0, JawCommand::kKeep}, "left"},
-        {{0, -d, 0, JawCommand::kKeep}, "right"},
-        {{r, r, 0, JawCommand::kKeep}, "forward-left"},
-        {{r, -r, 0, JawCommand::kKeep}, "forward-right"},
-        {{-r, r, 0, JawCommand::kKeep}, "back-left"},
-        {{-r, -r, 0, JawCommand::kKeep}, "back-right"},
-        {{0, 0, t, JawCommand::kKeep}, "turn-left"},
-        {{0, 0, -t, JawCommand::kKeep}, "turn-right"},
-        {{0, 0, 0, JawCommand::kOpen}, "open"},
-        {{0, 0, 0, JawCommand::kClose}, "close"},
+    auto add_translations = [&](double d, const std::string& suffix) {
+      const double r = d / std::sqrt(2.0);
+      const std::vector<Primitive> eight = {
+          {{d, 0, 0, JawCommand::kKeep}, "forward" + suffix},
+          {{-d, 0, 0, JawCommand::kKeep}, "back" + suffix},
+          {{0, d, 0, JawCommand::kKeep}, "left" + suffix},
+          {{0, -d, 0, JawCommand::kKeep}, "right" + suffix},
+          {{r, r, 0, JawCommand::kKeep}, "forward-left" + suffix},
+          {{r, -r, 0, JawCommand::kKeep}, "forward-right" + suffix},
+          {{-r, r, 0, JawCommand::kKeep}, "back-left" + suffix},
+          {{-r, -r, 0, JawCommand::kKeep}, "back-right" + suffix},
+      };
+      primitives_.insert(primitives_.end(), eight.begin(), eight.end());
     };
+    add_translations(config.discrete_step, "");
+    if (config.discrete_long_step > 0.0) add_translations(config.discrete_long_step, "-long");
+    primitives_.push_back({{0, 0, t, JawCommand::kKeep}, "turn-left"});
+    primitives_.push_back({{0, 0, -t, JawCommand::kKeep}, "turn-right"});
+    primitives_.push_back({{0, 0, 0, JawCommand::kOpen}, "open"});
+    primitives_.push_back({{0, 0, 0, JawCommand::kClose}, "close"});
+    const double d = std::max(config.discrete_step, config.discrete_long_step);
     lower_ = {-d, -d, -t, -1.0};
     upper_ = {d, d, t, 1.0};
   }

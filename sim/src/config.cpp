@@ -80,6 +80,9 @@ TaskConfig load_task(const config::Reader& r, const WorldConfig& world) {
                          "blocker_min_fraction",
                          "blocker_max_fraction",
                          "blocker_lateral_fraction",
+                         "way_clutter_min_fraction",
+                         "way_clutter_max_fraction",
+                         "gripper_start_max_distance",
                          "obstacle_mass_min_kg",
                          "edge_heading_max_angle",
                          "obstacle_mass_max_kg",
@@ -125,6 +128,12 @@ TaskConfig load_task(const config::Reader& r, const WorldConfig& world) {
   t.blocker_max_fraction = r.number("blocker_max_fraction", d.blocker_max_fraction, 0.05, 0.95);
   t.blocker_lateral_fraction =
       r.number("blocker_lateral_fraction", d.blocker_lateral_fraction, 0.0, 0.95);
+  t.way_clutter_min_fraction =
+      r.number("way_clutter_min_fraction", d.way_clutter_min_fraction, 0.05, 0.95);
+  t.way_clutter_max_fraction =
+      r.number("way_clutter_max_fraction", d.way_clutter_max_fraction, 0.05, 0.95);
+  t.gripper_start_max_distance =
+      r.number("gripper_start_max_distance", d.gripper_start_max_distance, 0.1, 2.0);
   t.edge_heading_max_angle =
       r.number("edge_heading_max_angle", d.edge_heading_max_angle, 0.1, M_PI / 2.0);
   t.obstacle_mass_min_kg = r.number("obstacle_mass_min_kg", d.obstacle_mass_min_kg, 0.005, 5.0);
@@ -161,6 +170,8 @@ TaskConfig load_task(const config::Reader& r, const WorldConfig& world) {
   ordered("friction_min", t.friction_min, "friction_max", t.friction_max);
   ordered("blocker_min_fraction", t.blocker_min_fraction, "blocker_max_fraction",
           t.blocker_max_fraction);
+  ordered("way_clutter_min_fraction", t.way_clutter_min_fraction, "way_clutter_max_fraction",
+          t.way_clutter_max_fraction);
   ordered("min_surrounders", t.min_surrounders, "max_surrounders", t.max_surrounders);
   ordered("surrounder_gap_min", t.surrounder_gap_min, "surrounder_gap_max", t.surrounder_gap_max);
   ordered("region_edge_distance_min", t.region_edge_distance_min, "region_edge_distance_max",
@@ -203,10 +214,15 @@ RewardConfig load_reward(const config::Reader& r) {
 
 ActionSpaceConfig load_actions(const config::Reader& r) {
   r.reject_unknown_keys(
-      {"discrete_step", "discrete_turn", "continuous_max_translation", "continuous_max_rotation"});
+      {"discrete_step", "discrete_long_step", "discrete_turn", "continuous_max_translation", "continuous_max_rotation"});
   const ActionSpaceConfig d;
   ActionSpaceConfig a;
   a.discrete_step = r.number("discrete_step", d.discrete_step, 0.005, 0.3);
+  a.discrete_long_step = r.number("discrete_long_step", d.discrete_long_step, 0.0, 0.3);
+  if (a.discrete_long_step > 0.0 && a.discrete_long_step <= a.discrete_step)
+    throw r.error("discrete_long_step", "value " + std::to_string(a.discrete_long_step) +
+                                            " must be 0 (none) or > discrete_step (" +
+                                            std::to_string(a.discrete_step) + ")");
   a.discrete_turn = r.number("discrete_turn", d.discrete_turn, 0.01, M_PI);
   a.continuous_max_translation =
       r.number("continuous_max_translation", d.continuous_max_translation, 0.005, 0.5);

@@ -370,6 +370,8 @@ void check_task_config(const TaskConfig& t, const WorldConfig& w) {
   if (t.profile == TaskProfile::kSparse) return;
   ordered("blocker_min_fraction", t.blocker_min_fraction, "blocker_max_fraction",
           t.blocker_max_fraction);
+  ordered("way_clutter_min_fraction", t.way_clutter_min_fraction, "way_clutter_max_fraction",
+          t.way_clutter_max_fraction);
   ordered("min_surrounders", t.min_surrounders, "max_surrounders", t.max_surrounders);
   ordered("surrounder_gap_min", t.surrounder_gap_min, "surrounder_gap_max", t.surrounder_gap_max);
   ordered("min_clearance", t.min_clearance, "surrounder_gap_min", t.surrounder_gap_min);
@@ -594,10 +596,25 @@ bool build_hard(Rng& rng, const TaskConfig& c, const WorldConfig& w, const HardP
     if (!place_surrounder()) return false;
     --remaining;
   }
-  // 5. Free clutter anywhere on the table.
+  // 5. Further clutter on the way (more blockers), else anywhere on the table.
   for (; remaining > 0; --remaining) {
     ObjectSpec o = random_object();
     placed = false;
+    {
+      const double dx = t.region_x - target.x;
+      const double dy = t.region_y - target.y;
+      const double len = std::hypot(dx, dy);
+      const double px = -dy / len;
+      const double py = dx / len;
+      const double reach = inscribed_half_width(target) + inscribed_half_width(o);
+      for (int a = 0; a < kPlaceAttempts && !placed; ++a) {
+        const double along = rng.uniform(c.way_clutter_min_fraction, c.way_clutter_max_fraction);
+        const double lateral = rng.uniform(-1.0, 1.0) * c.blocker_lateral_fraction * reach;
+        o.x = target.x + along * dx + lateral * px;
+        o.y = target.y + along * dy + lateral * py;
+        placed = clutter_inside(o) && clear_of_all(o);
+      }
+    }
     for (int a = 0; a < kPlaceAttempts && !placed; ++a) {
       o.x = rng.uniform(-half_x, half_x);
       o.y = rng.uniform(-half_y, half_y);
@@ -613,6 +630,8 @@ bool build_hard(Rng& rng, const TaskConfig& c, const WorldConfig& w, const HardP
     t.gripper_x = rng.uniform(-(half_x - c.edge_margin), half_x - c.edge_margin);
     t.gripper_y = rng.uniform(-(half_y - c.edge_margin), half_y - c.edge_margin);
     t.gripper_yaw = rng.uniform(-M_PI, M_PI);
+    if (std::hypot(t.gripper_x - target.x, t.gripper_y - target.y) > c.gripper_start_max_distance)
+      continue;
     bool clear = true;
     for (const ObjectSpec& o : t.objects) {
       if (std::hypot(o.x - t.gripper_x, o.y - t.gripper_y) <

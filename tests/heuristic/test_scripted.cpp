@@ -1,5 +1,7 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <map>
 
@@ -80,7 +82,71 @@ TEST(ScriptedPolicy, DiscreteLogProbsAreANormalisedDistributionMatchingSampling)
   int best = -1;
   for (const auto& [primitive, n] : counts)
     if (best < 0 || n > counts[best]) best = primitive;
-  EXPECT_EQ(space->primitive_name(best), "forward") << "target is straight ahead";
+  // The pre-grasp point is about 9 cm straight ahead: nearer the long step (10 cm) than the short.
+  EXPECT_EQ(space->primitive_name(best), "forward-long") << "target is straight ahead";
+}
+
+/// Distance from (px, py) to the segment from (ax, ay) to (ax + dx, ay + dy).
+double distance_to_move(double px, double py, double ax, double ay, double dx, double dy) {
+  const double l2 = dx * dx + dy * dy;
+  const double t = l2 > 0.0 ? std::clamp(((px - ax) * dx + (py - ay) * dy) / l2, 0.0, 1.0) : 0.0;
+  return std::hypot(px - (ax + t * dx), py - (ay + t * dy));
+}
+
+/// A heavy box standing at (x, y).
+sim::SceneObject clutter_box(double x, double y) {
+  sim::SceneObject o;
+  o.size_x = o.size_y = 0.04;
+  o.height = 0.05;
+  o.x = x;
+  o.y = y;
+  return o;
+}
+
+/// The world-frame translation of a nominal action taken from gripper yaw `yaw`.
+std::array<double, 2> world_move(const sim::ContinuousVector& a, double yaw) {
+  return {std::cos(yaw) * a[0] - std::sin(yaw) * a[1], std::sin(yaw) * a[0] + std::cos(yaw) * a[1]};
+}
+
+TEST(ScriptedPolicy, CarriesTheTargetPastABlockerOnTheWayNotThroughIt) {
+  const sim::SimConfig config;
+  const auto space = sim::make_action_space(ActionSpaceKind::kContinuous, config.actions);
+  sim::SceneState s = scene(0.1, 0.0, 0.1, 0.0, 0.0);
+  s.gripper.jaw_closed = true;
+  s.gripper.grasped = 0;
+  // Without clutter: straight at the region (-0.2, 0).
+  auto straight = world_move(scripted_nominal_action(s, *space, {}), 0.0);
+  EXPECT_NEAR(straight[1], 0.0, 1e-9);
+  // A box on the way, 3 mm off its line: the carry heads for a point beside it, on the side
+  // away from it, and its sweep (target radius) stays clear of the box.
+  s.objects.push_back(clutter_box(-0.05, 0.003));
+  const auto around = world_move(scripted_nominal_action(s, *space, {}), 0.0);
+  EXPECT_LT(around[1], -0.02) << "passes on the -y side, away from the box's offset";
+  EXPECT_LT(around[0], -0.05) << "still towards the region";
+  const double target_radius = std::hypot(0.04, 0.04) / 2.0;
+  const double box_radius = target_radius;
+  EXPECT_GT(distance_to_move(-0.05, 0.003, 0.1, 0.0, around[0], around[1]),
+            target_radius + box_radius);
+}
+
+TEST(ScriptedPolicy, TravelGoesAroundClutterInsteadOfSweepingIt) {
+  const sim::SimConfig config;
+  const auto space = sim::make_action_space(ActionSpaceKind::kContinuous, config.actions);
+  // Gripper 28 cm in +y of the target, facing it: the way in runs down the y axis.
+  sim::SceneState s = scene(0.1, 0.0, 0.1, 0.28, -M_PI / 2.0);
+  s.jaw_open_gap = 0.08;
+  s.finger_width = 0.012;
+  s.finger_length = 0.06;
+  const double jaw_radius = s.jaw_open_gap / 2.0 + s.finger_width;
+  const auto free_move = world_move(scripted_nominal_action(s, *space, {}), s.gripper.yaw);
+  // Without clutter the move sweeps the point (0.1, 0.19) ...
+  ASSERT_LT(distance_to_move(0.1, 0.19, 0.1, 0.28, free_move[0], free_move[1]), 0.01);
+  // ... with a box there, it keeps the open jaw off the box.
+  s.objects.push_back(clutter_box(0.1, 0.19));
+  const auto move = world_move(scripted_nominal_action(s, *space, {}), s.gripper.yaw);
+  EXPECT_GT(distance_to_move(0.1, 0.19, 0.1, 0.28, move[0], move[1]),
+            std::hypot(0.04, 0.04) / 2.0 + jaw_radius);
+  EXPECT_GT(std::hypot(move[0], move[1]), 0.03) << "it still moves";
 }
 
 TEST(ScriptedPolicy, ContinuousLogProbIsTheGaussianDensityOfTheSample) {

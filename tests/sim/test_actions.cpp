@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <map>
 #include <set>
 
 #include "rhp/sim/action.h"
@@ -11,6 +12,7 @@ namespace {
 TEST(DiscreteActions, PrimitivesAreTheConfiguredSteps) {
   ActionSpaceConfig config;
   config.discrete_step = 0.05;
+  config.discrete_long_step = 0.0;  // short steps only
   const auto space = make_action_space(ActionSpaceKind::kDiscrete, config);
   ASSERT_EQ(space->primitive_count(), 12);
   std::set<std::string> names;
@@ -32,13 +34,52 @@ TEST(DiscreteActions, PrimitivesAreTheConfiguredSteps) {
   EXPECT_THROW((void)space->from_vector({0, 0, 0, 0}, nullptr), std::logic_error);
 }
 
+TEST(DiscreteActions, LongStepsAddEightTranslationsInTheSameDirections) {
+  ActionSpaceConfig config;
+  config.discrete_step = 0.03;
+  config.discrete_long_step = 0.1;
+  const auto space = make_action_space(ActionSpaceKind::kDiscrete, config);
+  ASSERT_EQ(space->primitive_count(), 20);
+  std::map<std::string, Action> by_name;
+  int short_steps = 0, long_steps = 0;
+  for (int i = 0; i < space->primitive_count(); ++i) {
+    const Action a = space->primitive(i);
+    by_name[space->primitive_name(i)] = a;
+    const double length = std::hypot(a.dx, a.dy);
+    if (std::abs(length - 0.03) < 1e-12) ++short_steps;
+    if (std::abs(length - 0.1) < 1e-12) ++long_steps;
+  }
+  EXPECT_EQ(by_name.size(), 20u) << "names are unique";
+  EXPECT_EQ(short_steps, 8);
+  EXPECT_EQ(long_steps, 8);
+  // Each long step goes the way of its short namesake.
+  for (const char* name : {"forward", "back", "left", "right", "forward-left", "back-right"}) {
+    const Action s = by_name.at(name);
+    const Action l = by_name.at(std::string(name) + "-long");
+    EXPECT_NEAR(l.dx, s.dx / 0.03 * 0.1, 1e-12) << name;
+    EXPECT_NEAR(l.dy, s.dy / 0.03 * 0.1, 1e-12) << name;
+  }
+  EXPECT_DOUBLE_EQ(space->upper_bound()[0], 0.1) << "bounds span the long steps";
+  // Clipping picks the nearer length.
+  Action far_ahead{0.09, 0.0, 0.0, JawCommand::kKeep};
+  EXPECT_TRUE(space->clip(far_ahead));
+  EXPECT_DOUBLE_EQ(far_ahead.dx, 0.1);
+  Action near_ahead{0.035, 0.0, 0.0, JawCommand::kKeep};
+  EXPECT_TRUE(space->clip(near_ahead));
+  EXPECT_DOUBLE_EQ(near_ahead.dx, 0.03);
+}
+
 TEST(DiscreteActions, ClipReplacesAnArbitraryActionByTheNearestPrimitive) {
   const auto space = make_action_space(ActionSpaceKind::kDiscrete, ActionSpaceConfig{});
   Action forward = space->primitive(0);
   EXPECT_FALSE(space->clip(forward));
   Action almost_left{0.01, 0.2, 0.0, JawCommand::kKeep};
   EXPECT_TRUE(space->clip(almost_left));
-  EXPECT_EQ(almost_left, space->primitive(2));
+  int index = -1;
+  for (int i = 0; i < space->primitive_count(); ++i)
+    if (space->primitive(i) == almost_left) index = i;
+  ASSERT_GE(index, 0);
+  EXPECT_EQ(space->primitive_name(index), "left-long") << "20 cm to the left: the long step";
 }
 
 TEST(ContinuousActions, OutOfBoundsComponentsAreClippedAndReported) {

@@ -72,6 +72,12 @@ TEST(SimConfig, BadFixturesAreRefusedWithKeyValueAndRange) {
   EXPECT_NE(order.find("task.max_clutter"), std::string::npos) << order;
   EXPECT_NE(order.find("min_clutter"), std::string::npos) << order;
 
+  const std::string long_step = load_error(data("bad_long_step.yaml"));
+  EXPECT_NE(long_step.find("bad_long_step.yaml:3"), std::string::npos) << long_step;
+  EXPECT_NE(long_step.find("actions.discrete_long_step"), std::string::npos) << long_step;
+  EXPECT_NE(long_step.find("0.04"), std::string::npos) << long_step;
+  EXPECT_NE(long_step.find("> discrete_step (0.05"), std::string::npos) << long_step;
+
   const std::string unknown = load_error(data("bad_unknown_key.yaml"));
   EXPECT_NE(unknown.find("reward.discont"), std::string::npos) << unknown;
   EXPECT_NE(unknown.find("unknown key"), std::string::npos) << unknown;

@@ -319,6 +319,7 @@ TEST(TaskProfile, HardTasksKeepEveryGuarantee) {
   const double jaw = w.gripper.jaw_open_gap;
   int total = 0, edge = 0, push_only = 0, counts[6] = {}, close_to_edge = 0, two_surrounders = 0;
   int graspable = 0, jaw_mostly_blocked = 0;
+  int inner_five = 0, inner_five_two_on_way = 0;  // 5 objects, region away from the edges
   for (const std::uint64_t seed : {1ull, 2ull, 3ull, 7ull, 2026ull}) {
     for (int i = 0; i < 80; ++i) {
       const Task t = generator.generate(seed, i);
@@ -355,6 +356,21 @@ TEST(TaskProfile, HardTasksKeepEveryGuarantee) {
         const double wy = t.region_y - target.y;
         EXPECT_GE(wx * nx + wy * ny, std::cos(c.edge_heading_max_angle) * std::hypot(wx, wy) - 1e-9)
             << id;
+      }
+      // The gripper starts near the target.
+      EXPECT_LE(std::hypot(t.gripper_x - target.x, t.gripper_y - target.y),
+                c.gripper_start_max_distance + 1e-9)
+          << id;
+      // Clutter beyond the blocker, the surrounders and the edge object goes on the way too:
+      // 5-object tasks with the region inside have a second object across the way.
+      if (n == 5 && re.distance > c.region_edge_distance_max) {
+        ++inner_five;
+        int on_way = 0;
+        for (int k = 1; k < n; ++k)
+          if (blocks_the_way(t.objects[k], t, c.way_clutter_min_fraction,
+                             c.way_clutter_max_fraction))
+            ++on_way;
+        if (on_way >= 2) ++inner_five_two_on_way;
       }
       // Push-only targets wider than the jaw (capped), the rest graspable.
       const double wmin = min_width(target);
@@ -397,6 +413,10 @@ TEST(TaskProfile, HardTasksKeepEveryGuarantee) {
   EXPECT_GT(close_to_edge, total / 10);
   EXPECT_GT(two_surrounders, total / 5);
   EXPECT_GE(jaw_mostly_blocked, graspable * 95 / 100);
+  std::printf("5-object tasks with the region inside: %d, of them with 2+ objects on the way %d\n",
+              inner_five, inner_five_two_on_way);
+  EXPECT_GT(inner_five, 20);
+  EXPECT_GE(inner_five_two_on_way, inner_five * 9 / 10);
 }
 
 TEST(TaskProfile, HardTasksDoNotDependOnTheJawConstant) {

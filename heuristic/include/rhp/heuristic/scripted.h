@@ -6,8 +6,11 @@
 // that lets the jaw close across its narrow side, grasped when it is between the fingers, and
 // carried (dragged on the table) to the region centre; a target too wide for the jaw is pushed:
 // line up behind it on the region's line, facing the region, and push it to the region centre.
-// Moves detour around the target rather than sweep it; clutter in the way is not avoided (that is
-// the planner's job). A non-target object held, or a jaw closed on nothing, is released. The
+// Local obstacle handling, no look-ahead: the gripper's moves circle around the target and around
+// clutter on their way rather than sweep them, and when clutter stands on the target's straight
+// way to the region the target first goes to a point beside the nearest such object (the side
+// with more room), then on to the region. A non-target object held, or a jaw closed on nothing,
+// is released. The
 // nominal action gets noise: Gaussian on the continuous vector, a softmax over primitives' distance
 // to the nominal action in the discrete space — so the policy is stochastic, with exact log-probs.
 // Value: the discounted return of the estimated number of remaining actions, penalised for
@@ -22,11 +25,12 @@ namespace rhp::heuristic {
 
 struct ScriptedConfig {
   /// Continuous space: the noise grows with the nominal move, so that fine corrections near the
-  /// target stay fine: std-dev = base + share x |nominal component|.
+  /// target stay fine: std-dev = base + share x |nominal component|. The share is the roll-outs'
+  /// diversity: RHP keeps the best of N samples, the policy alone lives with each one.
   double translation_noise = 0.004;      ///< base std-dev of dx, dy (m)
-  double translation_noise_share = 0.1;  ///< ... plus this share of the nominal translation
+  double translation_noise_share = 0.25;  ///< ... plus this share of the nominal translation
   double rotation_noise = 0.03;          ///< base std-dev of dyaw (rad)
-  double rotation_noise_share = 0.1;     ///< ... plus this share of the nominal rotation
+  double rotation_noise_share = 0.25;     ///< ... plus this share of the nominal rotation
   /// std-dev of the jaw channel: with a nominal "keep" (0) the jaw changes by accident with
   /// probability 2 (1 - Phi(kJawDeadband / jaw_noise)), 0.6% at 0.12.
   double jaw_noise = 0.12;

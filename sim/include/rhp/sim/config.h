@@ -113,6 +113,13 @@ struct TaskConfig {
   /// (hard) ... and lies at most this fraction of (target + blocker inscribed half-widths) off the
   /// segment's line, so a straight push of the target hits it whatever the orientations.
   double blocker_lateral_fraction = 0.8;
+  /// (hard) Clutter beyond the blocker, the surrounders and the edge object also goes on the way,
+  /// between these fractions of its length (the same lateral bound); anywhere on the table only
+  /// if the way has no room left.
+  double way_clutter_min_fraction = 0.15;
+  double way_clutter_max_fraction = 0.85;
+  /// (hard) The gripper starts with its centre at most this far from the target's (m).
+  double gripper_start_max_distance = 0.25;
   /// (hard) The blocker's and the surrounders' mass: heavy enough that shoving them takes much of
   /// the tool's force (the cell's push_force), so going around them is often the better way (kg).
   double obstacle_mass_min_kg = 0.5;
@@ -159,7 +166,9 @@ struct RewardConfig {
 };
 
 struct ActionSpaceConfig {
-  double discrete_step = 0.05;          ///< translation primitives (m)
+  double discrete_step = 0.03;          ///< short translation primitives (m)
+  /// Long translation primitives (m), the same 8 directions; 0: none (short ones only).
+  double discrete_long_step = 0.1;
   double discrete_turn = 0.3926990817;  ///< rotation primitives: 22.5 degrees
   double continuous_max_translation = 0.15;
   double continuous_max_rotation = 0.7853981634;  ///< 45 degrees

@@ -1,0 +1,3 @@
+actions:
+  discrete_step: 0.05
+  discrete_long_step: 0.04
