@@ -109,8 +109,8 @@ int first_obstruction(const SceneState& s, double ax, double ay, double bx, doub
 /// Smallest gap between a disc of `radius` at (x, y) and every object but `ignore` (footprint
 /// discs), and the table edges.
 double disc_clearance(const SceneState& s, double x, double y, double radius, int ignore) {
-  double gap = std::min(s.table_size_x / 2.0 - std::abs(x), s.table_size_y / 2.0 - std::abs(y)) -
-               radius;
+  double gap =
+      std::min(s.table_size_x / 2.0 - std::abs(x), s.table_size_y / 2.0 - std::abs(y)) - radius;
   for (int i = 0; i < static_cast<int>(s.objects.size()); ++i) {
     const SceneObject& o = s.objects[static_cast<std::size_t>(i)];
     if (i == ignore || o.dropped) continue;
@@ -158,8 +158,7 @@ ContinuousVector scripted_nominal_action(const SceneState& s, const sim::ActionS
     const double gripper_angle = std::atan2(g.y - target.y, g.x - target.x);
     const double goal_angle = std::atan2(y - target.y, x - target.x);
     const double turn = wrap(goal_angle - gripper_angle);
-    if (distance_to_segment(target.x, target.y, g.x, g.y, x, y) < keep_off &&
-        std::abs(turn) > 0.5)
+    if (distance_to_segment(target.x, target.y, g.x, g.y, x, y) < keep_off && std::abs(turn) > 0.5)
       return circle_around(target.x, target.y, target_radius, jaw_radius + 0.01, x, y, yaw);
     const int in_the_way =
         first_obstruction(s, g.x, g.y, x, y, jaw_radius + 0.005, sim::Task::kTargetIndex);
@@ -252,8 +251,8 @@ ContinuousVector scripted_nominal_action(const SceneState& s, const sim::ActionS
     if (!lined_up) return go_to(bx, by, push_yaw);
     // Push so that the target's centre reaches the goal (the fingers touch its back).
     const double contact_gap = std::max(0.0, lx) + config.approach_gap;
-    return move_world(ux * (to_goal + contact_gap), uy * (to_goal + contact_gap),
-                      push_yaw - g.yaw, 0.0);
+    return move_world(ux * (to_goal + contact_gap), uy * (to_goal + contact_gap), push_yaw - g.yaw,
+                      0.0);
   }
 
   // Graspable. Target between the open fingers: grasp.

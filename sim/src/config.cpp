@@ -213,8 +213,8 @@ RewardConfig load_reward(const config::Reader& r) {
 }
 
 ActionSpaceConfig load_actions(const config::Reader& r) {
-  r.reject_unknown_keys(
-      {"discrete_step", "discrete_long_step", "discrete_turn", "continuous_max_translation", "continuous_max_rotation"});
+  r.reject_unknown_keys({"discrete_step", "discrete_long_step", "discrete_turn",
+                         "continuous_max_translation", "continuous_max_rotation"});
   const ActionSpaceConfig d;
   ActionSpaceConfig a;
   a.discrete_step = r.number("discrete_step", d.discrete_step, 0.005, 0.3);

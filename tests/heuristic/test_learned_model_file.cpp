@@ -124,7 +124,12 @@ TEST_F(ModelFileTest, MismatchedActionSpaceIsRefusedNamingKeyExpectedAndFound) {
     EXPECT_NE(what.find(file), std::string::npos) << what;
     EXPECT_NE(what.find("action_space: expected discrete, found continuous"), std::string::npos)
         << what;
-    EXPECT_NE(what.find("action_dim: expected 12, found 4"), std::string::npos) << what;
+    const int primitives =
+        sim::make_action_space(ActionSpaceKind::kDiscrete, sim::SimConfig{}.actions)
+            ->primitive_count();
+    EXPECT_NE(what.find("action_dim: expected " + std::to_string(primitives) + ", found 4"),
+              std::string::npos)
+        << what;
   }
 }
 

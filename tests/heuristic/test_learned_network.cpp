@@ -93,7 +93,9 @@ TEST(PolicyValueNet, OutputShapesForBothActionSpaces) {
       ASSERT_EQ(out.policy.log_std.sizes(), (torch::IntArrayRef{4}));
       EXPECT_FLOAT_EQ(out.policy.log_std[2].item<float>(), -0.7f) << "initial_log_std";
     } else {
-      EXPECT_EQ(out.policy.logits.sizes(), (torch::IntArrayRef{3, 12})) << "12 primitives";
+      const auto space = sim::make_action_space(kind, sim::SimConfig{}.actions);
+      EXPECT_EQ(out.policy.logits.sizes(), (torch::IntArrayRef{3, space->primitive_count()}))
+          << "one logit per primitive";
     }
     EXPECT_EQ(out.policy.entropy().sizes(), (torch::IntArrayRef{3}));
   }
@@ -313,10 +315,12 @@ TEST(LearnedHeuristic, ContinuousSamplesFollowTheScaledGaussianWithTheirDensity)
 }
 
 TEST(LearnedHeuristic, DiscreteSamplesFollowTheSoftmaxWithTheirLogProbability) {
-  // Policy bias: logits ln 4 for "forward" (0), ln 2 for "left" (2), ln 1 = 0 for the other 10:
-  // p(forward) = 4/16, p(left) = 2/16, each other 1/16.
+  // Policy bias: logits ln 4 for "forward" (0), ln 2 for "left" (2), ln 1 = 0 for the other n - 2:
+  // p(forward) = 4/(n + 4), p(left) = 2/(n + 4), each other 1/(n + 4).
   const sim::SimConfig config;
   const auto space = sim::make_action_space(ActionSpaceKind::kDiscrete, config.actions);
+  const double total = space->primitive_count() + 4.0;
+  const int last = space->primitive_count() - 1;
   Model model = model_for(ActionSpaceKind::kDiscrete);
   {
     at::NoGradGuard no_grad;
@@ -335,15 +339,17 @@ TEST(LearnedHeuristic, DiscreteSamplesFollowTheSoftmaxWithTheirLogProbability) {
   for (int i = 0; i < kSamples; ++i) {
     const sim::PolicySample sample = sample_policy(result, 0, model.info, *space, rng, false);
     ++counts[sample.primitive];
-    const double p = sample.primitive == 0 ? 4.0 / 16 : sample.primitive == 2 ? 2.0 / 16 : 1.0 / 16;
+    const double p = sample.primitive == 0   ? 4.0 / total
+                     : sample.primitive == 2 ? 2.0 / total
+                                             : 1.0 / total;
     ASSERT_NEAR(sample.log_prob, std::log(p), 1e-5);
     ASSERT_EQ(sample.action, space->primitive(sample.primitive));
   }
   std::vector<sim::HeuristicOutput> out;
-  // Standard errors at 32000 draws: 0.0024, 0.0018, 0.0014; tolerances about 4 of them.
-  EXPECT_NEAR(counts[0] / double(kSamples), 0.25, 0.01);
-  EXPECT_NEAR(counts[2] / double(kSamples), 0.125, 0.0075);
-  EXPECT_NEAR(counts[11] / double(kSamples), 0.0625, 0.006);
+  // Standard errors at 32000 draws are at most 0.0024 (p = 1/4); tolerances about 4 of them.
+  EXPECT_NEAR(counts[0] / double(kSamples), 4.0 / total, 0.01);
+  EXPECT_NEAR(counts[2] / double(kSamples), 2.0 / total, 0.0075);
+  EXPECT_NEAR(counts[last] / double(kSamples), 1.0 / total, 0.006);
   LearnedHeuristic greedy(model, {ForwardMode::kBatched, true});
   greedy.evaluate({&states[0]}, *space, {&rng}, out);
   EXPECT_EQ(out[0].sample.primitive, 0);

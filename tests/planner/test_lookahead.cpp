@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <memory>
 
 #include "rhp/heuristic/scripted.h"
@@ -25,17 +26,19 @@ ObjectSpec object(ShapeKind shape, double x, double y, double size_x, double siz
   return o;
 }
 
-/// A 10 cm box (too wide for the jaw: it can only be pushed) below the region, which lies 13 cm
-/// from the +y edge; a cylinder on the way; a small cylinder 2.8 cm from the edge right beyond
-/// the region. A straight shove of the box into the region pushes the cylinder on the way into
-/// the small one, which goes over the edge.
+/// A 10 cm box (too wide for the jaw: it can only be pushed) below the region, whose centre lies
+/// 10 cm from the +y edge; inside the region, beyond its centre, a cylinder, and beyond that a
+/// small cylinder 1 cm from the edge. Nothing stands on the way to the region centre, so the
+/// policy's clutter handling sees nothing to avoid; but a box pushed all the way to the centre
+/// shoves the first cylinder into the second, which goes over the edge. Stopping as soon as the
+/// box's centre is inside the region, short of the cylinder, succeeds.
 Task shove_off_the_edge_task() {
   Task t;
-  t.objects.push_back(object(ShapeKind::kBox, 0.0, -0.05, 0.10, 0.10, 0.2));
-  t.objects.push_back(object(ShapeKind::kCylinder, 0.0, 0.06, 0.06, 0.06, 0.3));
-  t.objects.push_back(object(ShapeKind::kCylinder, 0.0, 0.272, 0.04, 0.04, 0.2));
+  t.objects.push_back(object(ShapeKind::kBox, 0.0, -0.08, 0.10, 0.10, 0.2));
+  t.objects.push_back(object(ShapeKind::kCylinder, 0.0, 0.23, 0.05, 0.05, 0.3));
+  t.objects.push_back(object(ShapeKind::kCylinder, 0.0, 0.27, 0.04, 0.04, 0.2));
   t.region_x = 0.0;
-  t.region_y = 0.17;
+  t.region_y = 0.20;
   t.region_radius = 0.05;
   t.gripper_x = 0.0;
   t.gripper_y = -0.22;
@@ -70,8 +73,10 @@ TEST(LookAhead, RhpAvoidsTheDropThatTheGreedyPolicyCauses) {
                  0.0);
     rhp_successes += run(rhp, task, config, seed) == Outcome::kSuccess;
   }
-  // Measured: the policy alone drops an object in 3 of the 6 episodes, RHP (N = 8, H = 4)
+  // Measured: the policy alone drops an object in 5 of the 6 episodes, RHP (N = 8, H = 4)
   // succeeds in all 6.
+  std::printf("policy: %d successes, %d drops; RHP: %d successes of %d\n", policy_successes,
+              policy_drops, rhp_successes, kSeeds);
   EXPECT_GE(policy_drops, 2);
   EXPECT_GE(rhp_successes, kSeeds - 1);
   EXPECT_GE(rhp_successes, policy_successes + 2);

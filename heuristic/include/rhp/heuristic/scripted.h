@@ -27,9 +27,9 @@ struct ScriptedConfig {
   /// Continuous space: the noise grows with the nominal move, so that fine corrections near the
   /// target stay fine: std-dev = base + share x |nominal component|. The share is the roll-outs'
   /// diversity: RHP keeps the best of N samples, the policy alone lives with each one.
-  double translation_noise = 0.004;      ///< base std-dev of dx, dy (m)
+  double translation_noise = 0.004;       ///< base std-dev of dx, dy (m)
   double translation_noise_share = 0.25;  ///< ... plus this share of the nominal translation
-  double rotation_noise = 0.03;          ///< base std-dev of dyaw (rad)
+  double rotation_noise = 0.03;           ///< base std-dev of dyaw (rad)
   double rotation_noise_share = 0.25;     ///< ... plus this share of the nominal rotation
   /// std-dev of the jaw channel: with a nominal "keep" (0) the jaw changes by accident with
   /// probability 2 (1 - Phi(kJawDeadband / jaw_noise)), 0.6% at 0.12.

@@ -166,7 +166,7 @@ struct RewardConfig {
 };
 
 struct ActionSpaceConfig {
-  double discrete_step = 0.03;          ///< short translation primitives (m)
+  double discrete_step = 0.03;  ///< short translation primitives (m)
   /// Long translation primitives (m), the same 8 directions; 0: none (short ones only).
   double discrete_long_step = 0.1;
   double discrete_turn = 0.3926990817;  ///< rotation primitives: 22.5 degrees
