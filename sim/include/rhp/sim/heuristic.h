@@ -3,9 +3,11 @@
 // for each a sampled action (with its log-probability under the policy) and a value estimate out.
 //
 // Contract:
-//  - `evaluate` is called with one Rng per state; each row's sample depends only on its state and
-//    its Rng, never on the batch's size or order (so results do not depend on batching or thread
-//    count).
+//  - `evaluate` is called with one Rng per state; each row's sample depends on its state, its Rng
+//    and the heuristic's fixed settings. A heuristic computed in exact arithmetic (the scripted
+//    one) never depends on the batch's size or order; a float network may differ in the last bits
+//    between batch sizes, so it promises bit-identical results only for a fixed batch mode and
+//    thread count (heuristic/learned/learned_heuristic.h states its contract).
 //  - Implementations must be safe to call from one thread at a time; callers that evaluate from
 //    several threads hold one Heuristic per thread or serialise (see `clone`).
 //  - Values estimate the discounted return from the state under this policy, in reward units.
