@@ -498,27 +498,36 @@ bool build_hard(Rng& rng, const TaskConfig& c, const WorldConfig& w, const HardP
   if (!placed) return false;
   t.objects.push_back(target);
 
-  int remaining = plan.clutter;
-  // 1. The blocker, on the straight way from the target to the region.
-  if (remaining > 0) {
+  // Places o on the straight way from the target to the region: its centre projects between the
+  // fractions lo and hi of the way's length and lies at most blocker_lateral_fraction of both
+  // inscribed half-widths off its line, so a straight push of the target hits it whatever the
+  // orientations; `also` is a further condition on the placement. False after kPlaceAttempts.
+  auto place_on_the_way = [&](ObjectSpec& o, double lo, double hi, auto&& also) {
     const double dx = t.region_x - target.x;
     const double dy = t.region_y - target.y;
     const double len = std::hypot(dx, dy);
     const double px = -dy / len;
     const double py = dx / len;
-    ObjectSpec o = random_object();
-    o.mass_kg = rng.uniform(c.obstacle_mass_min_kg, c.obstacle_mass_max_kg);
     const double reach = inscribed_half_width(target) + inscribed_half_width(o);
-    placed = false;
-    for (int a = 0; a < kPlaceAttempts && !placed; ++a) {
-      const double along = rng.uniform(c.blocker_min_fraction, c.blocker_max_fraction);
+    for (int a = 0; a < kPlaceAttempts; ++a) {
+      const double along = rng.uniform(lo, hi);
       const double lateral = rng.uniform(-1.0, 1.0) * c.blocker_lateral_fraction * reach;
       o.x = target.x + along * dx + lateral * px;
       o.y = target.y + along * dy + lateral * py;
-      placed = clutter_inside(o) && clear_of_all(o);
-      if (placed && edge >= 0) placed = towards_edge(o, t, edge, w);
+      if (clutter_inside(o) && clear_of_all(o) && also(o)) return true;
     }
-    if (!placed) return false;
+    return false;
+  };
+
+  int remaining = plan.clutter;
+  // 1. The blocker, on the straight way from the target to the region.
+  if (remaining > 0) {
+    ObjectSpec o = random_object();
+    o.mass_kg = rng.uniform(c.obstacle_mass_min_kg, c.obstacle_mass_max_kg);
+    if (!place_on_the_way(
+            o, c.blocker_min_fraction, c.blocker_max_fraction,
+            [&](const ObjectSpec& b) { return edge < 0 || towards_edge(b, t, edge, w); }))
+      return false;
     t.objects.push_back(o);
     --remaining;
   }
@@ -599,22 +608,8 @@ bool build_hard(Rng& rng, const TaskConfig& c, const WorldConfig& w, const HardP
   // 5. Further clutter on the way (more blockers), else anywhere on the table.
   for (; remaining > 0; --remaining) {
     ObjectSpec o = random_object();
-    placed = false;
-    {
-      const double dx = t.region_x - target.x;
-      const double dy = t.region_y - target.y;
-      const double len = std::hypot(dx, dy);
-      const double px = -dy / len;
-      const double py = dx / len;
-      const double reach = inscribed_half_width(target) + inscribed_half_width(o);
-      for (int a = 0; a < kPlaceAttempts && !placed; ++a) {
-        const double along = rng.uniform(c.way_clutter_min_fraction, c.way_clutter_max_fraction);
-        const double lateral = rng.uniform(-1.0, 1.0) * c.blocker_lateral_fraction * reach;
-        o.x = target.x + along * dx + lateral * px;
-        o.y = target.y + along * dy + lateral * py;
-        placed = clutter_inside(o) && clear_of_all(o);
-      }
-    }
+    placed = place_on_the_way(o, c.way_clutter_min_fraction, c.way_clutter_max_fraction,
+                              [](const ObjectSpec&) { return true; });
     for (int a = 0; a < kPlaceAttempts && !placed; ++a) {
       o.x = rng.uniform(-half_x, half_x);
       o.y = rng.uniform(-half_y, half_y);
