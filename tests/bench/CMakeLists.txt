@@ -9,4 +9,5 @@ endforeach()
 # The network benchmark needs libtorch; no other benchmark links it.
 if(TARGET bench_network)
   target_link_libraries(bench_network PRIVATE rhp::heuristic_learned)
+  target_include_directories(bench_network PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
 endif()

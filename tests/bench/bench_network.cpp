@@ -24,6 +24,7 @@
 #include "rhp/heuristic/scripted.h"
 #include "rhp/sim/config.h"
 #include "rhp/sim/task_generator.h"
+#include "task_scene.h"
 
 namespace {
 
@@ -48,28 +49,7 @@ std::vector<sim::SceneState> scenes() {
   std::vector<sim::SceneState> out;
   for (int i = 0; i < 8; ++i) {
     const sim::Task task = generator.generate(5, i);
-    sim::SceneState s;
-    s.region_x = task.region_x;
-    s.region_y = task.region_y;
-    s.region_radius = task.region_radius;
-    for (std::size_t k = 0; k < task.objects.size(); ++k) {
-      const sim::ObjectSpec& o = task.objects[k];
-      sim::SceneObject so;
-      so.shape = o.shape;
-      so.size_x = o.size_x;
-      so.size_y = o.size_y;
-      so.height = o.height;
-      so.x = o.x;
-      so.y = o.y;
-      so.yaw = o.yaw;
-      so.is_target = k == 0;
-      s.objects.push_back(so);
-    }
-    s.gripper.x = task.gripper_x;
-    s.gripper.y = task.gripper_y;
-    s.gripper.yaw = task.gripper_yaw;
-    s.gripper.jaw_gap = s.jaw_open_gap;
-    out.push_back(s);
+    out.push_back(test_support::scene_of_task(task));
   }
   return out;
 }

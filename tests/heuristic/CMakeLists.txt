@@ -6,4 +6,5 @@ rhp_add_test(test_learned_heuristic
                      test_learned_model_file.cpp
              DEPS rhp::heuristic_learned LABELS unit)
 rhp_torch_precompiled_headers(test_learned_heuristic)
+target_include_directories(test_learned_heuristic PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
 set_source_files_properties(test_learned_image.cpp PROPERTIES SKIP_PRECOMPILE_HEADERS ON)

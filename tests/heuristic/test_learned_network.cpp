@@ -14,6 +14,7 @@
 #include "rhp/heuristic/learned/network.h"
 #include "rhp/sim/config.h"
 #include "rhp/sim/task_generator.h"
+#include "task_scene.h"
 
 namespace rhp::heuristic {
 namespace {
@@ -27,27 +28,8 @@ std::vector<sim::SceneState> scenes(int count) {
   std::vector<sim::SceneState> out;
   for (int i = 0; i < count; ++i) {
     const sim::Task task = generator.generate(7, i);
-    sim::SceneState s;
-    s.region_x = task.region_x;
-    s.region_y = task.region_y;
-    s.region_radius = task.region_radius;
-    for (std::size_t k = 0; k < task.objects.size(); ++k) {
-      const sim::ObjectSpec& o = task.objects[k];
-      sim::SceneObject so;
-      so.shape = o.shape;
-      so.size_x = o.size_x;
-      so.size_y = o.size_y;
-      so.height = o.height;
-      so.x = o.x;
-      so.y = o.y;
-      so.yaw = o.yaw;
-      so.is_target = k == static_cast<std::size_t>(sim::Task::kTargetIndex);
-      s.objects.push_back(so);
-    }
-    s.gripper.x = task.gripper_x;
-    s.gripper.y = task.gripper_y;
-    s.gripper.yaw = task.gripper_yaw + 0.3 * i;
-    s.gripper.jaw_gap = s.jaw_open_gap;
+    sim::SceneState s = test_support::scene_of_task(task);
+    s.gripper.yaw += 0.3 * i;
     out.push_back(s);
   }
   return out;

@@ -64,13 +64,14 @@ ModelInfo make_model_info(const sim::ActionSpace& space, const ImageSpec& image,
                           const NetworkConfig& network) {
   validate(image);
   validate(network, image);
+  const ModelRequirements required = requirements_for(space, image);
   ModelInfo info;
-  info.action_space = space.kind();
-  info.action_dim = space.kind() == sim::ActionSpaceKind::kDiscrete ? space.primitive_count() : 4;
-  info.action_lower = space.lower_bound();
-  info.action_upper = space.upper_bound();
-  info.image = image;
-  info.state_features = state_feature_names();
+  info.action_space = required.action_space;
+  info.action_dim = required.action_dim;
+  info.action_lower = required.action_lower;
+  info.action_upper = required.action_upper;
+  info.image = required.image;
+  info.state_features = required.state_features;
   info.network = network;
   info.source_revision = source_revision();
   return info;
