@@ -11,6 +11,8 @@ find_package(fcl REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(ODE REQUIRED IMPORTED_TARGET ode)
 pkg_check_modules(CCD REQUIRED IMPORTED_TARGET ccd)
+# sd_notify(3): rhpd's readiness and watchdog keep-alive under systemd (app/).
+pkg_check_modules(SYSTEMD REQUIRED IMPORTED_TARGET libsystemd)
 # libtorch (Debian's libtorch-dev ships TorchConfig.cmake in the default search path). Found here so
 # that its imported targets are visible everywhere; only rhp::heuristic_learned and the programs
 # that use it link them (see heuristic/CMakeLists.txt).

@@ -95,3 +95,22 @@ arm:
     fifo_priority: 80
     cpu: 1
     prefault_stack_kib: 256
+
+# --- daemon: rhpd (rhp/app/daemon_config.h). Every key optional; these are the defaults.
+daemon:
+  socket: /run/rhpd/control.sock  # command interface (`rhp cell ...`, `rhp status`); the unit's RuntimeDirectory
+  log_level: info            # debug | info | warn | error
+  safe_stop_timeout_s: 10    # SIGTERM: the running motion may end within this, then the drives are disabled
+  loop_stall_ms: 500         # no new control cycle for this long: quick stop, watchdog withheld, exit 4
+  scene_source: simulated    # simulated: the virtual cell's perturbed world (perception comes next)
+  task_seed: 1               # simulated cell: task k of a run is the generator's (task_seed, k)
+  home_speed_fraction: 0.5   # homing before the first task, share of the joint limits
+
+# --- planner: what rhpd decides with. The decision deadline is budget_ms after the request.
+planner:
+  heuristic: scripted        # scripted, or a model file
+  action_space: continuous   # continuous | discrete
+  budget_ms: 100             # anytime budget of one decision (1..10000)
+  rollouts: 8                # N
+  horizon: 4                 # H
+  threads: 1                 # roll-out workers including the planner thread (1..64)

@@ -10,6 +10,8 @@ packages=(
   libode-dev libeigen3-dev libfcl-dev libccd-dev libopencv-dev libopencv-contrib-dev
   libtorch-dev cyclonedds-dev cyclonedds-tools libyaml-cpp-dev nlohmann-json3-dev
   libcli11-dev libspdlog-dev libgtest-dev libgmock-dev libbenchmark-dev
+  # rhpd under systemd: sd_notify readiness and watchdog
+  libsystemd-dev
   # CAN tools, the vcan VM, real-time measurement and load
   can-utils iproute2 qemu-system-x86 busybox-static cpio kmod rt-tests stress-ng
   # the evaluation matrix's table (tools/matrix_table.py)

@@ -6,3 +6,12 @@ add_test(NAME arm_cli_end_to_end
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/arm_cli_test.sh $<TARGET_FILE:rhp>
                  ${PROJECT_SOURCE_DIR}/config/cell.yaml ${CMAKE_CURRENT_BINARY_DIR}/arm_cli)
 set_tests_properties(arm_cli_end_to_end PROPERTIES LABELS "integration" TIMEOUT 300 RUN_SERIAL TRUE)
+
+rhp_add_test(test_daemon SOURCES test_daemon.cpp DEPS rhp::app LABELS "unit")
+
+# rhpd end to end on the loopback bus against `rhp virtual-arm`: ready, a task through the whole
+# stack, status, refusals, pause/stop, SIGTERM safe stop with exit 0, SIGKILL -> drives stop.
+add_test(NAME rhpd_end_to_end
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/rhpd_test.sh $<TARGET_FILE:rhpd> $<TARGET_FILE:rhp>
+                 ${PROJECT_SOURCE_DIR}/config/cell.yaml ${CMAKE_CURRENT_BINARY_DIR}/rhpd)
+set_tests_properties(rhpd_end_to_end PROPERTIES LABELS "e2e" TIMEOUT 400 RUN_SERIAL TRUE)

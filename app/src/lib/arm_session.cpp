@@ -148,6 +148,7 @@ ArmSnapshot ArmSession::snapshot(double timeout_s) {
     std::this_thread::sleep_for(std::chrono::milliseconds(2));
   }
   last_ = s;
+  if (options_.on_snapshot) options_.on_snapshot(s);
   return s;
 }
 
@@ -158,6 +159,7 @@ void ArmSession::wait_for(const std::function<bool(const ArmSnapshot&)>& done, d
     ArmSnapshot s;
     if (controller_->latest(s)) {
       last_ = s;
+      if (options_.on_snapshot) options_.on_snapshot(s);
       if (done(s)) {
         return;
       }

@@ -49,6 +49,9 @@ struct ArmSessionOptions {
   std::function<void(const std::string&)> log;  ///< operator-side messages; default stderr
   /// When set and true, waiting operator calls give up with ArmSessionError("cancelled").
   const std::atomic<bool>* cancel = nullptr;
+  /// Called on the operator thread with every snapshot the session reads (also inside its
+  /// waits), e.g. to publish the arm's state or watch the loop's liveness. Must not call back.
+  std::function<void(const rt::ArmSnapshot&)> on_snapshot;
   /// The session's time base (must outlive the session); nullptr: the process's monotonic clock.
   lockfree::Clock* clock = nullptr;
 };

@@ -1,0 +1,119 @@
+#pragma once
+// rhpd, the robot-side daemon: one robot cell (config/cell.yaml), its arm over CAN, the anytime
+// planner thread, a scene source, and the command interface.
+//
+// Threads:
+//  - main thread (run()): signals (through a signalfd the caller blocked them for), the control
+//    socket, systemd readiness and watchdog, and the health check of the control loop. It never
+//    touches the arm directly: it posts requests to the cell thread and reads its published
+//    status.
+//  - cell thread: the ArmSession's operator (brings the cell up, enables, homes, moves) and the
+//    task runner: per action it observes the scene, asks the planner thread for a decision with
+//    a deadline `planner.budget_ms` ahead, executes the chosen action, judges the outcome.
+//  - the control loop's real-time thread and the CANopen master's threads (ArmSession), and the
+//    planner thread with its roll-out workers (sim/planner_thread.h).
+//
+// Stops: the first SIGTERM/SIGINT lets a running motion end (at most
+// daemon.safe_stop_timeout_s), disables the drives and exits kExitOk; a second one, or a stalled
+// control loop (no new cycle for daemon.loop_stall_ms; the systemd keep-alive stops too),
+// quick-stops at once. SIGKILL leaves the drives to their own supervision of the master's
+// heartbeat (hal/canopen/master.h): they quick-stop within can.master_heartbeat_timeout_ms.
+//
+// Scene source: the simulated cell (DaemonConfig::scene_source) lays out task k of the run from
+// TaskGenerator(daemon.task_seed, k) and executes each chosen action in a perturbed ODE world
+// (sim/execution.h); the planner sees only its noisy observation plus priors. The arm then
+// moves its tool to the pose the world's gripper reached, so the arm's motion takes the real
+// time an action takes. The world does not yet follow the drives' measured joints.
+
+#include <atomic>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <mutex>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+#include <thread>
+
+#include "rhp/app/daemon_config.h"
+#include "rhp/rt/rt_setup.h"
+
+namespace rhp::app {
+
+struct DaemonOptions {
+  std::string config_path;           ///< the cell file
+  std::string iface;                 ///< overrides can.interface when not empty
+  std::string socket_path;           ///< overrides daemon.socket when not empty
+  std::optional<rt::RtSettings> rt;  ///< overrides arm.rt
+  /// Log sink (one line per call, from any thread; serialised). Default: stderr.
+  std::function<void(const std::string&)> log;
+};
+
+/// A task the command interface asked for.
+struct TaskRequest {
+  int target = 0;  ///< object identity of the target (the simulated cell's target is 0)
+  std::optional<double> region_x;  ///< region centre (m, cell frame); absent: the task's own
+  std::optional<double> region_y;
+  std::optional<double> region_radius;
+};
+
+class Daemon {
+ public:
+  /// Loads and validates the configuration (throws config::ConfigError, std::invalid_argument).
+  explicit Daemon(DaemonOptions options);
+  ~Daemon();
+  Daemon(const Daemon&) = delete;
+  Daemon& operator=(const Daemon&) = delete;
+
+  /// Runs until stopped; returns the process exit code. `signal_fd` is a signalfd for SIGTERM
+  /// and SIGINT (blocked by the caller in every thread), or -1 for none.
+  int run(int signal_fd);
+
+  /// The command interface's handler (also used by tests): status, start, stop, pause, resume.
+  [[nodiscard]] nlohmann::json handle(const nlohmann::json& request);
+
+  [[nodiscard]] const DaemonSettings& settings() const { return settings_; }
+
+ private:
+  enum class Shutdown : int { kNone = 0, kSafe = 1, kQuick = 2 };
+  struct Status;
+  struct Runner;
+
+  void cell_main();
+  void log(DaemonLogLevel level, const std::string& line);
+  void note_snapshot(std::uint64_t cycle);
+
+  DaemonOptions options_;
+  DaemonSettings settings_;
+  std::mutex log_mutex_;
+
+  // Requests from the main thread to the cell thread.
+  std::mutex request_mutex_;
+  std::optional<TaskRequest> pending_task_;
+  std::atomic<bool> stop_task_{false};
+  std::atomic<bool> paused_{false};
+  std::atomic<int> shutdown_{0};
+  std::atomic<bool> cancel_waits_{false};  ///< makes the session's waits give up (quick stop)
+
+  // Published by the cell thread.
+  std::unique_ptr<Status> status_;
+  std::mutex status_mutex_;
+  std::atomic<bool> ready_{false};
+  std::atomic<bool> cell_done_{false};
+  std::atomic<int> cell_exit_{kExitOk};
+  std::atomic<std::uint64_t> last_cycle_{0};
+  std::atomic<std::int64_t> last_cycle_seen_ns_{0};  ///< steady clock, when last_cycle_ changed
+  std::atomic<bool> loop_running_{false};
+
+  std::int64_t started_ns_ = 0;
+  std::thread cell_thread_;
+};
+
+/// Resident and locked memory of this process (kB, from /proc/self/status; -1 if unknown).
+struct ProcessMemory {
+  long rss_kib = -1;
+  long locked_kib = -1;
+};
+[[nodiscard]] ProcessMemory process_memory();
+
+}  // namespace rhp::app

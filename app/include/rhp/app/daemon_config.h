@@ -1,0 +1,71 @@
+#pragma once
+// The daemon's sections of the robot cell file (config/cell.yaml): `daemon:` (control socket,
+// logging, stop and stall limits, where the scene comes from) and `planner:` (heuristic, action
+// space, time budget, roll-outs). The CAN, drive and arm sections of the same file are read by
+// hal (cell_config.h, arm_config.h); one file describes one cell.
+//
+// Every key is optional (the defaults are the shipped cell's) and range-checked at load time:
+// a bad value throws config::ConfigError naming the file, line, key, value and allowed range;
+// an unknown key (a typo) is refused the same way, also at the file's top level.
+
+#include <cstdint>
+#include <string>
+
+#include "rhp/config/reader.h"
+
+namespace rhp::app {
+
+enum class DaemonLogLevel : std::uint8_t { kDebug, kInfo, kWarn, kError };
+[[nodiscard]] const char* to_string(DaemonLogLevel level);
+
+/// Where observed scenes come from. Only the simulated cell exists so far: a perturbed ODE world
+/// (sim/execution.h) that lays out a new task per `start` and executes the chosen actions; the
+/// arm executes the same actions over CAN. Camera perception joins behind the same choice.
+enum class SceneSourceKind : std::uint8_t { kSimulated };
+
+struct DaemonConfig {
+  /// Unix stream socket of the command interface (`rhp cell`, `rhp status`).
+  std::string socket_path = "/run/rhpd/control.sock";
+  DaemonLogLevel log_level = DaemonLogLevel::kInfo;
+  /// First SIGTERM: the running action may finish, then the drives are disabled; after this
+  /// long the daemon quick-stops instead (s).
+  double safe_stop_timeout_s = 10.0;
+  /// The control loop counts as stalled when no new cycle was seen for this long (ms): the
+  /// daemon quick-stops, stops feeding the systemd watchdog and exits with kExitStalled.
+  double loop_stall_ms = 500.0;
+  SceneSourceKind scene_source = SceneSourceKind::kSimulated;
+  /// The simulated cell's task seed: task k of a daemon run is TaskGenerator(seed, k).
+  std::uint64_t task_seed = 1;
+  /// Joint speed for homing before the first task, as a share of the joint limits.
+  double home_speed_fraction = 0.5;
+};
+
+struct DaemonPlannerConfig {
+  std::string heuristic = "scripted";       ///< "scripted" or a model file
+  std::string action_space = "continuous";  ///< "continuous" or "discrete"
+  /// Anytime budget of one decision (ms): the request's deadline is this long after submission.
+  double budget_ms = 100.0;
+  int rollouts = 8;  ///< N
+  int horizon = 4;   ///< H
+  int threads = 1;   ///< roll-out workers, the planner thread included
+};
+
+struct DaemonSettings {
+  DaemonConfig daemon;
+  DaemonPlannerConfig planner;
+};
+
+/// Reads `daemon:` and `planner:` from the cell file at `path`, and refuses top-level keys that
+/// no module reads. Throws config::ConfigError.
+[[nodiscard]] DaemonSettings load_daemon_settings(const std::string& path);
+/// The same from an already loaded root (for tests of one section).
+[[nodiscard]] DaemonSettings read_daemon_settings(const config::Reader& root);
+
+/// Exit codes of rhpd.
+inline constexpr int kExitOk = 0;           ///< stopped on request (SIGTERM/SIGINT), arm safe
+inline constexpr int kExitConfig = 2;       ///< bad configuration or command line
+inline constexpr int kExitStartFailed = 3;  ///< the cell did not come up (bus, drives)
+inline constexpr int kExitStalled = 4;      ///< the control loop stalled: quick stop, then exit
+inline constexpr int kExitFault = 5;        ///< an unrecoverable error while running
+
+}  // namespace rhp::app

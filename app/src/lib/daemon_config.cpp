@@ -1,0 +1,63 @@
+#include "rhp/app/daemon_config.h"
+
+#include <limits>
+
+namespace rhp::app {
+
+const char* to_string(DaemonLogLevel level) {
+  switch (level) {
+    case DaemonLogLevel::kDebug:
+      return "debug";
+    case DaemonLogLevel::kInfo:
+      return "info";
+    case DaemonLogLevel::kWarn:
+      return "warn";
+    case DaemonLogLevel::kError:
+      return "error";
+  }
+  return "?";
+}
+
+DaemonSettings read_daemon_settings(const config::Reader& root) {
+  // The cell file's sections and who reads them; anything else is a typo.
+  root.reject_unknown_keys({"can", "drives", "gripper", "arm", "daemon", "planner"});
+  DaemonSettings s;
+  const config::Reader d = root.optional_section("daemon");
+  d.reject_unknown_keys({"socket", "log_level", "safe_stop_timeout_s", "loop_stall_ms",
+                         "scene_source", "task_seed", "home_speed_fraction"});
+  s.daemon.socket_path = d.text("socket", s.daemon.socket_path);
+  if (s.daemon.socket_path.empty() || s.daemon.socket_path.size() > 100) {
+    throw d.error("socket", "'" + s.daemon.socket_path +
+                                "' is not a usable Unix socket path (1..100 characters)");
+  }
+  const std::string level = d.choice("log_level", "info", {"debug", "info", "warn", "error"});
+  s.daemon.log_level = level == "debug"   ? DaemonLogLevel::kDebug
+                       : level == "warn"  ? DaemonLogLevel::kWarn
+                       : level == "error" ? DaemonLogLevel::kError
+                                          : DaemonLogLevel::kInfo;
+  s.daemon.safe_stop_timeout_s =
+      d.number("safe_stop_timeout_s", s.daemon.safe_stop_timeout_s, 0.1, 120.0);
+  s.daemon.loop_stall_ms = d.number("loop_stall_ms", s.daemon.loop_stall_ms, 10.0, 10000.0);
+  (void)d.choice("scene_source", "simulated", {"simulated"});
+  s.daemon.task_seed =
+      static_cast<std::uint64_t>(d.integer("task_seed", 1, 0, std::numeric_limits<int>::max()));
+  s.daemon.home_speed_fraction =
+      d.number("home_speed_fraction", s.daemon.home_speed_fraction, 0.05, 1.0);
+
+  const config::Reader p = root.optional_section("planner");
+  p.reject_unknown_keys(
+      {"heuristic", "action_space", "budget_ms", "rollouts", "horizon", "threads"});
+  s.planner.heuristic = p.text("heuristic", s.planner.heuristic);
+  s.planner.action_space = p.choice("action_space", "continuous", {"continuous", "discrete"});
+  s.planner.budget_ms = p.number("budget_ms", s.planner.budget_ms, 1.0, 10000.0);
+  s.planner.rollouts = p.integer("rollouts", s.planner.rollouts, 1, 4096);
+  s.planner.horizon = p.integer("horizon", s.planner.horizon, 1, 64);
+  s.planner.threads = p.integer("threads", s.planner.threads, 1, 64);
+  return s;
+}
+
+DaemonSettings load_daemon_settings(const std::string& path) {
+  return read_daemon_settings(config::Reader::load_file(path));
+}
+
+}  // namespace rhp::app

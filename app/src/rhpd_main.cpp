@@ -1,0 +1,76 @@
+// rhpd: the robot-side daemon (rhp/app/daemon.h). One cell file configures it:
+//
+//   rhpd --config config/cell.yaml                  # as the systemd unit runs it
+//   rhpd --config cell.yaml --iface loop:test --socket /tmp/rhpd.sock
+//
+// Exit codes: 0 stopped on request with the arm safe, 2 bad configuration or command line,
+// 3 the cell did not come up, 4 the control loop stalled (quick stop), 5 other failure.
+#include <sys/signalfd.h>
+#include <unistd.h>
+
+#include <CLI/CLI.hpp>
+#include <csignal>
+#include <iostream>
+
+#include "rhp/app/daemon.h"
+#include "rhp/config/reader.h"
+
+int main(int argc, char** argv) {
+  CLI::App app{"rhpd — the rhp robot-side daemon"};
+  rhp::app::DaemonOptions options;
+  std::string rt_policy;
+  app.add_option("--config", options.config_path,
+                 "robot cell file (can, drives, arm, daemon, planner)")
+      ->required();
+  app.add_option("--iface", options.iface,
+                 "CAN interface, overrides can.interface (e.g. loop:test)");
+  app.add_option("--socket", options.socket_path, "command socket, overrides daemon.socket");
+  app.add_option("--rt-policy", rt_policy, "overrides arm.rt.policy")
+      ->check(CLI::IsMember({"enforce", "warn", "off"}));
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int code = app.exit(e);
+    return code == 0 ? 0 : rhp::app::kExitConfig;
+  }
+
+  // Signals are handled on the main thread through a signalfd: block them before any thread
+  // exists so that every thread inherits the mask.
+  sigset_t signals;
+  sigemptyset(&signals);
+  sigaddset(&signals, SIGTERM);
+  sigaddset(&signals, SIGINT);
+  if (pthread_sigmask(SIG_BLOCK, &signals, nullptr) != 0) {
+    std::cerr << "rhpd: cannot block SIGTERM/SIGINT\n";
+    return rhp::app::kExitFault;
+  }
+  const int signal_fd = signalfd(-1, &signals, SFD_CLOEXEC | SFD_NONBLOCK);
+  if (signal_fd < 0) {
+    std::cerr << "rhpd: signalfd failed\n";
+    return rhp::app::kExitFault;
+  }
+  try {
+    if (!rt_policy.empty()) {
+      const rhp::config::Reader root = rhp::config::Reader::load_file(options.config_path);
+      rhp::rt::RtSettings rt =
+          rhp::rt::read_rt_settings(root.section("arm").optional_section("rt"));
+      rt.policy = rt_policy == "enforce" ? rhp::rt::RtPolicy::kEnforce
+                  : rt_policy == "off"   ? rhp::rt::RtPolicy::kOff
+                                         : rhp::rt::RtPolicy::kWarn;
+      options.rt = rt;
+    }
+    rhp::app::Daemon daemon(options);
+    const int code = daemon.run(signal_fd);
+    close(signal_fd);
+    return code;
+  } catch (const rhp::config::ConfigError& e) {
+    std::cerr << "rhpd: " << e.what() << "\n";
+    return rhp::app::kExitConfig;
+  } catch (const std::invalid_argument& e) {
+    std::cerr << "rhpd: " << e.what() << "\n";
+    return rhp::app::kExitConfig;
+  } catch (const std::exception& e) {
+    std::cerr << "rhpd: " << e.what() << "\n";
+    return rhp::app::kExitFault;
+  }
+}

@@ -1,0 +1,2 @@
+planner:
+  budget_ms: 0.5

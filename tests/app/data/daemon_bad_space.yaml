@@ -1,0 +1,2 @@
+planner:
+  action_space: hybrid

@@ -1,0 +1,2 @@
+planer:
+  budget_ms: 50

@@ -1,0 +1,146 @@
+#!/usr/bin/env bash
+# End-to-end test of rhpd on a loopback bus against `rhp virtual-arm`, driven as an operator
+# would through `rhp cell` and `rhp status`:
+#  - ready (status answers, drives configured) and refusals of bad commands;
+#  - one task through the whole stack (scene, planner, arm over CAN) to a real outcome;
+#  - pause holds the task, resume continues it, stop ends it;
+#  - SIGTERM: safe stop (drives disabled) and exit 0;
+#  - SIGKILL of a daemon whose arm is enabled: the drives quick-stop on their own (lost master
+#    heartbeat).
+#   rhpd_test.sh <rhpd binary> <rhp binary> <cell.yaml> <scratch dir>
+set -u
+rhpd=$1
+rhp=$2
+shipped_cell=$3
+scratch=$4
+rm -rf "$scratch"
+mkdir -p "$scratch"
+# The virtual arm is an ordinary process on a shared, possibly sanitizer-slowed machine: widen the
+# supervision windows of both sides (the robot's stay as shipped): the master's of the drives and
+# the drives' of the master (a starved daemon must not look dead). A small planner budget keeps
+# the task short.
+cell="$scratch/cell.yaml"
+sed -e 's/pdo_timeout_cycles: [0-9]*/pdo_timeout_cycles: 25/' \
+    -e 's/^  heartbeat_timeout_ms: [0-9]*/  heartbeat_timeout_ms: 250/' \
+    -e 's/master_heartbeat_timeout_ms: [0-9]*/master_heartbeat_timeout_ms: 500/' \
+    -e 's/budget_ms: [0-9]*/budget_ms: 60/' "$shipped_cell" >"$cell"
+grep -q "pdo_timeout_cycles: 25" "$cell" || { echo "FAIL: could not derive the test cell"; exit 1; }
+bus="loop:rhpd-$$"
+control="rhpd-test-$$"
+sock="$scratch/control.sock"
+failures=0
+fail() { echo "FAIL: $*"; failures=$((failures + 1)); }
+
+"$rhp" virtual-arm --iface "$bus" --config "$cell" --control "$control" --seconds 600 \
+  >"$scratch/virtual_arm.log" 2>&1 &
+arm_pid=$!
+daemon_pid=
+cleanup() {
+  [[ -n "$daemon_pid" ]] && kill -9 "$daemon_pid" 2>/dev/null
+  kill "$arm_pid" 2>/dev/null
+  wait 2>/dev/null
+}
+trap cleanup EXIT
+sleep 0.5
+
+status_json() { timeout 10 "$rhp" status --socket "$sock" --json 2>/dev/null; }
+field() {  # <json> <python expression on j>
+  python3 -c "import json,sys; j=json.loads(sys.argv[1]); print($2)" "$1" 2>/dev/null
+}
+wait_for() {  # <seconds> <python condition on j> ; leaves the last status in $last
+  local deadline=$((SECONDS + $1))
+  while ((SECONDS < deadline)); do
+    last=$(status_json)
+    if [[ -n "$last" && $(field "$last" "bool($2)") == "True" ]]; then return 0; fi
+    sleep 0.2
+  done
+  return 1
+}
+start_daemon() {  # <log file>
+  "$rhpd" --config "$cell" --iface "$bus" --socket "$sock" --rt-policy warn >"$1" 2>&1 &
+  daemon_pid=$!
+}
+
+# --- start-up and refusals
+t0=$(date +%s.%N)
+start_daemon "$scratch/rhpd.log"
+wait_for 30 "j['state'] == 'idle'" || fail "rhpd not ready within 30 s: $last"
+t1=$(date +%s.%N)
+echo "ready after $(field "$last" "j['ready_ms']") ms (daemon), $(python3 -c "print(round($t1 - $t0, 2))") s wall;" \
+  "resident $(field "$last" "j['process']['rss_kib']") KiB"
+[[ $(field "$last" "j['arm']['master']") == "operational" ]] || fail "master not operational when ready: $last"
+"$rhp" cell start --socket "$sock" --target 3 >"$scratch/bad_target.txt" 2>&1 && fail "an unknown target was accepted"
+grep -q "unknown target 3" "$scratch/bad_target.txt" || fail "unknown target: $(cat "$scratch/bad_target.txt")"
+"$rhp" cell start --socket "$sock" --region 0.5 0 >"$scratch/bad_region.txt" 2>&1 && fail "a region off the table was accepted"
+grep -q "off the table" "$scratch/bad_region.txt" || fail "off-table region: $(cat "$scratch/bad_region.txt")"
+
+# --- one task through the whole stack
+"$rhp" cell start --socket "$sock" --target 0 >"$scratch/start.txt" 2>&1 || fail "start refused: $(cat "$scratch/start.txt")"
+wait_for 240 "j['tasks']['last'] is not None and j['tasks']['current'] is None" ||
+  fail "the task did not end within 240 s: $last"
+outcome=$(field "$last" "j['tasks']['last']['outcome']")
+actions=$(field "$last" "j['tasks']['last']['actions']")
+decisions=$(field "$last" "j['planner']['decisions']")
+echo "task 0: $outcome after $actions actions; $decisions decisions, $(field "$last" "j['planner']['misses']") misses," \
+  "idle fraction $(field "$last" "round(j['motion']['idle_fraction'], 3)")"
+case "$outcome" in success | dropped | timeout) ;; *) fail "task 0 ended '$outcome', not a task outcome" ;; esac
+[[ "$actions" =~ ^[0-9]+$ && "$actions" -ge 1 ]] || fail "task 0 took no action"
+[[ "$decisions" == "$actions" ]] || fail "decisions ($decisions) != actions ($actions)"
+[[ $(field "$last" "j['arm']['homed'] and j['arm']['all_enabled']") == "True" ]] ||
+  fail "after a task the arm must be homed and enabled: $last"
+"$rhp" status --socket "$sock" >"$scratch/status.txt" 2>&1 || fail "rhp status failed"
+grep -q "^tasks: 1 started" "$scratch/status.txt" || fail "rhp status: $(cat "$scratch/status.txt")"
+
+# --- pause, resume, stop
+"$rhp" cell start --socket "$sock" >/dev/null 2>&1 || fail "second start refused"
+wait_for 30 "j['tasks']['current'] is not None and j['tasks']['current']['actions'] >= 1" ||
+  fail "task 1 did not start acting: $last"
+"$rhp" cell pause --socket "$sock" >/dev/null || fail "pause refused"
+wait_for 20 "j['state'] == 'paused'" || fail "not paused: $last"
+held=$(field "$last" "j['tasks']['current']['actions']")
+sleep 1.5
+now=$(field "$(status_json)" "j['tasks']['current']['actions']")
+[[ "$now" == "$held" ]] || fail "actions went on while paused ($held -> $now)"
+"$rhp" cell resume --socket "$sock" >/dev/null || fail "resume refused"
+wait_for 60 "j['tasks']['current'] is None or j['tasks']['current']['actions'] > $held" ||
+  fail "no progress after resume: $last"
+"$rhp" cell stop --socket "$sock" >/dev/null || fail "stop refused"
+wait_for 60 "j['tasks']['current'] is None and j['tasks']['started'] == 2" || fail "task 1 did not stop: $last"
+
+# --- SIGTERM: safe stop, exit 0
+kill -TERM "$daemon_pid"
+for _ in $(seq 1 300); do kill -0 "$daemon_pid" 2>/dev/null || break; sleep 0.1; done
+if kill -0 "$daemon_pid" 2>/dev/null; then
+  fail "rhpd still running 30 s after SIGTERM"
+else
+  wait "$daemon_pid"
+  code=$?
+  [[ $code -eq 0 ]] || fail "rhpd exited $code after SIGTERM, expected 0"
+fi
+daemon_pid=
+grep -q "safe stop: drives disabled" "$scratch/rhpd.log" || fail "no safe stop in the log"
+"$rhp" virtual-arm --control "$control" --send status >"$scratch/arm_after_term.txt" 2>&1
+grep -c "402 switch on disabled" "$scratch/arm_after_term.txt" | grep -q "^5$" ||
+  fail "after SIGTERM every drive must be disabled: $(cat "$scratch/arm_after_term.txt")"
+[[ -e "$sock" ]] && fail "the control socket was not removed"
+
+# --- SIGKILL with the arm enabled: the drives stop on their own
+start_daemon "$scratch/rhpd_killed.log"
+wait_for 30 "j['state'] == 'idle'" || fail "second rhpd not ready: $last"
+"$rhp" cell start --socket "$sock" >/dev/null 2>&1 || fail "start refused (second daemon)"
+wait_for 60 "j['arm']['all_enabled'] and j['tasks']['current'] is not None" || fail "arm not enabled: $last"
+kill -9 "$daemon_pid"
+wait "$daemon_pid" 2>/dev/null
+daemon_pid=
+sleep 1
+"$rhp" virtual-arm --control "$control" --send status >"$scratch/arm_after_kill.txt" 2>&1
+grep -c "master heartbeat lost" "$scratch/arm_after_kill.txt" | grep -q "^5$" ||
+  fail "after SIGKILL every drive must have lost the master: $(cat "$scratch/arm_after_kill.txt")"
+grep -q "402 operation enabled" "$scratch/arm_after_kill.txt" &&
+  fail "a drive stayed enabled after the daemon died: $(cat "$scratch/arm_after_kill.txt")"
+
+if ((failures > 0)); then
+  echo "rhpd end-to-end: $failures failure(s); logs in $scratch"
+  exit 1
+fi
+echo "rhpd end-to-end: all checks passed"

@@ -1,0 +1,227 @@
+// rhpd's configuration and command interface: the daemon sections of the cell file (good and
+// bad fixtures), and the control socket's protocol (replies, refusals of bad input, bounds).
+#include <gtest/gtest.h>
+#include <poll.h>
+#include <sys/socket.h>
+#include <sys/un.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <cstring>
+#include <string>
+#include <thread>
+
+#include "rhp/app/control_socket.h"
+#include "rhp/app/daemon_config.h"
+#include "rhp/config/reader.h"
+
+namespace {
+
+using rhp::app::control_request;
+using rhp::app::ControlServer;
+using rhp::app::ControlSocketError;
+using rhp::config::ConfigError;
+
+const std::string kData = RHP_TEST_DATA_DIR;
+
+std::string message_of(const std::string& file) {
+  try {
+    (void)rhp::app::load_daemon_settings(kData + "/" + file);
+  } catch (const ConfigError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(DaemonConfig, TheShippedCellFileLoadsWithItsDocumentedDefaults) {
+  const auto s = rhp::app::load_daemon_settings(rhp::config::default_config_dir() + "/cell.yaml");
+  const rhp::app::DaemonConfig defaults;
+  EXPECT_EQ(s.daemon.socket_path, defaults.socket_path);
+  EXPECT_EQ(s.daemon.log_level, rhp::app::DaemonLogLevel::kInfo);
+  EXPECT_DOUBLE_EQ(s.daemon.loop_stall_ms, defaults.loop_stall_ms);
+  EXPECT_EQ(s.planner.heuristic, "scripted");
+  EXPECT_EQ(s.planner.action_space, "continuous");
+  EXPECT_DOUBLE_EQ(s.planner.budget_ms, 100.0);
+  EXPECT_EQ(s.planner.rollouts, 8);
+  EXPECT_EQ(s.planner.horizon, 4);
+}
+
+TEST(DaemonConfig, EveryKeyIsRead) {
+  const auto s = rhp::app::load_daemon_settings(kData + "/daemon_good.yaml");
+  EXPECT_EQ(s.daemon.socket_path, "/tmp/rhpd-test.sock");
+  EXPECT_EQ(s.daemon.log_level, rhp::app::DaemonLogLevel::kDebug);
+  EXPECT_DOUBLE_EQ(s.daemon.safe_stop_timeout_s, 3.0);
+  EXPECT_DOUBLE_EQ(s.daemon.loop_stall_ms, 200.0);
+  EXPECT_EQ(s.daemon.task_seed, 7u);
+  EXPECT_EQ(s.planner.action_space, "discrete");
+  EXPECT_DOUBLE_EQ(s.planner.budget_ms, 40.0);
+  EXPECT_EQ(s.planner.rollouts, 16);
+  EXPECT_EQ(s.planner.horizon, 3);
+  EXPECT_EQ(s.planner.threads, 2);
+}
+
+TEST(DaemonConfig, AnOutOfRangeValueNamesItsKeyValueAndRange) {
+  const std::string m = message_of("daemon_bad_budget.yaml");
+  EXPECT_NE(m.find("planner.budget_ms"), std::string::npos) << m;
+  EXPECT_NE(m.find("0.5"), std::string::npos) << m;
+  EXPECT_NE(m.find("10000"), std::string::npos) << m;
+  EXPECT_NE(m.find("daemon_bad_budget.yaml"), std::string::npos) << m;
+}
+
+TEST(DaemonConfig, TyposAreRefusedInSectionsAndAtTheTopLevel) {
+  EXPECT_NE(message_of("daemon_unknown_key.yaml").find("loop_stal_ms"), std::string::npos);
+  EXPECT_NE(message_of("daemon_unknown_section.yaml").find("planer"), std::string::npos);
+  const std::string m = message_of("daemon_bad_space.yaml");
+  EXPECT_NE(m.find("hybrid"), std::string::npos) << m;
+  EXPECT_NE(m.find("continuous"), std::string::npos) << m;
+}
+
+std::string scratch_socket(const char* name) {
+  return "/tmp/rhp-test-" + std::string(name) + "-" + std::to_string(getpid()) + ".sock";
+}
+
+/// Serves `server` on a thread until `stop`.
+class Serving {
+ public:
+  Serving(ControlServer& server, ControlServer::Handler handler)
+      : thread_([this, &server, handler] {
+          while (!stop_.load()) {
+            server.serve(handler);
+            std::this_thread::sleep_for(std::chrono::milliseconds(1));
+          }
+        }) {}
+  ~Serving() {
+    stop_.store(true);
+    thread_.join();
+  }
+
+ private:
+  std::atomic<bool> stop_{false};
+  std::thread thread_;
+};
+
+nlohmann::json echo(const nlohmann::json& request) {
+  if (request["command"] == "fail") throw std::runtime_error("handler failed on purpose");
+  return {{"ok", true}, {"echo", request}};
+}
+
+int raw_connect(const std::string& path) {
+  sockaddr_un addr{};
+  addr.sun_family = AF_UNIX;
+  std::strncpy(addr.sun_path, path.c_str(), sizeof(addr.sun_path) - 1);
+  const int fd = socket(AF_UNIX, SOCK_STREAM, 0);
+  if (fd < 0 || connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof(addr)) != 0) return -1;
+  return fd;
+}
+
+std::string read_line(int fd) {
+  std::string line;
+  char c;
+  pollfd p{fd, POLLIN, 0};
+  while (poll(&p, 1, 5000) > 0 && read(fd, &c, 1) == 1) {
+    if (c == '\n') return line;
+    line += c;
+  }
+  return line;
+}
+
+TEST(ControlSocket, ARequestGetsTheHandlersReply) {
+  const std::string path = scratch_socket("reply");
+  ControlServer server(path);
+  Serving serving(server, echo);
+  const nlohmann::json reply = control_request(path, {{"command", "status"}, {"n", 3}});
+  EXPECT_TRUE(reply.value("ok", false));
+  EXPECT_EQ(reply["echo"]["n"], 3);
+}
+
+TEST(ControlSocket, HandlerErrorsAndBadRequestsBecomeErrorReplies) {
+  const std::string path = scratch_socket("errors");
+  ControlServer server(path);
+  Serving serving(server, echo);
+  const nlohmann::json failed = control_request(path, {{"command", "fail"}});
+  EXPECT_FALSE(failed.value("ok", true));
+  EXPECT_EQ(failed.value("error", std::string()), "handler failed on purpose");
+  const nlohmann::json no_command = control_request(path, {{"verb", "status"}});
+  EXPECT_FALSE(no_command.value("ok", true));
+  EXPECT_NE(no_command.value("error", std::string()).find("command"), std::string::npos);
+
+  // Malformed JSON on one connection: an error naming the byte, then the connection still works.
+  const int fd = raw_connect(path);
+  ASSERT_GE(fd, 0);
+  const std::string bad = "{\"command\": \"status\",, }\n{\"command\": \"ping\"}\n";
+  ASSERT_EQ(write(fd, bad.data(), bad.size()), static_cast<ssize_t>(bad.size()));
+  const nlohmann::json first = nlohmann::json::parse(read_line(fd));
+  EXPECT_FALSE(first.value("ok", true));
+  EXPECT_NE(first.value("error", std::string()).find("byte 22"), std::string::npos) << first.dump();
+  const nlohmann::json second = nlohmann::json::parse(read_line(fd));
+  EXPECT_TRUE(second.value("ok", false));
+  close(fd);
+}
+
+TEST(ControlSocket, AnOverlongRequestIsRefusedAndItsConnectionClosed) {
+  const std::string path = scratch_socket("long");
+  ControlServer server(path);
+  Serving serving(server, echo);
+  const int fd = raw_connect(path);
+  ASSERT_GE(fd, 0);
+  const std::string flood(ControlServer::kMaxLineBytes + 10000, 'x');
+  std::size_t sent = 0;
+  while (sent < flood.size()) {
+    const ssize_t n = send(fd, flood.data() + sent, flood.size() - sent, MSG_NOSIGNAL);
+    if (n <= 0) break;
+    sent += static_cast<std::size_t>(n);
+  }
+  const nlohmann::json reply = nlohmann::json::parse(read_line(fd));
+  EXPECT_FALSE(reply.value("ok", true));
+  EXPECT_NE(reply.value("error", std::string()).find("longer than"), std::string::npos);
+  char c;
+  pollfd p{fd, POLLIN, 0};
+  ASSERT_GT(poll(&p, 1, 5000), 0);
+  // Closed: end of file, or a reset when the server closed with the flood unread.
+  EXPECT_LE(read(fd, &c, 1), 0) << "the server must close the connection";
+  close(fd);
+  // The server still serves others.
+  EXPECT_TRUE(control_request(path, {{"command", "status"}}).value("ok", false));
+}
+
+TEST(ControlSocket, AStaleSocketFileIsReplacedALiveOneRefused) {
+  const std::string path = scratch_socket("stale");
+  {
+    // A socket file nobody listens on: what a killed daemon leaves behind.
+    const int fd = socket(AF_UNIX, SOCK_STREAM, 0);
+    sockaddr_un addr{};
+    addr.sun_family = AF_UNIX;
+    std::strncpy(addr.sun_path, path.c_str(), sizeof(addr.sun_path) - 1);
+    ASSERT_EQ(bind(fd, reinterpret_cast<sockaddr*>(&addr), sizeof(addr)), 0);
+    close(fd);
+    ASSERT_EQ(access(path.c_str(), F_OK), 0);
+  }
+  ControlServer server(path);
+  EXPECT_THROW(ControlServer second(path), ControlSocketError);
+  Serving serving(server, echo);
+  EXPECT_TRUE(control_request(path, {{"command", "status"}}).value("ok", false));
+}
+
+TEST(ControlSocket, NobodyListeningIsAClearError) {
+  const std::string path = scratch_socket("nobody");
+  try {
+    (void)control_request(path, {{"command", "status"}}, 200);
+    FAIL() << "expected ControlSocketError";
+  } catch (const ControlSocketError& e) {
+    EXPECT_NE(std::string(e.what()).find(path), std::string::npos) << e.what();
+  }
+}
+
+TEST(ControlSocket, ASilentServerTimesOut) {
+  const std::string path = scratch_socket("silent");
+  ControlServer server(path);  // listening, never served
+  try {
+    (void)control_request(path, {{"command", "status"}}, 200);
+    FAIL() << "expected ControlSocketError";
+  } catch (const ControlSocketError& e) {
+    EXPECT_NE(std::string(e.what()).find("did not reply within 200 ms"), std::string::npos)
+        << e.what();
+  }
+}
+
+}  // namespace
