@@ -124,6 +124,58 @@ grep -c "402 switch on disabled" "$scratch/arm_after_term.txt" | grep -q "^5$" |
   fail "after SIGTERM every drive must be disabled: $(cat "$scratch/arm_after_term.txt")"
 [[ -e "$sock" ]] && fail "the control socket was not removed"
 
+# --- under systemd's notify protocol (a stand-in notify socket): READY=1 once ready, WATCHDOG=1
+#     keep-alives at half of WATCHDOG_USEC, STOPPING=1 on SIGTERM; a second SIGTERM during a
+#     task quick-stops, still exit 0
+notify="$scratch/notify.sock"
+python3 - "$notify" "$scratch/notify.txt" <<'PY' &
+import socket, sys, time
+s = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
+s.bind(sys.argv[1])
+s.settimeout(60)
+with open(sys.argv[2], "w") as out:
+    try:
+        while True:
+            msg = s.recv(4096).decode()
+            out.write("%.3f %s\n" % (time.monotonic(), msg.replace("\n", " | ")))
+            out.flush()
+            if "STOPPING=1" in msg:
+                break
+    except socket.timeout:
+        pass
+PY
+notify_pid=$!
+for _ in $(seq 1 100); do [[ -S "$notify" ]] && break; sleep 0.1; done  # the listener is bound
+[[ -S "$notify" ]] || fail "the notify listener did not start"
+NOTIFY_SOCKET="$notify" WATCHDOG_USEC=400000 \
+  "$rhpd" --config "$cell" --iface "$bus" --socket "$sock" --rt-policy warn >"$scratch/rhpd_notify.log" 2>&1 &
+daemon_pid=$!
+wait_for 30 "j['state'] == 'idle'" || fail "rhpd (notify) not ready: $last"
+"$rhp" cell start --socket "$sock" >/dev/null 2>&1 || fail "start refused (notify)"
+wait_for 60 "j['tasks']['current'] is not None and j['tasks']['current']['actions'] >= 1" ||
+  fail "task did not start acting (notify): $last"
+kill -TERM "$daemon_pid"
+sleep 0.05
+kill -TERM "$daemon_pid"
+for _ in $(seq 1 300); do kill -0 "$daemon_pid" 2>/dev/null || break; sleep 0.1; done
+wait "$daemon_pid"
+code=$?
+daemon_pid=
+wait "$notify_pid" 2>/dev/null
+[[ $code -eq 0 ]] || fail "rhpd exited $code after two SIGTERMs, expected 0"
+grep -q "second signal: quick stop" "$scratch/rhpd_notify.log" || fail "no quick stop after the second SIGTERM"
+grep -q "READY=1" "$scratch/notify.txt" || fail "no READY=1: $(cat "$scratch/notify.txt")"
+grep -q "STOPPING=1" "$scratch/notify.txt" || fail "no STOPPING=1"
+keep_alives=$(grep -c "WATCHDOG=1" "$scratch/notify.txt")
+((keep_alives >= 3)) || fail "only $keep_alives watchdog keep-alives"
+# At half of 0.4 s: no gap between keep-alives may come near the timeout.
+gap=$(grep "WATCHDOG=1" "$scratch/notify.txt" | awk 'NR > 1 { d = $1 - p; if (d > m) m = d } { p = $1 } END { print m + 0 }')
+python3 -c "import sys; sys.exit(0 if $gap < 0.4 else 1)" || fail "a watchdog keep-alive gap of $gap s (timeout 0.4 s)"
+echo "notify: $keep_alives keep-alives, largest gap $gap s"
+"$rhp" virtual-arm --control "$control" --send status >"$scratch/arm_after_quick.txt" 2>&1
+grep -q "402 operation enabled" "$scratch/arm_after_quick.txt" &&
+  fail "a drive stayed enabled after the quick stop: $(cat "$scratch/arm_after_quick.txt")"
+
 # --- SIGKILL with the arm enabled: the drives stop on their own
 start_daemon "$scratch/rhpd_killed.log"
 wait_for 30 "j['state'] == 'idle'" || fail "second rhpd not ready: $last"
