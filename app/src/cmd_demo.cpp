@@ -1,61 +1,261 @@
-// `rhp demo`: the main job on its embedded defaults — a handful of random tasks solved by the best
-// available agent, with a summary (text + JSON), a per-episode CSV and one video per episode.
+// `rhp demo`: the main job on its embedded defaults — rhpd against the virtual cell. It starts
+// `rhp virtual-arm` (the arm's CiA 402 drives) on a loopback CAN bus and `rhpd` on the shipped
+// cell file, has the daemon solve a few tasks through the whole stack (scene, anytime planner,
+// arm over CAN), stops it with SIGTERM, runs `rhp eval` on the same tasks for comparison, and
+// writes:
+//   <out>/summary.json     tasks, successes, success_rate, eval_success_rate, idle_fraction,
+//                          planner_misses, loop_p99_us, overruns, and more
+//   <out>/rhpd_summary.json, <out>/rhpd.log, <out>/virtual_arm.log
+//   <out>/videos/task_<k>.avi   the cell after each action, the decision's roll-outs drawn over it
+#include <fcntl.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <iomanip>
 #include <iostream>
+#include <thread>
 
 #include "rhp/app/agents.h"
 #include "rhp/app/command.h"
+#include "rhp/app/control_socket.h"
+#include "rhp/app/daemon_config.h"
 #include "rhp/app/evaluation.h"
+#include "rhp/config/reader.h"
+#include "rhp/sim/config.h"
+
+extern char** environ;
 
 namespace rhp::app {
 namespace {
 
 struct DemoArgs {
   std::string out = "out/demo";
-  int tasks = 4;
-  std::uint64_t seed = 7;
-  std::string planner = "rhp";
+  std::string cell = config::default_config_dir() + "/cell.yaml";
+  int tasks = 3;
+  int seed = 7;
 };
+
+/// A child process with its output in `log`; killed (SIGKILL) if still running at destruction.
+class Child {
+ public:
+  Child(const std::vector<std::string>& argv, const std::string& log) {
+    posix_spawn_file_actions_t actions;
+    posix_spawn_file_actions_init(&actions);
+    posix_spawn_file_actions_addopen(&actions, 1, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    posix_spawn_file_actions_adddup2(&actions, 1, 2);
+    std::vector<char*> args;
+    for (const std::string& a : argv) args.push_back(const_cast<char*>(a.c_str()));
+    args.push_back(nullptr);
+    const int rc = posix_spawn(&pid_, args[0], &actions, nullptr, args.data(), environ);
+    posix_spawn_file_actions_destroy(&actions);
+    if (rc != 0) throw std::runtime_error("cannot start " + argv[0] + ": " + std::strerror(rc));
+  }
+  ~Child() {
+    if (pid_ > 0) {
+      kill(pid_, SIGKILL);
+      (void)waitpid(pid_, nullptr, 0);
+    }
+  }
+  Child(const Child&) = delete;
+  Child& operator=(const Child&) = delete;
+  [[nodiscard]] bool running() {
+    if (pid_ <= 0) return false;
+    int status = 0;
+    if (waitpid(pid_, &status, WNOHANG) == pid_) {
+      exit_code_ = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+      pid_ = -1;
+      return false;
+    }
+    return true;
+  }
+  /// SIGTERM, then waits up to `timeout_s`; returns the exit code (-1: still running, killed).
+  int terminate(double timeout_s) {
+    if (pid_ > 0) kill(pid_, SIGTERM);
+    const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
+    while (running()) {
+      if (std::chrono::steady_clock::now() > end) return -1;
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    return exit_code_;
+  }
+
+ private:
+  pid_t pid_ = -1;
+  int exit_code_ = -1;
+};
+
+std::string sibling(const std::string& name) {
+  return (std::filesystem::read_symlink("/proc/self/exe").parent_path() / name).string();
+}
+
+int run_demo(const DemoArgs& args) {
+  namespace fs = std::filesystem;
+  fs::create_directories(args.out);
+  const DaemonSettings settings = load_daemon_settings(args.cell);
+  const std::string bus = "loop:demo-" + std::to_string(getpid());
+  const std::string control = "demo-" + std::to_string(getpid());
+  const std::string socket = fs::absolute(args.out + "/rhpd.sock").string();
+  const std::string rhp = fs::read_symlink("/proc/self/exe").string();
+
+  Child arm({rhp, "virtual-arm", "--iface", bus, "--config", args.cell, "--control", control,
+             "--seconds", "3600", "--fifo-priority", "70"},
+            args.out + "/virtual_arm.log");
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  Child daemon({sibling("rhpd"), "--config", args.cell, "--iface", bus, "--socket", socket,
+                "--summary", args.out + "/rhpd_summary.json", "--video", args.out + "/videos",
+                "--task-seed", std::to_string(args.seed), "--rt-policy", "warn"},
+               args.out + "/rhpd.log");
+  auto status = [&]() { return control_request(socket, {{"command", "status"}}, 10000); };
+  nlohmann::json s;
+  for (int attempt = 0;; ++attempt) {
+    if (!daemon.running()) {
+      std::cerr << "demo: rhpd exited before it was ready; see " << args.out << "/rhpd.log\n";
+      return 1;
+    }
+    try {
+      s = status();
+      if (s.value("state", "") == "idle") break;
+    } catch (const ControlSocketError&) {
+    }
+    if (attempt > 300) {
+      std::cerr << "demo: rhpd not ready within 30 s; see " << args.out << "/rhpd.log\n";
+      return 1;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  std::cout << "demo: rhpd ready after " << s.value("ready_ms", -1.0) << " ms on " << bus << "; "
+            << args.tasks << " tasks (seed " << args.seed << ")\n";
+
+  const auto demo_start = std::chrono::steady_clock::now();
+  const bool tty = isatty(2) != 0;
+  for (int k = 0; k < args.tasks; ++k) {
+    const nlohmann::json reply = control_request(socket, {{"command", "start"}});
+    if (!reply.value("ok", false)) {
+      std::cerr << "demo: start refused: " << reply.value("error", std::string()) << "\n";
+      return 1;
+    }
+    int last_printed = -1;
+    for (;;) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(250));
+      if (!daemon.running()) {
+        std::cerr << "demo: rhpd exited during task " << k << "; see " << args.out << "/rhpd.log\n";
+        return 1;
+      }
+      s = status();
+      const nlohmann::json& current = s["tasks"]["current"];
+      const double elapsed =
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - demo_start).count();
+      const int done = s["tasks"].value("started", 0) - (current.is_null() ? 0 : 1);
+      const double eta = done > 0 ? elapsed / done * (args.tasks - done) : 0.0;
+      const int actions =
+          current.is_null() ? s["tasks"]["last"].value("actions", 0) : current.value("actions", 0);
+      if (actions != last_printed) {  // one progress line per action, overwritten on a terminal
+        last_printed = actions;
+        std::cerr << (tty ? "\r" : "") << "demo: task " << k + 1 << "/" << args.tasks << "  action "
+                  << actions << "  " << std::fixed << std::setprecision(0) << elapsed
+                  << " s elapsed"
+                  << (done > 0 ? ", ETA " + std::to_string(static_cast<int>(eta)) + " s" : "")
+                  << (tty ? "      " : "\n") << std::flush;
+      }
+      if (current.is_null() && s["tasks"].value("started", 0) == k + 1) break;
+    }
+    if (tty) std::cerr << "\n";
+    std::cout << "  task " << k << ": " << s["tasks"]["last"].value("outcome", "?") << " after "
+              << s["tasks"]["last"].value("actions", 0) << " actions\n";
+  }
+  const int daemon_exit = daemon.terminate(30.0);
+  arm.terminate(5.0);
+  if (daemon_exit != 0) {
+    std::cerr << "demo: rhpd exited " << daemon_exit << " after SIGTERM; see " << args.out
+              << "/rhpd.log\n";
+  }
+  nlohmann::json daemon_summary;
+  try {
+    std::ifstream(args.out + "/rhpd_summary.json") >> daemon_summary;
+  } catch (const std::exception&) {
+    std::cerr << "demo: rhpd wrote no readable summary\n";
+    return 1;
+  }
+
+  // The same tasks through `rhp eval` (perturbed execution, the cell's planner settings).
+  EvalOptions eval;
+  sim::apply_cell_gripper(eval.sim, args.cell);
+  eval.space = sim::parse_action_space_kind(settings.planner.action_space);
+  eval.tasks = args.tasks;
+  eval.seed = static_cast<std::uint64_t>(args.seed);
+  eval.progress = false;
+  AgentChoice choice;
+  choice.heuristic = settings.planner.heuristic;
+  choice.planner = "rhp";
+  choice.budget_ms = settings.planner.budget_ms;
+  choice.rollouts = settings.planner.rollouts;
+  choice.horizon = settings.planner.horizon;
+  choice.planner_threads = settings.planner.threads;
+  const EvalSummary eval_summary = run_evaluation(eval, make_agent_factory(choice, eval.sim));
+
+  const nlohmann::json& tasks = daemon_summary["tasks"];
+  const int successes = tasks.value("succeeded", 0);
+  nlohmann::json summary = {
+      {"tasks", args.tasks},
+      {"successes", successes},
+      {"success_rate", static_cast<double>(successes) / args.tasks},
+      {"eval_success_rate", eval_summary.success_rate},
+      {"eval_successes", eval_summary.successes},
+      {"dropped", tasks.value("dropped", 0)},
+      {"timed_out", tasks.value("timed_out", 0)},
+      {"aborted", tasks.value("aborted", 0)},
+      {"idle_fraction", daemon_summary["motion"].value("idle_fraction", 0.0)},
+      {"planner_decisions", daemon_summary["planner"].value("decisions", 0)},
+      {"planner_misses", daemon_summary["planner"].value("misses", 0)},
+      {"mean_decision_ms", daemon_summary["planner"].value("mean_decision_ms", 0.0)},
+      {"loop_p99_us", daemon_summary["loop"].value("wake_p99_us", 0.0)},
+      {"loop_max_us", daemon_summary["loop"].value("wake_max_us", 0.0)},
+      {"overruns", daemon_summary["loop"].value("overruns", 0)},
+      {"ready_ms", daemon_summary.value("ready_ms", -1.0)},
+      {"rss_kib", daemon_summary["process"].value("rss_kib", -1L)},
+      {"rhpd_exit", daemon_exit},
+      {"seed", args.seed},
+      {"action_space", settings.planner.action_space},
+      {"budget_ms", settings.planner.budget_ms}};
+  std::ofstream(args.out + "/summary.json") << summary.dump(2) << "\n";
+  std::cout << "demo: " << successes << "/" << args.tasks
+            << " tasks solved through rhpd (rhp eval: " << eval_summary.successes << "/"
+            << args.tasks << "); idle " << std::setprecision(3)
+            << summary["idle_fraction"].get<double>() << " of the moving time; "
+            << summary["planner_misses"] << " planner misses of " << summary["planner_decisions"]
+            << " decisions; loop wake-up p99 " << summary["loop_p99_us"] << " us, "
+            << summary["overruns"] << " overruns\n"
+            << "demo: summary in " << args.out << "/summary.json, videos in " << args.out
+            << "/videos/\n";
+  return daemon_exit == 0 ? 0 : 1;
+}
 
 void setup_demo(CLI::App& sub) {
   auto args = std::make_shared<DemoArgs>();
-  sub.add_option("--out", args->out, "output directory for summary, CSV and videos");
+  sub.add_option("--out", args->out, "output directory (summary, logs, videos)");
   sub.add_option("--tasks", args->tasks, "number of tasks")->check(CLI::Range(1, 100));
-  sub.add_option("--seed", args->seed, "task seed");
-  sub.add_option("--planner", args->planner, "rhp or none")->check(CLI::IsMember({"none", "rhp"}));
+  sub.add_option("--seed", args->seed, "task seed (rhpd's daemon.task_seed)")
+      ->check(CLI::Range(0, 1 << 30));
+  sub.add_option("--cell", args->cell, "cell file (default: the shipped config/cell.yaml)");
   sub.callback([args]() {
-    std::filesystem::create_directories(args->out + "/videos");
-    EvalOptions options;
-    options.tasks = args->tasks;
-    options.seed = args->seed;
-    options.video_dir = args->out + "/videos";
-    AgentChoice choice;
-    choice.planner = args->planner;
-    AgentFactory factory;
     try {
-      factory = make_agent_factory(choice, options.sim);
-    } catch (const std::invalid_argument& e) {
-      std::cerr << "demo: " << e.what() << "; running the scripted policy alone\n";
-      choice.planner = "none";
-      factory = make_agent_factory(choice, options.sim);
+      set_exit_code(run_demo(*args));
+    } catch (const std::exception& e) {
+      std::cerr << "demo: " << e.what() << "\n";
+      set_exit_code(1);
     }
-    for (const auto space : {sim::ActionSpaceKind::kContinuous, sim::ActionSpaceKind::kDiscrete}) {
-      options.space = space;
-      options.video_dir = args->out + "/videos/" + sim::to_string(space);
-      std::filesystem::create_directories(options.video_dir);
-      const EvalSummary summary = run_evaluation(options, factory);
-      std::cout << summary.to_text() << "\n";
-      const std::string stem = args->out + "/" + sim::to_string(space);
-      std::ofstream(stem + "_summary.json") << summary.to_json().dump(2) << "\n";
-      write_episode_csv(stem + "_episodes.csv", summary.episodes);
-    }
-    std::cout << "demo: summaries, CSVs and videos in " << args->out << "/\n";
   });
 }
 
-const bool kRegistered =
-    register_command({"demo", "Run the demo job on the embedded defaults", &setup_demo});
+const bool kRegistered = register_command(
+    {"demo", "The demo job: rhpd against the virtual cell on a few tasks, beside rhp eval",
+     &setup_demo});
 
 }  // namespace
 }  // namespace rhp::app

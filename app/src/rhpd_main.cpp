@@ -25,6 +25,13 @@ int main(int argc, char** argv) {
   app.add_option("--iface", options.iface,
                  "CAN interface, overrides can.interface (e.g. loop:test)");
   app.add_option("--socket", options.socket_path, "command socket, overrides daemon.socket");
+  int task_seed = -1;
+  app.add_option("--task-seed", task_seed, "overrides daemon.task_seed")
+      ->check(CLI::Range(0, 1 << 30));
+  app.add_option("--summary", options.summary_path,
+                 "write the final status and control-loop statistics here (JSON) at exit");
+  app.add_option("--video", options.video_dir,
+                 "one video per task in this directory, roll-outs drawn over the cell");
   app.add_option("--rt-policy", rt_policy, "overrides arm.rt.policy")
       ->check(CLI::IsMember({"enforce", "warn", "off"}));
   try {
@@ -59,6 +66,7 @@ int main(int argc, char** argv) {
                                          : rhp::rt::RtPolicy::kWarn;
       options.rt = rt;
     }
+    if (task_seed >= 0) options.task_seed = task_seed;
     rhp::app::Daemon daemon(options);
     const int code = daemon.run(signal_fd);
     close(signal_fd);

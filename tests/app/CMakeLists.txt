@@ -15,3 +15,9 @@ add_test(NAME rhpd_end_to_end
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/rhpd_test.sh $<TARGET_FILE:rhpd> $<TARGET_FILE:rhp>
                  ${PROJECT_SOURCE_DIR}/config/cell.yaml ${CMAKE_CURRENT_BINARY_DIR}/rhpd)
 set_tests_properties(rhpd_end_to_end PROPERTIES LABELS "e2e" TIMEOUT 400 RUN_SERIAL TRUE)
+
+# `rhp demo` (rhpd against the virtual cell, beside rhp eval) with one task.
+add_test(NAME demo_end_to_end
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/demo_test.sh $<TARGET_FILE:rhp>
+                 ${CMAKE_CURRENT_BINARY_DIR}/demo)
+set_tests_properties(demo_end_to_end PROPERTIES LABELS "e2e" TIMEOUT 400 RUN_SERIAL TRUE)

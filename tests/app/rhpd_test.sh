@@ -31,7 +31,7 @@ sock="$scratch/control.sock"
 failures=0
 fail() { echo "FAIL: $*"; failures=$((failures + 1)); }
 
-"$rhp" virtual-arm --iface "$bus" --config "$cell" --control "$control" --seconds 600 \
+"$rhp" virtual-arm --iface "$bus" --config "$cell" --control "$control" --seconds 600 --fifo-priority 70 \
   >"$scratch/virtual_arm.log" 2>&1 &
 arm_pid=$!
 daemon_pid=

@@ -7,8 +7,10 @@
 #include <chrono>
 #include <cmath>
 #include <csignal>
+#include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <opencv2/imgproc.hpp>
 #include <sstream>
 #include <utility>
 #include <vector>
@@ -22,6 +24,7 @@
 #include "rhp/sim/episode.h"
 #include "rhp/sim/planner.h"
 #include "rhp/sim/planner_thread.h"
+#include "rhp/sim/renderer.h"
 #include "rhp/sim/task_generator.h"
 
 namespace rhp::app {
@@ -32,10 +35,6 @@ std::int64_t steady_ns() {
   return std::chrono::duration_cast<std::chrono::nanoseconds>(
              std::chrono::steady_clock::now().time_since_epoch())
       .count();
-}
-
-double wrap_angle(double a) {
-  return std::remainder(a, 2.0 * M_PI);
 }
 
 hal::arm::JawCommand arm_jaw(sim::JawCommand jaw) {
@@ -52,6 +51,29 @@ hal::arm::JawCommand arm_jaw(sim::JawCommand jaw) {
 
 const char* outcome_name(sim::Outcome o) {
   return sim::to_string(o);
+}
+
+/// The cell after an action, with the decision's roll-outs: a line from where the gripper was
+/// to where each roll-out predicted it, and a dot where it predicted the target; the chosen
+/// (best) roll-out in green, the others in grey.
+cv::Mat decision_frame(const sim::Renderer& renderer, const sim::SceneState& after,
+                       const sim::GripperState& before, const sim::PlanResult& decision,
+                       const std::string& caption) {
+  cv::Mat frame = renderer.render_pretty(after, caption);
+  const int size = frame.cols;
+  const cv::Point2d from = renderer.to_pixel(before.x, before.y, size);
+  for (int pass = 0; pass < 2; ++pass) {  // the best one last, on top
+    for (const sim::RolloutSummary& r : decision.rollouts) {
+      const bool best = r.index == decision.best_index;
+      if (best != (pass == 1)) continue;
+      const cv::Scalar colour = best ? cv::Scalar(40, 200, 40) : cv::Scalar(150, 150, 150);
+      const cv::Point2d g = renderer.to_pixel(r.final_gripper_x, r.final_gripper_y, size);
+      const cv::Point2d t = renderer.to_pixel(r.final_target_x, r.final_target_y, size);
+      cv::line(frame, from, g, colour, best ? 2 : 1, cv::LINE_AA);
+      cv::circle(frame, t, best ? 4 : 2, colour, cv::FILLED, cv::LINE_AA);
+    }
+  }
+  return frame;
 }
 
 }  // namespace
@@ -101,6 +123,8 @@ Daemon::Daemon(DaemonOptions options)
   started_ns_ = steady_ns();
   settings_ = load_daemon_settings(options_.config_path);
   if (!options_.socket_path.empty()) settings_.daemon.socket_path = options_.socket_path;
+  if (options_.task_seed)
+    settings_.daemon.task_seed = static_cast<std::uint64_t>(*options_.task_seed);
   // Fail here, before any thread or bus exists, on a heuristic that cannot be built.
   sim::SimConfig sim;
   sim::apply_cell_gripper(sim, options_.config_path);
@@ -326,6 +350,17 @@ void Daemon::cell_main() {
     const std::uint64_t episode_seed =
         sim::Rng::derive(settings_.daemon.task_seed, static_cast<std::uint64_t>(index)).next_u64();
     sim::Episode episode(task, r.sim, r.space, episode_seed);
+    std::unique_ptr<sim::VideoRecorder> video;
+    const sim::Renderer renderer;
+    if (!options_.video_dir.empty()) {
+      std::filesystem::create_directories(options_.video_dir);
+      video = std::make_unique<sim::VideoRecorder>(
+          options_.video_dir + "/task_" + std::to_string(index) + ".avi",
+          renderer.config().pretty_size_px, 2.0);
+      video->add(renderer.render_pretty(episode.world().scene_state(),
+                                        "task " + std::to_string(index) + ": start"),
+                 2);
+    }
     {
       std::lock_guard<std::mutex> lock(status_mutex_);
       ++status_->tasks_started;
@@ -355,16 +390,40 @@ void Daemon::cell_main() {
       std::lock_guard<std::mutex> lock(status_mutex_);
       status_->homed = true;
     }
+    // The tool goes where the world's gripper went. The parallel jaw is symmetric under a half
+    // turn, so the tool yaw may be the gripper's plus any multiple of pi: the smallest turn
+    // first; if the arm refuses it (the wrist would leave its range on the way), the other way
+    // round. Refused both ways: the MotionRefused of the first try propagates.
     auto move_tool_to_gripper = [&](const sim::GripperState& g, sim::JawCommand jaw,
                                     double timeout_s) {
       const hal::arm::PlanarPose from = tool_pose();
+      const double turn = std::remainder(g.yaw - from.yaw, M_PI);  // in [-pi/2, pi/2]
       hal::arm::ArmAction a;
-      a.target.x = g.x;
-      a.target.y = g.y;
-      a.target.yaw = from.yaw + wrap_angle(g.yaw - from.yaw);  // the short way round
+      // The simulated tool may end a few mm beyond its own workspace clip (the table plus its
+      // margin, which equals the arm's rectangle); within kWorkspaceSlack the arm's edge serves.
+      constexpr double kWorkspaceSlack = 0.01;  // m
+      const hal::arm::ArmGeometry& ws = model.geometry();
+      constexpr double kInside = 1e-4;  // m: the edge itself fails the arm's strict check
+      auto into = [](double v, double lo, double hi) {
+        return v < lo + kInside && v >= lo - kWorkspaceSlack   ? lo + kInside
+               : v > hi - kInside && v <= hi + kWorkspaceSlack ? hi - kInside
+                                                               : v;
+      };
+      a.target.x = into(g.x, ws.workspace_x_min, ws.workspace_x_max);
+      a.target.y = into(g.y, ws.workspace_y_min, ws.workspace_y_max);
       a.jaw = arm_jaw(jaw);
-      (void)r.session->submit(a);
-      r.session->wait_motion(timeout_s);
+      std::exception_ptr first_refusal;
+      for (const double candidate : {turn, turn - std::copysign(M_PI, turn)}) {
+        a.target.yaw = from.yaw + candidate;
+        try {
+          (void)r.session->submit(a);
+          r.session->wait_motion(timeout_s);
+          return;
+        } catch (const hal::arm::MotionRefused&) {
+          if (!first_refusal) first_refusal = std::current_exception();
+        }
+      }
+      std::rethrow_exception(first_refusal);
     };
     move_tool_to_gripper(episode.world().scene_state().gripper, sim::JawCommand::kOpen, 60.0);
 
@@ -425,6 +484,7 @@ void Daemon::cell_main() {
         break;
       }
       const sim::Action action = result->action;
+      const sim::GripperState gripper_before = obs.scene.gripper;
       {
         std::lock_guard<std::mutex> lock(status_mutex_);
         ++status_->decisions;
@@ -446,7 +506,14 @@ void Daemon::cell_main() {
         status_->current_task["outcome"] = outcome_name(episode.outcome());
       }
       last_motion_end = motion_end;
+      if (video) {
+        video->add(decision_frame(
+            renderer, episode.world().scene_state(), gripper_before, *result,
+            "task " + std::to_string(index) + " action " + std::to_string(episode.actions_taken()) +
+                "  " + sim::to_string(step.executed) + "  " + outcome_name(episode.outcome())));
+      }
     }
+    if (video) video->close();
     if (episode.done()) end = outcome_name(episode.outcome());
     {
       std::lock_guard<std::mutex> lock(status_mutex_);
@@ -528,6 +595,16 @@ void Daemon::cell_main() {
   }
   loop_running_.store(false);
   const rt::LoopStats& stats = r.session->stop();
+  const auto us = [](std::int64_t ns) { return static_cast<double>(ns) / 1000.0; };
+  write_summary({{"cycles", stats.cycles},
+                 {"overruns", stats.overruns},
+                 {"periods_skipped", stats.periods_skipped},
+                 {"period_us", us(stats.period_ns)},
+                 {"wake_p50_us", us(stats.wake_latency.quantile_ns(0.5))},
+                 {"wake_p99_us", us(stats.wake_latency.quantile_ns(0.99))},
+                 {"wake_max_us", us(stats.wake_latency.max_ns())},
+                 {"compute_p99_us", us(stats.compute.quantile_ns(0.99))},
+                 {"rt", stats.rt_report.summary()}});
   std::ostringstream line;
   line << "control loop: " << stats.cycles << " cycles, " << stats.overruns
        << " overruns, wake-up p99 "
@@ -535,6 +612,20 @@ void Daemon::cell_main() {
   log(DaemonLogLevel::kInfo, line.str());
   r.planner.reset();
   cell_done_.store(true);
+}
+
+void Daemon::write_summary(const nlohmann::json& loop) {
+  if (options_.summary_path.empty()) return;
+  nlohmann::json summary = handle({{"command", "status"}});
+  summary.erase("ok");
+  summary["loop"] = loop;
+  const std::string part = options_.summary_path + ".part";
+  {
+    std::ofstream out(part);
+    out << summary.dump(2) << "\n";
+    if (!out) return;
+  }
+  std::filesystem::rename(part, options_.summary_path);
 }
 
 int Daemon::run(int signal_fd) {

@@ -45,6 +45,12 @@ struct DaemonOptions {
   std::string iface;                 ///< overrides can.interface when not empty
   std::string socket_path;           ///< overrides daemon.socket when not empty
   std::optional<rt::RtSettings> rt;  ///< overrides arm.rt
+  std::optional<int> task_seed;      ///< overrides daemon.task_seed
+  /// Written at exit (JSON): the last status plus the control loop's statistics. Empty: none.
+  std::string summary_path;
+  /// One video per task (<dir>/task_<k>.avi): the simulated cell after each action, with the
+  /// roll-outs of the decision drawn over it (best in green). Empty: none.
+  std::string video_dir;
   /// Log sink (one line per call, from any thread; serialised). Default: stderr.
   std::function<void(const std::string&)> log;
 };
@@ -80,6 +86,7 @@ class Daemon {
   struct Runner;
 
   void cell_main();
+  void write_summary(const nlohmann::json& loop);
   void log(DaemonLogLevel level, const std::string& line);
   void note_snapshot(std::uint64_t cycle);
 

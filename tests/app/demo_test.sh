@@ -1,0 +1,28 @@
+#!/usr/bin/env bash
+# The demo job end to end with one task: `rhp demo` must leave a summary.json whose figures add
+# up (every task ends in exactly one way, rates within [0, 1], the loop ran) and a video.
+#   demo_test.sh <rhp binary> <scratch dir>
+set -u
+rhp=$1
+out=$2
+rm -rf "$out"
+timeout 300 "$rhp" demo --tasks 1 --seed 3 --out "$out" >"$out.log" 2>&1
+code=$?
+[[ $code -eq 0 ]] || { echo "FAIL: rhp demo exited $code"; tail -20 "$out.log"; exit 1; }
+python3 - "$out/summary.json" <<'PY' || exit 1
+import json, sys
+s = json.load(open(sys.argv[1]))
+need = ["tasks", "successes", "success_rate", "eval_success_rate", "idle_fraction",
+        "planner_misses", "loop_p99_us", "overruns"]
+missing = [k for k in need if k not in s]
+assert not missing, f"summary.json lacks {missing}"
+assert s["tasks"] == 1, s
+ends = s["successes"] + s["dropped"] + s["timed_out"] + s["aborted"]
+assert ends == 1, f"the task must end in exactly one way: {s}"
+assert 0.0 <= s["success_rate"] <= 1.0 and 0.0 <= s["eval_success_rate"] <= 1.0, s
+assert s["planner_decisions"] >= 1 and s["loop_p99_us"] > 0, s
+assert s["rhpd_exit"] == 0, s
+print("demo summary:", json.dumps(s))
+PY
+[[ -s "$out/videos/task_0.avi" ]] || { echo "FAIL: no video of task 0"; exit 1; }
+echo "demo end-to-end: passed"
