@@ -351,15 +351,16 @@ void Daemon::cell_main() {
         sim::Rng::derive(settings_.daemon.task_seed, static_cast<std::uint64_t>(index)).next_u64();
     sim::Episode episode(task, r.sim, r.space, episode_seed);
     std::unique_ptr<sim::VideoRecorder> video;
+    std::vector<cv::Mat> sheet;  // the same frames as one PNG, for a glance
     const sim::Renderer renderer;
     if (!options_.video_dir.empty()) {
       std::filesystem::create_directories(options_.video_dir);
       video = std::make_unique<sim::VideoRecorder>(
           options_.video_dir + "/task_" + std::to_string(index) + ".avi",
           renderer.config().pretty_size_px, 2.0);
-      video->add(renderer.render_pretty(episode.world().scene_state(),
-                                        "task " + std::to_string(index) + ": start"),
-                 2);
+      sheet.push_back(renderer.render_pretty(episode.world().scene_state(),
+                                             "task " + std::to_string(index) + ": start"));
+      video->add(sheet.back(), 2);
     }
     {
       std::lock_guard<std::mutex> lock(status_mutex_);
@@ -507,13 +508,18 @@ void Daemon::cell_main() {
       }
       last_motion_end = motion_end;
       if (video) {
-        video->add(decision_frame(
+        sheet.push_back(decision_frame(
             renderer, episode.world().scene_state(), gripper_before, *result,
             "task " + std::to_string(index) + " action " + std::to_string(episode.actions_taken()) +
                 "  " + sim::to_string(step.executed) + "  " + outcome_name(episode.outcome())));
+        video->add(sheet.back());
       }
     }
-    if (video) video->close();
+    if (video) {
+      video->close();
+      (void)sim::write_contact_sheet(options_.video_dir + "/task_" + std::to_string(index) + ".png",
+                                     sheet, 6, 240);
+    }
     if (episode.done()) end = outcome_name(episode.outcome());
     {
       std::lock_guard<std::mutex> lock(status_mutex_);
