@@ -19,9 +19,11 @@ include(cmake/RhpDependencies.cmake)
 enable_testing()
 
 # Libraries, in dependency order: config <- sim <- heuristic <- app; config <- hal <- rt <- app.
-# rt/lockfree (rhp::lockfree: lock-free primitives and the clock, std only) comes first: sim, hal
-# and rt all use it.
+# rt/lockfree (rhp::lockfree: lock-free primitives and the clock) and sim/scene (rhp::scene: the
+# scene, action, jaw, frames and judgement vocabulary) are std-only and come first: sim, hal and
+# rt all use them.
 add_subdirectory(rt/lockfree)
+add_subdirectory(sim/scene)
 add_subdirectory(config)
 add_subdirectory(sim)
 add_subdirectory(heuristic)

@@ -79,11 +79,11 @@ int run_arm(const ArmOptions& o) {
       session.home();
       session.disable();
     } else if (o.action == "move") {
-      hal::arm::ArmAction action;
+      scene::CellAction action;
       action.target = {o.pose[0], o.pose[1], o.pose[2]};
-      action.jaw = o.jaw == "open"     ? hal::arm::JawCommand::kOpen
-                   : o.jaw == "closed" ? hal::arm::JawCommand::kClose
-                                       : hal::arm::JawCommand::kKeep;
+      action.jaw = o.jaw == "open"     ? scene::JawCommand::kOpen
+                   : o.jaw == "closed" ? scene::JawCommand::kClose
+                                       : scene::JawCommand::kKeep;
       session.enable();
       try {
         session.move(action);

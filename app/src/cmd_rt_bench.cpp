@@ -282,10 +282,10 @@ int run_bench(const BenchOptions& o) {
 
   // Motion for the whole window: a back-and-forth of straight-line moves with turns.
   const hal::arm::PlanarPose base = session.arm_config().model.forward(session.snapshot().setpoint);
-  const hal::arm::ArmAction moves[] = {
-      {{base.x + 0.15, base.y + 0.25, base.yaw + 0.6}, hal::arm::JawCommand::kClose},
-      {{base.x - 0.15, base.y + 0.35, base.yaw - 0.4}, hal::arm::JawCommand::kOpen},
-      {{base.x, base.y, base.yaw}, hal::arm::JawCommand::kKeep},
+  const scene::CellAction moves[] = {
+      {{base.x + 0.15, base.y + 0.25, base.yaw + 0.6}, scene::JawCommand::kClose},
+      {{base.x - 0.15, base.y + 0.35, base.yaw - 0.4}, scene::JawCommand::kOpen},
+      {{base.x, base.y, base.yaw}, scene::JawCommand::kKeep},
   };
   std::size_t next_move = 0;
   const auto& motion = session.controller().motion();

@@ -8,15 +8,6 @@
 
 namespace rhp::sim {
 
-std::string to_string(const Action& a) {
-  std::ostringstream out;
-  out.precision(3);
-  out << "move(dx=" << a.dx << " dy=" << a.dy << " dyaw=" << a.dyaw << ")";
-  if (a.jaw == JawCommand::kOpen) out << "+open";
-  if (a.jaw == JawCommand::kClose) out << "+close";
-  return out.str();
-}
-
 const char* to_string(ActionSpaceKind kind) {
   return kind == ActionSpaceKind::kDiscrete ? "discrete" : "continuous";
 }

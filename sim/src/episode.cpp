@@ -6,20 +6,6 @@
 
 namespace rhp::sim {
 
-const char* to_string(Outcome outcome) {
-  switch (outcome) {
-    case Outcome::kRunning:
-      return "running";
-    case Outcome::kSuccess:
-      return "success";
-    case Outcome::kDropped:
-      return "dropped";
-    case Outcome::kTimeout:
-      return "timeout";
-  }
-  return "unknown";
-}
-
 Outcome judge(const World& world, int actions_taken, const RewardConfig& reward) {
   if (world.any_dropped()) return Outcome::kDropped;
   if (world.target_in_region()) return Outcome::kSuccess;

@@ -505,10 +505,10 @@ ActionResult World::execute(const Action& action) {
   double y0 = 0.0;
   double yaw0 = 0.0;
   w.palm_pose(x0, y0, yaw0);
-  const double c = std::cos(yaw0);
-  const double s = std::sin(yaw0);
-  double x1 = x0 + c * action.dx - s * action.dy;
-  double y1 = y0 + s * action.dx + c * action.dy;
+  const scene::PlanarPose end =
+      scene::to_cell_action({x0, y0, yaw0}, action).target;  // the one frame conversion
+  double x1 = end.x;
+  double y1 = end.y;
   const double limit_x = cfg.table_size_x / 2.0 + g.workspace_margin;
   const double limit_y = cfg.table_size_y / 2.0 + g.workspace_margin;
   if (std::abs(x1) > limit_x || std::abs(y1) > limit_y) {
@@ -516,7 +516,7 @@ ActionResult World::execute(const Action& action) {
     x1 = std::clamp(x1, -limit_x, limit_x);
     y1 = std::clamp(y1, -limit_y, limit_y);
   }
-  const double yaw1 = yaw0 + action.dyaw;
+  const double yaw1 = end.yaw;
   const double distance = std::hypot(x1 - x0, y1 - y0);
   const double duration =
       std::max(distance / cfg.max_linear_speed, std::abs(action.dyaw) / cfg.max_angular_speed);
@@ -678,9 +678,9 @@ void World::restore(const WorldSnapshot& snap) {
 bool World::is_dropped(int index) const {
   const Impl& w = *impl_;
   const dReal* p = dBodyGetPosition(w.bodies[static_cast<std::size_t>(index)]);
-  if (std::abs(p[0]) > config_.table_size_x / 2.0 || std::abs(p[1]) > config_.table_size_y / 2.0)
-    return true;
-  return p[2] < w.rest_height[static_cast<std::size_t>(index)] - config_.drop_depth;
+  return scene::outside_table(p[0], p[1], config_.table_size_x, config_.table_size_y) ||
+         scene::below_rest(p[2], w.rest_height[static_cast<std::size_t>(index)],
+                           config_.drop_depth);
 }
 
 bool World::any_dropped() const {
@@ -691,7 +691,7 @@ bool World::any_dropped() const {
 
 bool World::target_in_region() const {
   const dReal* p = dBodyGetPosition(impl_->bodies[Task::kTargetIndex]);
-  return std::hypot(p[0] - task_.region_x, p[1] - task_.region_y) <= task_.region_radius &&
+  return scene::in_region(p[0], p[1], task_.region_x, task_.region_y, task_.region_radius) &&
          !is_dropped(Task::kTargetIndex);
 }
 
@@ -725,6 +725,7 @@ void World::scene_state(SceneState& out) const {
     o.z = p[2];
     o.yaw = yaw_of_quaternion(dBodyGetQuaternion(w.bodies[i]));
     o.is_target = static_cast<int>(i) == Task::kTargetIndex;
+    o.id = static_cast<std::int32_t>(i);
     o.dropped = is_dropped(static_cast<int>(i));
   }
   w.palm_pose(out.gripper.x, out.gripper.y, out.gripper.yaw);

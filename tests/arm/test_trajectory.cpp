@@ -69,7 +69,7 @@ TEST(Trajectory, StraightLineAtBoundedSpeedEndsOnTarget) {
   const ArmConfig cfg = testing::good_config();
   const ArmModel& m = cfg.model;
   const JointVector start = at_pose(cfg, {-0.2, -0.1, 0.3});
-  const ArmAction action{{0.15, 0.2, -0.4}, JawCommand::kKeep};
+  const CellAction action{{0.15, 0.2, -0.4}, JawCommand::kKeep};
   const Trajectory t = plan_action(m, cfg.motion, start, action, kPeriod);
   EXPECT_EQ(t.kind(), Trajectory::Kind::kCartesian);
   const auto s = samples(t, kPeriod);

@@ -170,8 +170,8 @@ std::uint64_t run_and_count(std::uint64_t allocate_at) {
   JointVector from = cfg.motion.home;
   std::uint64_t submitted = 0;
   for (int i = 0; i < 3; ++i) {
-    const ArmAction action =
-        relative_action(cfg.model.forward(from), 0.01, -0.005, 0.1, JawCommand::kOpen);
+    const PlanarPose p = cfg.model.forward(from);
+    const scene::CellAction action{{p.x + 0.01, p.y - 0.005, p.yaw + 0.1}, JawCommand::kOpen};
     const Trajectory t = plan_action(cfg.model, cfg.motion, from, action, 1.0 / loop_cfg.rate_hz);
     while (!motion.submit(t)) {
       std::this_thread::yield();
@@ -264,7 +264,9 @@ TEST(NoAlloc, ArmControllerOverTheCanopenMasterDoesNotAllocate) {
   const PlanarPose home_pose = arm.model.forward(arm.motion.home);
   const Trajectory action =
       plan_action(arm.model, arm.motion, home.goal(),
-                  relative_action(home_pose, 0.08, 0.10, 0.4, JawCommand::kClose), period);
+                  scene::CellAction{{home_pose.x + 0.08, home_pose.y + 0.10, home_pose.yaw + 0.4},
+                                    JawCommand::kClose},
+                  period);
   ASSERT_TRUE(controller.submit(action));
   ASSERT_TRUE(wait_until(controller, snap, [&](const ArmSnapshot&) {
     return controller.motion().completed() + controller.motion().rejected() >= 2;

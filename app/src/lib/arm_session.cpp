@@ -205,7 +205,7 @@ void ArmSession::fault_reset(double timeout_s) {
            "fault-reset", false);
 }
 
-hal::arm::Trajectory ArmSession::submit(const hal::arm::ArmAction& action) {
+hal::arm::Trajectory ArmSession::submit(const scene::CellAction& action) {
   // A new plan starts where the last queued one ends; with nothing pending, at the held setpoint.
   const ArmMotion& m = controller_->motion();
   if (m.completed() + m.rejected() >= submitted_) {
@@ -241,7 +241,7 @@ void ArmSession::wait_motion(double timeout_s) {
   }
 }
 
-void ArmSession::move(const hal::arm::ArmAction& action, double timeout_s) {
+void ArmSession::move(const scene::CellAction& action, double timeout_s) {
   if (!last_.all_enabled) {
     throw ArmSessionError("move: drives are not enabled (run enable first)");
   }

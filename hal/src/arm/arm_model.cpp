@@ -46,14 +46,6 @@ const char* to_string(IkStatus status) noexcept {
   return "?";
 }
 
-double wrap_angle(double angle) noexcept {
-  double a = std::fmod(angle + kPi, kTwoPi);
-  if (a <= 0.0) {
-    a += kTwoPi;
-  }
-  return a - kPi;
-}
-
 PlanarPose ArmModel::forward(const JointVector& q) const noexcept {
   const ArmGeometry& g = geometry_;
   const double q1 = q[index(Joint::kShoulder)];

@@ -28,16 +28,6 @@ std::string pose_text(const PlanarPose& p) {
 
 }  // namespace
 
-ArmAction relative_action(const PlanarPose& from, double dx, double dy, double dyaw,
-                          JawCommand jaw) noexcept {
-  ArmAction action;
-  action.target.x = from.x + dx;
-  action.target.y = from.y + dy;
-  action.target.yaw = from.yaw + dyaw;
-  action.jaw = jaw;
-  return action;
-}
-
 UnitProfile UnitProfile::make(double max_rate, double max_accel) noexcept {
   UnitProfile p;
   p.accel = max_accel;
@@ -237,7 +227,7 @@ void require_positive(double value, const char* what) {
 }  // namespace
 
 Trajectory plan_action(const ArmModel& model, const MotionConfig& motion,
-                       const JointVector& current, const ArmAction& action, double period_s) {
+                       const JointVector& current, const CellAction& action, double period_s) {
   require_positive(period_s, "control period");
   const CartesianLimits& c = motion.cartesian;
   require_positive(c.max_speed, "max speed");

@@ -73,9 +73,9 @@ class ArmSession {
   /// Joint move to the configured home (lift to the working height) at `speed_fraction` of limits.
   void home(double speed_fraction = 0.5, double timeout_s = 60.0);
   /// Plans (MotionRefused before any motion) and executes one action; waits for its end.
-  void move(const hal::arm::ArmAction& action, double timeout_s = 60.0);
+  void move(const scene::CellAction& action, double timeout_s = 60.0);
   /// Queues an action without waiting; returns the planned trajectory.
-  hal::arm::Trajectory submit(const hal::arm::ArmAction& action);
+  hal::arm::Trajectory submit(const scene::CellAction& action);
   /// Waits until every submitted trajectory finished.
   void wait_motion(double timeout_s);
   /// Waits until every joint's measured position is within `tolerance` (rad or m) of the setpoint.

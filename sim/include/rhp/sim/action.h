@@ -1,9 +1,9 @@
 #pragma once
 // Actions and the two action spaces behind one interface.
 //
-// An Action is a straight-line gripper motion expressed in the gripper's frame at the start of the
-// action (dx forward along the jaw's approach axis, dy to its left, dyaw counter-clockwise),
-// followed by an optional jaw command. The world executes any Action; an ActionSpace says which
+// An Action is the vocabulary's ToolAction (rhp/scene/action.h): a straight-line gripper motion
+// expressed in the gripper's frame at the start of the action (dx forward along the jaw's approach
+// axis, dy to its left, dyaw counter-clockwise), followed by an optional jaw command. The world executes any Action; an ActionSpace says which
 // actions are allowed and maps a policy's raw output (a primitive index or a bounded vector) to
 // one.
 
@@ -12,23 +12,14 @@
 #include <string>
 #include <vector>
 
+#include "rhp/scene/action.h"
 #include "rhp/sim/config.h"
 
 namespace rhp::sim {
 
-enum class JawCommand { kKeep, kOpen, kClose };
-
-struct Action {
-  double dx = 0.0;
-  double dy = 0.0;
-  double dyaw = 0.0;
-  JawCommand jaw = JawCommand::kKeep;
-  bool operator==(const Action& other) const {
-    return dx == other.dx && dy == other.dy && dyaw == other.dyaw && jaw == other.jaw;
-  }
-};
-
-std::string to_string(const Action& action);
+using scene::JawCommand;
+using Action = scene::ToolAction;
+using scene::to_string;
 
 enum class ActionSpaceKind { kDiscrete, kContinuous };
 const char* to_string(ActionSpaceKind kind);

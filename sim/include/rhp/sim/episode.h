@@ -13,8 +13,7 @@
 
 namespace rhp::sim {
 
-enum class Outcome { kRunning, kSuccess, kDropped, kTimeout };
-const char* to_string(Outcome outcome);
+using scene::Outcome;  // rhp/scene/judgement.h: the rules stated once
 
 /// Outcome of the world's current state after `actions_taken` actions.
 Outcome judge(const World& world, int actions_taken, const RewardConfig& reward);

@@ -4,8 +4,9 @@
 //   lift (m)                                       — prismatic, sets the working height
 //   gripper (m)                                    — parallel-jaw opening width
 //
-// Frames. The cell (table) frame is the planner's: x, y on the table surface, yaw about +z. The
-// arm base sits at (base_x, base_y) with its zero direction at base_yaw in that frame. With joint
+// Frames (rhp/scene/frames.h). Poses here are in the cell frame: x, y in the plane of the table
+// surface, yaw about +z; the table lies in it at the cell's table placement (identity in the
+// shipped cell). The arm base sits at (base_x, base_y) with its zero direction at base_yaw. With joint
 // angles q1 (shoulder), q2 (elbow), q3 (wrist), in the base frame:
 //   x = l1 cos q1 + l2 cos(q1 + q2),  y = l1 sin q1 + l2 sin(q1 + q2),  yaw = q1 + q2 + q3.
 // Inverse kinematics is closed form; the elbow branch (sign of q2) is a configuration choice and
@@ -17,6 +18,8 @@
 #include <array>
 #include <cstddef>
 #include <cstdint>
+
+#include "rhp/scene/frames.h"
 
 namespace rhp::hal::arm {
 
@@ -31,12 +34,8 @@ inline constexpr std::array<const char*, kJointCount> kJointNames{"shoulder", "e
 /// Joint positions (rad, rad, rad, m, m) in Joint order; also used for velocities/accelerations.
 using JointVector = std::array<double, kJointCount>;
 
-/// Tool-centre pose in the plane of the cell frame.
-struct PlanarPose {
-  double x = 0.0;    ///< m
-  double y = 0.0;    ///< m
-  double yaw = 0.0;  ///< rad
-};
+/// Tool-centre pose in the plane of the cell frame (rhp/scene/frames.h states the frames).
+using scene::PlanarPose;
 
 struct JointLimits {
   double min = 0.0;      ///< rad or m
@@ -129,6 +128,6 @@ class ArmModel {
 };
 
 /// Angle wrapped to (-pi, pi].
-[[nodiscard]] double wrap_angle(double angle) noexcept;
+using scene::wrap_angle;
 
 }  // namespace rhp::hal::arm

@@ -1,7 +1,7 @@
 #pragma once
 // Planner actions to per-cycle joint setpoints.
 //
-// An action is a straight-line move of the tool centre in (x, y, yaw) of the cell frame, followed
+// An action (scene::CellAction) is a straight-line move of the tool centre in (x, y, yaw) of the cell frame, followed
 // by an optional jaw change. The move follows one normalised trapezoidal profile s(t) in [0, 1],
 // shared by position and yaw, so the path stays a straight line and both finish together; its
 // peak speed and acceleration are the tightest of the Cartesian limits (linear m/s, m/s^2; yaw
@@ -24,6 +24,7 @@
 #include <string>
 
 #include "rhp/hal/arm/arm_model.h"
+#include "rhp/scene/action.h"
 
 namespace rhp::hal::arm {
 
@@ -44,16 +45,10 @@ struct MotionConfig {
   JointVector home{};         ///< joint position of `home`
 };
 
-enum class JawCommand : std::uint8_t { kKeep, kOpen, kClose };
-
-/// A planner action in absolute cell-frame terms (compose relative actions with `relative_to`).
-struct ArmAction {
-  PlanarPose target;
-  JawCommand jaw = JawCommand::kKeep;
-};
-/// Target of a relative action (dx, dy in the cell frame, dyaw) from `from`.
-[[nodiscard]] ArmAction relative_action(const PlanarPose& from, double dx, double dy, double dyaw,
-                                        JawCommand jaw) noexcept;
+/// The action as the arm executes it: the vocabulary's cell-frame action (rhp/scene/action.h;
+/// scene::to_cell_action turns a planner's tool-frame action into one).
+using scene::CellAction;
+using scene::JawCommand;
 
 /// Time-optimal rest-to-rest trapezoid of s from 0 to 1 with |ds/dt| <= max_rate and
 /// |d2s/dt2| <= max_accel (both > 0); a triangle when the peak rate is not reached.
@@ -96,7 +91,7 @@ class Trajectory {
 
  private:
   friend Trajectory plan_action(const ArmModel&, const MotionConfig&, const JointVector&,
-                                const ArmAction&, double);
+                                const CellAction&, double);
   friend Trajectory plan_joint_move(const ArmModel&, const JointVector&, const JointVector&, double,
                                     double);
   static Trajectory make_cartesian(const ArmModel& model, const JointVector& start,
@@ -143,7 +138,7 @@ struct TrajectoryPeaks {
 /// for an unreachable target, a path leaving the workspace or the joint limits, or a move that
 /// would need a slow-down beyond max_time_scale. The lift stays where it is during the move.
 [[nodiscard]] Trajectory plan_action(const ArmModel& model, const MotionConfig& motion,
-                                     const JointVector& current, const ArmAction& action,
+                                     const JointVector& current, const CellAction& action,
                                      double period_s);
 
 /// Synchronised joint-space move (all joints start and stop together) at `speed_fraction` (0, 1]

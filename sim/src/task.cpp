@@ -1,4 +1,4 @@
-#include "rhp/sim/types.h"
+#include "rhp/sim/task.h"
 
 #include <algorithm>
 #include <cmath>
@@ -6,10 +6,6 @@
 #include <stdexcept>
 
 namespace rhp::sim {
-
-const char* to_string(ShapeKind kind) {
-  return kind == ShapeKind::kBox ? "box" : "cylinder";
-}
 
 double ObjectSpec::footprint_radius() const {
   if (shape == ShapeKind::kCylinder) return size_x / 2.0;
