@@ -95,3 +95,21 @@ arm:
     fifo_priority: 80
     cpu: 1
     prefault_stack_kib: 256
+
+# --- executive: the non-real-time thread between the planner and the control thread
+# (rt/executive.h; schema and ranges in rt/executive_config.h). It asks the planner for the next
+# action while the current one executes, from the scene predicted at its end, checks the answer
+# against the arm and hands the control thread a ready trajectory.
+executive:
+  lead_ms: 100               # a decision is due this long before the executing action ends
+  replan_budget_ms: 300      # a decision from the actual scene (start, after a miss) is due this long after asking
+  min_budget_ms: 20          # no decision is due sooner than this after asking
+  poll_period_ms: 2
+  max_candidates: 8          # ranked first actions checked against the arm, best first
+  table_in_cell: {x_m: 0.0, y_m: 0.0, yaw_rad: 0.0}   # table centre and axes in the arm's frame
+
+# --- planner: its threads, kept off the control thread's CPU (arm.rt.cpu) and bounded in number.
+planner:
+  threads: 1                 # RHP workers including the planner thread
+  torch_threads: 1           # intra-op threads of a learned heuristic
+  cpus: [0]                  # planner, its workers, the heuristic's threads and the executive

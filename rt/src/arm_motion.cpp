@@ -20,7 +20,23 @@ void ArmMotion::reset_hold(const JointVector& q) noexcept {
     active_ = false;
     completed_.fetch_add(1, std::memory_order_acq_rel);
   }
+  boundary_open_ = false;
+  starving_ = false;
   setpoint_ = q;
+}
+
+void ArmMotion::count_idle_cycle() noexcept {
+  if (!continuous_.load(std::memory_order_relaxed)) {
+    boundary_open_ = false;
+    starving_ = false;
+    return;
+  }
+  if (boundary_open_) {
+    boundary_open_ = false;
+    starving_ = true;
+    planner_misses_.fetch_add(1, std::memory_order_acq_rel);
+  }
+  if (starving_) held_cycles_.fetch_add(1, std::memory_order_relaxed);
 }
 
 const JointVector& ArmMotion::step(const CycleContext& context, bool& ok) noexcept {
@@ -35,14 +51,20 @@ const JointVector& ArmMotion::step(const CycleContext& context, bool& ok) noexce
       }
       if (!matches) {
         rejected_.fetch_add(1, std::memory_order_acq_rel);
+        count_idle_cycle();
         return setpoint_;
       }
       active_ = true;
-      started_.fetch_add(1, std::memory_order_acq_rel);
+      boundary_open_ = false;
+      starving_ = false;
       // This cycle executes sample 1 (sample 0 is the start, i.e. the held setpoint).
       start_period_index_ = context.period_index - 1;
       period_s_ = static_cast<double>(context.period_ns) * 1e-9;
+      last_start_ns_.store(context.deadline_ns - context.period_ns, std::memory_order_release);
+      period_ns_.store(context.period_ns, std::memory_order_release);
+      started_.fetch_add(1, std::memory_order_acq_rel);
     } else {
+      count_idle_cycle();
       return setpoint_;
     }
   }
@@ -57,6 +79,7 @@ const JointVector& ArmMotion::step(const CycleContext& context, bool& ok) noexce
   setpoint_ = q;
   if (t >= current_.duration()) {
     active_ = false;
+    boundary_open_ = true;
     completed_.fetch_add(1, std::memory_order_acq_rel);
   }
   return setpoint_;

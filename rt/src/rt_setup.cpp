@@ -63,6 +63,34 @@ RtStepResult set_cpu_affinity(int cpu) {
   return {true, "pinned to CPU " + std::to_string(cpu)};
 }
 
+RtStepResult set_thread_cpus(const std::vector<int>& cpus) {
+  if (cpus.empty()) return {false, "empty CPU set"};
+  cpu_set_t set;
+  CPU_ZERO(&set);
+  std::string names;
+  for (const int cpu : cpus) {
+    if (cpu < 0 || cpu >= CPU_SETSIZE) {
+      return {false,
+              "CPU " + std::to_string(cpu) + " outside [0, " + std::to_string(CPU_SETSIZE) + ")"};
+    }
+    CPU_SET(cpu, &set);
+    names += (names.empty() ? "" : ",") + std::to_string(cpu);
+  }
+  const int rc = pthread_setaffinity_np(pthread_self(), sizeof(set), &set);
+  if (rc != 0) return {false, "placing on CPUs {" + names + "} refused: " + std::strerror(rc)};
+  return {true, "placed on CPUs {" + names + "}"};
+}
+
+std::vector<int> thread_cpus() {
+  cpu_set_t set;
+  CPU_ZERO(&set);
+  std::vector<int> cpus;
+  if (pthread_getaffinity_np(pthread_self(), sizeof(set), &set) != 0) return cpus;
+  for (int cpu = 0; cpu < CPU_SETSIZE; ++cpu)
+    if (CPU_ISSET(cpu, &set)) cpus.push_back(cpu);
+  return cpus;
+}
+
 void prefault_stack(std::size_t bytes) noexcept {
   if (bytes == 0) {
     return;

@@ -10,6 +10,13 @@
 // Safety: a submitted trajectory whose start differs from the setpoint being held by more than
 // `max_start_jump` (rad or m, per joint) is rejected on the RT side and counted, so a stale plan
 // can never make the setpoint jump.
+//
+// Continuous execution (the executive's task mode, set_continuous(true)): the end of each
+// trajectory is a boundary at which the next one should be queued already. At the boundary the
+// control thread takes the next trajectory without blocking; if none is ready (or the one queued
+// is rejected) it holds the last setpoint — the previous trajectory's goal, reached at rest —
+// and counts one planner miss, then counts every further cycle it holds until a trajectory
+// starts. Outside continuous mode an empty queue is simply idle, not a miss.
 
 #include <atomic>
 #include <cstdint>
@@ -42,6 +49,27 @@ class ArmMotion {
   /// A producer that submitted n trajectories knows all are done when
   /// completed() + rejected() == n.
 
+  /// Turns continuous execution on or off (any thread; takes effect at the next cycle).
+  void set_continuous(bool on) noexcept { continuous_.store(on, std::memory_order_relaxed); }
+  /// Boundaries passed in continuous mode without a ready trajectory (any thread).
+  [[nodiscard]] std::uint64_t planner_misses() const noexcept {
+    return planner_misses_.load(std::memory_order_acquire);
+  }
+  /// Cycles held after a planner miss until the next trajectory started (any thread).
+  [[nodiscard]] std::uint64_t held_cycles() const noexcept {
+    return held_cycles_.load(std::memory_order_relaxed);
+  }
+  /// Time of sample 0 of the last started trajectory on the loop's clock (ns; its sample k is
+  /// due at that + k periods), valid once started() > 0. Published before started() counts it:
+  /// a reader that sees started() == n reads the start of trajectory n or a later one.
+  [[nodiscard]] std::int64_t last_start_ns() const noexcept {
+    return last_start_ns_.load(std::memory_order_acquire);
+  }
+  /// The control period the last started trajectory runs on (ns), valid once started() > 0.
+  [[nodiscard]] std::int64_t period_ns() const noexcept {
+    return period_ns_.load(std::memory_order_acquire);
+  }
+
   // --- RT side (the control thread) ---
   /// The setpoint for this cycle. Never allocates or blocks. `ok` is false if IK failed on an
   /// unvalidated trajectory; the previous setpoint is then held and the motion aborted.
@@ -53,6 +81,9 @@ class ArmMotion {
   [[nodiscard]] bool active() const noexcept { return active_; }
 
  private:
+  /// RT side: a cycle without an active trajectory (continuous-mode miss accounting).
+  void count_idle_cycle() noexcept;
+
   hal::arm::ArmModel model_;
   double max_start_jump_;
   lockfree::SpscQueue<hal::arm::Trajectory, 4> queue_;
@@ -64,6 +95,13 @@ class ArmMotion {
   std::atomic<std::uint64_t> started_{0};
   std::atomic<std::uint64_t> completed_{0};
   std::atomic<std::uint64_t> rejected_{0};
+  std::atomic<bool> continuous_{false};
+  bool boundary_open_ = false;  ///< RT side: a trajectory ended, its successor not taken yet
+  bool starving_ = false;       ///< RT side: holding after a miss
+  std::atomic<std::uint64_t> planner_misses_{0};
+  std::atomic<std::uint64_t> held_cycles_{0};
+  std::atomic<std::int64_t> last_start_ns_{0};
+  std::atomic<std::int64_t> period_ns_{0};
 };
 
 }  // namespace rhp::rt

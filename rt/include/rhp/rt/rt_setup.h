@@ -51,6 +51,12 @@ struct RtStepResult {
 [[nodiscard]] RtStepResult set_fifo_priority(int priority);
 /// Calling thread: pins it to `cpu`.
 [[nodiscard]] RtStepResult set_cpu_affinity(int cpu);
+/// Calling thread: allowed on exactly the CPUs in `cpus` (non-RT threads: the planner, its
+/// workers, the executive). Threads it creates afterwards inherit the set, which is how the
+/// planner's pool and a heuristic's intra-op (OpenMP) threads are kept off the control CPU.
+[[nodiscard]] RtStepResult set_thread_cpus(const std::vector<int>& cpus);
+/// Calling thread: the CPUs it may run on (empty if the query fails).
+[[nodiscard]] std::vector<int> thread_cpus();
 /// Touches `bytes` of the calling thread's stack so later deep calls do not fault.
 void prefault_stack(std::size_t bytes) noexcept;
 
