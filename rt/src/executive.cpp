@@ -52,9 +52,9 @@ Executive::Executive(const ExecutiveConfig& config, const hal::arm::ArmConfig& a
   require(config.lead_ns >= 0, "lead_ns must be >= 0, is " + std::to_string(config.lead_ns));
   require(config.replan_budget_ns > 0,
           "replan_budget_ns must be > 0, is " + std::to_string(config.replan_budget_ns));
-  require(config.min_budget_ns > 0 && config.min_budget_ns <= config.replan_budget_ns,
-          "min_budget_ns must be in (0, replan_budget_ns], is " +
-              std::to_string(config.min_budget_ns));
+  require(
+      config.min_budget_ns > 0 && config.min_budget_ns <= config.replan_budget_ns,
+      "min_budget_ns must be in (0, replan_budget_ns], is " + std::to_string(config.min_budget_ns));
   require(config.poll_period_ns > 0,
           "poll_period_ns must be > 0, is " + std::to_string(config.poll_period_ns));
   require(config.max_candidates >= 1,
@@ -207,8 +207,8 @@ void Executive::take_decision(const Decision& decision) {
   // The arm is position-controlled: at the start of this action the tool is where the previous
   // trajectory ends, so the tool-frame action is composed with that pose (cell frame).
   const scene::PlanarPose tool_in_cell = arm_.model.forward(plan_from_);
-  const std::size_t n = std::min(decision.ranked.size(),
-                                 static_cast<std::size_t>(config_.max_candidates));
+  const std::size_t n =
+      std::min(decision.ranked.size(), static_cast<std::size_t>(config_.max_candidates));
   for (std::size_t i = 0; i < n; ++i) {
     const Candidate& candidate = decision.ranked[i];
     const scene::CellAction action = scene::to_cell_action(tool_in_cell, candidate.action);

@@ -1,6 +1,7 @@
 #include "rhp/sim/planner_thread.h"
 
 #include <cerrno>
+#include <cmath>
 #include <cstring>
 #include <stdexcept>
 #include <string>
@@ -28,6 +29,8 @@ PlannerThread::PlannerThread(std::unique_ptr<Heuristic> heuristic, const SimConf
     r.task.objects.reserve(static_cast<std::size_t>(options_.max_objects));
     r.snapshot.objects.reserve(static_cast<std::size_t>(options_.max_objects));
   });
+  previous_.task.objects.reserve(static_cast<std::size_t>(options_.max_objects));
+  previous_.snapshot.objects.reserve(static_cast<std::size_t>(options_.max_objects));
   results_.for_each_slot(
       [&](PlanResult& r) { r.rollouts.reserve(static_cast<std::size_t>(options_.max_summaries)); });
   if (sem_init(&wake_, 0, 0) != 0)
@@ -44,7 +47,41 @@ PlannerThread::~PlannerThread() {
   sem_destroy(&wake_);
 }
 
+bool PlannerThread::changed_materially(const PlanRequest& previous, const PlanRequest& next) const {
+  if (!same_model(previous.task, next.task) || previous.actions_taken != next.actions_taken)
+    return true;
+  const WorldSnapshot& a = previous.snapshot;
+  const WorldSnapshot& b = next.snapshot;
+  if (a.objects.size() != b.objects.size() || a.jaw_closed != b.jaw_closed ||
+      a.grasped != b.grasped)
+    return true;
+  const double dp = options_.material_position_m;
+  // For small turns a unit quaternion's components change by at most half the angle.
+  const double dq = options_.material_yaw_rad / 2.0;
+  if (std::abs(a.gripper_x - b.gripper_x) > dp || std::abs(a.gripper_y - b.gripper_y) > dp ||
+      std::abs(a.gripper_yaw - b.gripper_yaw) > options_.material_yaw_rad)
+    return true;
+  for (std::size_t i = 0; i < a.objects.size(); ++i) {
+    for (std::size_t k = 0; k < 3; ++k)
+      if (std::abs(a.objects[i].position[k] - b.objects[i].position[k]) > dp) return true;
+    for (std::size_t k = 0; k < 4; ++k)
+      if (std::abs(a.objects[i].quaternion[k] - b.objects[i].quaternion[k]) > dq) return true;
+  }
+  return false;
+}
+
+bool PlannerThread::fresh_request_preempts(std::int64_t deadline_ns) const noexcept {
+  if (!requests_.has_fresh()) return false;
+  return fresh_material_.load(std::memory_order_acquire) ||
+         fresh_deadline_ns_.load(std::memory_order_acquire) <= deadline_ns;
+}
+
 bool PlannerThread::submit(const PlanRequest& request) {
+  const bool material = !have_previous_ || changed_materially(previous_, request);
+  previous_ = request;
+  have_previous_ = true;
+  fresh_material_.store(material, std::memory_order_release);
+  fresh_deadline_ns_.store(request.deadline_ns, std::memory_order_release);
   PlanRequest& slot = requests_.back();
   // Member-wise copy-assignment: the vectors inside Task and WorldSnapshot reuse the slot's
   // reserved capacity, so this does not allocate for scenes of up to max_objects objects.
@@ -71,6 +108,7 @@ PlannerThreadStats PlannerThread::stats() const noexcept {
   PlannerThreadStats s;
   s.requests_submitted = requests_submitted_.load(std::memory_order_relaxed);
   s.requests_overwritten = requests_overwritten_.load(std::memory_order_relaxed);
+  s.requests_deferred = requests_deferred_.load(std::memory_order_relaxed);
   s.searches_started = searches_started_.load(std::memory_order_relaxed);
   s.searches_stale = searches_stale_.load(std::memory_order_relaxed);
   s.searches_cancelled = searches_cancelled_.load(std::memory_order_relaxed);
@@ -89,6 +127,9 @@ void PlannerThread::publish(const SearchResult& result, const PlanRequest& reque
   out.final = final;
   out.fallback = result.fallback;
   out.action = result.action;
+  const RolloutRecord* best = result.best();
+  out.has_prediction = !result.fallback && best != nullptr && !best->predicted.empty();
+  if (out.has_prediction) out.predicted = best->predicted.front();
   out.score = result.score;
   out.best_index = result.best_index;
   out.rollouts_completed = result.rollouts_completed;
@@ -112,6 +153,8 @@ void PlannerThread::publish(const SearchResult& result, const PlanRequest& reque
     s.outcome = r.outcome;
     s.bootstrapped = r.bootstrapped;
     s.truncated = r.truncated;
+    s.has_after_first = !r.predicted.empty();
+    if (s.has_after_first) s.after_first = r.predicted.front();
     if (!r.predicted.empty()) {
       const SceneState& last = r.predicted.back();
       s.final_target_x = last.target().x;
@@ -129,14 +172,17 @@ void PlannerThread::publish(const SearchResult& result, const PlanRequest& reque
 }
 
 void PlannerThread::run() {
-  const TerminationCondition stale = TerminationCondition::predicate(
-      [this] { return requests_.has_fresh() || stopping_.load(std::memory_order_acquire); });
+  std::int64_t running_deadline_ns = PlanRequest::kNoDeadline;
+  const TerminationCondition stale = TerminationCondition::predicate([this, &running_deadline_ns] {
+    return fresh_request_preempts(running_deadline_ns) || stopping_.load(std::memory_order_acquire);
+  });
   while (!stopping_.load(std::memory_order_acquire)) {
     while (sem_wait(&wake_) != 0 && errno == EINTR) {
     }
     if (stopping_.load(std::memory_order_acquire)) break;
     if (!requests_.update()) continue;  // woken for a request already taken
     const PlanRequest& request = requests_.front();
+    running_deadline_ns = request.deadline_ns;
     const std::int64_t started_ns = clock_.now_ns();
     searches_started_.fetch_add(1, std::memory_order_relaxed);
     const std::uint64_t epoch = cancel_epoch_.load(std::memory_order_acquire);
@@ -170,6 +216,8 @@ void PlannerThread::run() {
       searches_cancelled_.fetch_add(1, std::memory_order_relaxed);
     }
     publish(result, request, started_ns, true, reason);
+    // A request that arrived during the search without preempting it starts next.
+    if (requests_.has_fresh()) requests_deferred_.fetch_add(1, std::memory_order_relaxed);
   }
 }
 

@@ -67,7 +67,16 @@ TEST(PlannerThread, PublishesTheSameResultAsADirectSearch) {
     EXPECT_EQ(r->rollouts[i].index, expected.rollouts[i].index);
     EXPECT_EQ(r->rollouts[i].first_action, expected.rollouts[i].actions.front());
     EXPECT_EQ(r->rollouts[i].score, expected.rollouts[i].score);
+    // The scene after each roll-out's first action travels with the result (asking ahead
+    // needs no re-simulation).
+    ASSERT_TRUE(r->rollouts[i].has_after_first);
+    const SceneState& after = expected.rollouts[i].predicted.front();
+    EXPECT_EQ(r->rollouts[i].after_first.target().x, after.target().x);
+    EXPECT_EQ(r->rollouts[i].after_first.gripper.yaw, after.gripper.yaw);
   }
+  ASSERT_TRUE(r->has_prediction);
+  EXPECT_EQ(r->predicted.target().x, expected.best()->predicted.front().target().x);
+  EXPECT_EQ(r->predicted.gripper.x, expected.best()->predicted.front().gripper.x);
   // The result stays put until the next poll.
   const PlanResult* again = thread.poll();
   EXPECT_EQ(again, r);
@@ -96,6 +105,72 @@ TEST(PlannerThread, DropsAStaleRequestWhenANewerOneArrives) {
   EXPECT_EQ(s.searches_stale, 1u);
   EXPECT_EQ(s.searches_started, 2u);
   EXPECT_EQ(s.final_results_published, 1u);
+}
+
+// Submission policy: an unchanged root re-submitted with a later deadline does not preempt the
+// running search (it finishes to its deadline, then the new one runs); a root that moved does.
+struct PolicyRun {
+  PlannerThreadStats stats;
+  bool second_final = false;
+};
+
+PolicyRun run_two_requests(double gripper_shift_m, std::int64_t second_deadline_offset_ns,
+                           bool expect_preempt) {
+  SimConfig sim;
+  PlannerOptions o;
+  o.rollouts = 4;
+  o.horizon = 2;
+  o.max_rollouts = 1000000;
+  lockfree::ManualClock clock(50 * lockfree::kNsPerSecond);
+  PlannerThreadOptions to;
+  to.clock = &clock;
+  auto gate = std::make_shared<GatedHeuristic::Gate>();
+  PlannerThread thread(std::make_unique<GatedHeuristic>(sim, gate), sim,
+                       ActionSpaceKind::kContinuous, o, to);
+  const Task task = generated_task(sim, 37);
+  PlanRequest first = make_request(sim, task, 1);
+  first.deadline_ns = clock.now_ns() + 1'000'000;
+  thread.submit(first);
+  gate->wait_entered();  // the first search is running
+  PlanRequest second = make_request(sim, task, 2);
+  second.snapshot.gripper_x += gripper_shift_m;
+  second.deadline_ns = first.deadline_ns + second_deadline_offset_ns;
+  thread.submit(second);
+  gate->release();
+  // Virtual time stays before the first deadline until the first search has shown what it does
+  // with the pending request: stopped for it (preempted), or finished a wave with it pending.
+  const auto give_up = Clock::now() + std::chrono::seconds(60);
+  while (Clock::now() < give_up && (expect_preempt ? thread.stats().searches_started < 2
+                                                   : thread.stats().results_published < 1))
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  clock.set(second.deadline_ns + 1);  // both deadlines pass
+  PolicyRun run;
+  run.second_final = wait_final(thread, 2) != nullptr;
+  run.stats = thread.stats();
+  return run;
+}
+
+TEST(PlannerThread, AnUnchangedRootWithALaterDeadlineWaitsForTheRunningSearch) {
+  const PolicyRun run = run_two_requests(0.001, 5'000'000, false);  // 1 mm: not a material change
+  ASSERT_TRUE(run.second_final);
+  EXPECT_EQ(run.stats.searches_stale, 0u);
+  EXPECT_EQ(run.stats.searches_started, 2u);
+  EXPECT_EQ(run.stats.final_results_published, 2u);  // the first search finished too
+  EXPECT_EQ(run.stats.requests_deferred, 1u);
+}
+
+TEST(PlannerThread, AMovedRootPreemptsTheRunningSearch) {
+  const PolicyRun run = run_two_requests(0.02, 5'000'000, true);  // the tool moved 2 cm
+  ASSERT_TRUE(run.second_final);
+  EXPECT_EQ(run.stats.searches_stale, 1u);
+  EXPECT_EQ(run.stats.final_results_published, 1u);
+}
+
+TEST(PlannerThread, AnEarlierDeadlinePreemptsEvenForAnUnchangedRoot) {
+  const PolicyRun run = run_two_requests(0.0, -500'000, true);
+  ASSERT_TRUE(run.second_final);
+  EXPECT_EQ(run.stats.searches_stale, 1u);
+  EXPECT_EQ(run.stats.final_results_published, 1u);
 }
 
 TEST(PlannerThread, UnreadRequestIsOverwritten) {

@@ -121,9 +121,8 @@ struct Rig {
   /// The trajectory the executive must plan for `action` from joint position `from`.
   [[nodiscard]] hal::arm::Trajectory plan(const hal::arm::JointVector& from,
                                           const scene::ToolAction& action) const {
-    return hal::arm::plan_action(
-        arm.model, arm.motion, from,
-        scene::to_cell_action(arm.model.forward(from), action), kPeriodS);
+    return hal::arm::plan_action(arm.model, arm.motion, from,
+                                 scene::to_cell_action(arm.model.forward(from), action), kPeriodS);
   }
 
   hal::arm::ArmConfig arm;

@@ -28,8 +28,7 @@ TEST(ArmMotion, FollowsTheTrajectoryOnTheGridAndHoldsItsGoal) {
   const PlanarPose pose = c.model.forward(home);
   const Trajectory t = plan_action(
       c.model, c.motion, home,
-      scene::CellAction{{pose.x + 0.05, pose.y + 0.05, pose.yaw + 0.2}, JawCommand::kClose},
-      0.004);
+      scene::CellAction{{pose.x + 0.05, pose.y + 0.05, pose.yaw + 0.2}, JawCommand::kClose}, 0.004);
   ASSERT_TRUE(motion.submit(t));
   bool ok = false;
   std::uint64_t p = 100;

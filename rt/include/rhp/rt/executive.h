@@ -72,17 +72,17 @@ enum class TaskState {
 [[nodiscard]] const char* to_string(TaskState state) noexcept;
 
 struct ExecutiveStats {
-  std::uint64_t ask_ahead_requests = 0;  ///< requests from a predicted scene
-  std::uint64_t replan_requests = 0;     ///< requests from the actual scene
-  std::uint64_t decisions = 0;           ///< final decisions taken for the awaited request
-  std::uint64_t stale_decisions = 0;     ///< decisions for a superseded request, ignored
-  std::uint64_t late_decisions = 0;      ///< decisions flagged past their deadline
-  std::uint64_t candidates_refused = 0;  ///< candidates the arm refused (MotionRefused)
-  std::uint64_t fallbacks = 0;           ///< decisions executed with a candidate below the best
-  std::uint64_t decisions_refused = 0;   ///< decisions without any candidate the arm accepts
+  std::uint64_t ask_ahead_requests = 0;      ///< requests from a predicted scene
+  std::uint64_t replan_requests = 0;         ///< requests from the actual scene
+  std::uint64_t decisions = 0;               ///< final decisions taken for the awaited request
+  std::uint64_t stale_decisions = 0;         ///< decisions for a superseded request, ignored
+  std::uint64_t late_decisions = 0;          ///< decisions flagged past their deadline
+  std::uint64_t candidates_refused = 0;      ///< candidates the arm refused (MotionRefused)
+  std::uint64_t fallbacks = 0;               ///< decisions executed with a candidate below the best
+  std::uint64_t decisions_refused = 0;       ///< decisions without any candidate the arm accepts
   std::uint64_t trajectories_submitted = 0;  ///< the task's actions handed to the control side
-  std::uint64_t handoff_full = 0;   ///< the handoff refused a trajectory (never expected)
-  std::uint64_t planner_misses = 0;  ///< control-side misses seen during the task
+  std::uint64_t handoff_full = 0;            ///< the handoff refused a trajectory (never expected)
+  std::uint64_t planner_misses = 0;          ///< control-side misses seen during the task
   TaskState state = TaskState::kIdle;
 };
 
@@ -148,10 +148,10 @@ class Executive {
 
   // Executive thread only.
   std::array<Handed, kRing> ring_{};
-  hal::arm::JointVector plan_from_{};  ///< where the next trajectory starts
+  hal::arm::JointVector plan_from_{};        ///< where the next trajectory starts
   std::atomic<std::uint64_t> submitted_{0};  ///< this task's trajectories handed over
   int refused_in_a_row_ = 0;  ///< decisions from the actual scene without an accepted candidate
-  std::uint64_t started_base_ = 0;     ///< control-side counters at the task's start
+  std::uint64_t started_base_ = 0;  ///< control-side counters at the task's start
   std::uint64_t completed_base_ = 0;
   std::uint64_t rejected_base_ = 0;
   std::uint64_t misses_seen_ = 0;

@@ -3,9 +3,9 @@
 //
 // An Action is the vocabulary's ToolAction (rhp/scene/action.h): a straight-line gripper motion
 // expressed in the gripper's frame at the start of the action (dx forward along the jaw's approach
-// axis, dy to its left, dyaw counter-clockwise), followed by an optional jaw command. The world executes any Action; an ActionSpace says which
-// actions are allowed and maps a policy's raw output (a primitive index or a bounded vector) to
-// one.
+// axis, dy to its left, dyaw counter-clockwise), followed by an optional jaw command. The world
+// executes any Action; an ActionSpace says which actions are allowed and maps a policy's raw output
+// (a primitive index or a bounded vector) to one.
 
 #include <array>
 #include <memory>

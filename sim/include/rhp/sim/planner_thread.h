@@ -10,9 +10,18 @@
 //    the request into a preallocated slot (no allocation while the scene has at most
 //    `max_objects` objects), publishes it with one atomic exchange and posts a semaphore
 //    (sem_post: a non-blocking syscall). A request not yet taken by the planner is replaced and
-//    counted as dropped; a search running for an older request stops at its next check (before
-//    its next action) and publishes no final result (stale).
-//  - `poll()` — called by ONE consumer thread (the control thread). Wait-free, never allocates:
+//    counted as dropped.
+//  - Submission policy: a new request preempts the running search — which then stops at its next
+//    check (before its next action) and publishes no final result (stale) — only if its root
+//    changed materially from the previous request's (another model, the action count, the jaw or
+//    grasp, or any object or the tool moved by more than material_position_m / turned by more
+//    than material_yaw_rad), or if it is due no later than the running search. Otherwise the
+//    running search finishes to its own deadline and publishes its final result, and the new
+//    request starts right after (counted as deferred). So re-submitting an unchanged scene (every
+//    camera frame) cannot starve a search, while a changed scene or a more urgent request is
+//    served at once.
+//  - `poll()` — called by ONE consumer thread (the control thread or the executive). Wait-free,
+//    never allocates:
 //    returns the newest result (best-so-far after each wave, then the final one), or nullptr
 //    before the first. The pointed-to result stays valid and unchanged until the next poll().
 //    Results carry their request id: the consumer ignores results of requests it superseded.
@@ -67,6 +76,11 @@ struct RolloutSummary {
   double final_target_y = 0.0;
   double final_gripper_x = 0.0;
   double final_gripper_y = 0.0;
+  /// The predicted scene after this roll-out's first action (s_1), so that a caller asking
+  /// ahead needs no re-simulation; valid if has_after_first (PlannerOptions::
+  /// keep_predicted_states).
+  bool has_after_first = false;
+  SceneState after_first;
 };
 
 struct PlanResult {
@@ -75,6 +89,10 @@ struct PlanResult {
   bool final = false;    ///< the search ended; false: best-so-far after a wave
   bool fallback = true;  ///< no roll-out completed: action is the policy's root sample
   Action action;
+  /// The predicted scene after `action` (the best roll-out's s_1); valid if has_prediction (not
+  /// for a fallback result, nor without PlannerOptions::keep_predicted_states).
+  bool has_prediction = false;
+  SceneState predicted;
   double score = 0.0;
   int best_index = -1;
   int rollouts_completed = 0;
@@ -95,11 +113,15 @@ struct PlannerThreadOptions {
   /// Time base of deadlines and stamps; must outlive the thread. nullptr: the process's
   /// monotonic clock.
   const lockfree::Clock* clock = nullptr;
+  /// Submission policy thresholds (see the contract): m, rad.
+  double material_position_m = 0.005;
+  double material_yaw_rad = 0.05;
 };
 
 struct PlannerThreadStats {
   std::uint64_t requests_submitted = 0;
   std::uint64_t requests_overwritten = 0;  ///< replaced before the planner took them
+  std::uint64_t requests_deferred = 0;     ///< left waiting until the running search ended
   std::uint64_t searches_started = 0;
   std::uint64_t searches_stale = 0;  ///< stopped because a newer request arrived
   std::uint64_t searches_cancelled = 0;
@@ -127,6 +149,10 @@ class PlannerThread {
   void run();
   void publish(const SearchResult& result, const PlanRequest& request, std::int64_t started_ns,
                bool final, StopReason reason);
+  /// Whether `next` differs materially from `previous` (submission policy).
+  [[nodiscard]] bool changed_materially(const PlanRequest& previous, const PlanRequest& next) const;
+  /// Planner thread: whether the fresh request preempts the running search due at `deadline_ns`.
+  [[nodiscard]] bool fresh_request_preempts(std::int64_t deadline_ns) const noexcept;
 
   SimConfig sim_;
   std::unique_ptr<ActionSpace> space_;
@@ -139,9 +165,16 @@ class PlannerThread {
   std::atomic<bool> stopping_{false};
   CancelToken shutdown_;
   std::atomic<std::uint64_t> cancel_epoch_{0};
+  // Producer side: the previous request, for the material-change test (capacity reserved).
+  PlanRequest previous_;
+  bool have_previous_ = false;
+  // Written by submit() before it publishes; read by the planner's stop predicate.
+  std::atomic<bool> fresh_material_{true};
+  std::atomic<std::int64_t> fresh_deadline_ns_{PlanRequest::kNoDeadline};
 
   std::atomic<std::uint64_t> requests_submitted_{0};
   std::atomic<std::uint64_t> requests_overwritten_{0};
+  std::atomic<std::uint64_t> requests_deferred_{0};
   std::atomic<std::uint64_t> searches_started_{0};
   std::atomic<std::uint64_t> searches_stale_{0};
   std::atomic<std::uint64_t> searches_cancelled_{0};

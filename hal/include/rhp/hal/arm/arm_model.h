@@ -6,8 +6,8 @@
 //
 // Frames (rhp/scene/frames.h). Poses here are in the cell frame: x, y in the plane of the table
 // surface, yaw about +z; the table lies in it at the cell's table placement (identity in the
-// shipped cell). The arm base sits at (base_x, base_y) with its zero direction at base_yaw. With joint
-// angles q1 (shoulder), q2 (elbow), q3 (wrist), in the base frame:
+// shipped cell). The arm base sits at (base_x, base_y) with its zero direction at base_yaw. With
+// joint angles q1 (shoulder), q2 (elbow), q3 (wrist), in the base frame:
 //   x = l1 cos q1 + l2 cos(q1 + q2),  y = l1 sin q1 + l2 sin(q1 + q2),  yaw = q1 + q2 + q3.
 // Inverse kinematics is closed form; the elbow branch (sign of q2) is a configuration choice and
 // never changes during a motion.

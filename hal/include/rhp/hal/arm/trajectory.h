@@ -1,11 +1,11 @@
 #pragma once
 // Planner actions to per-cycle joint setpoints.
 //
-// An action (scene::CellAction) is a straight-line move of the tool centre in (x, y, yaw) of the cell frame, followed
-// by an optional jaw change. The move follows one normalised trapezoidal profile s(t) in [0, 1],
-// shared by position and yaw, so the path stays a straight line and both finish together; its
-// peak speed and acceleration are the tightest of the Cartesian limits (linear m/s, m/s^2; yaw
-// rad/s, rad/s^2). Joint setpoints come from closed-form IK at each control cycle.
+// An action (scene::CellAction) is a straight-line move of the tool centre in (x, y, yaw) of the
+// cell frame, followed by an optional jaw change. The move follows one normalised trapezoidal
+// profile s(t) in [0, 1], shared by position and yaw, so the path stays a straight line and both
+// finish together; its peak speed and acceleration are the tightest of the Cartesian limits (linear
+// m/s, m/s^2; yaw rad/s, rad/s^2). Joint setpoints come from closed-form IK at each control cycle.
 //
 // Before any motion, plan_action() samples the whole trajectory on the control period and checks
 // every setpoint: reachable, inside the workspace, within joint position limits, drive counts

@@ -1,0 +1,74 @@
+#pragma once
+// rt's DecisionSource over sim's PlannerThread: the wiring that lets the executive (rt, which
+// links neither sim nor the heuristic) ask the RHP planner for decisions.
+//
+//  - request(): the planner's root is the request's scene plus priors (sim/real_to_sim.h): the
+//    model task holds the observed shapes with prior masses and frictions, the root state is that
+//    model at the observed poses, at rest. The request's deadline becomes the search's deadline
+//    (same clock); the seed of request id k is derived from (seed, k).
+//  - poll(): the final result of the newest request only (best-so-far results and results of
+//    superseded requests are not decisions), once. Candidates are the roll-outs' distinct first
+//    actions, ranked by the best score of a roll-out starting with each, each with the scene the
+//    planner predicted after it (rank_candidates).
+//  - Threads: the planner thread and its workers are created with the constructing thread
+//    temporarily placed on `cpus` (rt::set_thread_cpus), so they, and the threads they start
+//    (a learned heuristic's intra-op threads), inherit that set and stay off the control CPU.
+//    Their number is PlannerOptions::threads (bounded by the config's range). request() and
+//    poll() are called by one thread (the executive) and never block on the search.
+
+#include <cstdint>
+#include <map>
+#include <memory>
+#include <vector>
+
+#include "rhp/lockfree/clock.h"
+#include "rhp/rt/decision_source.h"
+#include "rhp/sim/planner_thread.h"
+#include "rhp/sim/real_to_sim.h"
+
+namespace rhp::app {
+
+struct PlannerServiceOptions {
+  sim::SimConfig sim;
+  sim::ActionSpaceKind space = sim::ActionSpaceKind::kDiscrete;
+  sim::PlannerOptions planner;
+  /// Prior of an object whose id is not in priors_by_id.
+  sim::ObjectPrior default_prior;
+  std::map<std::int32_t, sim::ObjectPrior> priors_by_id;
+  /// CPUs of the planner thread and its workers; empty: the constructing thread's own set.
+  std::vector<int> cpus;
+  std::uint64_t seed = 1;
+  /// Time base of the deadlines (the process's one clock); nullptr: the monotonic clock.
+  const lockfree::Clock* clock = nullptr;
+  int max_candidates = 16;
+};
+
+/// Ranked candidates of a planner result: one per distinct first action, in order of the best
+/// score among the roll-outs that start with it (ties: lower roll-out index first), at most
+/// `max_candidates`. A result without roll-outs (fallback) gives its one action, unpredicted.
+[[nodiscard]] std::vector<rt::Candidate> rank_candidates(const sim::PlanResult& result,
+                                                         int max_candidates);
+
+class PlannerDecisionSource final : public rt::DecisionSource {
+ public:
+  /// Throws std::invalid_argument for bad options, rt::RtSetupError if `cpus` cannot be applied.
+  PlannerDecisionSource(std::unique_ptr<sim::Heuristic> heuristic,
+                        const PlannerServiceOptions& options);
+
+  /// Throws std::invalid_argument for a root the planner cannot model (no objects, the first
+  /// not the target).
+  void request(const rt::DecisionRequest& request) override;
+  [[nodiscard]] bool poll(rt::Decision& out) override;
+
+  [[nodiscard]] sim::PlannerThreadStats stats() const noexcept { return thread_->stats(); }
+
+ private:
+  PlannerServiceOptions options_;
+  std::unique_ptr<sim::PlannerThread> thread_;
+  sim::PlanRequest scratch_;
+  std::vector<sim::ObjectPrior> priors_;
+  std::uint64_t awaited_id_ = 0;
+  std::uint64_t delivered_id_ = 0;
+};
+
+}  // namespace rhp::app
