@@ -106,7 +106,7 @@ executive:
   min_budget_ms: 20          # no decision is due sooner than this after asking
   poll_period_ms: 2
   max_candidates: 8          # ranked first actions checked against the arm, best first
-  table_in_cell: {x_m: 0.0, y_m: 0.0, yaw_rad: 0.0}   # table centre and axes in the arm's frame
+  table_in_cell: {x_m: 0.0, y_m: 0.0, yaw_rad: 0.0}   # table centre and axes in the arm's frame (for the scene source)
 
 # --- planner: its threads, kept off the control thread's CPU (arm.rt.cpu) and bounded in number.
 planner:

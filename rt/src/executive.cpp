@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <stdexcept>
 #include <string>
+#include <utility>
 
 #include "rhp/hal/arm/trajectory.h"
 #include "rhp/rt/rt_setup.h"

@@ -60,8 +60,8 @@ ExecutiveSettings read_executive_settings(const config::Reader& root) {
   x.max_candidates = e.integer("max_candidates", 8, 1, 256);
   const config::Reader t = e.optional_section("table_in_cell");
   t.reject_unknown_keys({"x_m", "y_m", "yaw_rad"});
-  x.table.table_in_cell = {t.number("x_m", 0.0, -10.0, 10.0), t.number("y_m", 0.0, -10.0, 10.0),
-                           t.number("yaw_rad", 0.0, -3.2, 3.2)};
+  out.table.table_in_cell = {t.number("x_m", 0.0, -10.0, 10.0), t.number("y_m", 0.0, -10.0, 10.0),
+                             t.number("yaw_rad", 0.0, -3.2, 3.2)};
 
   const RtSettings control = read_rt_settings(root.section("arm").optional_section("rt"));
   const config::Reader p = root.section("planner");

@@ -4,6 +4,10 @@
 #include <gtest/gtest.h>
 
 #include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <set>
+#include <string>
 #include <thread>
 
 #include "rhp/app/planner_decision_source.h"
@@ -92,6 +96,43 @@ TEST(PlannerDecisionSource, AnswersARequestFromAnObservedSceneWithPredictions) {
     EXPECT_EQ(best.predicted.objects[i].id, request.root.objects[i].id);  // identity kept
   // Delivered once.
   EXPECT_FALSE(source.poll(decision));
+}
+
+std::set<std::string> thread_ids() {
+  std::set<std::string> ids;
+  for (const auto& entry : std::filesystem::directory_iterator("/proc/self/task"))
+    ids.insert(entry.path().filename().string());
+  return ids;
+}
+
+/// The kernel's view of a thread's CPU set, e.g. "1" or "0-1".
+std::string allowed_cpus(const std::string& tid) {
+  std::ifstream status("/proc/self/task/" + tid + "/status");
+  std::string line;
+  const std::string key = "Cpus_allowed_list:";
+  while (std::getline(status, line))
+    if (line.rfind(key, 0) == 0) return line.substr(line.find_first_not_of(" \t", key.size()));
+  return "?";
+}
+
+TEST(PlannerDecisionSource, PlannerThreadsRunOnTheConfiguredCpusAndTheCallerKeepsItsOwn) {
+  const std::vector<int> mine = rt::thread_cpus();
+  ASSERT_FALSE(mine.empty());
+  const int cpu = mine.back();  // one CPU this test may use: the planner's set
+  PlannerServiceOptions o;
+  o.planner.rollouts = 4;
+  o.planner.threads = 2;  // the planner thread and one pool worker
+  o.cpus = {cpu};
+  const std::set<std::string> before = thread_ids();
+  PlannerDecisionSource source(std::make_unique<heuristic::ScriptedHeuristic>(o.sim), o);
+  int started = 0;
+  for (const std::string& tid : thread_ids()) {
+    if (before.count(tid) != 0) continue;
+    ++started;
+    EXPECT_EQ(allowed_cpus(tid), std::to_string(cpu)) << "thread " << tid;
+  }
+  EXPECT_GE(started, 2);
+  EXPECT_EQ(rt::thread_cpus(), mine);  // the constructing thread got its own set back
 }
 
 }  // namespace

@@ -21,9 +21,9 @@ TEST(ExecutiveConfig, GoodFileLandsInTheStructs) {
   EXPECT_EQ(s.executive.min_budget_ns, 15'000'000);
   EXPECT_EQ(s.executive.poll_period_ns, 1'000'000);
   EXPECT_EQ(s.executive.max_candidates, 4);
-  EXPECT_DOUBLE_EQ(s.executive.table.table_in_cell.x, 0.1);
-  EXPECT_DOUBLE_EQ(s.executive.table.table_in_cell.y, -0.05);
-  EXPECT_DOUBLE_EQ(s.executive.table.table_in_cell.yaw, 0.5);
+  EXPECT_DOUBLE_EQ(s.table.table_in_cell.x, 0.1);
+  EXPECT_DOUBLE_EQ(s.table.table_in_cell.y, -0.05);
+  EXPECT_DOUBLE_EQ(s.table.table_in_cell.yaw, 0.5);
   EXPECT_EQ(s.planner.threads, 2);
   EXPECT_EQ(s.planner.torch_threads, 1);
   EXPECT_EQ(s.planner.cpus, (std::vector<int>{0, 2}));

@@ -34,7 +34,6 @@
 #include "rhp/lockfree/clock.h"
 #include "rhp/rt/arm_motion.h"
 #include "rhp/rt/decision_source.h"
-#include "rhp/scene/frames.h"
 #include "rhp/scene/judgement.h"
 
 namespace rhp::rt {
@@ -50,8 +49,6 @@ struct ExecutiveConfig {
   std::int64_t poll_period_ns = 2'000'000;
   /// Ranked candidates checked against the arm per decision, best first (>= 1).
   int max_candidates = 8;
-  /// Where the table (the planner's and the scene's frame) lies in the cell (the arm's frame).
-  scene::TablePlacement table;
   scene::JudgementRules rules;
   /// CPUs the executive thread runs on (empty: affinity left alone); never the control CPU.
   std::vector<int> cpus;

@@ -27,6 +27,7 @@
 
 #include "rhp/config/reader.h"
 #include "rhp/rt/executive.h"
+#include "rhp/scene/frames.h"
 
 namespace rhp::rt {
 
@@ -39,6 +40,10 @@ struct PlannerPlacement {
 struct ExecutiveSettings {
   ExecutiveConfig executive;  ///< executive.cpus is planner.cpus
   PlannerPlacement planner;
+  /// Where the table (the frame of scenes and of the planner) lies in the cell (the arm's frame):
+  /// for the scene source, which reports the arm's tool pose in the table frame. The executive
+  /// itself needs none: it composes tool-frame actions with the arm's own cell-frame pose.
+  scene::TablePlacement table;
 };
 
 /// Parses the `executive:` and `planner:` sections of a cell file's root mapping, checking the
