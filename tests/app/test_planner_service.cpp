@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <chrono>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <set>
@@ -11,7 +12,12 @@
 #include <thread>
 
 #include "rhp/app/planner_decision_source.h"
+#include "rhp/config/reader.h"
+#include "rhp/hal/arm/arm_config.h"
 #include "rhp/heuristic/scripted.h"
+#include "rhp/rt/arm_motion.h"
+#include "rhp/rt/control_loop.h"
+#include "rhp/rt/executive.h"
 #include "rhp/rt/rt_setup.h"
 #include "rhp/sim/task_generator.h"
 #include "rhp/sim/world.h"
@@ -133,6 +139,92 @@ TEST(PlannerDecisionSource, PlannerThreadsRunOnTheConfiguredCpusAndTheCallerKeep
   }
   EXPECT_GE(started, 2);
   EXPECT_EQ(rt::thread_cpus(), mine);  // the constructing thread got its own set back
+}
+
+class StaticScene final : public rt::SceneSource {
+ public:
+  explicit StaticScene(scene::SceneState scene) : scene_(std::move(scene)) {}
+  bool latest(scene::SceneState& out) override {
+    out = scene_;
+    return true;
+  }
+
+ private:
+  scene::SceneState scene_;
+};
+
+class MotionCycle final : public rt::ControlCycle {
+ public:
+  explicit MotionCycle(rt::ArmMotion& motion) : motion_(motion) {}
+  rt::CycleStatus on_cycle(const rt::CycleContext& context) noexcept override {
+    bool ok = false;
+    (void)motion_.step(context, ok);
+    return ok ? rt::CycleStatus::kContinue : rt::CycleStatus::kFault;
+  }
+
+ private:
+  rt::ArmMotion& motion_;
+};
+
+// The whole seam on real threads: the RHP planner thread behind the DecisionSource, the executive
+// asking it (ahead, from predicted scenes), checking its candidates against the shipped cell's
+// arm and handing trajectories to a control loop. The observed scene stays put (no world follows
+// the arm here): what is tested is that decisions flow into executed trajectories, not success.
+// No timing is asserted.
+TEST(ExecutiveWithPlanner, PlannerDecisionsBecomeExecutedArmTrajectories) {
+  const hal::arm::ArmConfig arm =
+      hal::arm::load_arm_config(config::default_config_dir() + "/cell.yaml");
+  PlannerServiceOptions o;
+  o.planner.rollouts = 4;
+  o.planner.horizon = 2;
+  PlannerDecisionSource planner(std::make_unique<heuristic::ScriptedHeuristic>(o.sim), o);
+  const sim::Task task = sim::TaskGenerator(o.sim.task, o.sim.world).generate(5, 1);
+  StaticScene scenes(sim::World(task, o.sim.world).scene_state());
+
+  rt::ArmMotion motion(arm.model, arm.motion.home);
+  rt::ExecutiveConfig c;
+  c.lead_ns = 100'000'000;
+  c.replan_budget_ns = 150'000'000;
+  c.min_budget_ns = 20'000'000;
+  c.poll_period_ns = 1'000'000;
+  rt::Executive executive(c, arm, 0.004, planner, scenes, motion, lockfree::monotonic_clock());
+  MotionCycle cycle(motion);
+  rt::LoopConfig loop_config;
+  loop_config.rate_hz = 250.0;
+  loop_config.rt.policy = rt::RtPolicy::kOff;
+  rt::ControlLoop loop(loop_config, cycle);
+
+  executive.start_task(arm.motion.home);
+  loop.start();
+  executive.start();
+  const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(120);
+  while (motion.completed() < 3 && executive.stats().state == rt::TaskState::kRunning &&
+         std::chrono::steady_clock::now() < give_up)
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  executive.request_stop();
+  executive.join();
+  loop.request_stop();
+  loop.join();
+
+  const rt::ExecutiveStats s = executive.stats();
+  EXPECT_EQ(s.state, rt::TaskState::kRunning);
+  EXPECT_GE(motion.completed(), 3U);
+  EXPECT_EQ(motion.rejected(), 0U);
+  EXPECT_GE(s.decisions, 3U);
+  EXPECT_GE(s.ask_ahead_requests + s.replan_requests, 3U);
+  EXPECT_EQ(s.handoff_full, 0U);
+  EXPECT_GE(planner.stats().final_results_published, s.decisions);
+  std::printf(
+      "actions %llu, decisions %llu (late %llu), ask-ahead %llu, replans %llu, "
+      "candidates refused %llu, planner misses %llu, held cycles %llu\n",
+      static_cast<unsigned long long>(motion.completed()),
+      static_cast<unsigned long long>(s.decisions),
+      static_cast<unsigned long long>(s.late_decisions),
+      static_cast<unsigned long long>(s.ask_ahead_requests),
+      static_cast<unsigned long long>(s.replan_requests),
+      static_cast<unsigned long long>(s.candidates_refused),
+      static_cast<unsigned long long>(s.planner_misses),
+      static_cast<unsigned long long>(motion.held_cycles()));
 }
 
 }  // namespace
