@@ -78,11 +78,8 @@ void Executive::start_task(const hal::arm::JointVector& held) {
   awaiting_ = Awaiting::kNothing;
   asked_ahead_for_ = 0;
   refused_in_a_row_ = 0;
+  stop_task_requested_.store(false, std::memory_order_relaxed);
   state_.store(TaskState::kRunning, std::memory_order_release);
-}
-
-void Executive::stop_task() {
-  if (state_.load(std::memory_order_acquire) == TaskState::kRunning) finish(TaskState::kStopped);
 }
 
 void Executive::finish(TaskState state) {
@@ -93,6 +90,10 @@ void Executive::finish(TaskState state) {
 
 void Executive::step() {
   if (state_.load(std::memory_order_acquire) != TaskState::kRunning) return;
+  if (stop_task_requested_.exchange(false, std::memory_order_acq_rel)) {
+    finish(TaskState::kStopped);
+    return;
+  }
   const std::int64_t now = clock_.now_ns();
   // Ends before starts: a trajectory counted as ended here has been counted as started too, so
   // `started >= completed` holds for what this pass sees, whatever the control thread does.

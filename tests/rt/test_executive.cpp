@@ -222,6 +222,20 @@ TEST(Executive, WaitsForAnObservationBeforeItAsks) {
   EXPECT_EQ(rig.planner.requests.size(), 1U);
 }
 
+TEST(Executive, StopTaskEndsItAtTheNextStepAndHandsOverNothingMore) {
+  Rig rig(config());
+  rig.scenes.scene = scene_with_target_at(-0.1, 0.0);
+  rig.executive.start_task(rig.arm.motion.home);
+  rig.cycle();
+  rig.executive.stop_task();
+  rig.planner.answer(rig.planner.requests[0].id, {candidate(kForward, 1.0, nullptr)});
+  rig.cycles(50);
+  EXPECT_EQ(rig.executive.stats().state, TaskState::kStopped);
+  EXPECT_EQ(rig.executive.stats().trajectories_submitted, 0U);
+  EXPECT_EQ(rig.motion.started(), 0U);
+  EXPECT_EQ(rig.motion.planner_misses(), 0U);
+}
+
 TEST(Executive, RefusesBadConfiguration) {
   const hal::arm::ArmConfig arm =
       hal::arm::load_arm_config(std::string(RHP_TEST_DATA_DIR) + "/arm_good.yaml");

@@ -18,8 +18,9 @@
 //    the actual (observed) scene, due `replan_budget_ns` after the request, judging that scene
 //    first (rhp/scene/judgement.h): success, a drop or the action limit end the task.
 //
-// Threads: step() and the task calls run on one thread (the executive's own, start()/join(), or a
-// test's); stats() may be read from any thread. Nothing here runs on, or waits for, the control
+// Threads: step() and start_task() run on one thread (the executive's own, start()/join(), or a
+// test's; start_task() before start()); stop_task(), request_stop() and stats() may be called
+// from any thread. Nothing here runs on, or waits for, the control
 // thread: the executive reads the control side's atomic counters only. Time is the injected
 // clock (the process's one time base): on a ManualClock every deadline follows virtual time.
 
@@ -102,8 +103,9 @@ class Executive {
   /// trajectory of anyone else's queued or running): the first decision comes from the actual
   /// scene. Turns the control side's continuous mode on.
   void start_task(const hal::arm::JointVector& held);
-  /// Ends the task: no further trajectories (a queued one still executes); continuous mode off.
-  void stop_task();
+  /// Ends the task at the next step(): no further trajectories (a queued one still executes),
+  /// continuous mode off. Any thread (an atomic flag).
+  void stop_task() noexcept { stop_task_requested_.store(true, std::memory_order_release); }
 
   /// One pass: notice control-side progress and misses, take a decision, check and hand over a
   /// trajectory, make the next request. Never blocks on the planner or the control thread.
@@ -172,6 +174,7 @@ class Executive {
   std::atomic<TaskState> state_{TaskState::kIdle};
 
   std::atomic<bool> stop_requested_{false};
+  std::atomic<bool> stop_task_requested_{false};
   std::thread thread_;
   std::exception_ptr error_;
 };
