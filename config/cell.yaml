@@ -96,7 +96,8 @@ arm:
     cpu: 1
     prefault_stack_kib: 256
 
-# --- daemon: rhpd (rhp/app/daemon_config.h). Every key optional; these are the defaults.
+# --- daemon: rhpd (rhp/app/daemon_config.h). Every key optional; these are the defaults. Its
+# decisions are timed by `executive:` (ask-ahead lead, budgets) and made as `planner:` says.
 daemon:
   socket: /run/rhpd/control.sock  # command interface (`rhp cell ...`, `rhp status`); the unit's RuntimeDirectory
   log_level: info            # debug | info | warn | error
@@ -106,11 +107,25 @@ daemon:
   task_seed: 1               # simulated cell: task k of a run is the generator's (task_seed, k)
   home_speed_fraction: 0.5   # homing before the first task, share of the joint limits
 
-# --- planner: what rhpd decides with. The decision deadline is budget_ms after the request.
+# --- executive: the non-real-time thread between the planner and the control thread
+# (rt/executive.h; schema and ranges in rt/executive_config.h). It asks the planner for the next
+# action while the current one executes, from the scene predicted at its end, checks the answer
+# against the arm and hands the control thread a ready trajectory.
+executive:
+  lead_ms: 100               # a decision is due this long before the executing action ends
+  replan_budget_ms: 300      # a decision from the actual scene (start, after a miss) is due this long after asking
+  min_budget_ms: 20          # no decision is due sooner than this after asking
+  poll_period_ms: 2
+  max_candidates: 8          # ranked first actions checked against the arm, best first
+  table_in_cell: {x_m: 0.0, y_m: 0.0, yaw_rad: 0.0}   # table centre and axes in the arm's frame (for the scene source)
+
+# --- planner: what decides (read by rhpd, app/daemon_config.h) and where its threads run, kept off
+# the control thread's CPU (arm.rt.cpu) and bounded in number (rt/executive_config.h).
 planner:
   heuristic: scripted        # scripted, or a model file
   action_space: continuous   # continuous | discrete
-  budget_ms: 100             # anytime budget of one decision (1..10000)
-  rollouts: 8                # N
-  horizon: 4                 # H
-  threads: 1                 # roll-out workers including the planner thread (1..64)
+  rollouts: 8                # N, roll-outs per wave
+  horizon: 4                 # H, actions per roll-out
+  threads: 1                 # RHP workers including the planner thread
+  torch_threads: 1           # intra-op threads of a learned heuristic
+  cpus: [0]                  # planner, its workers, the heuristic's threads and the executive

@@ -57,8 +57,8 @@ int send(const CellArgs& args, const nlohmann::json& request) {
       std::cout << "current task: " << tasks["current"].dump() << "\n";
     std::cout << "planner: " << planner.value("decisions", 0UL) << " decisions, "
               << planner.value("misses", 0UL) << " misses, mean " << std::fixed
-              << std::setprecision(1) << planner.value("mean_decision_ms", 0.0) << " ms (budget "
-              << planner.value("budget_ms", 0.0) << " ms)\n";
+              << std::setprecision(1) << planner.value("mean_decision_ms", 0.0) << " ms (lead "
+              << planner.value("lead_ms", 0.0) << " ms)\n";
     std::cout << "motion: idle " << std::setprecision(3)
               << reply["motion"].value("idle_fraction", 0.0) << " of the time moving\n";
     std::cout << "memory: resident " << reply["process"].value("rss_kib", -1L) << " KiB, locked "

@@ -183,7 +183,7 @@ int run_demo(const DemoArgs& args) {
     return 1;
   }
 
-  // The same tasks through `rhp eval` (perturbed execution, the cell's planner settings).
+  // The same tasks through `rhp eval` (perturbed execution, the cell's heuristic, N and H).
   EvalOptions eval;
   sim::apply_cell_gripper(eval.sim, args.cell);
   eval.space = sim::parse_action_space_kind(settings.planner.action_space);
@@ -193,10 +193,10 @@ int run_demo(const DemoArgs& args) {
   AgentChoice choice;
   choice.heuristic = settings.planner.heuristic;
   choice.planner = "rhp";
-  choice.budget_ms = settings.planner.budget_ms;
+  choice.budget_ms = 0.0;  // rhp eval's own default: one wave of N roll-outs per decision
   choice.rollouts = settings.planner.rollouts;
   choice.horizon = settings.planner.horizon;
-  choice.planner_threads = settings.planner.threads;
+  choice.planner_threads = settings.executive.planner.threads;
   const EvalSummary eval_summary = run_evaluation(eval, make_agent_factory(choice, eval.sim));
 
   const nlohmann::json& tasks = daemon_summary["tasks"];
@@ -222,7 +222,7 @@ int run_demo(const DemoArgs& args) {
       {"rhpd_exit", daemon_exit},
       {"seed", args.seed},
       {"action_space", settings.planner.action_space},
-      {"budget_ms", settings.planner.budget_ms}};
+      {"lead_ms", static_cast<double>(settings.executive.executive.lead_ns) / 1e6}};
   std::ofstream(args.out + "/summary.json") << summary.dump(2) << "\n";
   std::cout << "demo: " << successes << "/" << args.tasks
             << " tasks solved through rhpd (rhp eval: " << eval_summary.successes << "/"

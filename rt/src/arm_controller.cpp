@@ -132,6 +132,7 @@ CycleStatus ArmController::on_cycle(const CycleContext& context) noexcept {
   snap.all_enabled = enabled;
   snap.motion_active = motion_.active();
   snapshots_.write(snap);
+  cycles_completed_.fetch_add(1, std::memory_order_relaxed);
   return CycleStatus::kContinue;
 }
 

@@ -17,13 +17,13 @@ rm -rf "$scratch"
 mkdir -p "$scratch"
 # The virtual arm is an ordinary process on a shared, possibly sanitizer-slowed machine: widen the
 # supervision windows of both sides (the robot's stay as shipped): the master's of the drives and
-# the drives' of the master (a starved daemon must not look dead). A small planner budget keeps
-# the task short.
+# the drives' of the master (a starved daemon must not look dead). A small first-decision budget
+# keeps the task short.
 cell="$scratch/cell.yaml"
 sed -e 's/pdo_timeout_cycles: [0-9]*/pdo_timeout_cycles: 25/' \
     -e 's/^  heartbeat_timeout_ms: [0-9]*/  heartbeat_timeout_ms: 250/' \
     -e 's/master_heartbeat_timeout_ms: [0-9]*/master_heartbeat_timeout_ms: 500/' \
-    -e 's/budget_ms: [0-9]*/budget_ms: 60/' "$shipped_cell" >"$cell"
+    -e 's/replan_budget_ms: [0-9]*/replan_budget_ms: 60/' "$shipped_cell" >"$cell"
 grep -q "pdo_timeout_cycles: 25" "$cell" || { echo "FAIL: could not derive the test cell"; exit 1; }
 bus="loop:rhpd-$$"
 control="rhpd-test-$$"
@@ -154,8 +154,14 @@ wait_for 30 "j['state'] == 'idle'" || fail "rhpd (notify) not ready: $last"
 "$rhp" cell start --socket "$sock" >/dev/null 2>&1 || fail "start refused (notify)"
 wait_for 60 "j['tasks']['current'] is not None and j['tasks']['current']['actions'] >= 1" ||
   fail "task did not start acting (notify): $last"
+# Both signals inside one motion: the first right after an action starts (the safe stop then
+# waits for that motion to end), the second once the first was taken (signals of one kind
+# that are pending together merge into one).
+n=$(field "$last" "j['tasks']['current']['actions']")
+wait_for 30 "j['tasks']['current'] is not None and j['tasks']['current']['actions'] > $n" ||
+  fail "no further action (notify): $last"
 kill -TERM "$daemon_pid"
-sleep 0.05
+for _ in $(seq 1 250); do grep -q "signal Terminated" "$scratch/rhpd_notify.log" && break; sleep 0.02; done
 kill -TERM "$daemon_pid"
 for _ in $(seq 1 300); do kill -0 "$daemon_pid" 2>/dev/null || break; sleep 0.1; done
 wait "$daemon_pid"

@@ -8,8 +8,12 @@
 
 #include <atomic>
 #include <cstring>
+#include <fstream>
+#include <sstream>
 #include <string>
 #include <thread>
+#include <utility>
+#include <vector>
 
 #include "rhp/app/control_socket.h"
 #include "rhp/app/daemon_config.h"
@@ -22,11 +26,29 @@ using rhp::app::ControlServer;
 using rhp::app::ControlSocketError;
 using rhp::config::ConfigError;
 
-const std::string kData = RHP_TEST_DATA_DIR;
+const std::string kShippedCell = rhp::config::default_config_dir() + "/cell.yaml";
 
-std::string message_of(const std::string& file) {
+/// A copy of the shipped cell file with each (from, to) text replacement made once (the test
+/// fails if a `from` is not there), written to a scratch file whose path is returned.
+std::string derived_cell(const std::string& name,
+                         const std::vector<std::pair<std::string, std::string>>& edits) {
+  std::ifstream in(kShippedCell);
+  std::stringstream text;
+  text << in.rdbuf();
+  std::string s = text.str();
+  for (const auto& [from, to] : edits) {
+    const std::size_t at = s.find(from);
+    EXPECT_NE(at, std::string::npos) << "the shipped cell has no '" << from << "'";
+    if (at != std::string::npos) s.replace(at, from.size(), to);
+  }
+  const std::string path = "/tmp/rhp-test-" + name + "-" + std::to_string(getpid()) + ".yaml";
+  std::ofstream(path) << s;
+  return path;
+}
+
+std::string message_of(const std::string& path) {
   try {
-    (void)rhp::app::load_daemon_settings(kData + "/" + file);
+    (void)rhp::app::load_daemon_settings(path);
   } catch (const ConfigError& e) {
     return e.what();
   }
@@ -34,44 +56,63 @@ std::string message_of(const std::string& file) {
 }
 
 TEST(DaemonConfig, TheShippedCellFileLoadsWithItsDocumentedDefaults) {
-  const auto s = rhp::app::load_daemon_settings(rhp::config::default_config_dir() + "/cell.yaml");
+  const auto s = rhp::app::load_daemon_settings(kShippedCell);
   const rhp::app::DaemonConfig defaults;
   EXPECT_EQ(s.daemon.socket_path, defaults.socket_path);
   EXPECT_EQ(s.daemon.log_level, rhp::app::DaemonLogLevel::kInfo);
   EXPECT_DOUBLE_EQ(s.daemon.loop_stall_ms, defaults.loop_stall_ms);
   EXPECT_EQ(s.planner.heuristic, "scripted");
   EXPECT_EQ(s.planner.action_space, "continuous");
-  EXPECT_DOUBLE_EQ(s.planner.budget_ms, 100.0);
   EXPECT_EQ(s.planner.rollouts, 8);
   EXPECT_EQ(s.planner.horizon, 4);
+  EXPECT_EQ(s.executive.executive.lead_ns, 100'000'000);
+  EXPECT_EQ(s.executive.planner.threads, 1);
 }
 
 TEST(DaemonConfig, EveryKeyIsRead) {
-  const auto s = rhp::app::load_daemon_settings(kData + "/daemon_good.yaml");
+  const auto s = rhp::app::load_daemon_settings(
+      derived_cell("good", {{"socket: /run/rhpd/control.sock", "socket: /tmp/rhpd-test.sock"},
+                            {"log_level: info", "log_level: debug"},
+                            {"safe_stop_timeout_s: 10", "safe_stop_timeout_s: 3"},
+                            {"loop_stall_ms: 500", "loop_stall_ms: 200"},
+                            {"task_seed: 1", "task_seed: 7"},
+                            {"home_speed_fraction: 0.5", "home_speed_fraction: 0.25"},
+                            {"action_space: continuous", "action_space: discrete"},
+                            {"rollouts: 8", "rollouts: 16"},
+                            {"horizon: 4", "horizon: 3"}}));
   EXPECT_EQ(s.daemon.socket_path, "/tmp/rhpd-test.sock");
   EXPECT_EQ(s.daemon.log_level, rhp::app::DaemonLogLevel::kDebug);
   EXPECT_DOUBLE_EQ(s.daemon.safe_stop_timeout_s, 3.0);
   EXPECT_DOUBLE_EQ(s.daemon.loop_stall_ms, 200.0);
   EXPECT_EQ(s.daemon.task_seed, 7u);
+  EXPECT_DOUBLE_EQ(s.daemon.home_speed_fraction, 0.25);
   EXPECT_EQ(s.planner.action_space, "discrete");
-  EXPECT_DOUBLE_EQ(s.planner.budget_ms, 40.0);
   EXPECT_EQ(s.planner.rollouts, 16);
   EXPECT_EQ(s.planner.horizon, 3);
-  EXPECT_EQ(s.planner.threads, 2);
 }
 
 TEST(DaemonConfig, AnOutOfRangeValueNamesItsKeyValueAndRange) {
-  const std::string m = message_of("daemon_bad_budget.yaml");
-  EXPECT_NE(m.find("planner.budget_ms"), std::string::npos) << m;
-  EXPECT_NE(m.find("0.5"), std::string::npos) << m;
-  EXPECT_NE(m.find("10000"), std::string::npos) << m;
-  EXPECT_NE(m.find("daemon_bad_budget.yaml"), std::string::npos) << m;
+  const std::string m = message_of(derived_cell("rollouts", {{"rollouts: 8", "rollouts: 0"}}));
+  EXPECT_NE(m.find("planner.rollouts"), std::string::npos) << m;
+  EXPECT_NE(m.find("4096"), std::string::npos) << m;
+  EXPECT_NE(m.find("rhp-test-rollouts"), std::string::npos) << "names the file: " << m;
+  const std::string stall =
+      message_of(derived_cell("stall", {{"loop_stall_ms: 500", "loop_stall_ms: 5"}}));
+  EXPECT_NE(stall.find("daemon.loop_stall_ms"), std::string::npos) << stall;
 }
 
 TEST(DaemonConfig, TyposAreRefusedInSectionsAndAtTheTopLevel) {
-  EXPECT_NE(message_of("daemon_unknown_key.yaml").find("loop_stal_ms"), std::string::npos);
-  EXPECT_NE(message_of("daemon_unknown_section.yaml").find("planer"), std::string::npos);
-  const std::string m = message_of("daemon_bad_space.yaml");
+  EXPECT_NE(message_of(derived_cell("typo", {{"loop_stall_ms: 500", "loop_stal_ms: 500"}}))
+                .find("loop_stal_ms"),
+            std::string::npos);
+  EXPECT_NE(message_of(derived_cell("section", {{"\ndaemon:\n", "\ndeamon:\n"}})).find("deamon"),
+            std::string::npos);
+  // The budget of earlier versions is the executive's now: an old key is refused by name.
+  EXPECT_NE(message_of(derived_cell("old", {{"  rollouts: 8", "  budget_ms: 100\n  rollouts: 8"}}))
+                .find("budget_ms"),
+            std::string::npos);
+  const std::string m =
+      message_of(derived_cell("space", {{"action_space: continuous", "action_space: hybrid"}}));
   EXPECT_NE(m.find("hybrid"), std::string::npos) << m;
   EXPECT_NE(m.find("continuous"), std::string::npos) << m;
 }

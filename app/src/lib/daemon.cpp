@@ -37,18 +37,6 @@ std::int64_t steady_ns() {
       .count();
 }
 
-hal::arm::JawCommand arm_jaw(sim::JawCommand jaw) {
-  switch (jaw) {
-    case sim::JawCommand::kOpen:
-      return hal::arm::JawCommand::kOpen;
-    case sim::JawCommand::kClose:
-      return hal::arm::JawCommand::kClose;
-    case sim::JawCommand::kKeep:
-      break;
-  }
-  return hal::arm::JawCommand::kKeep;
-}
-
 const char* outcome_name(sim::Outcome o) {
   return sim::to_string(o);
 }
@@ -149,13 +137,6 @@ void Daemon::log(DaemonLogLevel level, const std::string& line) {
   }
 }
 
-void Daemon::note_snapshot(std::uint64_t cycle) {
-  if (cycle != last_cycle_.load(std::memory_order_relaxed)) {
-    last_cycle_.store(cycle, std::memory_order_relaxed);
-    last_cycle_seen_ns_.store(steady_ns(), std::memory_order_release);
-  }
-}
-
 nlohmann::json Daemon::handle(const nlohmann::json& request) {
   const std::string command = request.at("command").get<std::string>();
   if (command == "status") {
@@ -189,7 +170,9 @@ nlohmann::json Daemon::handle(const nlohmann::json& request) {
                {"last_decision_ms", s.last_decision_ms},
                {"mean_decision_ms",
                 s.decisions ? s.decision_ms_total / static_cast<double>(s.decisions) : 0.0},
-               {"budget_ms", settings_.planner.budget_ms}}},
+               {"lead_ms", static_cast<double>(settings_.executive.executive.lead_ns) / 1e6},
+               {"replan_budget_ms",
+                static_cast<double>(settings_.executive.executive.replan_budget_ns) / 1e6}}},
              {"motion",
               {{"moving_s", s.moving_s},
                {"idle_s", s.idle_s},
@@ -275,7 +258,6 @@ void Daemon::cell_main() {
     status_->state = state;
   };
   auto publish = [&](const rt::ArmSnapshot& s) {
-    note_snapshot(s.cycle);
     std::lock_guard<std::mutex> lock(status_mutex_);
     status_->master = hal::canopen::to_string(s.master);
     status_->fault = s.master == hal::canopen::MasterState::kFaulted
@@ -296,7 +278,14 @@ void Daemon::cell_main() {
     sim::PlannerOptions planner_options;
     planner_options.rollouts = settings_.planner.rollouts;
     planner_options.horizon = settings_.planner.horizon;
-    planner_options.threads = settings_.planner.threads;
+    planner_options.threads = settings_.executive.planner.threads;
+    // The cell thread and what it starts (the planner thread and its workers, the master's
+    // service threads) run on planner.cpus, off the control thread's CPU; the control thread
+    // pins itself to arm.rt.cpu.
+    if (!settings_.executive.planner.cpus.empty()) {
+      const rt::RtStepResult placed = rt::set_thread_cpus(settings_.executive.planner.cpus);
+      if (!placed.ok) log(DaemonLogLevel::kWarn, "planner CPUs: " + placed.message);
+    }
     r.planner = std::make_unique<sim::PlannerThread>(
         make_heuristic(settings_.planner.heuristic, r.sim), r.sim, r.space, planner_options);
 
@@ -310,7 +299,10 @@ void Daemon::cell_main() {
     so.log = [this](const std::string& line) { log(DaemonLogLevel::kInfo, line); };
     r.session = std::make_unique<ArmSession>(so);
     r.session->start();
-    loop_running_.store(true);
+    {
+      std::lock_guard<std::mutex> lock(controller_mutex_);
+      controller_ = &r.session->controller();
+    }
     publish(r.session->snapshot(2.0));
   } catch (const std::exception& e) {
     log(DaemonLogLevel::kError, std::string("the cell did not come up: ") + e.what());
@@ -320,7 +312,10 @@ void Daemon::cell_main() {
       status_->error = e.what();
     }
     if (r.session) {
-      loop_running_.store(false);
+      {
+        std::lock_guard<std::mutex> lock(controller_mutex_);
+        controller_ = nullptr;
+      }
       (void)r.session->stop();
     }
     cell_exit_.store(kExitStartFailed);
@@ -395,16 +390,15 @@ void Daemon::cell_main() {
     // turn, so the tool yaw may be the gripper's plus any multiple of pi: the smallest turn
     // first; if the arm refuses it (the wrist would leave its range on the way), the other way
     // round. Refused both ways: the MotionRefused of the first try propagates.
-    auto move_tool_to_gripper = [&](const sim::GripperState& g, sim::JawCommand jaw,
-                                    double timeout_s) {
+    auto submit_tool_to_gripper = [&](const sim::GripperState& g, scene::JawCommand jaw) {
       const hal::arm::PlanarPose from = tool_pose();
       const double turn = std::remainder(g.yaw - from.yaw, M_PI);  // in [-pi/2, pi/2]
-      hal::arm::ArmAction a;
+      scene::CellAction a;
       // The simulated tool may end a few mm beyond its own workspace clip (the table plus its
       // margin, which equals the arm's rectangle); within kWorkspaceSlack the arm's edge serves.
       constexpr double kWorkspaceSlack = 0.01;  // m
+      constexpr double kInside = 1e-4;          // m: the edge itself fails the arm's strict check
       const hal::arm::ArmGeometry& ws = model.geometry();
-      constexpr double kInside = 1e-4;  // m: the edge itself fails the arm's strict check
       auto into = [](double v, double lo, double hi) {
         return v < lo + kInside && v >= lo - kWorkspaceSlack   ? lo + kInside
                : v > hi - kInside && v <= hi + kWorkspaceSlack ? hi - kInside
@@ -412,23 +406,73 @@ void Daemon::cell_main() {
       };
       a.target.x = into(g.x, ws.workspace_x_min, ws.workspace_x_max);
       a.target.y = into(g.y, ws.workspace_y_min, ws.workspace_y_max);
-      a.jaw = arm_jaw(jaw);
+      a.jaw = jaw;
       std::exception_ptr first_refusal;
       for (const double candidate : {turn, turn - std::copysign(M_PI, turn)}) {
         a.target.yaw = from.yaw + candidate;
         try {
-          (void)r.session->submit(a);
-          r.session->wait_motion(timeout_s);
-          return;
+          return r.session->submit(a);
         } catch (const hal::arm::MotionRefused&) {
           if (!first_refusal) first_refusal = std::current_exception();
         }
       }
       std::rethrow_exception(first_refusal);
     };
-    move_tool_to_gripper(episode.world().scene_state().gripper, sim::JawCommand::kOpen, 60.0);
+    const double motion_timeout_s = settings_.daemon.safe_stop_timeout_s + 60.0;
+    (void)submit_tool_to_gripper(episode.world().scene_state().gripper, scene::JawCommand::kOpen);
+    r.session->wait_motion(motion_timeout_s);
+
+    // Decisions. The first is planned from the observed scene with executive.replan_budget_ms.
+    // Then ask-ahead: as soon as the arm starts an action, the next decision is requested for
+    // the scene at its end, due executive.lead_ms before the motion ends (at least
+    // min_budget_ms after asking), so planning overlaps the motion. In the simulated cell the
+    // world has already executed the action when the arm starts it, so the scene at its end is
+    // observed, not predicted; with a real scene source it is the planner's prediction (the
+    // executive, rt/executive.h).
+    const rt::ExecutiveConfig& timing = settings_.executive.executive;
+    const lockfree::Clock& clock = lockfree::monotonic_clock();
+    struct Pending {
+      std::uint64_t id = 0;
+      std::int64_t submitted_ns = 0;
+      sim::GripperState gripper;  ///< the gripper of the scene planned from (for the video)
+    };
+    auto request_decision = [&](std::int64_t deadline_ns) {
+      const sim::Observation& obs = episode.observe();
+      sim::PlanRequest req;
+      req.id = r.next_request_id++;
+      req.task = *obs.model;
+      req.snapshot = obs.exact_state != nullptr
+                         ? *obs.exact_state
+                         : sim::World::snapshot_of_scene(*obs.model, r.sim.world, obs.scene);
+      req.actions_taken = episode.actions_taken();
+      req.seed = sim::RhpAgent::decision_seed(episode_seed, episode.actions_taken());
+      req.deadline_ns = deadline_ns;
+      Pending p{req.id, clock.now_ns(), obs.scene.gripper};
+      (void)r.planner->submit(req);
+      return p;
+    };
+    // The final result of `pending`, or null if the planner gave none within 5 s of its
+    // deadline (or a quick stop cancelled it).
+    auto await_decision = [&](const Pending& pending,
+                              std::int64_t deadline_ns) -> const sim::PlanResult* {
+      const std::int64_t give_up_ns = deadline_ns + 5'000'000'000;
+      bool cancelled = false;
+      for (;;) {
+        const sim::PlanResult* p = r.planner->poll();
+        if (p != nullptr && p->request_id == pending.id && p->final) return p;
+        const std::int64_t now = clock.now_ns();
+        if (!cancelled && (shutdown() == Shutdown::kQuick || now > give_up_ns)) {
+          r.planner->cancel();
+          cancelled = true;
+        }
+        if (now > give_up_ns + 1'000'000'000) return nullptr;
+        publish(r.session->snapshot());  // status stays current (waits <= one cycle)
+      }
+    };
 
     std::string end = "running";
+    std::int64_t deadline_ns = clock.now_ns() + timing.replan_budget_ns;
+    Pending pending = request_decision(deadline_ns);
     auto last_motion_end = std::chrono::steady_clock::now();
     while (!episode.done()) {
       if (shutdown() != Shutdown::kNone) {
@@ -439,7 +483,7 @@ void Daemon::cell_main() {
         end = "stopped";
         break;
       }
-      if (paused_.load()) {
+      if (paused_.load()) {  // the arm holds, the scene does not change: the pending decision stays
         set_state("paused");
         publish(r.session->snapshot());
         std::this_thread::sleep_for(std::chrono::milliseconds(10));
@@ -447,45 +491,13 @@ void Daemon::cell_main() {
         continue;
       }
       set_state("running");
-      // Decide: observation -> planner root (real-to-sim) -> anytime search to the deadline.
-      const sim::Observation& obs = episode.observe();
-      sim::PlanRequest req;
-      req.id = r.next_request_id++;
-      req.task = *obs.model;
-      req.snapshot = obs.exact_state != nullptr
-                         ? *obs.exact_state
-                         : sim::World::snapshot_of_scene(*obs.model, r.sim.world, obs.scene);
-      req.actions_taken = episode.actions_taken();
-      req.seed = sim::RhpAgent::decision_seed(episode_seed, episode.actions_taken());
-      const auto budget_ns = static_cast<std::int64_t>(settings_.planner.budget_ms * 1e6);
-      req.deadline_ns = lockfree::monotonic_clock().now_ns() + budget_ns;
-      const auto decide_start = std::chrono::steady_clock::now();
-      (void)r.planner->submit(req);
-      const sim::PlanResult* result = nullptr;
-      const auto give_up =
-          decide_start + std::chrono::nanoseconds(budget_ns) + std::chrono::seconds(5);
-      for (;;) {
-        const sim::PlanResult* p = r.planner->poll();
-        if (p != nullptr && p->request_id == req.id && p->final) {
-          result = p;
-          break;
-        }
-        if (shutdown() == Shutdown::kQuick || std::chrono::steady_clock::now() > give_up) {
-          r.planner->cancel();
-        }
-        if (std::chrono::steady_clock::now() > give_up + std::chrono::seconds(1)) break;
-        publish(r.session->snapshot());
-        std::this_thread::sleep_for(std::chrono::milliseconds(1));
-      }
-      const double decision_ms =
-          std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - decide_start)
-              .count();
+      const sim::PlanResult* result = await_decision(pending, deadline_ns);
       if (result == nullptr) {
         end = "aborted: the planner gave no decision";
         break;
       }
-      const sim::Action action = result->action;
-      const sim::GripperState gripper_before = obs.scene.gripper;
+      const double decision_ms =
+          static_cast<double>(result->published_ns - pending.submitted_ns) / 1e6;
       {
         std::lock_guard<std::mutex> lock(status_mutex_);
         ++status_->decisions;
@@ -493,11 +505,21 @@ void Daemon::cell_main() {
         status_->last_decision_ms = decision_ms;
         status_->decision_ms_total += decision_ms;
       }
+      const sim::Action action = result->action;
+      const sim::PlanResult decision = *result;  // the next poll() may replace *result
+      const sim::GripperState gripper_before = pending.gripper;
       // Execute: the simulated cell's world, then the arm's tool to where its gripper went.
       const sim::StepResult step = episode.step(action);
+      const hal::arm::Trajectory motion =
+          submit_tool_to_gripper(episode.world().scene_state().gripper, step.executed.jaw);
       const auto motion_start = std::chrono::steady_clock::now();
-      move_tool_to_gripper(episode.world().scene_state().gripper, step.executed.jaw,
-                           settings_.daemon.safe_stop_timeout_s + 60.0);
+      if (!episode.done()) {
+        const std::int64_t now = clock.now_ns();
+        const auto motion_ns = static_cast<std::int64_t>(motion.duration() * 1e9);
+        deadline_ns = now + std::max(motion_ns - timing.lead_ns, timing.min_budget_ns);
+        pending = request_decision(deadline_ns);
+      }
+      r.session->wait_motion(motion_timeout_s);
       const auto motion_end = std::chrono::steady_clock::now();
       {
         std::lock_guard<std::mutex> lock(status_mutex_);
@@ -509,12 +531,13 @@ void Daemon::cell_main() {
       last_motion_end = motion_end;
       if (video) {
         sheet.push_back(decision_frame(
-            renderer, episode.world().scene_state(), gripper_before, *result,
+            renderer, episode.world().scene_state(), gripper_before, decision,
             "task " + std::to_string(index) + " action " + std::to_string(episode.actions_taken()) +
                 "  " + sim::to_string(step.executed) + "  " + outcome_name(episode.outcome())));
         video->add(sheet.back());
       }
     }
+    if (!episode.done()) r.planner->cancel();  // a stopped task leaves no search running
     if (video) {
       video->close();
       (void)sim::write_contact_sheet(options_.video_dir + "/task_" + std::to_string(index) + ".png",
@@ -599,7 +622,10 @@ void Daemon::cell_main() {
   } else {
     log(DaemonLogLevel::kWarn, "quick stop");
   }
-  loop_running_.store(false);
+  {
+    std::lock_guard<std::mutex> lock(controller_mutex_);
+    controller_ = nullptr;  // the loop stops now: no liveness to watch
+  }
   const rt::LoopStats& stats = r.session->stop();
   const auto us = [](std::int64_t ns) { return static_cast<double>(ns) / 1000.0; };
   write_summary({{"cycles", stats.cycles},
@@ -652,6 +678,8 @@ int Daemon::run(int signal_fd) {
   const auto keep_alive_period = notifier.watchdog_timeout() / 2;
   auto next_keep_alive = std::chrono::steady_clock::now();
   bool healthy = true;
+  std::uint64_t last_cycles = 0;
+  std::int64_t last_progress_ns = steady_ns();
   while (!cell_done_.load()) {
     std::vector<pollfd> fds;
     if (signal_fd >= 0) fds.push_back({signal_fd, POLLIN, 0});
@@ -680,11 +708,23 @@ int Daemon::run(int signal_fd) {
       announced_ready = true;
       notifier.ready("ready");
     }
-    // Health: a running control loop shows a new cycle in every snapshot the cell thread reads.
-    if (loop_running_.load() && healthy) {
-      const std::int64_t seen = last_cycle_seen_ns_.load(std::memory_order_acquire);
-      const double age_ms = static_cast<double>(steady_ns() - seen) / 1e6;
-      if (seen != 0 && age_ms > settings_.daemon.loop_stall_ms) {
+    // Health: the control loop's cycle count must advance (read wait-free from the RT side).
+    bool watched = false;
+    std::uint64_t cycles = 0;
+    {
+      std::lock_guard<std::mutex> lock(controller_mutex_);
+      if (controller_ != nullptr) {
+        watched = true;
+        cycles = controller_->cycles_completed();
+      }
+    }
+    const std::int64_t now_ns = steady_ns();
+    if (!watched || cycles != last_cycles) {
+      last_cycles = cycles;
+      last_progress_ns = now_ns;
+    } else if (healthy) {
+      const double age_ms = static_cast<double>(now_ns - last_progress_ns) / 1e6;
+      if (age_ms > settings_.daemon.loop_stall_ms) {
         healthy = false;
         exit_code = kExitStalled;
         log(DaemonLogLevel::kError, "control loop stalled: no new cycle for " +

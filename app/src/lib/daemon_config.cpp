@@ -20,7 +20,7 @@ const char* to_string(DaemonLogLevel level) {
 
 DaemonSettings read_daemon_settings(const config::Reader& root) {
   // The cell file's sections and who reads them; anything else is a typo.
-  root.reject_unknown_keys({"can", "drives", "gripper", "arm", "daemon", "planner"});
+  root.reject_unknown_keys({"can", "drives", "gripper", "arm", "daemon", "executive", "planner"});
   DaemonSettings s;
   const config::Reader d = root.optional_section("daemon");
   d.reject_unknown_keys({"socket", "log_level", "safe_stop_timeout_s", "loop_stall_ms",
@@ -44,15 +44,12 @@ DaemonSettings read_daemon_settings(const config::Reader& root) {
   s.daemon.home_speed_fraction =
       d.number("home_speed_fraction", s.daemon.home_speed_fraction, 0.05, 1.0);
 
-  const config::Reader p = root.optional_section("planner");
-  p.reject_unknown_keys(
-      {"heuristic", "action_space", "budget_ms", "rollouts", "horizon", "threads"});
+  const config::Reader p = root.section("planner");
   s.planner.heuristic = p.text("heuristic", s.planner.heuristic);
   s.planner.action_space = p.choice("action_space", "continuous", {"continuous", "discrete"});
-  s.planner.budget_ms = p.number("budget_ms", s.planner.budget_ms, 1.0, 10000.0);
   s.planner.rollouts = p.integer("rollouts", s.planner.rollouts, 1, 4096);
   s.planner.horizon = p.integer("horizon", s.planner.horizon, 1, 64);
-  s.planner.threads = p.integer("threads", s.planner.threads, 1, 64);
+  s.executive = rt::read_executive_settings(root);  // also refuses unknown planner: keys
   return s;
 }
 

@@ -36,6 +36,7 @@
 #include <thread>
 
 #include "rhp/app/daemon_config.h"
+#include "rhp/rt/arm_controller.h"
 #include "rhp/rt/rt_setup.h"
 
 namespace rhp::app {
@@ -88,7 +89,6 @@ class Daemon {
   void cell_main();
   void write_summary(const nlohmann::json& loop);
   void log(DaemonLogLevel level, const std::string& line);
-  void note_snapshot(std::uint64_t cycle);
 
   DaemonOptions options_;
   DaemonSettings settings_;
@@ -108,9 +108,10 @@ class Daemon {
   std::atomic<bool> ready_{false};
   std::atomic<bool> cell_done_{false};
   std::atomic<int> cell_exit_{kExitOk};
-  std::atomic<std::uint64_t> last_cycle_{0};
-  std::atomic<std::int64_t> last_cycle_seen_ns_{0};  ///< steady clock, when last_cycle_ changed
-  std::atomic<bool> loop_running_{false};
+  /// The running session's controller, for the main thread's liveness check (its
+  /// cycles_completed() is wait-free); guarded by controller_mutex_ against the session's end.
+  std::mutex controller_mutex_;
+  const rt::ArmController* controller_ = nullptr;
 
   std::int64_t started_ns_ = 0;
   std::thread cell_thread_;

@@ -1,8 +1,9 @@
 #pragma once
-// The daemon's sections of the robot cell file (config/cell.yaml): `daemon:` (control socket,
-// logging, stop and stall limits, where the scene comes from) and `planner:` (heuristic, action
-// space, time budget, roll-outs). The CAN, drive and arm sections of the same file are read by
-// hal (cell_config.h, arm_config.h); one file describes one cell.
+// The daemon's view of the robot cell file (config/cell.yaml): `daemon:` (control socket,
+// logging, stop and stall limits, where the scene comes from), what decides from `planner:`
+// (heuristic, action space, roll-outs), and the `executive:` timing and `planner:` thread
+// placement as rt reads them (rt/executive_config.h). The CAN, drive and arm sections of the same
+// file are read by hal (cell_config.h, arm_config.h); one file describes one cell.
 //
 // Every key is optional (the defaults are the shipped cell's) and range-checked at load time:
 // a bad value throws config::ConfigError naming the file, line, key, value and allowed range;
@@ -12,6 +13,7 @@
 #include <string>
 
 #include "rhp/config/reader.h"
+#include "rhp/rt/executive_config.h"
 
 namespace rhp::app {
 
@@ -40,23 +42,24 @@ struct DaemonConfig {
   double home_speed_fraction = 0.5;
 };
 
+/// What decides (the `planner:` keys rt does not read; rt checks the section's key set).
 struct DaemonPlannerConfig {
   std::string heuristic = "scripted";       ///< "scripted" or a model file
   std::string action_space = "continuous";  ///< "continuous" or "discrete"
-  /// Anytime budget of one decision (ms): the request's deadline is this long after submission.
-  double budget_ms = 100.0;
-  int rollouts = 8;  ///< N
-  int horizon = 4;   ///< H
-  int threads = 1;   ///< roll-out workers, the planner thread included
+  int rollouts = 8;                         ///< N
+  int horizon = 4;                          ///< H
 };
 
 struct DaemonSettings {
   DaemonConfig daemon;
   DaemonPlannerConfig planner;
+  /// Decision timing (executive.lead_ms, replan_budget_ms, min_budget_ms) and the planner's
+  /// threads and CPUs (planner.threads, cpus).
+  rt::ExecutiveSettings executive;
 };
 
-/// Reads `daemon:` and `planner:` from the cell file at `path`, and refuses top-level keys that
-/// no module reads. Throws config::ConfigError.
+/// Reads `daemon:`, `planner:` and `executive:` from the cell file at `path`, and refuses
+/// top-level keys that no module reads. Throws config::ConfigError.
 [[nodiscard]] DaemonSettings load_daemon_settings(const std::string& path);
 /// The same from an already loaded root (for tests of one section).
 [[nodiscard]] DaemonSettings read_daemon_settings(const config::Reader& root);

@@ -68,6 +68,12 @@ class ArmController final : public ControlCycle {
     return setpoint_failures_.load(std::memory_order_relaxed);
   }
 
+  /// Control cycles completed (any thread, wait-free): a liveness signal that needs no snapshot
+  /// reader, e.g. for a daemon's watchdog.
+  [[nodiscard]] std::uint64_t cycles_completed() const noexcept {
+    return cycles_completed_.load(std::memory_order_relaxed);
+  }
+
   // ---- control thread ----
   [[nodiscard]] CycleStatus on_cycle(const CycleContext& context) noexcept override;
   /// Commands a quick stop if any drive is enabled and sends it with one last master cycle.
@@ -86,6 +92,7 @@ class ArmController final : public ControlCycle {
   bool was_enabled_ = false;
   hal::canopen::MasterState last_master_state_ = hal::canopen::MasterState::kUnconfigured;
   std::atomic<std::uint64_t> setpoint_failures_{0};
+  std::atomic<std::uint64_t> cycles_completed_{0};
 };
 
 }  // namespace rhp::rt

@@ -1,2 +1,0 @@
-planner:
-  budget_ms: 0.5

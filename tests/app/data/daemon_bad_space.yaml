@@ -1,2 +1,0 @@
-planner:
-  action_space: hybrid

@@ -1,2 +1,0 @@
-planer:
-  budget_ms: 50
