@@ -1,0 +1,3 @@
+imitation:
+  epochs: 3
+  learning_rate: 0.01

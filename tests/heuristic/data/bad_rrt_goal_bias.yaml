@@ -1,0 +1,3 @@
+rrt:
+  max_expansions: 100
+  goal_bias: 1.5
