@@ -4,6 +4,6 @@ file(GLOB RHP_APP_COMMANDS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/cmd
 file(GLOB RHP_APP_LIB_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/lib/*.cpp)
 rhp_add_library(app
   SOURCES ${RHP_APP_LIB_SOURCES}
-  PUBLIC_DEPS rhp::rt rhp::hal rhp::heuristic rhp::sim rhp::config CLI11::CLI11 nlohmann_json::nlohmann_json)
+  PUBLIC_DEPS rhp::rt rhp::hal rhp::heuristic_learned rhp::heuristic rhp::sim rhp::config CLI11::CLI11 nlohmann_json::nlohmann_json)
 add_executable(rhp src/main.cpp ${RHP_APP_COMMANDS})
 target_link_libraries(rhp PRIVATE rhp::app)

@@ -262,6 +262,7 @@ void setup_budget_sweep(CLI::App& sub) {
       AgentChoice choice = args->agent;
       choice.planner = b < 0.0 ? "none" : "rhp";
       choice.budget_ms = std::max(b, 0.0);
+      choice.action_space = options.space;
       const AgentFactory inner = make_agent_factory(choice, options.sim);
       counters.decisions = 0;
       counters.rollouts = 0;

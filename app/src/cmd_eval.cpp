@@ -51,6 +51,7 @@ void setup_eval(CLI::App& sub) {
     if (!args->replay.empty()) options.replay = read_task_file(args->replay);
     options.progress = !args->quiet;
     if (!options.video_dir.empty()) std::filesystem::create_directories(options.video_dir);
+    args->agent.action_space = options.space;
     const AgentFactory factory = make_agent_factory(args->agent, options.sim);
     const EvalSummary summary = run_evaluation(options, factory);
     std::cout << summary.to_text();

@@ -2,25 +2,35 @@
 
 #include <stdexcept>
 
+#include "rhp/heuristic/learned/learned_heuristic.h"
+#include "rhp/heuristic/learned/model_info.h"
 #include "rhp/heuristic/scripted.h"
 #include "rhp/sim/planner.h"
 
 namespace rhp::app {
 
 std::unique_ptr<sim::Heuristic> make_heuristic(const std::string& heuristic,
-                                               const sim::SimConfig& sim) {
+                                               const sim::SimConfig& sim,
+                                               sim::ActionSpaceKind space) {
   if (heuristic == "scripted") return std::make_unique<heuristic::ScriptedHeuristic>(sim);
-  throw std::invalid_argument("--heuristic '" + heuristic +
-                              "': learned models are not available in this build yet; use "
-                              "--heuristic scripted");
+  const std::unique_ptr<sim::ActionSpace> action_space =
+      sim::make_action_space(space, sim.actions);
+  try {
+    return std::make_unique<heuristic::LearnedHeuristic>(
+        heuristic, heuristic::requirements_for(*action_space, heuristic::ImageSpec{}));
+  } catch (const std::runtime_error& e) {
+    throw std::invalid_argument("--heuristic '" + heuristic + "': " + e.what() +
+                                " (use --heuristic scripted or a model file of rhp train)");
+  }
 }
 
 AgentFactory make_agent_factory(const AgentChoice& choice, const sim::SimConfig& sim) {
   // Fail early (before threads start) on a bad heuristic.
-  (void)make_heuristic(choice.heuristic, sim);
+  (void)make_heuristic(choice.heuristic, sim, choice.action_space);
+  if (choice.heuristic != "scripted") heuristic::set_inference_threads(1);
   if (choice.planner == "none") {
     return [choice, sim]() -> std::unique_ptr<sim::Agent> {
-      return std::make_unique<sim::PolicyAgent>(make_heuristic(choice.heuristic, sim));
+      return std::make_unique<sim::PolicyAgent>(make_heuristic(choice.heuristic, sim, choice.action_space));
     };
   }
   if (choice.planner == "rhp") {
@@ -34,7 +44,7 @@ AgentFactory make_agent_factory(const AgentChoice& choice, const sim::SimConfig&
     options.horizon = choice.horizon;
     options.threads = choice.planner_threads;
     return [choice, sim, options]() -> std::unique_ptr<sim::Agent> {
-      return std::make_unique<sim::RhpAgent>(make_heuristic(choice.heuristic, sim), sim, options,
+      return std::make_unique<sim::RhpAgent>(make_heuristic(choice.heuristic, sim, choice.action_space), sim, options,
                                              choice.budget_ms);
     };
   }

@@ -11,7 +11,10 @@
 namespace rhp::app {
 
 struct AgentChoice {
-  std::string heuristic = "scripted";  ///< "scripted" or a model file
+  std::string heuristic = "scripted";  ///< "scripted" or a model file (rhp train)
+  /// The action space a model file must have been trained for (commands set it from
+  /// --action-space); the scripted heuristic serves both.
+  sim::ActionSpaceKind action_space = sim::ActionSpaceKind::kContinuous;
   std::string planner = "none";        ///< "none" or "rhp"
   double budget_ms = 0.0;              ///< RHP time budget per decision; 0: unlimited
   int rollouts = 8;
@@ -19,9 +22,15 @@ struct AgentChoice {
   int planner_threads = 1;
 };
 
-/// Throws std::invalid_argument with a clear message for an unknown or unavailable choice.
+/// "scripted", or a model file loaded as a LearnedHeuristic (sampling its stochastic policy) and
+/// checked against `space` and the running image specification. Throws std::invalid_argument
+/// with a clear message for an unknown choice or a model file that cannot be used (missing,
+/// corrupt, or not matching: the model file's own message).
 std::unique_ptr<sim::Heuristic> make_heuristic(const std::string& heuristic,
-                                               const sim::SimConfig& sim);
+                                               const sim::SimConfig& sim,
+                                               sim::ActionSpaceKind space);
+/// With a model file, sets libtorch's process-wide intra-op thread count to 1: episodes and
+/// roll-out workers already run one per core.
 AgentFactory make_agent_factory(const AgentChoice& choice, const sim::SimConfig& sim);
 
 }  // namespace rhp::app

@@ -1,0 +1,92 @@
+// `rhp collect`: kinodynamic-RRT demonstrations of N random tasks into a directory of
+// demonstration files (heuristic/collect.h, heuristic/demo_file.h), resumable.
+#include <cstdio>
+#include <iostream>
+#include <memory>
+#include <string>
+
+#include "rhp/app/cli_options.h"
+#include "rhp/app/command.h"
+#include "rhp/app/evaluation.h"
+#include "rhp/heuristic/collect.h"
+#include "rhp/heuristic/training_config.h"
+
+namespace rhp::app {
+namespace {
+
+struct CollectArgs {
+  TaskSetArgs task_set;
+  std::string out;
+  std::string training_config;
+  int first = 0;
+  int max_expansions = 0;
+  double time_limit_s = 0.0;
+  int shard_size = 16;
+  bool quiet = false;
+};
+
+void setup_collect(CLI::App& sub) {
+  auto args = std::make_shared<CollectArgs>();
+  add_task_set_options(sub, args->task_set);
+  sub.add_option("--out", args->out, "directory of the demonstration files (created if missing)")
+      ->required();
+  sub.add_option("--first-task", args->first, "index of the first task")
+      ->check(CLI::Range(0, 1 << 30));
+  sub.add_option("--training-config", args->training_config,
+                 "training YAML (its rrt: section; default: the embedded defaults, "
+                 "config/training.yaml)");
+  sub.add_option("--max-expansions", args->max_expansions,
+                 "RRT propagations per task (overrides rrt.max_expansions)")
+      ->check(CLI::Range(1, 1000000));
+  sub.add_option("--time-limit-s", args->time_limit_s,
+                 "RRT wall time per task in seconds (overrides rrt.time_limit_s)")
+      ->check(CLI::Range(0.01, 86400.0));
+  sub.add_option("--shard-size", args->shard_size, "tasks per demonstration file")
+      ->check(CLI::Range(1, 100000));
+  sub.add_flag("--quiet", args->quiet, "no progress line");
+  sub.callback([args]() {
+    const EvalOptions eval = eval_options_for(args->task_set);
+    heuristic::CollectOptions options;
+    options.sim = eval.sim;
+    options.space = eval.space;
+    if (!args->training_config.empty())
+      options.rrt = heuristic::load_training_config_file(args->training_config).rrt;
+    if (args->max_expansions > 0) options.rrt.max_expansions = args->max_expansions;
+    if (args->time_limit_s > 0.0) options.rrt.time_limit_s = args->time_limit_s;
+    options.tasks = eval.tasks;
+    options.seed = eval.seed;
+    options.first_task = args->first;
+    options.threads = eval.threads;
+    options.shard_size = args->shard_size;
+    options.out_dir = args->out;
+
+    std::unique_ptr<ProgressReporter> reporter;
+    const heuristic::CollectSummary summary = heuristic::run_collection(
+        options, [&](int done, int pending, int solved) {
+          if (!reporter) reporter = std::make_unique<ProgressReporter>("collect", pending, !args->quiet);
+          reporter->update(done, std::to_string(solved) + " solved");
+        });
+    if (reporter) reporter->finish("this run");
+    std::printf(
+        "collect %s, seed %llu, tasks %d..%d (%s profile, %s execution)\n"
+        "  solved            %d / %d (%.1f %%)\n"
+        "  time per task     median %.2f s, p95 %.2f s (RRT wall time)\n"
+        "  demo length       median %.1f, mean %.2f actions (%d steps in all)\n"
+        "  expansions        median %.0f per task\n"
+        "  this run          %d tasks (%d skipped, already in %s), %.1f s, %.2f tasks/min\n",
+        sim::to_string(options.space), static_cast<unsigned long long>(options.seed),
+        options.first_task, options.first_task + options.tasks - 1,
+        sim::to_string(options.sim.task.profile), sim::to_string(options.sim.execution.mode),
+        summary.solved, summary.tasks, 100.0 * summary.solve_rate, summary.median_task_s,
+        summary.p95_task_s, summary.median_demo_steps, summary.mean_demo_steps,
+        summary.demo_steps_total, summary.median_expansions, summary.tasks_this_run,
+        summary.skipped, options.out_dir.c_str(), summary.wall_s, summary.tasks_per_minute);
+  });
+}
+
+const bool kRegistered = register_command(
+    {"collect", "Solve random tasks with the kinodynamic RRT and store the demonstrations",
+     &setup_collect});
+
+}  // namespace
+}  // namespace rhp::app

@@ -1,0 +1,284 @@
+// `rhp train il`: imitation learning of the learned heuristic on RRT demonstrations
+// (heuristic/learned/imitation.h), with progress, a CSV log per epoch and PNG curves.
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <iomanip>
+#include <iostream>
+#include <limits>
+#include <memory>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "rhp/app/cli_options.h"
+#include "rhp/app/command.h"
+#include "rhp/app/evaluation.h"
+#include "rhp/heuristic/collect.h"
+#include "rhp/heuristic/learned/imitation.h"
+#include "rhp/heuristic/learned/learned_heuristic.h"
+#include "rhp/heuristic/training_config.h"
+
+namespace rhp::app {
+namespace {
+
+struct TrainIlArgs {
+  std::string demos;
+  std::string action_space = "continuous";
+  std::string out;
+  std::string config;
+  std::string execution;
+  std::string training_config;
+  std::string csv;  ///< empty: <out>.csv
+  std::string png;  ///< empty: <out>.png
+  int epochs = 0;   ///< 0: the training config's
+  int batch = 0;
+  double lr = 0.0;
+  double entropy_penalty = -1.0;
+  double validation_share = -1.0;
+  int patience = 0;
+  long long seed = -1;
+  int threads = 0;
+  bool resume = false;
+  bool quiet = false;
+};
+
+void write_csv(const std::string& path, const std::vector<heuristic::ImitationEpoch>& history) {
+  std::ofstream out(path, std::ios::trunc);
+  out << "epoch,train_loss,train_nll,train_entropy,train_value,val_loss,val_nll,val_entropy,"
+         "val_value,seconds,best\n";
+  out << std::setprecision(9);
+  for (const heuristic::ImitationEpoch& e : history)
+    out << e.epoch << "," << e.train_loss << "," << e.train_nll << "," << e.train_entropy << ","
+        << e.train_value << "," << e.val_loss << "," << e.val_nll << "," << e.val_entropy << ","
+        << e.val_value << "," << e.seconds << "," << (e.best ? 1 : 0) << "\n";
+  if (!out) throw std::runtime_error("cannot write CSV file '" + path + "'");
+}
+
+struct Curve {
+  std::string name;
+  cv::Scalar colour;
+  std::vector<double> values;
+};
+
+/// One panel: curves over epochs 1..n, y axis from the data's range, the legend above the plot
+/// area (never over the curves).
+void draw_panel(cv::Mat& img, const cv::Rect& area, const std::string& title,
+                const std::vector<Curve>& curves, int best_epoch) {
+  const cv::Scalar black(0, 0, 0);
+  const cv::Scalar grey(215, 215, 215);
+  const int left = area.x + 60;
+  const int right = area.x + area.width - 15;
+  const int top = area.y + 50;
+  const int bottom = area.y + area.height - 40;
+  double lo = std::numeric_limits<double>::infinity();
+  double hi = -lo;
+  std::size_t n = 0;
+  for (const Curve& c : curves) {
+    n = std::max(n, c.values.size());
+    for (double v : c.values) {
+      lo = std::min(lo, v);
+      hi = std::max(hi, v);
+    }
+  }
+  if (n == 0) return;
+  if (!(hi > lo)) {
+    hi = lo + 1e-3;
+    lo -= 1e-3;
+  }
+  const double pad = 0.05 * (hi - lo);
+  lo -= pad;
+  hi += pad;
+  auto xpix = [&](std::size_t i) {
+    return n <= 1 ? (left + right) / 2
+                  : left + static_cast<int>(std::lround(static_cast<double>(i) * (right - left) /
+                                                        static_cast<double>(n - 1)));
+  };
+  auto ypix = [&](double v) {
+    return bottom - static_cast<int>(std::lround((v - lo) / (hi - lo) * (bottom - top)));
+  };
+  cv::putText(img, title, {area.x + 10, area.y + 18}, cv::FONT_HERSHEY_SIMPLEX, 0.5, black, 1,
+              cv::LINE_AA);
+  for (int k = 0; k <= 4; ++k) {
+    const double v = lo + (hi - lo) * k / 4.0;
+    const int y = ypix(v);
+    cv::line(img, {left, y}, {right, y}, grey, 1);
+    std::ostringstream t;
+    t << std::setprecision(3) << v;
+    cv::putText(img, t.str(), {area.x + 4, y + 4}, cv::FONT_HERSHEY_SIMPLEX, 0.35, black, 1,
+                cv::LINE_AA);
+  }
+  if (best_epoch >= 1 && static_cast<std::size_t>(best_epoch) <= n) {
+    const int x = xpix(static_cast<std::size_t>(best_epoch - 1));
+    for (int y = top; y < bottom; y += 8) cv::line(img, {x, y}, {x, y + 4}, black, 1);
+  }
+  cv::rectangle(img, {left, top}, {right, bottom}, black, 1);
+  cv::putText(img, "epoch 1", {left - 20, bottom + 16}, cv::FONT_HERSHEY_SIMPLEX, 0.35, black, 1,
+              cv::LINE_AA);
+  cv::putText(img, std::to_string(n), {right - 12, bottom + 16}, cv::FONT_HERSHEY_SIMPLEX, 0.35,
+              black, 1, cv::LINE_AA);
+  int legend_x = left;
+  for (const Curve& c : curves) {
+    cv::line(img, {legend_x, area.y + 36}, {legend_x + 20, area.y + 36}, c.colour, 2, cv::LINE_AA);
+    cv::putText(img, c.name, {legend_x + 25, area.y + 40}, cv::FONT_HERSHEY_SIMPLEX, 0.4, c.colour,
+                1, cv::LINE_AA);
+    legend_x += 30 + 9 * static_cast<int>(c.name.size());
+    for (std::size_t i = 0; i < c.values.size(); ++i) {
+      const cv::Point p(xpix(i), ypix(c.values[i]));
+      cv::circle(img, p, 2, c.colour, cv::FILLED, cv::LINE_AA);
+      if (i > 0) cv::line(img, {xpix(i - 1), ypix(c.values[i - 1])}, p, c.colour, 2, cv::LINE_AA);
+    }
+  }
+  if (best_epoch >= 1)
+    cv::putText(img, "- - best", {right - 60, area.y + 40}, cv::FONT_HERSHEY_SIMPLEX, 0.4, black, 1,
+                cv::LINE_AA);
+}
+
+void write_png(const std::string& path, const std::vector<heuristic::ImitationEpoch>& history,
+               bool has_validation, int best_epoch) {
+  const int panel_w = 420;
+  const int panel_h = 300;
+  cv::Mat img(panel_h, 3 * panel_w, CV_8UC3, cv::Scalar(255, 255, 255));
+  const cv::Scalar train_colour(200, 90, 0);
+  const cv::Scalar val_colour(0, 110, 230);
+  auto curves = [&](auto train_of, auto val_of) {
+    std::vector<Curve> out = {{"training", train_colour, {}}};
+    if (has_validation) out.push_back({"validation", val_colour, {}});
+    for (const heuristic::ImitationEpoch& e : history) {
+      out[0].values.push_back(train_of(e));
+      if (has_validation) out[1].values.push_back(val_of(e));
+    }
+    return out;
+  };
+  draw_panel(img, {0, 0, panel_w, panel_h}, "total loss",
+             curves([](const auto& e) { return e.train_loss; },
+                    [](const auto& e) { return e.val_loss; }),
+             best_epoch);
+  draw_panel(img, {panel_w, 0, panel_w, panel_h}, "policy NLL of the demonstrated actions",
+             curves([](const auto& e) { return e.train_nll; },
+                    [](const auto& e) { return e.val_nll; }),
+             best_epoch);
+  draw_panel(img, {2 * panel_w, 0, panel_w, panel_h}, "value MSE to the discounted returns",
+             curves([](const auto& e) { return e.train_value; },
+                    [](const auto& e) { return e.val_value; }),
+             best_epoch);
+  if (!cv::imwrite(path, img)) throw std::runtime_error("cannot write PNG file '" + path + "'");
+}
+
+void setup_train_il(CLI::App& il) {
+  auto args = std::make_shared<TrainIlArgs>();
+  il.add_option("--demos", args->demos, "directory of demonstration files (rhp collect --out)")
+      ->required();
+  il.add_option("--action-space", args->action_space, "discrete or continuous")
+      ->check(CLI::IsMember({"discrete", "continuous"}));
+  il.add_option("--out", args->out, "model file to write (the best epoch's weights)")->required();
+  il.add_option("--config", args->config, "simulation YAML (default: embedded defaults)");
+  il.add_option("--execution", args->execution,
+                "perturbed (the default: train on noisy observations) or exact")
+      ->check(CLI::IsMember({"exact", "perturbed"}));
+  il.add_option("--training-config", args->training_config,
+                "training YAML (its imitation: section; default: config/training.yaml's values)");
+  il.add_option("--epochs", args->epochs, "at most this many epochs")->check(CLI::Range(1, 100000));
+  il.add_option("--batch", args->batch, "examples per optimiser step")
+      ->check(CLI::Range(1, 65536));
+  il.add_option("--lr", args->lr, "Adam learning rate")->check(CLI::Range(1e-8, 1.0));
+  il.add_option("--entropy-penalty", args->entropy_penalty, "eta: loss += eta * mean entropy")
+      ->check(CLI::Range(0.0, 10.0));
+  il.add_option("--validation-share", args->validation_share,
+                "share of tasks held out for validation")
+      ->check(CLI::Range(0.0, 0.9));
+  il.add_option("--patience", args->patience, "early stopping: epochs without improvement")
+      ->check(CLI::Range(1, 100000));
+  il.add_option("--seed", args->seed, "seed of weights, split, shuffles, noise")
+      ->check(CLI::Range(0LL, 1LL << 30));
+  il.add_option("--threads", args->threads, "libtorch intra-op threads (0: one per core)")
+      ->check(CLI::Range(0, 256));
+  il.add_option("--csv", args->csv, "per-epoch CSV log (default: <out>.csv)");
+  il.add_option("--png", args->png, "loss curves (default: <out>.png)");
+  il.add_flag("--resume", args->resume, "continue from the checkpoint <out>.ckpt if present");
+  il.add_flag("--quiet", args->quiet, "no progress line");
+  il.callback([args]() {
+    sim::SimConfig sim;
+    if (!args->config.empty()) sim = sim::load_sim_config_file(args->config);
+    if (!args->execution.empty()) sim.execution.mode = sim::parse_execution_mode(args->execution);
+    const sim::ActionSpaceKind space = sim::parse_action_space_kind(args->action_space);
+    heuristic::ImitationConfig config;
+    if (!args->training_config.empty())
+      config = heuristic::load_training_config_file(args->training_config).imitation;
+    if (args->epochs > 0) config.epochs = args->epochs;
+    if (args->batch > 0) config.batch = args->batch;
+    if (args->lr > 0.0) config.lr = args->lr;
+    if (args->entropy_penalty >= 0.0) config.entropy_penalty = args->entropy_penalty;
+    if (args->validation_share >= 0.0) config.validation_share = args->validation_share;
+    if (args->patience > 0) config.patience = args->patience;
+    if (args->seed >= 0) config.seed = static_cast<std::uint64_t>(args->seed);
+    const int cores = static_cast<int>(std::max(1U, std::thread::hardware_concurrency()));
+    heuristic::set_inference_threads(args->threads > 0 ? args->threads : cores);
+
+    const std::vector<heuristic::Demonstration> demos =
+        heuristic::read_demo_directory(args->demos, heuristic::demo_file_info(sim, space));
+    int solved = 0;
+    for (const heuristic::Demonstration& d : demos) solved += d.solved ? 1 : 0;
+    std::fprintf(stderr, "[train il] %zu demonstration records in '%s', %d solved\n", demos.size(),
+                 args->demos.c_str(), solved);
+
+    const std::string csv = args->csv.empty() ? args->out + ".csv" : args->csv;
+    const std::string png = args->png.empty() ? args->out + ".png" : args->png;
+    heuristic::ImitationRun run;
+    run.model_path = args->out;
+    run.resume = args->resume;
+    run.training_info["command"] = "rhp train il";
+    run.training_info["demos"] = args->demos;
+    run.training_info["demo_tasks_solved"] = std::to_string(solved);
+    run.training_info["execution"] = sim::to_string(sim.execution.mode);
+    ProgressReporter progress("train il", config.epochs, !args->quiet);
+    run.on_epoch = [&](const std::vector<heuristic::ImitationEpoch>& history, int) {
+      const heuristic::ImitationEpoch& e = history.back();
+      std::ostringstream detail;
+      detail << std::setprecision(4) << "loss " << e.train_loss << " / val " << e.val_loss
+             << " (nll " << e.val_nll << ", value " << e.val_value << ")"
+             << (e.best ? " *" : "");
+      progress.update(e.epoch, detail.str());
+      write_csv(csv, history);
+    };
+    const heuristic::ImitationResult result =
+        heuristic::train_imitation(demos, sim, space, config, run);
+    progress.finish("best epoch " + std::to_string(result.best_epoch));
+    write_csv(csv, result.history);
+    write_png(png, result.history, result.val_steps > 0, result.best_epoch);
+    const heuristic::ImitationEpoch* best = nullptr;
+    for (const heuristic::ImitationEpoch& e : result.history)
+      if (e.epoch == result.best_epoch) best = &e;
+    std::printf(
+        "train il %s: %d training tasks (%d steps), %d validation tasks (%d steps)%s\n"
+        "  epochs            %zu%s, %.1f s (%.2f s per epoch)\n",
+        sim::to_string(space), result.train_tasks, result.train_steps, result.val_tasks,
+        result.val_steps, result.resumed ? ", resumed from the checkpoint" : "",
+        result.history.size(), result.early_stopped ? " (stopped early)" : "", result.wall_s,
+        result.history.empty() ? 0.0 : result.wall_s / result.history.size());
+    if (best != nullptr) {
+      std::printf(
+          "  best epoch        %d: training loss %.4f (nll %.4f, value %.5f); validation loss "
+          "%.4f (nll %.4f, entropy %.3f, value %.5f)\n",
+          best->epoch, best->train_loss, best->train_nll, best->train_value, best->val_loss,
+          best->val_nll, best->val_entropy, best->val_value);
+    }
+    std::printf("  model             %s\n  log               %s, %s\n", args->out.c_str(),
+                csv.c_str(), png.c_str());
+  });
+}
+
+void setup_train(CLI::App& sub) {
+  sub.require_subcommand(1);
+  setup_train_il(*sub.add_subcommand("il", "Imitation learning on RRT demonstrations"));
+}
+
+const bool kRegistered =
+    register_command({"train", "Train the learned heuristic (il: imitation learning)", &setup_train});
+
+}  // namespace
+}  // namespace rhp::app
