@@ -61,9 +61,10 @@ void setup_collect(CLI::App& sub) {
     options.out_dir = args->out;
 
     std::unique_ptr<ProgressReporter> reporter;
-    const heuristic::CollectSummary summary = heuristic::run_collection(
-        options, [&](int done, int pending, int solved) {
-          if (!reporter) reporter = std::make_unique<ProgressReporter>("collect", pending, !args->quiet);
+    const heuristic::CollectSummary summary =
+        heuristic::run_collection(options, [&](int done, int pending, int solved) {
+          if (!reporter)
+            reporter = std::make_unique<ProgressReporter>("collect", pending, !args->quiet);
           reporter->update(done, std::to_string(solved) + " solved");
         });
     if (reporter) reporter->finish("this run");

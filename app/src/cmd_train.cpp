@@ -154,14 +154,14 @@ void write_png(const std::string& path, const std::vector<heuristic::ImitationEp
     }
     return out;
   };
-  draw_panel(img, {0, 0, panel_w, panel_h}, "total loss",
-             curves([](const auto& e) { return e.train_loss; },
-                    [](const auto& e) { return e.val_loss; }),
-             best_epoch);
-  draw_panel(img, {panel_w, 0, panel_w, panel_h}, "policy NLL of the demonstrated actions",
-             curves([](const auto& e) { return e.train_nll; },
-                    [](const auto& e) { return e.val_nll; }),
-             best_epoch);
+  draw_panel(
+      img, {0, 0, panel_w, panel_h}, "total loss",
+      curves([](const auto& e) { return e.train_loss; }, [](const auto& e) { return e.val_loss; }),
+      best_epoch);
+  draw_panel(
+      img, {panel_w, 0, panel_w, panel_h}, "policy NLL of the demonstrated actions",
+      curves([](const auto& e) { return e.train_nll; }, [](const auto& e) { return e.val_nll; }),
+      best_epoch);
   draw_panel(img, {2 * panel_w, 0, panel_w, panel_h}, "value MSE to the discounted returns",
              curves([](const auto& e) { return e.train_value; },
                     [](const auto& e) { return e.val_value; }),
@@ -183,8 +183,7 @@ void setup_train_il(CLI::App& il) {
   il.add_option("--training-config", args->training_config,
                 "training YAML (its imitation: section; default: config/training.yaml's values)");
   il.add_option("--epochs", args->epochs, "at most this many epochs")->check(CLI::Range(1, 100000));
-  il.add_option("--batch", args->batch, "examples per optimiser step")
-      ->check(CLI::Range(1, 65536));
+  il.add_option("--batch", args->batch, "examples per optimiser step")->check(CLI::Range(1, 65536));
   il.add_option("--lr", args->lr, "Adam learning rate")->check(CLI::Range(1e-8, 1.0));
   il.add_option("--entropy-penalty", args->entropy_penalty, "eta: loss += eta * mean entropy")
       ->check(CLI::Range(0.0, 10.0));
@@ -240,8 +239,7 @@ void setup_train_il(CLI::App& il) {
       const heuristic::ImitationEpoch& e = history.back();
       std::ostringstream detail;
       detail << std::setprecision(4) << "loss " << e.train_loss << " / val " << e.val_loss
-             << " (nll " << e.val_nll << ", value " << e.val_value << ")"
-             << (e.best ? " *" : "");
+             << " (nll " << e.val_nll << ", value " << e.val_value << ")" << (e.best ? " *" : "");
       progress.update(e.epoch, detail.str());
       write_csv(csv, history);
     };
@@ -277,8 +275,8 @@ void setup_train(CLI::App& sub) {
   setup_train_il(*sub.add_subcommand("il", "Imitation learning on RRT demonstrations"));
 }
 
-const bool kRegistered =
-    register_command({"train", "Train the learned heuristic (il: imitation learning)", &setup_train});
+const bool kRegistered = register_command(
+    {"train", "Train the learned heuristic (il: imitation learning)", &setup_train});
 
 }  // namespace
 }  // namespace rhp::app

@@ -76,10 +76,9 @@ sim::Task collection_task(const sim::SimConfig& sim, std::uint64_t seed, int ind
 DemoFileInfo demo_file_info(const sim::SimConfig& sim, sim::ActionSpaceKind space) {
   DemoFileInfo info;
   info.action_space = space;
-  info.primitive_count =
-      space == sim::ActionSpaceKind::kDiscrete
-          ? sim::make_action_space(space, sim.actions)->primitive_count()
-          : 0;
+  info.primitive_count = space == sim::ActionSpaceKind::kDiscrete
+                             ? sim::make_action_space(space, sim.actions)->primitive_count()
+                             : 0;
   info.discount = sim.reward.discount;
   return info;
 }

@@ -285,7 +285,8 @@ std::vector<Demonstration> read_demo_file(const std::string& path, const DemoFil
     fail(path, "reading failed");
 
   if (file_bytes < kHeaderBytes) {
-    if (file_bytes >= sizeof kMagic && content.compare(0, sizeof kMagic, kMagic, sizeof kMagic) != 0)
+    if (file_bytes >= sizeof kMagic &&
+        content.compare(0, sizeof kMagic, kMagic, sizeof kMagic) != 0)
       fail(path, "not a demonstration file (wrong magic)");
     fail(path, "truncated: " + std::to_string(file_bytes) + " bytes, shorter than the " +
                    std::to_string(kHeaderBytes) + "-byte file header");

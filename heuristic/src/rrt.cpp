@@ -379,8 +379,7 @@ RrtResult solve_rrt(const sim::Task& task, const sim::SimConfig& sim, sim::Actio
       }
       const double progress = guide.value(scene);
       const double score =
-          goal_directed ? progress
-                        : -weighted_distance(configuration_of(scene), sample, config);
+          goal_directed ? progress : -weighted_distance(configuration_of(scene), sample, config);
       if (score > best_score) {
         best_score = score;
         best_child.snapshot = world.snapshot();

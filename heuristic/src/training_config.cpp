@@ -6,9 +6,9 @@ namespace rhp::heuristic {
 namespace {
 
 ImitationConfig load_imitation(const config::Reader& r) {
-  r.reject_unknown_keys({"epochs", "batch", "lr", "weight_decay", "entropy_penalty",
-                         "value_weight", "validation_share", "patience", "min_improvement",
-                         "observation_noise", "gradient_clip_norm", "seed"});
+  r.reject_unknown_keys({"epochs", "batch", "lr", "weight_decay", "entropy_penalty", "value_weight",
+                         "validation_share", "patience", "min_improvement", "observation_noise",
+                         "gradient_clip_norm", "seed"});
   const ImitationConfig d;
   ImitationConfig c;
   c.epochs = r.integer("epochs", d.epochs, 1, 100000);

@@ -79,9 +79,10 @@ TEST(Rrt, SolvesALoneTargetInBothSpacesAndTheDemonstrationReplaysToSuccess) {
     EXPECT_DOUBLE_EQ(last.return_to_go, last.reward);
     for (std::size_t k = 0; k + 1 < result.steps.size(); ++k) {
       EXPECT_DOUBLE_EQ(result.steps[k].reward, config.reward.per_action);
-      EXPECT_NEAR(result.steps[k].return_to_go,
-                  result.steps[k].reward + config.reward.discount * result.steps[k + 1].return_to_go,
-                  1e-12);
+      EXPECT_NEAR(
+          result.steps[k].return_to_go,
+          result.steps[k].reward + config.reward.discount * result.steps[k + 1].return_to_go,
+          1e-12);
     }
     const auto space = sim::make_action_space(kind, config.actions);
     for (const DemoStep& s : result.steps) {

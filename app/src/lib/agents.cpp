@@ -13,8 +13,7 @@ std::unique_ptr<sim::Heuristic> make_heuristic(const std::string& heuristic,
                                                const sim::SimConfig& sim,
                                                sim::ActionSpaceKind space) {
   if (heuristic == "scripted") return std::make_unique<heuristic::ScriptedHeuristic>(sim);
-  const std::unique_ptr<sim::ActionSpace> action_space =
-      sim::make_action_space(space, sim.actions);
+  const std::unique_ptr<sim::ActionSpace> action_space = sim::make_action_space(space, sim.actions);
   try {
     return std::make_unique<heuristic::LearnedHeuristic>(
         heuristic, heuristic::requirements_for(*action_space, heuristic::ImageSpec{}));
@@ -30,7 +29,8 @@ AgentFactory make_agent_factory(const AgentChoice& choice, const sim::SimConfig&
   if (choice.heuristic != "scripted") heuristic::set_inference_threads(1);
   if (choice.planner == "none") {
     return [choice, sim]() -> std::unique_ptr<sim::Agent> {
-      return std::make_unique<sim::PolicyAgent>(make_heuristic(choice.heuristic, sim, choice.action_space));
+      return std::make_unique<sim::PolicyAgent>(
+          make_heuristic(choice.heuristic, sim, choice.action_space));
     };
   }
   if (choice.planner == "rhp") {
@@ -44,8 +44,9 @@ AgentFactory make_agent_factory(const AgentChoice& choice, const sim::SimConfig&
     options.horizon = choice.horizon;
     options.threads = choice.planner_threads;
     return [choice, sim, options]() -> std::unique_ptr<sim::Agent> {
-      return std::make_unique<sim::RhpAgent>(make_heuristic(choice.heuristic, sim, choice.action_space), sim, options,
-                                             choice.budget_ms);
+      return std::make_unique<sim::RhpAgent>(
+          make_heuristic(choice.heuristic, sim, choice.action_space), sim, options,
+          choice.budget_ms);
     };
   }
   throw std::invalid_argument("--planner '" + choice.planner + "' is not one of: none, rhp");

@@ -58,10 +58,17 @@ std::string number_text(double v) {
 }
 
 nlohmann::json epoch_json(const ImitationEpoch& e) {
-  return {{"epoch", e.epoch},         {"train_loss", e.train_loss}, {"train_nll", e.train_nll},
-          {"train_entropy", e.train_entropy}, {"train_value", e.train_value},
-          {"val_loss", e.val_loss},   {"val_nll", e.val_nll},       {"val_entropy", e.val_entropy},
-          {"val_value", e.val_value}, {"seconds", e.seconds},       {"best", e.best}};
+  return {{"epoch", e.epoch},
+          {"train_loss", e.train_loss},
+          {"train_nll", e.train_nll},
+          {"train_entropy", e.train_entropy},
+          {"train_value", e.train_value},
+          {"val_loss", e.val_loss},
+          {"val_nll", e.val_nll},
+          {"val_entropy", e.val_entropy},
+          {"val_value", e.val_value},
+          {"seconds", e.seconds},
+          {"best", e.best}};
 }
 
 ImitationEpoch epoch_from_json(const nlohmann::json& j) {
@@ -109,9 +116,9 @@ struct LossSums {
 
 }  // namespace
 
-ImitationResult train_imitation(const std::vector<Demonstration>& demos,
-                                const sim::SimConfig& sim, sim::ActionSpaceKind kind,
-                                const ImitationConfig& config, const ImitationRun& run) {
+ImitationResult train_imitation(const std::vector<Demonstration>& demos, const sim::SimConfig& sim,
+                                sim::ActionSpaceKind kind, const ImitationConfig& config,
+                                const ImitationRun& run) {
   validate(config);
   if (run.model_path.empty()) throw std::invalid_argument("imitation: no model path");
   const double start = now_s();
@@ -243,7 +250,8 @@ ImitationResult train_imitation(const std::vector<Demonstration>& demos,
       for (auto& item : model.net->named_parameters()) item.value().copy_(source[item.key()]);
     }
     torch::load(optimiser, optimiser_path);
-    for (const nlohmann::json& e : state.at("history")) result.history.push_back(epoch_from_json(e));
+    for (const nlohmann::json& e : state.at("history"))
+      result.history.push_back(epoch_from_json(e));
     first_epoch = state.at("epoch").get<int>() + 1;
     best_loss = state.at("best_loss").get<double>();
     best_epoch = state.at("best_epoch").get<int>();
@@ -303,11 +311,11 @@ ImitationResult train_imitation(const std::vector<Demonstration>& demos,
     const double epoch_start = now_s();
     std::vector<std::size_t> order(train.size());
     for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
-    sim::Rng shuffle_rng =
-        sim::Rng::derive(config.seed, kShuffleStream * 1000003ULL + static_cast<std::uint64_t>(epoch));
+    sim::Rng shuffle_rng = sim::Rng::derive(
+        config.seed, kShuffleStream * 1000003ULL + static_cast<std::uint64_t>(epoch));
     shuffle(order, shuffle_rng);
-    sim::Rng noise =
-        sim::Rng::derive(config.seed, kTrainNoiseStream * 1000003ULL + static_cast<std::uint64_t>(epoch));
+    sim::Rng noise = sim::Rng::derive(
+        config.seed, kTrainNoiseStream * 1000003ULL + static_cast<std::uint64_t>(epoch));
     LossSums train_sums;
     std::vector<const Example*> rows;
     for (int b = 0; b < batches; ++b) {
@@ -385,7 +393,7 @@ ImitationResult train_imitation(const std::vector<Demonstration>& demos,
                                                      {"train_steps", result.train_steps},
                                                      {"val_steps", result.val_steps},
                                                      {"history", history}}
-                                                      .dump(1));
+                                          .dump(1));
     if (run.on_epoch) run.on_epoch(result.history, config.epochs);
   }
   result.early_stopped = since_best >= config.patience;

@@ -15,8 +15,8 @@ struct AgentChoice {
   /// The action space a model file must have been trained for (commands set it from
   /// --action-space); the scripted heuristic serves both.
   sim::ActionSpaceKind action_space = sim::ActionSpaceKind::kContinuous;
-  std::string planner = "none";        ///< "none" or "rhp"
-  double budget_ms = 0.0;              ///< RHP time budget per decision; 0: unlimited
+  std::string planner = "none";  ///< "none" or "rhp"
+  double budget_ms = 0.0;        ///< RHP time budget per decision; 0: unlimited
   int rollouts = 8;
   int horizon = 4;
   int planner_threads = 1;

@@ -45,9 +45,9 @@ struct CollectOptions {
 using CollectProgress = std::function<void(int done, int pending, int solved)>;
 
 struct CollectSummary {
-  int tasks = 0;             ///< requested tasks found in the directory (all runs)
+  int tasks = 0;  ///< requested tasks found in the directory (all runs)
   int solved = 0;
-  int tasks_this_run = 0;    ///< tasks planned by this run (the rest were skipped)
+  int tasks_this_run = 0;  ///< tasks planned by this run (the rest were skipped)
   int skipped = 0;
   double solve_rate = 0.0;
   double median_task_s = 0.0;  ///< RRT wall time per task, all requested tasks
@@ -67,8 +67,7 @@ std::string shard_file_name(std::uint64_t seed, int first, int last);
 /// Runs the collection (see above) and writes `collect_summary.json` into out_dir (created if
 /// missing). Throws DemoFileError for an unreadable existing shard (its name and record), or
 /// std::invalid_argument for bad options.
-CollectSummary run_collection(const CollectOptions& options,
-                              const CollectProgress& progress = {});
+CollectSummary run_collection(const CollectOptions& options, const CollectProgress& progress = {});
 
 /// The task of (seed, index) as its demonstration is planned: generated, then perturbed under
 /// perturbed execution.

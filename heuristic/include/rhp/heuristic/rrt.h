@@ -30,9 +30,9 @@
 //
 // A solution is accepted only after a replay: its actions run in a fresh World of the task from
 // the start, one after another as an episode would; the replay must end in success with no drop
-// (restoring snapshots may change the last bits of a state, so the tree's own states are not proof).
-// The demonstration holds the replay's states. A replay that fails is counted and the search goes
-// on from the tree.
+// (restoring snapshots may change the last bits of a state, so the tree's own states are not
+// proof). The demonstration holds the replay's states. A replay that fails is counted and the
+// search goes on from the tree.
 //
 // Determinism: for the same task, configs and seed, a search that ends by success or by the
 // expansion limit gives the same result on every run and thread (sim::Rng streams, dWorldStep);
@@ -51,20 +51,20 @@
 namespace rhp::heuristic {
 
 struct RrtConfig {
-  int max_expansions = 1500;  ///< propagated actions (World::execute calls) per search
+  int max_expansions = 1500;   ///< propagated actions (World::execute calls) per search
   double time_limit_s = 60.0;  ///< wall time per search (s); the search stops after the action
   double goal_bias = 0.6;      ///< probability of a goal-directed expansion
   int goal_candidates = 3;     ///< scripted-policy samples per goal-directed expansion
   int random_candidates = 2;   ///< uniform actions per exploring expansion
   /// Progress score lost per earlier goal-directed expansion of the same node (reward units).
   double goal_revisit_penalty = 0.03;
-  double target_weight = 1.0;            ///< weighted distance: target centre (m per m)
-  double tool_weight = 0.3;              ///< ... tool position (m per m)
-  double yaw_weight_m_per_rad = 0.02;    ///< ... tool yaw (m per rad)
-  double min_state_change_m = 0.002;     ///< a child must move the tool or an object this far ...
-  double min_state_change_rad = 0.02;    ///< ... or turn the tool or an object this much
-  double sample_edge_margin_m = 0.05;    ///< sampled target centres stay this far inside the edges
-  double edge_check_margin_m = 0.0;      ///< pre-checks: "off the table" this far inside the edge
+  double target_weight = 1.0;          ///< weighted distance: target centre (m per m)
+  double tool_weight = 0.3;            ///< ... tool position (m per m)
+  double yaw_weight_m_per_rad = 0.02;  ///< ... tool yaw (m per rad)
+  double min_state_change_m = 0.002;   ///< a child must move the tool or an object this far ...
+  double min_state_change_rad = 0.02;  ///< ... or turn the tool or an object this much
+  double sample_edge_margin_m = 0.05;  ///< sampled target centres stay this far inside the edges
+  double edge_check_margin_m = 0.0;    ///< pre-checks: "off the table" this far inside the edge
 };
 
 /// Reads an `rrt:` mapping (all keys optional; defaults above); every value range-checked, unknown
@@ -73,15 +73,15 @@ RrtConfig load_rrt_config(const config::Reader& section);
 
 /// Counters of one search, for reports and tests.
 struct RrtStats {
-  int expansions = 0;           ///< propagations (World::execute calls in the tree)
-  int iterations = 0;           ///< expansion attempts (goal-directed and exploring)
-  int goal_iterations = 0;      ///< ... of which goal-directed
-  int nodes = 0;                ///< tree size, root included
-  int prechecks_rejected = 0;   ///< candidates refused before propagation
-  int drops_pruned = 0;         ///< propagations that dropped an object
-  int unchanged_pruned = 0;     ///< propagations that moved nothing (min_state_change)
-  int timeouts_pruned = 0;      ///< propagations that reached max_actions without success
-  int replays_failed = 0;       ///< tree solutions whose replay from the start did not succeed
+  int expansions = 0;          ///< propagations (World::execute calls in the tree)
+  int iterations = 0;          ///< expansion attempts (goal-directed and exploring)
+  int goal_iterations = 0;     ///< ... of which goal-directed
+  int nodes = 0;               ///< tree size, root included
+  int prechecks_rejected = 0;  ///< candidates refused before propagation
+  int drops_pruned = 0;        ///< propagations that dropped an object
+  int unchanged_pruned = 0;    ///< propagations that moved nothing (min_state_change)
+  int timeouts_pruned = 0;     ///< propagations that reached max_actions without success
+  int replays_failed = 0;      ///< tree solutions whose replay from the start did not succeed
   double wall_s = 0.0;
   bool hit_expansion_limit = false;
   bool hit_time_limit = false;

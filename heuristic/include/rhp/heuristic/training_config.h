@@ -16,9 +16,9 @@ namespace rhp::heuristic {
 /// log-likelihood) with a penalty on high-entropy distributions, the value head the demonstrations'
 /// discounted returns; both through the shared trunk.
 struct ImitationConfig {
-  int epochs = 40;       ///< at most this many passes over the training steps
-  int batch = 64;        ///< steps per optimiser step
-  double lr = 1e-3;      ///< Adam learning rate
+  int epochs = 40;   ///< at most this many passes over the training steps
+  int batch = 64;    ///< steps per optimiser step
+  double lr = 1e-3;  ///< Adam learning rate
   double weight_decay = 0.0;
   double entropy_penalty = 0.01;  ///< eta: loss += eta mean entropy
   double value_weight = 0.5;      ///< loss += value_weight mean squared value error

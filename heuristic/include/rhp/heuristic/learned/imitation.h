@@ -38,7 +38,7 @@
 namespace rhp::heuristic {
 
 struct ImitationEpoch {
-  int epoch = 0;  ///< 1-based
+  int epoch = 0;            ///< 1-based
   double train_loss = 0.0;  ///< means over the epoch's batches (weights change during the epoch)
   double train_nll = 0.0;
   double train_entropy = 0.0;
@@ -81,8 +81,8 @@ struct ImitationResult {
 /// Trains a new model (or resumes a checkpoint) on the solved demonstrations in `demos`, which
 /// must all be of `space`. Throws std::invalid_argument if there is nothing to train on or the
 /// config is out of range, ModelFileError if a file cannot be written or read.
-ImitationResult train_imitation(const std::vector<Demonstration>& demos,
-                                const sim::SimConfig& sim, sim::ActionSpaceKind space,
-                                const ImitationConfig& config, const ImitationRun& run);
+ImitationResult train_imitation(const std::vector<Demonstration>& demos, const sim::SimConfig& sim,
+                                sim::ActionSpaceKind space, const ImitationConfig& config,
+                                const ImitationRun& run);
 
 }  // namespace rhp::heuristic
