@@ -82,6 +82,13 @@ void setup_collect(CLI::App& sub) {
         summary.p95_task_s, summary.median_demo_steps, summary.mean_demo_steps,
         summary.demo_steps_total, summary.median_expansions, summary.tasks_this_run,
         summary.skipped, options.out_dir.c_str(), summary.wall_s, summary.tasks_per_minute);
+    for (const heuristic::CollectFailure& f : summary.failures)
+      std::printf("  task %d failed   %s\n", f.index, f.error.c_str());
+    if (!summary.failures.empty()) {
+      std::printf("  %zu task(s) failed to build or simulate: not recorded, retried on resume\n",
+                  summary.failures.size());
+      set_exit_code(2);
+    }
   });
 }
 

@@ -56,6 +56,12 @@ nlohmann::json rrt_json(const RrtConfig& c) {
           {"edge_check_margin_m", c.edge_check_margin_m}};
 }
 
+nlohmann::json failures_json(const std::vector<CollectFailure>& failures) {
+  nlohmann::json out = nlohmann::json::array();
+  for (const CollectFailure& f : failures) out.push_back({{"index", f.index}, {"error", f.error}});
+  return out;
+}
+
 }  // namespace
 
 std::string shard_file_name(std::uint64_t seed, int first, int last) {
@@ -126,6 +132,7 @@ CollectSummary run_collection(const CollectOptions& o, const CollectProgress& pr
   struct Shard {
     std::vector<int> indices;
     std::vector<Demonstration> demos;
+    std::vector<bool> present;  ///< the task's search ran (no exception)
     int remaining = 0;
   };
   std::vector<Shard> shards;
@@ -137,6 +144,7 @@ CollectSummary run_collection(const CollectOptions& o, const CollectProgress& pr
   }
   for (Shard& s : shards) {
     s.demos.resize(s.indices.size());
+    s.present.assign(s.indices.size(), false);
     s.remaining = static_cast<int>(s.indices.size());
   }
 
@@ -157,31 +165,47 @@ CollectSummary run_collection(const CollectOptions& o, const CollectProgress& pr
         Demonstration d;
         d.task_seed = o.seed;
         d.task_index = index;
-        d.task = collection_task(o.sim, o.seed, index);
-        const std::uint64_t search_seed =
-            sim::Rng::derive(o.seed ^ kSearchStream, static_cast<std::uint64_t>(index)).next_u64();
-        RrtResult r = solve_rrt(d.task, o.sim, o.space, o.rrt, search_seed);
-        d.solved = r.solved;
-        d.expansions = r.stats.expansions;
-        d.planning_s = r.stats.wall_s;
-        d.steps = std::move(r.steps);
-        if (r.solved) {
-          d.final_state = r.final_state;
-        } else {
-          const sim::World start_world(d.task, o.sim.world);
-          d.final_state = start_world.scene_state();
+        std::string error;
+        try {
+          d.task = collection_task(o.sim, o.seed, index);
+          const std::uint64_t search_seed =
+              sim::Rng::derive(o.seed ^ kSearchStream, static_cast<std::uint64_t>(index))
+                  .next_u64();
+          RrtResult r = solve_rrt(d.task, o.sim, o.space, o.rrt, search_seed);
+          d.solved = r.solved;
+          d.expansions = r.stats.expansions;
+          d.planning_s = r.stats.wall_s;
+          d.steps = std::move(r.steps);
+          if (r.solved) {
+            d.final_state = r.final_state;
+          } else {
+            const sim::World start_world(d.task, o.sim.world);
+            d.final_state = start_world.scene_state();
+          }
+        } catch (const std::exception& e) {
+          // A task that cannot be built or simulated (e.g. a geometry library error) is
+          // reported and left out of its shard; a resumed collection tries it again.
+          error = e.what();
         }
         std::lock_guard<std::mutex> lock(mutex);
         Shard& shard = shards[shard_of[k]];
         const auto slot = static_cast<std::size_t>(
             std::find(shard.indices.begin(), shard.indices.end(), index) - shard.indices.begin());
-        remember(d);
-        if (d.solved) ++solved_this_run;
-        shard.demos[slot] = std::move(d);
+        if (error.empty()) {
+          remember(d);
+          if (d.solved) ++solved_this_run;
+          shard.demos[slot] = std::move(d);
+          shard.present[slot] = true;
+        } else {
+          summary.failures.push_back({index, error});
+        }
         if (--shard.remaining == 0) {
+          std::vector<Demonstration> records;
+          for (std::size_t i = 0; i < shard.demos.size(); ++i)
+            if (shard.present[i]) records.push_back(std::move(shard.demos[i]));
           const std::string name =
               shard_file_name(o.seed, shard.indices.front(), shard.indices.back());
-          write_demo_file((std::filesystem::path(o.out_dir) / name).string(), info, shard.demos);
+          write_demo_file((std::filesystem::path(o.out_dir) / name).string(), info, records);
           summary.files.push_back(name);
           shard.demos.clear();
           shard.demos.shrink_to_fit();
@@ -200,6 +224,8 @@ CollectSummary run_collection(const CollectOptions& o, const CollectProgress& pr
   for (std::thread& t : pool) t.join();
   if (failure) std::rethrow_exception(failure);
 
+  std::sort(summary.failures.begin(), summary.failures.end(),
+            [](const CollectFailure& a, const CollectFailure& b) { return a.index < b.index; });
   summary.wall_s = now_s() - start;
   summary.tasks_this_run = static_cast<int>(pending.size());
   summary.skipped = o.tasks - summary.tasks_this_run;
@@ -245,6 +271,7 @@ CollectSummary run_collection(const CollectOptions& o, const CollectProgress& pr
                             {"wall_s_this_run", summary.wall_s},
                             {"tasks_per_minute_this_run", summary.tasks_per_minute},
                             {"threads", threads},
+                            {"failed_tasks", failures_json(summary.failures)},
                             {"task_profile", sim::to_string(o.sim.task.profile)},
                             {"execution", sim::to_string(o.sim.execution.mode)},
                             {"rrt", rrt_json(o.rrt)}};

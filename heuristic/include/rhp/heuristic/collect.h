@@ -44,6 +44,12 @@ struct CollectOptions {
 /// tasks pending at its start, solved so far in this run.
 using CollectProgress = std::function<void(int done, int pending, int solved)>;
 
+/// A task whose generation or search threw (it has no record; a resumed run retries it).
+struct CollectFailure {
+  int index = 0;
+  std::string error;
+};
+
 struct CollectSummary {
   int tasks = 0;  ///< requested tasks found in the directory (all runs)
   int solved = 0;
@@ -54,19 +60,21 @@ struct CollectSummary {
   double p95_task_s = 0.0;
   double median_demo_steps = 0.0;  ///< over solved tasks
   double mean_demo_steps = 0.0;
-  double median_expansions = 0.0;  ///< over all tasks
-  double wall_s = 0.0;             ///< this run
-  double tasks_per_minute = 0.0;   ///< this run: tasks_this_run / wall time
-  int demo_steps_total = 0;        ///< steps over solved tasks
-  std::vector<std::string> files;  ///< shards written by this run
+  double median_expansions = 0.0;        ///< over all tasks
+  double wall_s = 0.0;                   ///< this run
+  double tasks_per_minute = 0.0;         ///< this run: tasks_this_run / wall time
+  int demo_steps_total = 0;              ///< steps over solved tasks
+  std::vector<std::string> files;        ///< shards written by this run
+  std::vector<CollectFailure> failures;  ///< this run's, by task index
 };
 
 /// The shard file name of tasks first..last of `seed`.
 std::string shard_file_name(std::uint64_t seed, int first, int last);
 
 /// Runs the collection (see above) and writes `collect_summary.json` into out_dir (created if
-/// missing). Throws DemoFileError for an unreadable existing shard (its name and record), or
-/// std::invalid_argument for bad options.
+/// missing). A task whose generation or search throws is reported in `failures` (index and
+/// message) and has no record; the others go on. Throws DemoFileError for an unreadable existing
+/// shard (its name and record), or std::invalid_argument for bad options.
 CollectSummary run_collection(const CollectOptions& options, const CollectProgress& progress = {});
 
 /// The task of (seed, index) as its demonstration is planned: generated, then perturbed under
