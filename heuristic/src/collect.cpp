@@ -150,6 +150,7 @@ CollectSummary run_collection(const CollectOptions& o, const CollectProgress& pr
 
   CollectSummary summary;
   const double start = now_s();
+  if (progress) progress(0, static_cast<int>(pending.size()), 0);
   std::atomic<std::size_t> next{0};
   std::mutex mutex;
   std::exception_ptr failure;

@@ -60,12 +60,16 @@ class PipelineTest : public ::testing::Test {
 TEST_F(PipelineTest, CollectsResumesAndLearnsByImitation) {
   const std::string demos_dir = (dir_ / "demos").string();
   const CollectOptions options = tiny_collection(sim::ActionSpaceKind::kContinuous, demos_dir);
-  int last_done = 0;
+  int last_done = -1;
+  int calls = 0;
   const CollectSummary first = run_collection(options, [&](int done, int pending, int) {
     EXPECT_EQ(pending, 3);
+    EXPECT_EQ(done, last_done + 1) << "once at the start, then once per task";
     last_done = done;
+    ++calls;
   });
   EXPECT_EQ(last_done, 3);
+  EXPECT_EQ(calls, 4);
   EXPECT_EQ(first.tasks, 3);
   EXPECT_EQ(first.tasks_this_run, 3);
   EXPECT_EQ(first.files.size(), 2U) << "3 tasks in shards of 2";

@@ -40,8 +40,9 @@ struct CollectOptions {
   std::string out_dir;
 };
 
-/// Called after every finished task (from worker threads, serialised): tasks done in this run,
-/// tasks pending at its start, solved so far in this run.
+/// Called once before the first task (done = 0) and after every finished task (from worker
+/// threads, serialised): tasks done in this run, tasks pending at its start, solved so far in this
+/// run.
 using CollectProgress = std::function<void(int done, int pending, int solved)>;
 
 /// A task whose generation or search threw (it has no record; a resumed run retries it).
