@@ -11,12 +11,14 @@ namespace rhp::app {
 
 std::unique_ptr<sim::Heuristic> make_heuristic(const std::string& heuristic,
                                                const sim::SimConfig& sim,
-                                               sim::ActionSpaceKind space) {
+                                               sim::ActionSpaceKind space, bool greedy) {
   if (heuristic == "scripted") return std::make_unique<heuristic::ScriptedHeuristic>(sim);
   const std::unique_ptr<sim::ActionSpace> action_space = sim::make_action_space(space, sim.actions);
   try {
+    heuristic::LearnedHeuristicOptions options;
+    options.greedy = greedy;
     return std::make_unique<heuristic::LearnedHeuristic>(
-        heuristic, heuristic::requirements_for(*action_space, heuristic::ImageSpec{}));
+        heuristic, heuristic::requirements_for(*action_space, heuristic::ImageSpec{}), options);
   } catch (const std::runtime_error& e) {
     throw std::invalid_argument("--heuristic '" + heuristic + "': " + e.what() +
                                 " (use --heuristic scripted or a model file of rhp train)");
@@ -25,12 +27,12 @@ std::unique_ptr<sim::Heuristic> make_heuristic(const std::string& heuristic,
 
 AgentFactory make_agent_factory(const AgentChoice& choice, const sim::SimConfig& sim) {
   // Fail early (before threads start) on a bad heuristic.
-  (void)make_heuristic(choice.heuristic, sim, choice.action_space);
+  (void)make_heuristic(choice.heuristic, sim, choice.action_space, choice.greedy);
   if (choice.heuristic != "scripted") heuristic::set_inference_threads(1);
   if (choice.planner == "none") {
     return [choice, sim]() -> std::unique_ptr<sim::Agent> {
       return std::make_unique<sim::PolicyAgent>(
-          make_heuristic(choice.heuristic, sim, choice.action_space));
+          make_heuristic(choice.heuristic, sim, choice.action_space, choice.greedy));
     };
   }
   if (choice.planner == "rhp") {
@@ -45,7 +47,7 @@ AgentFactory make_agent_factory(const AgentChoice& choice, const sim::SimConfig&
     options.threads = choice.planner_threads;
     return [choice, sim, options]() -> std::unique_ptr<sim::Agent> {
       return std::make_unique<sim::RhpAgent>(
-          make_heuristic(choice.heuristic, sim, choice.action_space), sim, options,
+          make_heuristic(choice.heuristic, sim, choice.action_space, choice.greedy), sim, options,
           choice.budget_ms);
     };
   }

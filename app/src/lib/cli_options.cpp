@@ -70,7 +70,10 @@ void add_repeats_option(CLI::App& sub, int& repeats) {
 }
 
 void add_search_options(CLI::App& sub, AgentChoice& agent) {
-  sub.add_option("--heuristic", agent.heuristic, "scripted, or a model file");
+  sub.add_option("--heuristic", agent.heuristic, "scripted, or a model file (rhp train)");
+  sub.add_flag("--greedy", agent.greedy,
+               "a model file's policy acts by its mode (the Gaussian's mean, the likeliest "
+               "primitive) instead of sampling");
   sub.add_option("--rollouts", agent.rollouts, "RHP roll-outs per decision (one wave, N)")
       ->check(CLI::Range(1, 4096));
   sub.add_option("--horizon", agent.horizon, "RHP actions per roll-out (H)")

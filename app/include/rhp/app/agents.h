@@ -15,6 +15,8 @@ struct AgentChoice {
   /// The action space a model file must have been trained for (commands set it from
   /// --action-space); the scripted heuristic serves both.
   sim::ActionSpaceKind action_space = sim::ActionSpaceKind::kContinuous;
+  /// A model file's policy mode instead of samples (the Gaussian's mean, the likeliest primitive).
+  bool greedy = false;
   std::string planner = "none";  ///< "none" or "rhp"
   double budget_ms = 0.0;        ///< RHP time budget per decision; 0: unlimited
   int rollouts = 8;
@@ -28,7 +30,7 @@ struct AgentChoice {
 /// corrupt, or not matching: the model file's own message).
 std::unique_ptr<sim::Heuristic> make_heuristic(const std::string& heuristic,
                                                const sim::SimConfig& sim,
-                                               sim::ActionSpaceKind space);
+                                               sim::ActionSpaceKind space, bool greedy = false);
 /// With a model file, sets libtorch's process-wide intra-op thread count to 1: episodes and
 /// roll-out workers already run one per core.
 AgentFactory make_agent_factory(const AgentChoice& choice, const sim::SimConfig& sim);
