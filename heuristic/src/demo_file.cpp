@@ -6,6 +6,8 @@
 #include <filesystem>
 #include <fstream>
 
+#include "rhp/heuristic/file_bytes.h"
+
 namespace rhp::heuristic {
 namespace {
 
@@ -272,17 +274,11 @@ void write_demo_file(const std::string& path, const DemoFileInfo& info,
 
 std::vector<Demonstration> read_demo_file(const std::string& path, const DemoFileInfo& expected,
                                           DemoFileInfo* found) {
-  std::ifstream in(path, std::ios::binary | std::ios::ate);
-  if (!in) fail(path, "cannot be opened for reading");
-  const std::streamoff end = in.tellg();
-  if (end < 0) fail(path, "cannot be read (not a regular file?)");
-  const auto file_bytes = static_cast<std::uint64_t>(end);
-  if (file_bytes > kMaxFileBytes)
-    fail(path, std::to_string(file_bytes) + " bytes is larger than any demonstration file");
-  in.seekg(0);
-  std::string content(file_bytes, '\0');
-  if (!in.read(content.data(), static_cast<std::streamsize>(file_bytes)))
-    fail(path, "reading failed");
+  std::string content;
+  std::string reason;
+  if (!read_file_bytes(path, kMaxFileBytes, "demonstration file", content, reason))
+    fail(path, reason);
+  const auto file_bytes = static_cast<std::uint64_t>(content.size());
 
   if (file_bytes < kHeaderBytes) {
     if (file_bytes >= sizeof kMagic &&

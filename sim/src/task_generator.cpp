@@ -42,14 +42,24 @@ fcl::Transform3d planar_pose(double x, double y, double yaw, double z) {
 }
 
 /// Planar clearance between two objects standing on the table (FCL distance between their
-/// solids, all centred at the same height so the gap is horizontal). Negative if they overlap.
+/// solids, all centred at the same height so the gap is horizontal). Negative if they overlap:
+/// the penetration depth, or -infinity where FCL cannot compute one (its EPA throws on some
+/// deep overlaps of boxes: "degenerate (zero-area) triangle"). Overlap itself is decided by
+/// FCL's collision test, which does not fail.
 double clearance(const ObjectSpec& a, const ObjectSpec& b) {
   fcl::CollisionObjectd oa(footprint_geometry(a), planar_pose(a.x, a.y, a.yaw, 0.0));
   fcl::CollisionObjectd ob(footprint_geometry(b), planar_pose(b.x, b.y, b.yaw, 0.0));
   fcl::DistanceRequestd request;
   request.enable_signed_distance = true;
   fcl::DistanceResultd result;
-  fcl::distance(&oa, &ob, request, result);
+  try {
+    fcl::distance(&oa, &ob, request, result);
+  } catch (const std::exception&) {
+    fcl::CollisionRequestd collision_request;
+    fcl::CollisionResultd collision_result;
+    if (fcl::collide(&oa, &ob, collision_request, collision_result) == 0) throw;
+    return -std::numeric_limits<double>::infinity();
+  }
   return result.min_distance;
 }
 

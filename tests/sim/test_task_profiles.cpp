@@ -605,3 +605,43 @@ TEST(TaskProfile, GenerationTime) {
 
 }  // namespace
 }  // namespace rhp::sim
+
+namespace rhp::sim {
+namespace {
+
+// Two boxes overlapping deeply, as a hard-task attempt once drew them (seed 1000, task 1128):
+// FCL's penetration depth fails on them ("degenerate (zero-area) triangle"). Generation must
+// reject the placement and go on, and analysis must call them overlapping, not throw.
+TEST(TaskProfile, DeepOverlapsThatFclCannotMeasureCountAsOverlaps) {
+  Task t;
+  ObjectSpec a;
+  a.size_x = 0.050971543534141169896;
+  a.size_y = 0.046827657195814824387;
+  a.height = 0.041252512176280252409;
+  a.x = -0.12671657817001341639;
+  a.y = 0.075082552660623400054;
+  a.yaw = std::atan2(-0.44667292613311426752, -0.89469732147787361942);
+  ObjectSpec b;
+  b.size_x = 0.056354664923261368892;
+  b.size_y = 0.051472195286072122689;
+  b.height = 0.051502161903849971725;
+  b.x = -0.11138320053411418509;
+  b.y = 0.079539506012641050803;
+  b.yaw = std::atan2(-0.91960621229833239276, -0.39284146204584158291);
+  t.objects = {a, b};
+  t.region_x = 0.1;
+  t.region_y = -0.1;
+  const SimConfig config;
+  TaskFeatures f;
+  ASSERT_NO_THROW(f = analyse_task(t, config.task, config.world));
+  EXPECT_LT(f.min_object_clearance, 0.0);
+
+  const TaskGenerator generator(config.task, config.world);
+  Task generated;
+  ASSERT_NO_THROW(generated = generator.generate(1000, 1128));
+  const TaskFeatures g = analyse_task(generated, config.task, config.world);
+  EXPECT_GE(g.min_object_clearance, config.task.min_clearance - 1e-9);
+}
+
+}  // namespace
+}  // namespace rhp::sim

@@ -116,8 +116,8 @@ Daemon::Daemon(DaemonOptions options)
   // Fail here, before any thread or bus exists, on a heuristic that cannot be built.
   sim::SimConfig sim;
   sim::apply_cell_gripper(sim, options_.config_path);
-  (void)make_heuristic(settings_.planner.heuristic, sim);
-  (void)sim::parse_action_space_kind(settings_.planner.action_space);
+  (void)make_heuristic(settings_.planner.heuristic, sim,
+                       sim::parse_action_space_kind(settings_.planner.action_space));
 }
 
 Daemon::~Daemon() {
@@ -287,7 +287,8 @@ void Daemon::cell_main() {
       if (!placed.ok) log(DaemonLogLevel::kWarn, "planner CPUs: " + placed.message);
     }
     r.planner = std::make_unique<sim::PlannerThread>(
-        make_heuristic(settings_.planner.heuristic, r.sim), r.sim, r.space, planner_options);
+        make_heuristic(settings_.planner.heuristic, r.sim, r.space), r.sim, r.space,
+        planner_options);
 
     ArmSessionOptions so;
     so.config_path = options_.config_path;

@@ -9,6 +9,8 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
+#include "rhp/heuristic/file_bytes.h"
+
 namespace rhp::heuristic {
 namespace {
 
@@ -74,17 +76,10 @@ void save_model(const Model& model, const std::string& path) {
 }
 
 Model load_model(const std::string& path) {
-  std::ifstream in(path, std::ios::binary | std::ios::ate);
-  if (!in) fail(path, "cannot be opened for reading");
-  const std::streamoff end = in.tellg();
-  if (end < 0) fail(path, "cannot be read (not a regular file?)");
-  const auto file_bytes = static_cast<std::uint64_t>(end);
-  if (file_bytes > kMaxFileBytes)
-    fail(path, std::to_string(file_bytes) + " bytes is larger than any model file");
-  in.seekg(0);
-  std::string content(file_bytes, '\0');
-  if (!in.read(content.data(), static_cast<std::streamsize>(file_bytes)))
-    fail(path, "reading failed");
+  std::string content;
+  std::string reason;
+  if (!read_file_bytes(path, kMaxFileBytes, "model file", content, reason)) fail(path, reason);
+  const auto file_bytes = static_cast<std::uint64_t>(content.size());
 
   const std::size_t magic_end = content.find('\n');
   if (magic_end == std::string::npos || content.compare(0, magic_end, kMagic) != 0)
