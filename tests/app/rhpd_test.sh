@@ -4,6 +4,8 @@
 #  - ready (status answers, drives configured) and refusals of bad commands;
 #  - one task through the whole stack (scene, planner, arm over CAN) to a real outcome;
 #  - pause holds the task, resume continues it, stop ends it;
+#  - a drive fault mid-task quick-stops every drive, ends the task with the reason, and the next
+#    task recovers (fault reset);
 #  - SIGTERM: safe stop (drives disabled) and exit 0;
 #  - SIGKILL of a daemon whose arm is enabled: the drives quick-stop on their own (lost master
 #    heartbeat).
@@ -106,6 +108,29 @@ wait_for 60 "j['tasks']['current'] is None or j['tasks']['current']['actions'] >
   fail "no progress after resume: $last"
 "$rhp" cell stop --socket "$sock" >/dev/null || fail "stop refused"
 wait_for 60 "j['tasks']['current'] is None and j['tasks']['started'] == 2" || fail "task 1 did not stop: $last"
+
+# --- a drive fault mid-task: quick stop, the task ends with the reason, the next task recovers
+aborted_before=$(field "$(status_json)" "j['tasks']['aborted']")
+"$rhp" cell start --socket "$sock" >/dev/null 2>&1 || fail "third start refused"
+wait_for 60 "j['tasks']['current'] is not None and j['tasks']['current']['actions'] >= 1" ||
+  fail "task 2 did not start acting: $last"
+"$rhp" virtual-arm --control "$control" --send "emcy 3 0x2310" >"$scratch/emcy.txt" 2>&1 ||
+  fail "could not inject the drive fault: $(cat "$scratch/emcy.txt")"
+wait_for 30 "j['tasks']['current'] is None and j['tasks']['started'] == 3" ||
+  fail "the faulted task did not end: $last"
+reason=$(field "$last" "j['tasks']['last']['outcome']")
+[[ "$reason" == aborted*fault* ]] || fail "the faulted task must end 'aborted ... fault ...', not '$reason'"
+[[ $(field "$last" "j['tasks']['aborted'] == $aborted_before + 1") == "True" ]] ||
+  fail "the faulted task is not counted as aborted: $last"
+"$rhp" virtual-arm --control "$control" --send status >"$scratch/arm_after_fault.txt" 2>&1
+grep -q "402 operation enabled" "$scratch/arm_after_fault.txt" &&
+  fail "a drive stayed enabled after the fault: $(cat "$scratch/arm_after_fault.txt")"
+grep -q "rhpd \[error\] .*master faulted" "$scratch/rhpd.log" || fail "the fault is not in the log"
+"$rhp" cell start --socket "$sock" >/dev/null 2>&1 || fail "start after the fault refused"
+wait_for 60 "j['tasks']['current'] is not None and j['tasks']['current']['actions'] >= 1" ||
+  fail "no task could run after the fault (fault reset): $last"
+"$rhp" cell stop --socket "$sock" >/dev/null || fail "stop refused (after the fault)"
+wait_for 60 "j['tasks']['current'] is None and j['tasks']['started'] == 4" || fail "task 3 did not stop: $last"
 
 # --- SIGTERM: safe stop, exit 0
 kill -TERM "$daemon_pid"
