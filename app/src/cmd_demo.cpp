@@ -7,14 +7,9 @@
 //                          planner_misses, loop_p99_us, overruns, and more
 //   <out>/rhpd_summary.json, <out>/rhpd.log, <out>/virtual_arm.log
 //   <out>/videos/task_<k>.avi   the cell after each action, the decision's roll-outs drawn over it
-#include <fcntl.h>
-#include <signal.h>
-#include <spawn.h>
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <chrono>
-#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <iomanip>
@@ -22,14 +17,13 @@
 #include <thread>
 
 #include "rhp/app/agents.h"
+#include "rhp/app/child_process.h"
 #include "rhp/app/command.h"
 #include "rhp/app/control_socket.h"
 #include "rhp/app/daemon_config.h"
 #include "rhp/app/evaluation.h"
 #include "rhp/config/reader.h"
 #include "rhp/sim/config.h"
-
-extern char** environ;
 
 namespace rhp::app {
 namespace {
@@ -39,55 +33,6 @@ struct DemoArgs {
   std::string cell = config::default_config_dir() + "/cell.yaml";
   int tasks = 3;
   int seed = 7;
-};
-
-/// A child process with its output in `log`; killed (SIGKILL) if still running at destruction.
-class Child {
- public:
-  Child(const std::vector<std::string>& argv, const std::string& log) {
-    posix_spawn_file_actions_t actions;
-    posix_spawn_file_actions_init(&actions);
-    posix_spawn_file_actions_addopen(&actions, 1, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    posix_spawn_file_actions_adddup2(&actions, 1, 2);
-    std::vector<char*> args;
-    for (const std::string& a : argv) args.push_back(const_cast<char*>(a.c_str()));
-    args.push_back(nullptr);
-    const int rc = posix_spawn(&pid_, args[0], &actions, nullptr, args.data(), environ);
-    posix_spawn_file_actions_destroy(&actions);
-    if (rc != 0) throw std::runtime_error("cannot start " + argv[0] + ": " + std::strerror(rc));
-  }
-  ~Child() {
-    if (pid_ > 0) {
-      kill(pid_, SIGKILL);
-      (void)waitpid(pid_, nullptr, 0);
-    }
-  }
-  Child(const Child&) = delete;
-  Child& operator=(const Child&) = delete;
-  [[nodiscard]] bool running() {
-    if (pid_ <= 0) return false;
-    int status = 0;
-    if (waitpid(pid_, &status, WNOHANG) == pid_) {
-      exit_code_ = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-      pid_ = -1;
-      return false;
-    }
-    return true;
-  }
-  /// SIGTERM, then waits up to `timeout_s`; returns the exit code (-1: still running, killed).
-  int terminate(double timeout_s) {
-    if (pid_ > 0) kill(pid_, SIGTERM);
-    const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
-    while (running()) {
-      if (std::chrono::steady_clock::now() > end) return -1;
-      std::this_thread::sleep_for(std::chrono::milliseconds(50));
-    }
-    return exit_code_;
-  }
-
- private:
-  pid_t pid_ = -1;
-  int exit_code_ = -1;
 };
 
 std::string sibling(const std::string& name) {
@@ -103,14 +48,15 @@ int run_demo(const DemoArgs& args) {
   const std::string socket = fs::absolute(args.out + "/rhpd.sock").string();
   const std::string rhp = fs::read_symlink("/proc/self/exe").string();
 
-  Child arm({rhp, "virtual-arm", "--iface", bus, "--config", args.cell, "--control", control,
-             "--seconds", "3600", "--fifo-priority", "70"},
-            args.out + "/virtual_arm.log");
+  ChildProcess arm({rhp, "virtual-arm", "--iface", bus, "--config", args.cell, "--control", control,
+                    "--seconds", "3600", "--fifo-priority", "70"},
+                   {args.out + "/virtual_arm.log", true, 0});
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
-  Child daemon({sibling("rhpd"), "--config", args.cell, "--iface", bus, "--socket", socket,
-                "--summary", args.out + "/rhpd_summary.json", "--video", args.out + "/videos",
-                "--task-seed", std::to_string(args.seed), "--rt-policy", "warn"},
-               args.out + "/rhpd.log");
+  ChildProcess daemon(
+      {sibling("rhpd"), "--config", args.cell, "--iface", bus, "--socket", socket, "--summary",
+       args.out + "/rhpd_summary.json", "--video", args.out + "/videos", "--task-seed",
+       std::to_string(args.seed), "--rt-policy", "warn"},
+      {args.out + "/rhpd.log", true, 0});
   auto status = [&]() { return control_request(socket, {{"command", "status"}}, 10000); };
   nlohmann::json s;
   for (int attempt = 0;; ++attempt) {

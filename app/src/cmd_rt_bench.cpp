@@ -38,6 +38,7 @@
 #include <thread>
 
 #include "rhp/app/arm_session.h"
+#include "rhp/app/child_process.h"
 #include "rhp/app/command.h"
 #include "rhp/config/reader.h"
 #include "rhp/hal/canopen/master.h"
@@ -45,6 +46,9 @@
 extern char** environ;
 
 namespace {
+
+using rhp::app::ChildOptions;
+using rhp::app::ChildProcess;
 
 struct BenchOptions {
   double rate_hz = 250.0;
@@ -55,82 +59,6 @@ struct BenchOptions {
   bool stress = true;
   int cyclictest_cpu = -2;          // -2: "the other core"; -1: no affinity
   std::vector<std::string> inject;  // passed to the virtual arm: "<ms>:<command>"
-};
-
-/// A child process; terminated (SIGTERM, then SIGKILL) and reaped on destruction.
-class Child {
- public:
-  Child(const std::vector<std::string>& argv, const std::string& stdout_path, int fifo_priority) {
-    std::vector<char*> args;
-    args.reserve(argv.size() + 1);
-    for (const auto& a : argv) {
-      args.push_back(const_cast<char*>(a.c_str()));
-    }
-    args.push_back(nullptr);
-    posix_spawn_file_actions_t actions;
-    posix_spawn_file_actions_init(&actions);
-    if (!stdout_path.empty()) {
-      posix_spawn_file_actions_addopen(&actions, STDOUT_FILENO, stdout_path.c_str(),
-                                       O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    }
-    posix_spawnattr_t attr;
-    posix_spawnattr_init(&attr);
-    if (fifo_priority > 0) {
-      sched_param param{};
-      param.sched_priority = fifo_priority;
-      posix_spawnattr_setschedpolicy(&attr, SCHED_FIFO);
-      posix_spawnattr_setschedparam(&attr, &param);
-      posix_spawnattr_setflags(&attr, POSIX_SPAWN_SETSCHEDULER);
-    }
-    int rc = posix_spawnp(&pid_, args[0], &actions, &attr, args.data(), environ);
-    if (rc == EPERM && fifo_priority > 0) {
-      // SCHED_FIFO not permitted: start it anyway, at normal priority (the caller reports it).
-      posix_spawnattr_setflags(&attr, 0);
-      rc = posix_spawnp(&pid_, args[0], &actions, &attr, args.data(), environ);
-    }
-    posix_spawn_file_actions_destroy(&actions);
-    posix_spawnattr_destroy(&attr);
-    if (rc != 0) {
-      throw std::runtime_error("cannot start " + argv[0] + ": " + std::strerror(rc));
-    }
-  }
-  ~Child() { terminate(); }
-  [[nodiscard]] pid_t pid() const noexcept { return pid_; }
-  Child(const Child&) = delete;
-  Child& operator=(const Child&) = delete;
-
-  /// Waits for the exit; returns the exit status (or -signal).
-  int wait() {
-    if (pid_ <= 0) {
-      return status_;
-    }
-    int st = 0;
-    while (waitpid(pid_, &st, 0) < 0 && errno == EINTR) {
-    }
-    pid_ = -1;
-    status_ = WIFEXITED(st) ? WEXITSTATUS(st) : -WTERMSIG(st);
-    return status_;
-  }
-  void terminate() {
-    if (pid_ <= 0) {
-      return;
-    }
-    kill(pid_, SIGTERM);
-    for (int i = 0; i < 100; ++i) {
-      int st = 0;
-      if (waitpid(pid_, &st, WNOHANG) == pid_) {
-        pid_ = -1;
-        return;
-      }
-      std::this_thread::sleep_for(std::chrono::milliseconds(20));
-    }
-    kill(pid_, SIGKILL);
-    (void)wait();
-  }
-
- private:
-  pid_t pid_ = -1;
-  int status_ = 0;
 };
 
 /// cyclictest --histfile: "<us> <count>" lines per bucket, then "# ..." summary lines.
@@ -242,7 +170,7 @@ int run_bench(const BenchOptions& o) {
     arm_args.push_back("--inject");
     arm_args.push_back(spec);
   }
-  Child arm(arm_args, "", arm_priority);
+  ChildProcess arm(arm_args, {"", false, arm_priority});
   int other_cpu = -1;
   if (ncpu > 1) {
     other_cpu = (std::max(0, rt_settings.cpu) + 1) % ncpu;
@@ -302,13 +230,13 @@ int run_bench(const BenchOptions& o) {
   keep_moving();
 
   // Load and the reference measurement, started together; the loop's window starts now too.
-  std::unique_ptr<Child> stress;
+  std::unique_ptr<ChildProcess> stress;
   if (o.stress) {
-    stress = std::make_unique<Child>(
+    stress = std::make_unique<ChildProcess>(
         std::vector<std::string>{"stress-ng", "--cpu", std::to_string(ncpu), "--timeout",
                                  std::to_string(static_cast<int>(std::ceil(o.seconds)) + 2) + "s",
                                  "--quiet"},
-        "/dev/null", 0);
+        ChildOptions{"/dev/null", false, 0});
   }
   int ct_cpu = o.cyclictest_cpu;
   if (ct_cpu == -2) {
@@ -332,7 +260,7 @@ int run_bench(const BenchOptions& o) {
     ct_args.push_back("-a");
     ct_args.push_back(std::to_string(ct_cpu));
   }
-  Child cyclictest(ct_args, "/dev/null", 0);
+  ChildProcess cyclictest(ct_args, {"/dev/null", false, 0});
   session.loop().request_stats_reset();
 
   // A fault ends the window: what follows is a stopped arm, not the loop under test.

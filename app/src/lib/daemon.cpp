@@ -116,6 +116,8 @@ Daemon::Daemon(DaemonOptions options)
   // Fail here, before any thread or bus exists, on a heuristic that cannot be built.
   sim::SimConfig sim;
   sim::apply_cell_gripper(sim, options_.config_path);
+  table_size_x_ = sim.world.table_size_x;
+  table_size_y_ = sim.world.table_size_y;
   (void)make_heuristic(settings_.planner.heuristic, sim,
                        sim::parse_action_space_kind(settings_.planner.action_space));
 }
@@ -205,12 +207,15 @@ nlohmann::json Daemon::handle(const nlohmann::json& request) {
                 {"error", "\"region\" must be {\"x\": m, \"y\": m[, \"radius\": m]}"}};
       task.region_x = r["x"].get<double>();
       task.region_y = r["y"].get<double>();
-      const double half = 0.3;  // the cell's table is 0.6 m square, centred at the origin
-      if (std::abs(*task.region_x) > half || std::abs(*task.region_y) > half)
+      // The table of the simulation's world (centred at the origin of the cell frame).
+      const double half_x = table_size_x_ / 2.0;
+      const double half_y = table_size_y_ / 2.0;
+      if (std::abs(*task.region_x) > half_x || std::abs(*task.region_y) > half_y)
         return {{"ok", false},
                 {"error", "region centre (" + std::to_string(*task.region_x) + ", " +
                               std::to_string(*task.region_y) +
-                              ") is off the table (|x|, |y| <= " + std::to_string(half) + " m)"}};
+                              ") is off the table (|x| <= " + std::to_string(half_x) +
+                              " m, |y| <= " + std::to_string(half_y) + " m)"}};
       if (r.contains("radius")) {
         if (!r["radius"].is_number() || r["radius"].get<double>() < 0.01 ||
             r["radius"].get<double>() > 0.2)

@@ -113,6 +113,8 @@ class Daemon {
   std::mutex controller_mutex_;
   const rt::ArmController* controller_ = nullptr;
 
+  double table_size_x_ = 0.0;  ///< m, the simulated cell's table (bounds task regions)
+  double table_size_y_ = 0.0;
   std::int64_t started_ns_ = 0;
   std::thread cell_thread_;
 };
