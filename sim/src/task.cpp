@@ -5,7 +5,13 @@
 #include <nlohmann/json.hpp>
 #include <stdexcept>
 
+#include "json_fields.h"
+
 namespace rhp::sim {
+
+using json_fields::field;
+using json_fields::finite_field;
+using json_fields::positive_field;
 
 double ObjectSpec::footprint_radius() const {
   if (shape == ShapeKind::kCylinder) return size_x / 2.0;
@@ -22,37 +28,6 @@ bool Task::operator==(const Task& o) const {
          region_y == o.region_y && region_radius == o.region_radius && gripper_x == o.gripper_x &&
          gripper_y == o.gripper_y && gripper_yaw == o.gripper_yaw;
 }
-
-namespace {
-
-template <typename T>
-T field(const nlohmann::json& j, const char* name, const char* where) {
-  if (!j.is_object()) throw std::invalid_argument(std::string(where) + ": must be a JSON object");
-  const auto it = j.find(name);
-  if (it == j.end())
-    throw std::invalid_argument(std::string(where) + ": missing field '" + name + "'");
-  try {
-    return it->get<T>();
-  } catch (const nlohmann::json::exception&) {
-    throw std::invalid_argument(std::string(where) + ": field '" + name + "' has the wrong type");
-  }
-}
-
-double finite_field(const nlohmann::json& j, const char* name, const char* where) {
-  const double v = field<double>(j, name, where);
-  if (!std::isfinite(v))
-    throw std::invalid_argument(std::string(where) + ": field '" + name + "' is not finite");
-  return v;
-}
-
-double positive_field(const nlohmann::json& j, const char* name, const char* where) {
-  const double v = finite_field(j, name, where);
-  if (v <= 0.0)
-    throw std::invalid_argument(std::string(where) + ": field '" + name + "' must be > 0");
-  return v;
-}
-
-}  // namespace
 
 void to_json(nlohmann::json& j, const ObjectSpec& s) {
   j = nlohmann::json{{"shape", to_string(s.shape)},

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdarg>
 #include <cstdint>
+#include <functional>
 #include <mutex>
 #include <stdexcept>
 
@@ -329,6 +330,30 @@ struct World::Impl : WorldScalarState {
     grasped = -1;
   }
 
+  /// Both fingers moving slower than a share of their speed (stopped on an object or at the
+  /// end stop).
+  bool fingers_slow() const {
+    const double half_speed = config->gripper.jaw_speed / 2.0;
+    const double rate_left = std::abs(dJointGetSliderPositionRate(slider[0]));
+    const double rate_right = std::abs(dJointGetSliderPositionRate(slider[1]));
+    return rate_left < kJawStallShare * half_speed && rate_right < kJawStallShare * half_speed;
+  }
+
+  /// At the end of a close: grasps the first object both fingers touch, if they stopped on it
+  /// (not closed past it). True if an object was grasped.
+  bool grasp_if_held(const std::function<bool(int)>& dropped) {
+    if (actual_jaw_gap() <= config->gripper.jaw_closed_gap + kMinGraspGap) return false;
+    for (int i = 0; i < static_cast<int>(bodies.size()); ++i) {
+      const auto index = static_cast<std::size_t>(i);
+      if (touching[0][index] && touching[1][index] && !dropped(i)) {
+        attach_grasp(i);
+        finger_mode = FingerMode::kHold;
+        return true;
+      }
+    }
+    return false;
+  }
+
   FingerMode finger_mode_at_rest() const {
     if (grasped >= 0) return FingerMode::kHold;
     return jaw_closed ? FingerMode::kClose : FingerMode::kOpen;
@@ -491,6 +516,61 @@ void World::step(int steps) {
   for (int i = 0; i < steps; ++i) w.raw_step();
 }
 
+FollowResult World::follow(const scene::PlanarPose& tool_reference,
+                           const scene::PlanarPose& tool_velocity, JawCommand jaw, int steps) {
+  ensure_ode_ready_for_this_thread();
+  Impl& w = *impl_;
+  const GripperConfig& g = config_.gripper;
+  FollowResult result;
+  w.gripper_x = tool_reference.x;
+  w.gripper_y = tool_reference.y;
+  w.gripper_yaw = wrap_angle(tool_reference.yaw);
+  w.feedforward_vx = tool_velocity.x;
+  w.feedforward_vy = tool_velocity.y;
+  w.feedforward_wz = tool_velocity.yaw;
+  const bool close = jaw == JawCommand::kClose && !w.jaw_closed;
+  const bool open = jaw == JawCommand::kOpen && w.jaw_closed;
+  if (close || open) {
+    if (open && w.grasped >= 0) {
+      w.release_grasp();
+      result.released = true;
+    }
+    w.jaw_closed = close;
+    w.jaw_gap = close ? g.jaw_closed_gap : g.jaw_open_gap;
+    w.finger_mode = close ? Impl::FingerMode::kClose : Impl::FingerMode::kOpen;
+    follow_jaw_steps_ = 0;
+    follow_jaw_slow_steps_ = 0;
+  } else if (follow_jaw_steps_ < 0) {
+    w.finger_mode = w.finger_mode_at_rest();
+  }
+  // The same end of a jaw motion as in execute(): two slow steps after the first two, or the
+  // travel time plus 0.1 s at 10 ms.
+  const double travel = (g.jaw_open_gap - g.jaw_closed_gap) / 2.0;
+  const int max_jaw_steps =
+      static_cast<int>(std::ceil(travel / (g.jaw_speed / 2.0) / config_.step_s)) + 10;
+  for (int k = 0; k < steps; ++k) {
+    w.raw_step();
+    if (follow_jaw_steps_ < 0) continue;
+    follow_jaw_slow_steps_ =
+        w.fingers_slow() && follow_jaw_steps_ >= 2 ? follow_jaw_slow_steps_ + 1 : 0;
+    ++follow_jaw_steps_;
+    if (follow_jaw_slow_steps_ >= 2 || follow_jaw_steps_ >= max_jaw_steps) {
+      if (w.jaw_closed) result.grasped = w.grasp_if_held([this](int i) { return is_dropped(i); });
+      if (!result.grasped) w.finger_mode = w.finger_mode_at_rest();
+      follow_jaw_steps_ = -1;
+    }
+  }
+  return result;
+}
+
+bool World::jaw_moving() const {
+  return follow_jaw_steps_ >= 0;
+}
+
+bool World::objects_at_rest() const {
+  return impl_->objects_at_rest();
+}
+
 ActionResult World::execute(const Action& action) {
   ensure_ode_ready_for_this_thread();
   Impl& w = *impl_;
@@ -569,25 +649,10 @@ ActionResult World::execute(const Action& action) {
     int slow_steps = 0;
     for (int k = 0; k < max_steps; ++k) {
       w.raw_step();
-      const double rate_left = std::abs(dJointGetSliderPositionRate(w.slider[0]));
-      const double rate_right = std::abs(dJointGetSliderPositionRate(w.slider[1]));
-      const bool slow =
-          rate_left < kJawStallShare * half_speed && rate_right < kJawStallShare * half_speed;
-      slow_steps = slow && k >= 2 ? slow_steps + 1 : 0;
+      slow_steps = w.fingers_slow() && k >= 2 ? slow_steps + 1 : 0;
       if (slow_steps >= 2) break;
     }
-    // Both fingers on the object, and stopped by it (not closed past it).
-    if (close && w.actual_jaw_gap() > g.jaw_closed_gap + kMinGraspGap) {
-      for (int i = 0; i < static_cast<int>(w.bodies.size()); ++i) {
-        const auto index = static_cast<std::size_t>(i);
-        if (w.touching[0][index] && w.touching[1][index] && !is_dropped(i)) {
-          w.attach_grasp(i);
-          w.finger_mode = Impl::FingerMode::kHold;
-          result.grasped = true;
-          break;
-        }
-      }
-    }
+    if (close) result.grasped = w.grasp_if_held([this](int i) { return is_dropped(i); });
   }
 
   // 3. Settle: at least settle_min_s, then until every free object is at rest or settle_max_s;

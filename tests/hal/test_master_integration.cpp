@@ -134,7 +134,7 @@ class MasterWithVirtualArm : public ::testing::Test {
       execv(argv[0], argv.data());
       _exit(127);
     }
-    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(kVcan ? 60 : 15);
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(kVcan ? 120 : 15);
     while (std::chrono::steady_clock::now() < deadline) {
       try {
         if (virtual_arm::send_control_command(control_, "status", 200).rfind("ok", 0) == 0) return;
@@ -479,16 +479,21 @@ TEST_F(MasterWithVirtualArm, EveryFrameInAndOutIsLoggedInCanUtilsFormat) {
 TEST_F(MasterWithVirtualArm, CommandLineInjectionIsHonoured) {
   // Scheduled injection from the virtual arm's command line (no control channel involved).
   // Late enough that configuration and enabling are done first, also on a slow instrumented build.
+  // The clock of the schedule starts when the arm's loop runs, just before it answers `status`;
+  // configuring and enabling take well under a second also in the emulated VM. Not later than
+  // needed: every second of waiting with supervision armed is exposed to the VM's stalls.
 #if defined(RHP_SANITIZED)
   const int at_ms = 8000;
 #else
-  const int at_ms = kVcan ? 8000 : 2500;
+  const int at_ms = 3000;
 #endif
   ASSERT_NO_FATAL_FAILURE(start_arm({"--inject", std::to_string(at_ms) + ":emcy 1 0x4310"}));
   ASSERT_NO_FATAL_FAILURE(configure_while_cycling());
   ASSERT_NO_FATAL_FAILURE(enable_all());
   ASSERT_TRUE(run_until([&] { return master_->faulted(); }, cycles_for_ms(at_ms + 5000)));
-  EXPECT_EQ(master_->fault().cause, FaultCause::kEmcy);
+  EXPECT_EQ(master_->fault().cause, FaultCause::kEmcy)
+      << to_string(master_->fault().cause) << " at cycle " << master_->fault().cycle << ", drive "
+      << master_->fault().drive;
   EXPECT_EQ(master_->fault().code, 0x4310U);
   EXPECT_EQ(master_->fault().drive, 0);
 }

@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <thread>
@@ -207,6 +208,63 @@ TEST(WorldPhysics, ClosingOnAnObjectGraspsAndCarriesIt) {
   EXPECT_NEAR(world.scene_state().objects[0].x, released.objects[0].x, 0.005)
       << "a released object stays when the gripper leaves";
   EXPECT_NEAR(world.scene_state().objects[0].z, 0.025, 0.003) << "released object back on table";
+}
+
+/// Drives `world` in follow mode along a straight line from the tool's pose to (x, y, yaw) at
+/// `speed` m/s with `jaw`, then `hold_steps` more steps at the end (the virtual cell's use).
+void follow_line(World& world, double x, double y, double yaw, double speed, JawCommand jaw,
+                 int hold_steps) {
+  const GripperState from = world.scene_state().gripper;
+  const double step_s = world.config().step_s;
+  const double distance = std::hypot(x - from.x, y - from.y);
+  const int n = std::max(1, static_cast<int>(std::ceil(distance / speed / step_s)));
+  const scene::PlanarPose rate{(x - from.x) / (n * step_s), (y - from.y) / (n * step_s),
+                               (yaw - from.yaw) / (n * step_s)};
+  for (int k = 1; k <= n; ++k) {
+    const double f = static_cast<double>(k) / n;
+    (void)world.follow(
+        {from.x + f * (x - from.x), from.y + f * (y - from.y), from.yaw + f * (yaw - from.yaw)},
+        rate, jaw, 1);
+  }
+  for (int k = 0; k < hold_steps; ++k) (void)world.follow({x, y, yaw}, {}, jaw, 1);
+}
+
+TEST(WorldFollow, TheToolTracksAnExternalReferenceAndPushes) {
+  const SimConfig config;
+  World world(single_object_task(0.1, 0.0, 0.1), config.world);  // tool at (0, 0)
+  follow_line(world, 0.0, 0.1, 0.5, 0.1, JawCommand::kOpen, 20);
+  GripperState g = world.scene_state().gripper;
+  EXPECT_NEAR(g.x, 0.0, 0.003);
+  EXPECT_NEAR(g.y, 0.1, 0.003);
+  EXPECT_NEAR(g.yaw, 0.5, 0.02);
+  EXPECT_NEAR(world.scene_state().objects[0].x, 0.1, 1e-3) << "nothing touched yet";
+  // Back behind the object, jaw closed (a pusher), then push it 5 cm along +x.
+  follow_line(world, 0.02, 0.0, 0.0, 0.1, JawCommand::kClose, 30);
+  EXPECT_FALSE(world.jaw_moving());
+  EXPECT_EQ(world.scene_state().gripper.grasped, -1) << "closed on nothing";
+  follow_line(world, 0.12, 0.0, 0.0, 0.1, JawCommand::kClose, 30);
+  EXPECT_GT(world.scene_state().objects[0].x, 0.13) << "the push moved the object";
+  EXPECT_TRUE(world.objects_at_rest());
+}
+
+TEST(WorldFollow, AJawCloseSpanningCallsGraspsAndAnOpenReleases) {
+  const SimConfig config;
+  World world(single_object_task(0.0, 0.0, 0.0), config.world);  // object between the fingers
+  FollowResult r = world.follow({0.0, 0.0, 0.0}, {}, JawCommand::kClose, 1);
+  EXPECT_FALSE(r.grasped) << "one step does not close the jaw";
+  EXPECT_TRUE(world.jaw_moving());
+  bool grasped = false;
+  for (int k = 0; k < 100 && world.jaw_moving(); ++k)
+    grasped = world.follow({0.0, 0.0, 0.0}, {}, JawCommand::kClose, 1).grasped || grasped;
+  EXPECT_TRUE(grasped);
+  EXPECT_EQ(world.scene_state().gripper.grasped, 0);
+  follow_line(world, 0.08, 0.05, 0.3, 0.1, JawCommand::kClose, 10);
+  const SceneState held = world.scene_state();
+  EXPECT_NEAR(held.objects[0].x, held.gripper.x, 0.01) << "carried";
+  EXPECT_NEAR(held.objects[0].y, held.gripper.y, 0.01);
+  r = world.follow({0.08, 0.05, 0.3}, {}, JawCommand::kOpen, 1);
+  EXPECT_TRUE(r.released);
+  EXPECT_EQ(world.scene_state().gripper.grasped, -1);
 }
 
 TEST(WorldPhysics, ClosingOnNothingGraspsNothing) {

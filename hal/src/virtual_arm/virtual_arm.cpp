@@ -53,6 +53,7 @@ VirtualArm::VirtualArm(const CanCellConfig& config, std::unique_ptr<can::CanBus>
   for (const DriveConfig& d : config_.drives)
     drives_.push_back(std::make_unique<VirtualDrive>(d, now));
   gates_.resize(drives_.size());
+  for (const auto& d : drives_) positions_.push_back(d->position());
   bus_->set_filters({});  // a drive sees the whole bus (NMT, SYNC, its SDO and RPDOs)
   if (!control_name.empty()) {
     control_fd_ = socket(AF_UNIX, SOCK_DGRAM | SOCK_NONBLOCK | SOCK_CLOEXEC, 0);
@@ -69,6 +70,11 @@ VirtualArm::VirtualArm(const CanCellConfig& config, std::unique_ptr<can::CanBus>
 
 VirtualArm::~VirtualArm() {
   if (control_fd_ >= 0) close(control_fd_);
+}
+
+std::vector<double> VirtualArm::positions() const {
+  std::lock_guard<std::mutex> lock(positions_mutex_);
+  return positions_;
 }
 
 void VirtualArm::schedule(int at_ms, const std::string& command) {
@@ -309,6 +315,10 @@ void VirtualArm::run(const std::atomic<bool>& stop) {
     }
     for (auto& d : drives_) d->tick(now, out);
     emit(out, now);
+    {
+      std::lock_guard<std::mutex> positions_lock(positions_mutex_);
+      for (std::size_t i = 0; i < drives_.size(); ++i) positions_[i] = drives_[i]->position();
+    }
     while (!delayed_.empty() && delayed_.front().due_ns <= now) {
       if (!bus_silent_) (void)bus_->send(delayed_.front().frame);
       delayed_.pop_front();

@@ -1,18 +1,19 @@
 # vcan tests inside the software-emulated VM: protocol behaviour only, timing is meaningless
-# there, so the rate is low and the timeouts wide.
+# there, so the rate is low and the timeouts wide: the emulated guest stalls for 100-200 ms at
+# times on a loaded host, which must not read as a lost drive.
 can:
   interface: vcan0
   bitrate: 1000000
   sync_period_us: 20000
   heartbeat_producer_ms: 100
-  heartbeat_timeout_ms: 300
-  pdo_timeout_cycles: 5
+  heartbeat_timeout_ms: 500
+  pdo_timeout_cycles: 12
   sdo_timeout_ms: 1000
   boot_timeout_ms: 10000
   mode_switch_timeout_ms: 3000
   master_node_id: 127
   master_heartbeat_ms: 100
-  master_heartbeat_timeout_ms: 600
+  master_heartbeat_timeout_ms: 1500
   comm_loss_reaction: quick-stop
   quick_stop_option_code: 6
 drives:

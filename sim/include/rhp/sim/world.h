@@ -71,6 +71,12 @@ struct ActionResult {
   bool stalled = false;            ///< the tool ended the motion short of its target (force limit)
 };
 
+/// What the world did during one follow() call.
+struct FollowResult {
+  bool grasped = false;   ///< a close ended with an object held
+  bool released = false;  ///< an open let a held object go
+};
+
 class World {
  public:
   World(const Task& task, const WorldConfig& config);
@@ -82,6 +88,19 @@ class World {
   ActionResult execute(const Action& action);
   /// Advances the simulation by `steps` raw ODE steps with the gripper at rest.
   void step(int steps);
+  /// Follow mode, for a world driven from outside (the virtual cell: the tool follows the arm's
+  /// measured pose). For `steps` ODE steps the tool's motors hold `tool_reference` (table frame)
+  /// with `tool_velocity` as feed-forward (m/s, m/s, rad/s; the reference's rate), under the
+  /// same force limits as execute(). A change of `jaw` starts a jaw motion, which may span
+  /// several calls; when it ends (the fingers stop, as in execute()) a close grasps an object
+  /// both fingers rest on. Opening releases a grasp at once. The jaw motion in progress is not
+  /// part of a snapshot: follow mode and snapshot/restore are not mixed.
+  FollowResult follow(const scene::PlanarPose& tool_reference,
+                      const scene::PlanarPose& tool_velocity, JawCommand jaw, int steps);
+  /// True while a jaw motion started by follow() has not ended.
+  [[nodiscard]] bool jaw_moving() const;
+  /// Every free (not grasped) object slower than the settle thresholds.
+  [[nodiscard]] bool objects_at_rest() const;
 
   [[nodiscard]] WorldSnapshot snapshot() const;
   /// The state of an observed scene in a World of `model`: objects upright at rest at the observed
@@ -113,6 +132,8 @@ class World {
   Task task_;
   WorldConfig config_;
   std::unique_ptr<Impl> impl_;
+  int follow_jaw_steps_ = -1;  ///< steps into a follow() jaw motion, -1 when none is running
+  int follow_jaw_slow_steps_ = 0;
 };
 
 /// Calls dInitODE2 once per process and dAllocateODEDataForThread once per calling thread. Every

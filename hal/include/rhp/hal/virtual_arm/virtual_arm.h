@@ -56,6 +56,9 @@ class VirtualArm {
   /// Executes one command (thread-safe with run(); applied by the run() thread before it
   /// replies). Returns the reply text.
   std::string execute(const std::string& command);
+  /// Position actual of every drive (counts, in `drives:` order) as the run() thread last
+  /// updated it (after every bus event and tick); thread-safe. Before run(): the initial ones.
+  [[nodiscard]] std::vector<double> positions() const;
 
  private:
   struct Gate {
@@ -87,6 +90,8 @@ class VirtualArm {
   std::mutex exec_mutex_;
   std::deque<std::pair<std::string, std::shared_ptr<std::promise<std::string>>>> exec_queue_;
   std::atomic<bool> running_{false};
+  mutable std::mutex positions_mutex_;
+  std::vector<double> positions_;
   std::mutex apply_mutex_;  ///< serialises apply() when run() is not running
 };
 
