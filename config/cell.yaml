@@ -103,8 +103,10 @@ daemon:
   log_level: info            # debug | info | warn | error
   safe_stop_timeout_s: 10    # SIGTERM: the running motion may end within this, then the drives are disabled
   loop_stall_ms: 500         # no new control cycle for this long: quick stop, watchdog withheld, exit 4
-  scene_source: simulated    # simulated: the virtual cell's perturbed world (perception comes next)
+  scene_source: simulated    # simulated: a virtual cell inside rhpd; virtual-cell: `rhp virtual-cell`'s scene service
+  virtual_cell_socket: /run/rhpd/virtual-cell.sock  # scene service of `rhp virtual-cell` (scene_source virtual-cell)
   task_seed: 1               # simulated cell: task k of a run is the generator's (task_seed, k)
+  allow_fault_injection: false  # `inject` requests (held planner, stalled loop): tests of the runtime only
   home_speed_fraction: 0.5   # homing before the first task, share of the joint limits
 
 # --- executive: the non-real-time thread between the planner and the control thread

@@ -12,7 +12,9 @@ ArmMotion::ArmMotion(const hal::arm::ArmModel& model, const JointVector& initial
     : model_(model), max_start_jump_(max_start_jump), setpoint_(initial) {}
 
 bool ArmMotion::submit(const hal::arm::Trajectory& trajectory) noexcept {
-  return queue_.try_push(trajectory);
+  if (!queue_.try_push(trajectory)) return false;
+  submitted_.fetch_add(1, std::memory_order_acq_rel);
+  return true;
 }
 
 void ArmMotion::reset_hold(const JointVector& q) noexcept {

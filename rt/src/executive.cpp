@@ -68,8 +68,9 @@ Executive::~Executive() {
   if (thread_.joinable()) thread_.join();
 }
 
-void Executive::start_task(const hal::arm::JointVector& held) {
+void Executive::start_task(const hal::arm::JointVector& held, int actions_before) {
   plan_from_ = held;
+  actions_before_ = actions_before;
   submitted_.store(0, std::memory_order_relaxed);
   completed_base_ = motion_.completed();
   rejected_base_ = motion_.rejected();
@@ -150,7 +151,7 @@ void Executive::step() {
 
 void Executive::request_from_actual(std::uint64_t executed, std::int64_t now_ns) {
   if (!scenes_.latest(observed_)) return;  // no observation yet: ask on a later pass
-  const int actions = static_cast<int>(executed);
+  const int actions = actions_before_ + static_cast<int>(executed);
   switch (scene::judge_scene(observed_, actions, config_.rules)) {
     case scene::Outcome::kSuccess:
       finish(TaskState::kSucceeded);
@@ -179,7 +180,7 @@ void Executive::request_from_actual(std::uint64_t executed, std::int64_t now_ns)
 void Executive::request_ask_ahead(std::uint64_t executing, std::int64_t now_ns) {
   asked_ahead_for_ = executing;
   const Handed& h = handed(executing);
-  const int actions = static_cast<int>(executing);
+  const int actions = actions_before_ + static_cast<int>(executing);
   if (!h.has_prediction ||
       scene::judge_scene(h.predicted, actions, config_.rules) != scene::Outcome::kRunning) {
     // Nothing to ask ahead from, or the planner expects the task to end with this action: stop
@@ -196,6 +197,13 @@ void Executive::request_ask_ahead(std::uint64_t executing, std::int64_t now_ns) 
   request.root = h.predicted;
   request.actions_taken = actions;
   request.deadline_ns = std::max(ends_ns - config_.lead_ns, now_ns + config_.min_budget_ns);
+  // The newest observation is the scene as the executing action began (it started moments
+  // ago): the source may re-root on it. Only when it holds the predicted scene's objects.
+  if (scenes_.latest(observed_start_) && scene::same_objects(observed_start_, h.predicted)) {
+    request.has_observed_start = true;
+    request.observed_start = observed_start_;
+    request.executing = h.action;
+  }
   decisions_.request(request);
   awaited_id_ = request.id;
   awaiting_ = Awaiting::kAskAhead;
@@ -231,6 +239,7 @@ void Executive::take_decision(const Decision& decision) {
     h.goal = trajectory.goal();
     h.cycles = trajectory.cycle_count(period_s_);
     h.has_prediction = candidate.has_prediction;
+    h.action = candidate.action;
     if (candidate.has_prediction) h.predicted = candidate.predicted;
     plan_from_ = trajectory.goal();
     submitted_.store(number, std::memory_order_relaxed);

@@ -210,7 +210,7 @@ void ArmSession::fault_reset(double timeout_s) {
 hal::arm::Trajectory ArmSession::submit(const scene::CellAction& action) {
   // A new plan starts where the last queued one ends; with nothing pending, at the held setpoint.
   const ArmMotion& m = controller_->motion();
-  if (m.completed() + m.rejected() >= submitted_) {
+  if (m.completed() + m.rejected() >= m.submitted()) {
     plan_from_ = snapshot().setpoint;
   }
   // A Cartesian move starts from a Cartesian pose: from a joint configuration outside the
@@ -228,14 +228,14 @@ hal::arm::Trajectory ArmSession::submit(const scene::CellAction& action) {
   if (!controller_->submit(t)) {
     throw ArmSessionError("move: trajectory queue full");
   }
-  ++submitted_;
   plan_from_ = t.goal();
   return t;
 }
 
 void ArmSession::wait_motion(double timeout_s) {
   const ArmMotion& m = controller_->motion();
-  wait_for([&](const ArmSnapshot&) { return m.completed() + m.rejected() >= submitted_; },
+  // Every trajectory anyone submitted (the executive's during a task too) has ended.
+  wait_for([&](const ArmSnapshot&) { return m.completed() + m.rejected() >= m.submitted(); },
            timeout_s, "motion");
   if (m.rejected() > 0) {
     throw ArmSessionError("motion: " + std::to_string(m.rejected()) +
@@ -270,7 +270,7 @@ void ArmSession::home(double speed_fraction, double timeout_s) {
     throw ArmSessionError("home: drives are not enabled");
   }
   const ArmMotion& m = controller_->motion();
-  if (m.completed() + m.rejected() < submitted_) {
+  if (m.completed() + m.rejected() < m.submitted()) {
     throw ArmSessionError("home: a motion is still running");
   }
   (void)snapshot();
@@ -281,7 +281,6 @@ void ArmSession::home(double speed_fraction, double timeout_s) {
   if (!controller_->submit(t)) {
     throw ArmSessionError("home: trajectory queue full");
   }
-  ++submitted_;
   wait_motion(timeout_s);
   settle();
 }

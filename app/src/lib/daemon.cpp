@@ -7,6 +7,7 @@
 #include <chrono>
 #include <cmath>
 #include <csignal>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -17,11 +18,13 @@
 
 #include "rhp/app/agents.h"
 #include "rhp/app/arm_session.h"
+#include "rhp/app/cell_scene_source.h"
 #include "rhp/app/control_socket.h"
+#include "rhp/app/planner_decision_source.h"
 #include "rhp/app/service_notifier.h"
 #include "rhp/hal/arm/trajectory.h"
+#include "rhp/rt/executive.h"
 #include "rhp/sim/config.h"
-#include "rhp/sim/episode.h"
 #include "rhp/sim/planner.h"
 #include "rhp/sim/planner_thread.h"
 #include "rhp/sim/renderer.h"
@@ -35,10 +38,6 @@ std::int64_t steady_ns() {
   return std::chrono::duration_cast<std::chrono::nanoseconds>(
              std::chrono::steady_clock::now().time_since_epoch())
       .count();
-}
-
-const char* outcome_name(sim::Outcome o) {
-  return sim::to_string(o);
 }
 
 /// The cell after an action, with the decision's roll-outs: a line from where the gripper was
@@ -88,22 +87,28 @@ struct Daemon::Status {
   nlohmann::json last_task;
   // Planner and motion.
   std::uint64_t decisions = 0;
-  std::uint64_t planner_misses = 0;  ///< final result later than the request's deadline
+  std::uint64_t planner_misses = 0;  ///< action boundaries with no trajectory ready (control side)
+  std::uint64_t late_decisions = 0;  ///< decisions delivered after their deadline
+  std::uint64_t fallbacks = 0;       ///< decisions executed with a candidate below the best
   double last_decision_ms = 0.0;
   double decision_ms_total = 0.0;
   double moving_s = 0.0;  ///< arm executing actions, over all tasks
   double idle_s = 0.0;    ///< between actions while a task runs (planning not overlapped)
 };
 
-/// The cell thread's working set: built on that thread, used only there.
+/// The cell thread's working set: built on that thread, used only there (the scene source's
+/// world thread reads `measured` through its joint reader).
 struct Daemon::Runner {
   sim::SimConfig sim;
   sim::ActionSpaceKind space = sim::ActionSpaceKind::kContinuous;
   std::unique_ptr<ArmSession> session;
-  std::unique_ptr<sim::PlannerThread> planner;
-  std::unique_ptr<sim::TaskGenerator> generator;
-  std::uint64_t next_request_id = 1;
+  std::unique_ptr<PlannerDecisionSource> planner;
+  std::unique_ptr<CellSceneSource> scenes;
+  std::unique_ptr<rt::Executive> executive;
   int task_index = 0;
+  std::mutex measured_mutex;
+  bool measured_known = false;
+  hal::arm::JointVector measured{};  ///< the master's measured joints, newest snapshot
 };
 
 Daemon::Daemon(DaemonOptions options)
@@ -169,6 +174,8 @@ nlohmann::json Daemon::handle(const nlohmann::json& request) {
              {"planner",
               {{"decisions", s.decisions},
                {"misses", s.planner_misses},
+               {"late_decisions", s.late_decisions},
+               {"fallbacks", s.fallbacks},
                {"last_decision_ms", s.last_decision_ms},
                {"mean_decision_ms",
                 s.decisions ? s.decision_ms_total / static_cast<double>(s.decisions) : 0.0},
@@ -244,6 +251,36 @@ nlohmann::json Daemon::handle(const nlohmann::json& request) {
     paused_.store(false);
     return {{"ok", true}, {"accepted", "stop"}};
   }
+  if (command == "inject") {
+    // Fault injection for tests of the runtime (daemon.allow_fault_injection).
+    if (!settings_.daemon.allow_fault_injection)
+      return {{"ok", false},
+              {"error", "fault injection is off (daemon.allow_fault_injection: false)"}};
+    const std::string fault = request.value("fault", std::string());
+    const double ms =
+        request.contains("ms") && request["ms"].is_number() ? request["ms"].get<double>() : -1.0;
+    if (ms < 0.0 || ms > 60'000.0)
+      return {{"ok", false}, {"error", "inject: \"ms\" must be a number in [0, 60000]"}};
+    const auto ns = static_cast<std::int64_t>(ms * 1e6);
+    if (fault == "hold-planner") {
+      std::lock_guard<std::mutex> lock(planner_mutex_);
+      if (planner_ == nullptr) return {{"ok", false}, {"error", "the planner is not running"}};
+      planner_->hold_decisions_until(lockfree::monotonic_clock().now_ns() + ns);
+      log(DaemonLogLevel::kWarn, "fault injection: planner decisions held for " +
+                                     std::to_string(static_cast<int>(ms)) + " ms");
+      return {{"ok", true}, {"accepted", "inject"}};
+    }
+    if (fault == "stall-loop") {
+      std::lock_guard<std::mutex> lock(controller_mutex_);
+      if (loop_ == nullptr) return {{"ok", false}, {"error", "the control loop is not running"}};
+      loop_->inject_stall(ns);
+      log(DaemonLogLevel::kWarn, "fault injection: control loop stalled for " +
+                                     std::to_string(static_cast<int>(ms)) + " ms");
+      return {{"ok", true}, {"accepted", "inject"}};
+    }
+    return {{"ok", false},
+            {"error", "inject: unknown fault '" + fault + "' (hold-planner, stall-loop)"}};
+  }
   if (command == "pause") {
     paused_.store(true);
     return {{"ok", true}, {"accepted", "pause"}};
@@ -252,8 +289,9 @@ nlohmann::json Daemon::handle(const nlohmann::json& request) {
     paused_.store(false);
     return {{"ok", true}, {"accepted", "resume"}};
   }
-  return {{"ok", false},
-          {"error", "unknown command '" + command + "' (status, start, stop, pause, resume)"}};
+  return {
+      {"ok", false},
+      {"error", "unknown command '" + command + "' (status, start, stop, pause, resume, inject)"}};
 }
 
 void Daemon::cell_main() {
@@ -279,21 +317,23 @@ void Daemon::cell_main() {
     r.sim = sim::SimConfig{};
     sim::apply_cell_gripper(r.sim, options_.config_path);
     r.space = sim::parse_action_space_kind(settings_.planner.action_space);
-    r.generator = std::make_unique<sim::TaskGenerator>(r.sim.task, r.sim.world);
-    sim::PlannerOptions planner_options;
-    planner_options.rollouts = settings_.planner.rollouts;
-    planner_options.horizon = settings_.planner.horizon;
-    planner_options.threads = settings_.executive.planner.threads;
     // The cell thread and what it starts (the planner thread and its workers, the master's
-    // service threads) run on planner.cpus, off the control thread's CPU; the control thread
-    // pins itself to arm.rt.cpu.
+    // service threads, the scene source's world) run on planner.cpus, off the control thread's
+    // CPU; the control thread pins itself to arm.rt.cpu.
     if (!settings_.executive.planner.cpus.empty()) {
       const rt::RtStepResult placed = rt::set_thread_cpus(settings_.executive.planner.cpus);
       if (!placed.ok) log(DaemonLogLevel::kWarn, "planner CPUs: " + placed.message);
     }
-    r.planner = std::make_unique<sim::PlannerThread>(
-        make_heuristic(settings_.planner.heuristic, r.sim, r.space), r.sim, r.space,
-        planner_options);
+    PlannerServiceOptions po;
+    po.sim = r.sim;
+    po.space = r.space;
+    po.planner.rollouts = settings_.planner.rollouts;
+    po.planner.horizon = settings_.planner.horizon;
+    po.planner.threads = settings_.executive.planner.threads;
+    po.seed = settings_.daemon.task_seed;
+    po.max_candidates = settings_.executive.executive.max_candidates;
+    r.planner = std::make_unique<PlannerDecisionSource>(
+        make_heuristic(settings_.planner.heuristic, r.sim, r.space), po);
 
     ArmSessionOptions so;
     so.config_path = options_.config_path;
@@ -301,15 +341,38 @@ void Daemon::cell_main() {
     so.rt = options_.rt;
     so.cancel = &cancel_waits_;
     so.allow_overload_on_loopback = true;
-    so.on_snapshot = [&](const rt::ArmSnapshot& s) { publish(s); };
+    so.on_snapshot = [&](const rt::ArmSnapshot& s) {
+      publish(s);
+      std::lock_guard<std::mutex> lock(r.measured_mutex);
+      r.measured = s.measured;
+      r.measured_known = true;
+    };
     so.log = [this](const std::string& line) { log(DaemonLogLevel::kInfo, line); };
     r.session = std::make_unique<ArmSession>(so);
     r.session->start();
     {
       std::lock_guard<std::mutex> lock(controller_mutex_);
       controller_ = &r.session->controller();
+      loop_ = &r.session->loop();
     }
     publish(r.session->snapshot(2.0));
+    if (settings_.daemon.scene_source == SceneSourceKind::kVirtualCell) {
+      r.scenes = make_remote_cell_source(settings_.daemon.virtual_cell_socket);
+    } else {
+      r.scenes = make_local_cell_source(options_.config_path, settings_.daemon.task_seed,
+                                        [&r](hal::arm::JointVector& q) {
+                                          std::lock_guard<std::mutex> lock(r.measured_mutex);
+                                          q = r.measured;
+                                          return r.measured_known;
+                                        });
+    }
+    rt::ExecutiveConfig ec = settings_.executive.executive;
+    ec.rules.max_actions = r.sim.reward.max_actions;
+    ec.cpus.clear();  // step() runs on this thread, already placed
+    r.executive = std::make_unique<rt::Executive>(
+        ec, r.session->arm_config(), 1.0 / r.session->rate_hz(), *r.planner, *r.scenes,
+        r.session->controller().motion(), r.session->clock());
+    log(DaemonLogLevel::kInfo, "scenes from the " + r.scenes->describe());
   } catch (const std::exception& e) {
     log(DaemonLogLevel::kError, std::string("the cell did not come up: ") + e.what());
     {
@@ -321,6 +384,7 @@ void Daemon::cell_main() {
       {
         std::lock_guard<std::mutex> lock(controller_mutex_);
         controller_ = nullptr;
+        loop_ = nullptr;
       }
       (void)r.session->stop();
     }
@@ -333,36 +397,23 @@ void Daemon::cell_main() {
     status_->state = "idle";
     status_->ready_ms = static_cast<double>(steady_ns() - started_ns_) / 1e6;
   }
+  {
+    std::lock_guard<std::mutex> lock(planner_mutex_);
+    planner_ = r.planner.get();
+  }
   ready_.store(true);
   log(DaemonLogLevel::kInfo, "ready: the arm's drives on " + r.session->can_config().interface);
 
   const hal::arm::ArmModel& model = r.session->arm_config().model;
+  const scene::TablePlacement& table = settings_.executive.table;
   auto tool_pose = [&]() { return model.forward(r.session->snapshot().setpoint); };
 
-  // One task, from the request to its outcome. Throws on arm errors (caught below).
+  // One task, from the request to its outcome. Throws on arm and scene-source errors (caught
+  // below).
   auto run_task = [&](const TaskRequest& request) {
     const int index = r.task_index++;
-    sim::Task task = r.generator->generate(settings_.daemon.task_seed, index);
-    if (request.region_x) {
-      task.region_x = *request.region_x;
-      task.region_y = *request.region_y;
-    }
-    if (request.region_radius) task.region_radius = *request.region_radius;
-    const std::uint64_t episode_seed =
-        sim::Rng::derive(settings_.daemon.task_seed, static_cast<std::uint64_t>(index)).next_u64();
-    sim::Episode episode(task, r.sim, r.space, episode_seed);
-    std::unique_ptr<sim::VideoRecorder> video;
-    std::vector<cv::Mat> sheet;  // the same frames as one PNG, for a glance
-    const sim::Renderer renderer;
-    if (!options_.video_dir.empty()) {
-      std::filesystem::create_directories(options_.video_dir);
-      video = std::make_unique<sim::VideoRecorder>(
-          options_.video_dir + "/task_" + std::to_string(index) + ".avi",
-          renderer.config().pretty_size_px, 2.0);
-      sheet.push_back(renderer.render_pretty(episode.world().scene_state(),
-                                             "task " + std::to_string(index) + ": start"));
-      video->add(sheet.back(), 2);
-    }
+    const sim::Task task =
+        r.scenes->prepare(index, {request.region_x, request.region_y, request.region_radius});
     {
       std::lock_guard<std::mutex> lock(status_mutex_);
       ++status_->tasks_started;
@@ -392,188 +443,221 @@ void Daemon::cell_main() {
       std::lock_guard<std::mutex> lock(status_mutex_);
       status_->homed = true;
     }
-    // The tool goes where the world's gripper went. The parallel jaw is symmetric under a half
-    // turn, so the tool yaw may be the gripper's plus any multiple of pi: the smallest turn
-    // first; if the arm refuses it (the wrist would leave its range on the way), the other way
-    // round. Refused both ways: the MotionRefused of the first try propagates.
-    auto submit_tool_to_gripper = [&](const sim::GripperState& g, scene::JawCommand jaw) {
+    // The tool to the task's start pose with the jaw open. The parallel jaw is symmetric under
+    // a half turn, so the tool yaw may be the start's plus any multiple of pi: the smallest
+    // turn first; if the arm refuses it (the wrist would leave its range on the way), the other
+    // way round. Refused both ways: the MotionRefused of the first try propagates.
+    const double motion_timeout_s = settings_.daemon.safe_stop_timeout_s + 60.0;
+    {
+      const scene::PlanarPose start =
+          table.to_cell({task.gripper_x, task.gripper_y, task.gripper_yaw});
       const hal::arm::PlanarPose from = tool_pose();
-      const double turn = std::remainder(g.yaw - from.yaw, M_PI);  // in [-pi/2, pi/2]
+      const double turn = std::remainder(start.yaw - from.yaw, M_PI);  // in [-pi/2, pi/2]
       scene::CellAction a;
-      // The simulated tool may end a few mm beyond its own workspace clip (the table plus its
-      // margin, which equals the arm's rectangle); within kWorkspaceSlack the arm's edge serves.
-      constexpr double kWorkspaceSlack = 0.01;  // m
-      constexpr double kInside = 1e-4;          // m: the edge itself fails the arm's strict check
-      const hal::arm::ArmGeometry& ws = model.geometry();
-      auto into = [](double v, double lo, double hi) {
-        return v < lo + kInside && v >= lo - kWorkspaceSlack   ? lo + kInside
-               : v > hi - kInside && v <= hi + kWorkspaceSlack ? hi - kInside
-                                                               : v;
-      };
-      a.target.x = into(g.x, ws.workspace_x_min, ws.workspace_x_max);
-      a.target.y = into(g.y, ws.workspace_y_min, ws.workspace_y_max);
-      a.jaw = jaw;
+      a.target = start;
+      a.jaw = scene::JawCommand::kOpen;
       std::exception_ptr first_refusal;
+      bool moved = false;
       for (const double candidate : {turn, turn - std::copysign(M_PI, turn)}) {
         a.target.yaw = from.yaw + candidate;
         try {
-          return r.session->submit(a);
+          r.session->move(a, motion_timeout_s);
+          moved = true;
+          break;
         } catch (const hal::arm::MotionRefused&) {
           if (!first_refusal) first_refusal = std::current_exception();
         }
       }
-      std::rethrow_exception(first_refusal);
-    };
-    const double motion_timeout_s = settings_.daemon.safe_stop_timeout_s + 60.0;
-    (void)submit_tool_to_gripper(episode.world().scene_state().gripper, scene::JawCommand::kOpen);
-    r.session->wait_motion(motion_timeout_s);
+      if (!moved) std::rethrow_exception(first_refusal);
+    }
+    r.scenes->lay_out();
+    std::map<std::int32_t, sim::ObjectPrior> priors;  // the catalogue's masses and frictions
+    for (std::size_t i = 0; i < task.objects.size(); ++i)
+      priors[static_cast<std::int32_t>(i)] = {task.objects[i].mass_kg, task.objects[i].friction};
+    r.planner->set_priors(std::move(priors));
 
-    // Decisions. The first is planned from the observed scene with executive.replan_budget_ms.
-    // Then ask-ahead: as soon as the arm starts an action, the next decision is requested for
-    // the scene at its end, due executive.lead_ms before the motion ends (at least
-    // min_budget_ms after asking), so planning overlaps the motion. In the simulated cell the
-    // world has already executed the action when the arm starts it, so the scene at its end is
-    // observed, not predicted; with a real scene source it is the planner's prediction (the
-    // executive, rt/executive.h).
-    const rt::ExecutiveConfig& timing = settings_.executive.executive;
-    const lockfree::Clock& clock = lockfree::monotonic_clock();
-    struct Pending {
-      std::uint64_t id = 0;
-      std::int64_t submitted_ns = 0;
-      sim::GripperState gripper;  ///< the gripper of the scene planned from (for the video)
-    };
-    auto request_decision = [&](std::int64_t deadline_ns) {
-      const sim::Observation& obs = episode.observe();
-      sim::PlanRequest req;
-      req.id = r.next_request_id++;
-      req.task = *obs.model;
-      req.snapshot = obs.exact_state != nullptr
-                         ? *obs.exact_state
-                         : sim::World::snapshot_of_scene(*obs.model, r.sim.world, obs.scene);
-      req.actions_taken = episode.actions_taken();
-      req.seed = sim::RhpAgent::decision_seed(episode_seed, episode.actions_taken());
-      req.deadline_ns = deadline_ns;
-      Pending p{req.id, clock.now_ns(), obs.scene.gripper};
-      (void)r.planner->submit(req);
-      return p;
-    };
-    // The final result of `pending`, or null if the planner gave none within 5 s of its
-    // deadline (or a quick stop cancelled it).
-    auto await_decision = [&](const Pending& pending,
-                              std::int64_t deadline_ns) -> const sim::PlanResult* {
-      const std::int64_t give_up_ns = deadline_ns + 5'000'000'000;
-      bool cancelled = false;
-      for (;;) {
-        const sim::PlanResult* p = r.planner->poll();
-        if (p != nullptr && p->request_id == pending.id && p->final) return p;
-        const std::int64_t now = clock.now_ns();
-        if (!cancelled && (shutdown() == Shutdown::kQuick || now > give_up_ns)) {
-          r.planner->cancel();
-          cancelled = true;
-        }
-        if (now > give_up_ns + 1'000'000'000) return nullptr;
-        publish(r.session->snapshot());  // status stays current (waits <= one cycle)
-      }
-    };
-
-    std::string end = "running";
-    std::int64_t deadline_ns = clock.now_ns() + timing.replan_budget_ns;
-    Pending pending = request_decision(deadline_ns);
-    auto last_motion_end = std::chrono::steady_clock::now();
-    while (!episode.done()) {
-      if (shutdown() != Shutdown::kNone) {
-        end = "stopped (rhpd stopping)";
-        break;
-      }
-      if (stop_task_.exchange(false)) {
-        end = "stopped";
-        break;
-      }
-      if (paused_.load()) {  // the arm holds, the scene does not change: the pending decision stays
-        set_state("paused");
-        publish(r.session->snapshot());
-        std::this_thread::sleep_for(std::chrono::milliseconds(10));
-        last_motion_end = std::chrono::steady_clock::now();  // a pause is not idle time
-        continue;
-      }
-      set_state("running");
-      const sim::PlanResult* result = await_decision(pending, deadline_ns);
-      if (result == nullptr) {
-        end = "aborted: the planner gave no decision";
-        break;
-      }
-      const double decision_ms =
-          static_cast<double>(result->published_ns - pending.submitted_ns) / 1e6;
-      {
-        std::lock_guard<std::mutex> lock(status_mutex_);
-        ++status_->decisions;
-        if (result->deadline_missed) ++status_->planner_misses;
-        status_->last_decision_ms = decision_ms;
-        status_->decision_ms_total += decision_ms;
-      }
-      const sim::Action action = result->action;
-      const sim::PlanResult decision = *result;  // the next poll() may replace *result
-      const sim::GripperState gripper_before = pending.gripper;
-      // Execute: the simulated cell's world, then the arm's tool to where its gripper went.
-      const sim::StepResult step = episode.step(action);
-      const hal::arm::Trajectory motion =
-          submit_tool_to_gripper(episode.world().scene_state().gripper, step.executed.jaw);
-      const auto motion_start = std::chrono::steady_clock::now();
-      if (!episode.done()) {
-        const std::int64_t now = clock.now_ns();
-        const auto motion_ns = static_cast<std::int64_t>(motion.duration() * 1e9);
-        deadline_ns = now + std::max(motion_ns - timing.lead_ns, timing.min_budget_ns);
-        pending = request_decision(deadline_ns);
-      }
-      r.session->wait_motion(motion_timeout_s);
-      const auto motion_end = std::chrono::steady_clock::now();
-      {
-        std::lock_guard<std::mutex> lock(status_mutex_);
-        status_->moving_s += std::chrono::duration<double>(motion_end - motion_start).count();
-        status_->idle_s += std::chrono::duration<double>(motion_start - last_motion_end).count();
-        status_->current_task["actions"] = episode.actions_taken();
-        status_->current_task["outcome"] = outcome_name(episode.outcome());
-      }
-      last_motion_end = motion_end;
-      if (video) {
-        sheet.push_back(decision_frame(
-            renderer, episode.world().scene_state(), gripper_before, decision,
-            "task " + std::to_string(index) + " action " + std::to_string(episode.actions_taken()) +
-                "  " + sim::to_string(step.executed) + "  " + outcome_name(episode.outcome())));
-        video->add(sheet.back());
+    std::unique_ptr<sim::VideoRecorder> video;
+    std::vector<cv::Mat> sheet;  // the same frames as one PNG, for a glance
+    const sim::Renderer renderer;
+    scene::SceneState truth;
+    bool at_rest = false;
+    if (!options_.video_dir.empty()) {
+      std::filesystem::create_directories(options_.video_dir);
+      video = std::make_unique<sim::VideoRecorder>(
+          options_.video_dir + "/task_" + std::to_string(index) + ".avi",
+          renderer.config().pretty_size_px, 2.0);
+      if (r.scenes->truth(truth, at_rest)) {
+        sheet.push_back(renderer.render_pretty(truth, "task " + std::to_string(index) + ": start"));
+        video->add(sheet.back(), 2);
       }
     }
-    if (!episode.done()) r.planner->cancel();  // a stopped task leaves no search running
+
+    // The executive runs the task (rt/executive.h): the first decision from the observed scene,
+    // then ask-ahead while each action executes; it judges the observed scene when the arm
+    // stops. This thread steps it every executive.poll_period_ms and keeps the books.
+    const rt::ArmMotion& motion = r.session->controller().motion();
+    const rt::ExecutiveStats before = r.executive->stats();
+    const std::uint64_t completed_base = motion.completed();
+    const std::uint64_t started_base = motion.started();
+    int actions_before = 0;  // executed before a pause
+    int actions_done = 0;    // of this task
+    bool executive_running = false;
+    std::string end;  // why the task ended without a judgement (stopped, aborted)
+    rt::TaskState judged = rt::TaskState::kIdle;  // the executive's end of the task, if it judged
+    sim::PlanResult decision_at_start;
+    scene::GripperState gripper_at_start;  // roll-outs of the decision the running action came from
+    std::uint64_t last_started = 0;
+    auto last_poll = std::chrono::steady_clock::now();
+    auto begin = [&] {
+      r.executive->start_task(r.session->snapshot().setpoint, actions_before);
+      executive_running = true;
+    };
+    begin();
+    const auto poll_period = std::chrono::nanoseconds(settings_.executive.executive.poll_period_ns);
+    for (;;) {
+      const auto now = std::chrono::steady_clock::now();
+      const double dt = std::chrono::duration<double>(now - last_poll).count();
+      last_poll = now;
+      const std::uint64_t started = motion.started() - started_base;
+      const std::uint64_t completed = motion.completed() - completed_base;
+      {
+        std::lock_guard<std::mutex> lock(status_mutex_);
+        if (executive_running) {
+          if (started > completed) {
+            status_->moving_s += dt;
+          } else if (started > 0) {
+            status_->idle_s += dt;  // between actions: planning not overlapped
+          }
+        }
+      }
+      if (started != last_started) {
+        last_started = started;
+        if (video) {
+          decision_at_start = r.planner->last_delivered();
+          if (r.scenes->truth(truth, at_rest)) gripper_at_start = truth.gripper;
+        }
+      }
+      if (static_cast<int>(completed) > actions_done) {
+        actions_done = static_cast<int>(completed);
+        {
+          std::lock_guard<std::mutex> lock(status_mutex_);
+          status_->current_task["actions"] = actions_done;
+        }
+        if (video && r.scenes->truth(truth, at_rest)) {
+          sheet.push_back(decision_frame(
+              renderer, truth, gripper_at_start, decision_at_start,
+              "task " + std::to_string(index) + " action " + std::to_string(actions_done)));
+          video->add(sheet.back());
+        }
+      }
+      const bool want_stop = shutdown() != Shutdown::kNone || stop_task_.load();
+      if (executive_running && (want_stop || paused_.load())) r.executive->stop_task();
+      if (executive_running) {
+        r.executive->step();
+        const rt::ExecutiveStats st = r.executive->stats();
+        if (st.state != rt::TaskState::kRunning) {
+          executive_running = false;
+          if (st.state != rt::TaskState::kStopped) {
+            judged = st.state;
+            break;
+          }
+        }
+      }
+      if (!executive_running) {
+        // Stopped or paused: wait for the arm to hold, then end or wait for resume.
+        r.session->wait_motion(motion_timeout_s);
+        r.planner->cancel();
+        actions_before = static_cast<int>(motion.completed() - completed_base);
+        if (shutdown() != Shutdown::kNone) {
+          end = "stopped (rhpd stopping)";
+          break;
+        }
+        if (stop_task_.exchange(false)) {
+          end = "stopped";
+          break;
+        }
+        if (paused_.load()) {
+          set_state("paused");
+          publish(r.session->snapshot());
+          std::this_thread::sleep_for(std::chrono::milliseconds(10));
+          continue;
+        }
+        set_state("running");
+        begin();  // resumed: a fresh decision from the observed scene
+      }
+      const rt::ArmSnapshot snap = r.session->snapshot();  // waits at most one control cycle
+      publish(snap);
+      if (snap.master == hal::canopen::MasterState::kFaulted) {
+        // The master has quick-stopped every drive; the task cannot go on.
+        r.executive->stop_task();
+        r.executive->step();
+        r.planner->cancel();
+        r.scenes->clear();
+        throw ArmSessionError(std::string("master faulted: ") +
+                              hal::canopen::to_string(snap.fault.cause) + " (drive " +
+                              std::to_string(snap.fault.drive) + ", code 0x" +
+                              [&] {
+                                char hex[16];
+                                std::snprintf(hex, sizeof(hex), "%04x", snap.fault.code);
+                                return std::string(hex);
+                              }() +
+                              ")");
+      }
+      std::this_thread::sleep_for(poll_period);
+    }
+    r.planner->cancel();  // an ended task leaves no search running
+    r.session->wait_motion(motion_timeout_s);
+    const rt::ExecutiveStats after = r.executive->stats();
+    actions_done = static_cast<int>(motion.completed() - completed_base);
+    // The outcome: the executive's judgement of the observed scene; where the source has the
+    // executed world (virtual cells), the books count that world's judgement, as `rhp eval`
+    // does (observation noise may see the target in the region when it is not).
+    std::string outcome = end;
+    std::string observed;
+    if (judged != rt::TaskState::kIdle) {
+      observed = rt::to_string(judged);
+      const scene::JudgementRules rules{r.sim.world.drop_depth, r.sim.reward.max_actions};
+      if (r.scenes->truth(truth, at_rest)) {
+        outcome = scene::to_string(scene::judge_scene(truth, actions_done, rules));
+        if (outcome == std::string("running")) outcome = "aborted: " + observed + " (observed)";
+      } else {
+        outcome = judged == rt::TaskState::kSucceeded  ? "success"
+                  : judged == rt::TaskState::kDropped  ? "dropped"
+                  : judged == rt::TaskState::kTimedOut ? "timeout"
+                                                       : "aborted: " + observed;
+      }
+    }
     if (video) {
       video->close();
       (void)sim::write_contact_sheet(options_.video_dir + "/task_" + std::to_string(index) + ".png",
                                      sheet, 6, 240);
     }
-    if (episode.done()) end = outcome_name(episode.outcome());
+    r.scenes->clear();
     {
       std::lock_guard<std::mutex> lock(status_mutex_);
-      switch (episode.outcome()) {
-        case sim::Outcome::kSuccess:
-          ++status_->tasks_succeeded;
-          break;
-        case sim::Outcome::kDropped:
-          ++status_->tasks_dropped;
-          break;
-        case sim::Outcome::kTimeout:
-          ++status_->tasks_timed_out;
-          break;
-        case sim::Outcome::kRunning:
-          ++status_->tasks_aborted;
-          break;
+      if (outcome == "success") {
+        ++status_->tasks_succeeded;
+      } else if (outcome == "dropped") {
+        ++status_->tasks_dropped;
+      } else if (outcome == "timeout") {
+        ++status_->tasks_timed_out;
+      } else {
+        ++status_->tasks_aborted;
       }
-      status_->current_task["outcome"] = end;
-      status_->current_task["actions"] = episode.actions_taken();
+      status_->decisions += after.decisions - before.decisions;
+      status_->planner_misses += after.planner_misses - before.planner_misses;
+      status_->late_decisions += after.late_decisions - before.late_decisions;
+      status_->fallbacks += after.fallbacks - before.fallbacks;
+      status_->current_task["outcome"] = outcome;
+      status_->current_task["observed"] = observed;
+      status_->current_task["actions"] = actions_done;
       status_->last_task = status_->current_task;
       status_->current_task = nullptr;
       status_->state = "idle";
     }
-    log(DaemonLogLevel::kInfo, "task " + std::to_string(index) + ": " + end + " after " +
-                                   std::to_string(episode.actions_taken()) + " actions");
+    log(DaemonLogLevel::kInfo, "task " + std::to_string(index) + ": " + outcome +
+                                   (observed.empty() ? "" : " (executive: " + observed + ")") +
+                                   " after " + std::to_string(actions_done) + " actions");
   };
 
   while (shutdown() == Shutdown::kNone) {
@@ -631,6 +715,7 @@ void Daemon::cell_main() {
   {
     std::lock_guard<std::mutex> lock(controller_mutex_);
     controller_ = nullptr;  // the loop stops now: no liveness to watch
+    loop_ = nullptr;
   }
   const rt::LoopStats& stats = r.session->stop();
   const auto us = [](std::int64_t ns) { return static_cast<double>(ns) / 1000.0; };
@@ -648,6 +733,12 @@ void Daemon::cell_main() {
        << " overruns, wake-up p99 "
        << static_cast<double>(stats.wake_latency.quantile_ns(0.99)) / 1000.0 << " us";
   log(DaemonLogLevel::kInfo, line.str());
+  {
+    std::lock_guard<std::mutex> lock(planner_mutex_);
+    planner_ = nullptr;
+  }
+  r.executive.reset();
+  r.scenes.reset();
   r.planner.reset();
   cell_done_.store(true);
 }

@@ -24,7 +24,8 @@ DaemonSettings read_daemon_settings(const config::Reader& root) {
   DaemonSettings s;
   const config::Reader d = root.optional_section("daemon");
   d.reject_unknown_keys({"socket", "log_level", "safe_stop_timeout_s", "loop_stall_ms",
-                         "scene_source", "task_seed", "home_speed_fraction"});
+                         "scene_source", "virtual_cell_socket", "task_seed", "home_speed_fraction",
+                         "allow_fault_injection"});
   s.daemon.socket_path = d.text("socket", s.daemon.socket_path);
   if (s.daemon.socket_path.empty() || s.daemon.socket_path.size() > 100) {
     throw d.error("socket", "'" + s.daemon.socket_path +
@@ -38,7 +39,17 @@ DaemonSettings read_daemon_settings(const config::Reader& root) {
   s.daemon.safe_stop_timeout_s =
       d.number("safe_stop_timeout_s", s.daemon.safe_stop_timeout_s, 0.1, 120.0);
   s.daemon.loop_stall_ms = d.number("loop_stall_ms", s.daemon.loop_stall_ms, 10.0, 10000.0);
-  (void)d.choice("scene_source", "simulated", {"simulated"});
+  s.daemon.scene_source =
+      d.choice("scene_source", "simulated", {"simulated", "virtual-cell"}) == "virtual-cell"
+          ? SceneSourceKind::kVirtualCell
+          : SceneSourceKind::kSimulated;
+  s.daemon.virtual_cell_socket = d.text("virtual_cell_socket", s.daemon.virtual_cell_socket);
+  if (s.daemon.virtual_cell_socket.empty() || s.daemon.virtual_cell_socket.size() > 100) {
+    throw d.error("virtual_cell_socket",
+                  "'" + s.daemon.virtual_cell_socket +
+                      "' is not a usable Unix socket path (1..100 characters)");
+  }
+  s.daemon.allow_fault_injection = d.boolean("allow_fault_injection", false);
   s.daemon.task_seed =
       static_cast<std::uint64_t>(d.integer("task_seed", 1, 0, std::numeric_limits<int>::max()));
   s.daemon.home_speed_fraction =

@@ -73,6 +73,10 @@ std::vector<rt::Candidate> rank_candidates(const sim::PlanResult& result, int ma
   return ranked;
 }
 
+const lockfree::Clock& PlannerDecisionSource::clock() const {
+  return options_.clock != nullptr ? *options_.clock : lockfree::monotonic_clock();
+}
+
 PlannerDecisionSource::PlannerDecisionSource(std::unique_ptr<sim::Heuristic> heuristic,
                                              const PlannerServiceOptions& options)
     : options_(options) {
@@ -81,8 +85,23 @@ PlannerDecisionSource::PlannerDecisionSource(std::unique_ptr<sim::Heuristic> heu
   thread_ = start_planner(std::move(heuristic), options_);
 }
 
+PlannerDecisionSource::~PlannerDecisionSource() = default;
+
+void PlannerDecisionSource::set_priors(std::map<std::int32_t, sim::ObjectPrior> priors_by_id) {
+  options_.priors_by_id = std::move(priors_by_id);
+}
+
+void PlannerDecisionSource::cancel() {
+  thread_->cancel();
+}
+
+void PlannerDecisionSource::hold_decisions_until(std::int64_t until_ns) noexcept {
+  hold_until_ns_.store(until_ns, std::memory_order_relaxed);
+}
+
 void PlannerDecisionSource::request(const rt::DecisionRequest& request) {
-  const scene::SceneState& root = request.root;
+  const bool reroot = request.has_observed_start;
+  const scene::SceneState& root = reroot ? request.observed_start : request.root;
   priors_.clear();
   for (const scene::SceneObject& o : root.objects) {
     const auto it = options_.priors_by_id.find(o.id);
@@ -91,6 +110,18 @@ void PlannerDecisionSource::request(const rt::DecisionRequest& request) {
   scratch_.id = request.id;
   scratch_.task = sim::model_task_from_scene(root, priors_);
   scratch_.snapshot = sim::World::snapshot_of_scene(scratch_.task, options_.sim.world, root);
+  if (reroot) {
+    // The executing action from the observation at its start, in the planner's model: the
+    // root is one simulated action away from an observation, never a chain of predictions.
+    if (!reroot_world_ || !sim::same_model(reroot_model_, scratch_.task)) {
+      reroot_model_ = scratch_.task;
+      reroot_world_ = std::make_unique<sim::World>(reroot_model_, options_.sim.world);
+    }
+    reroot_world_->restore(scratch_.snapshot);
+    (void)reroot_world_->execute(request.executing);
+    scratch_.snapshot = reroot_world_->snapshot();
+    ++rerooted_;
+  }
   scratch_.actions_taken = request.actions_taken;
   scratch_.seed = sim::Rng::derive(options_.seed, request.id).next_u64();
   scratch_.deadline_ns = request.deadline_ns;
@@ -99,11 +130,14 @@ void PlannerDecisionSource::request(const rt::DecisionRequest& request) {
 }
 
 bool PlannerDecisionSource::poll(rt::Decision& out) {
+  const std::int64_t hold = hold_until_ns_.load(std::memory_order_relaxed);
+  if (hold != 0 && clock().now_ns() < hold) return false;  // a held planner: nothing arrives
   const sim::PlanResult* result = thread_->poll();
   if (result == nullptr || !result->final || result->request_id != awaited_id_ ||
       result->request_id == delivered_id_)
     return false;
   delivered_id_ = result->request_id;
+  last_delivered_ = *result;
   out.request_id = result->request_id;
   out.deadline_missed = result->deadline_missed;
   out.ranked = rank_candidates(*result, options_.max_candidates);

@@ -93,6 +93,9 @@ class ArmSession {
   [[nodiscard]] bool loopback() const noexcept { return loopback_; }
   [[nodiscard]] hal::canopen::CanopenMaster& master() noexcept { return *master_; }
   [[nodiscard]] const rt::ArmController& controller() const noexcept { return *controller_; }
+  [[nodiscard]] rt::ArmController& controller() noexcept { return *controller_; }
+  /// The session's time base.
+  [[nodiscard]] lockfree::Clock& clock() noexcept { return clock_; }
   [[nodiscard]] double rate_hz() const noexcept { return rate_hz_; }
 
   /// Multi-line human-readable status: master state, fault, per joint 402 state, counts, value.
@@ -115,7 +118,6 @@ class ArmSession {
   std::unique_ptr<hal::canopen::CanopenMaster> master_;
   std::unique_ptr<rt::ArmController> controller_;
   std::unique_ptr<rt::ControlLoop> loop_;
-  std::uint64_t submitted_ = 0;
   hal::arm::JointVector plan_from_{};  ///< goal of the last submitted trajectory
   rt::ArmSnapshot last_;
   bool running_ = false;

@@ -8,8 +8,10 @@
 //    touches the arm directly: it posts requests to the cell thread and reads its published
 //    status.
 //  - cell thread: the ArmSession's operator (brings the cell up, enables, homes, moves) and the
-//    task runner: per action it observes the scene, asks the planner thread for a decision with
-//    a deadline `planner.budget_ms` ahead, executes the chosen action, judges the outcome.
+//    task runner: per task it has the scene source lay out the scene, moves the tool to the
+//    task's start, then steps the executive (rt/executive.h) until it judges the task: the
+//    executive asks the planner (PlannerDecisionSource) for decisions from the observed or the
+//    predicted scene and hands trajectories to the control thread.
 //  - the control loop's real-time thread and the CANopen master's threads (ArmSession), and the
 //    planner thread with its roll-out workers (sim/planner_thread.h).
 //
@@ -19,11 +21,13 @@
 // quick-stops at once. SIGKILL leaves the drives to their own supervision of the master's
 // heartbeat (hal/canopen/master.h): they quick-stop within can.master_heartbeat_timeout_ms.
 //
-// Scene source: the simulated cell (DaemonConfig::scene_source) lays out task k of the run from
-// TaskGenerator(daemon.task_seed, k) and executes each chosen action in a perturbed ODE world
-// (sim/execution.h); the planner sees only its noisy observation plus priors. The arm then
-// moves its tool to the pose the world's gripper reached, so the arm's motion takes the real
-// time an action takes. The world does not yet follow the drives' measured joints.
+// Scene source (daemon.scene_source, rhp/app/cell_scene_source.h): a virtual cell whose world
+// follows the arm's joints, in-process ("simulated") or the `rhp virtual-cell` process
+// ("virtual-cell"). The planner sees only its noisy observations plus the catalogue's priors;
+// tasks are counted by the executed world's judgement where the source has one.
+//
+// Fault injection (daemon.allow_fault_injection, tests only): `inject` holds the planner's
+// decisions or stalls the control thread for a while.
 
 #include <atomic>
 #include <cstdint>
@@ -40,6 +44,8 @@
 #include "rhp/rt/rt_setup.h"
 
 namespace rhp::app {
+
+class PlannerDecisionSource;
 
 struct DaemonOptions {
   std::string config_path;           ///< the cell file
@@ -76,7 +82,8 @@ class Daemon {
   /// and SIGINT (blocked by the caller in every thread), or -1 for none.
   int run(int signal_fd);
 
-  /// The command interface's handler (also used by tests): status, start, stop, pause, resume.
+  /// The command interface's handler (also used by tests): status, start, stop, pause, resume,
+  /// inject.
   [[nodiscard]] nlohmann::json handle(const nlohmann::json& request);
 
   [[nodiscard]] const DaemonSettings& settings() const { return settings_; }
@@ -112,6 +119,9 @@ class Daemon {
   /// cycles_completed() is wait-free); guarded by controller_mutex_ against the session's end.
   std::mutex controller_mutex_;
   const rt::ArmController* controller_ = nullptr;
+  rt::ControlLoop* loop_ = nullptr;  ///< for fault injection; guarded by controller_mutex_
+  std::mutex planner_mutex_;
+  PlannerDecisionSource* planner_ = nullptr;  ///< for fault injection
 
   double table_size_x_ = 0.0;  ///< m, the simulated cell's table (bounds task regions)
   double table_size_y_ = 0.0;

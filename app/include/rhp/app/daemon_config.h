@@ -20,10 +20,11 @@ namespace rhp::app {
 enum class DaemonLogLevel : std::uint8_t { kDebug, kInfo, kWarn, kError };
 [[nodiscard]] const char* to_string(DaemonLogLevel level);
 
-/// Where observed scenes come from. Only the simulated cell exists so far: a perturbed ODE world
-/// (sim/execution.h) that lays out a new task per `start` and executes the chosen actions; the
-/// arm executes the same actions over CAN. Camera perception joins behind the same choice.
-enum class SceneSourceKind : std::uint8_t { kSimulated };
+/// Where observed scenes come from (rhp/app/cell_scene_source.h): kSimulated, a virtual cell
+/// inside rhpd whose world follows the joints the master measures; kVirtualCell, the scene
+/// service of a separate `rhp virtual-cell` process. Both lay out a new task per `start` in a
+/// world perturbed from the planner's model. Camera perception joins behind the same choice.
+enum class SceneSourceKind : std::uint8_t { kSimulated, kVirtualCell };
 
 struct DaemonConfig {
   /// Unix stream socket of the command interface (`rhp cell`, `rhp status`).
@@ -36,8 +37,14 @@ struct DaemonConfig {
   /// daemon quick-stops, stops feeding the systemd watchdog and exits with kExitStalled.
   double loop_stall_ms = 500.0;
   SceneSourceKind scene_source = SceneSourceKind::kSimulated;
-  /// The simulated cell's task seed: task k of a daemon run is TaskGenerator(seed, k).
+  /// The scene socket of `rhp virtual-cell` (scene_source virtual-cell).
+  std::string virtual_cell_socket = "/run/rhpd/virtual-cell.sock";
+  /// The simulated cell's task seed: task k of a daemon run is TaskGenerator(seed, k) (the
+  /// virtual cell process has its own, --task-seed).
   std::uint64_t task_seed = 1;
+  /// Accept the command interface's `inject` requests (a held planner, a stalled control
+  /// loop): for tests of the runtime, never on a production cell.
+  bool allow_fault_injection = false;
   /// Joint speed for homing before the first task, as a share of the joint limits.
   double home_speed_fraction = 0.5;
 };

@@ -16,6 +16,7 @@
 //    Their number is PlannerOptions::threads (bounded by the config's range). request() and
 //    poll() are called by one thread (the executive) and never block on the search.
 
+#include <atomic>
 #include <cstdint>
 #include <map>
 #include <memory>
@@ -60,15 +61,36 @@ class PlannerDecisionSource final : public rt::DecisionSource {
   void request(const rt::DecisionRequest& request) override;
   [[nodiscard]] bool poll(rt::Decision& out) override;
 
+  ~PlannerDecisionSource() override;
+
+  /// The priors of the objects of the next requests (a new task's catalogue). Caller's thread.
+  void set_priors(std::map<std::int32_t, sim::ObjectPrior> priors_by_id);
+  /// Cancels the running search (a stopped task). Caller's thread.
+  void cancel();
+  /// Fault injection for tests of the runtime: poll() delivers nothing before `until_ns` (on
+  /// the source's clock), as if the planner stalled; 0 ends it. Any thread.
+  void hold_decisions_until(std::int64_t until_ns) noexcept;
+
   [[nodiscard]] sim::PlannerThreadStats stats() const noexcept { return thread_->stats(); }
+  /// The planner's result behind the last delivered decision (its roll-outs, for pictures).
+  [[nodiscard]] const sim::PlanResult& last_delivered() const noexcept { return last_delivered_; }
+  /// Ask-ahead requests re-rooted on the observation at the executing action's start.
+  [[nodiscard]] std::uint64_t rerooted() const noexcept { return rerooted_; }
 
  private:
+  [[nodiscard]] const lockfree::Clock& clock() const;
+
   PlannerServiceOptions options_;
   std::unique_ptr<sim::PlannerThread> thread_;
   sim::PlanRequest scratch_;
   std::vector<sim::ObjectPrior> priors_;
   std::uint64_t awaited_id_ = 0;
   std::uint64_t delivered_id_ = 0;
+  sim::PlanResult last_delivered_;
+  std::unique_ptr<sim::World> reroot_world_;  ///< the planner's model, for re-rooting
+  sim::Task reroot_model_;
+  std::uint64_t rerooted_ = 0;
+  std::atomic<std::int64_t> hold_until_ns_{0};
 };
 
 }  // namespace rhp::app

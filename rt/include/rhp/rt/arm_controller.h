@@ -63,6 +63,9 @@ class ArmController final : public ControlCycle {
   /// `out` untouched) if no cycle completed since the last successful call.
   [[nodiscard]] bool latest(ArmSnapshot& out) noexcept { return snapshots_.read(out); }
   [[nodiscard]] const ArmMotion& motion() const noexcept { return motion_; }
+  /// The producer side of the motion queue, for the one producer that owns it while it runs (the
+  /// executive during a task; the operator's submit() otherwise, never both at once).
+  [[nodiscard]] ArmMotion& motion() noexcept { return motion_; }
   /// Cycles in which a setpoint could not be converted or IK failed (each commanded a quick stop).
   [[nodiscard]] std::uint64_t setpoint_failures() const noexcept {
     return setpoint_failures_.load(std::memory_order_relaxed);

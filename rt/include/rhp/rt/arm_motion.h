@@ -46,6 +46,11 @@ class ArmMotion {
   [[nodiscard]] std::uint64_t started() const noexcept {
     return started_.load(std::memory_order_acquire);
   }
+  /// Trajectories accepted by submit(), by every producer so far (one at a time); readable
+  /// from any thread. Everything submitted has ended when completed() + rejected() == submitted().
+  [[nodiscard]] std::uint64_t submitted() const noexcept {
+    return submitted_.load(std::memory_order_acquire);
+  }
   /// A producer that submitted n trajectories knows all are done when
   /// completed() + rejected() == n.
 
@@ -94,6 +99,7 @@ class ArmMotion {
   hal::arm::JointVector setpoint_{};
   std::atomic<std::uint64_t> started_{0};
   std::atomic<std::uint64_t> completed_{0};
+  std::atomic<std::uint64_t> submitted_{0};
   std::atomic<std::uint64_t> rejected_{0};
   std::atomic<bool> continuous_{false};
   bool boundary_open_ = false;  ///< RT side: a trajectory ended, its successor not taken yet

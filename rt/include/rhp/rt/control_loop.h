@@ -123,6 +123,11 @@ class ControlLoop {
     return !reset_requested_.load(std::memory_order_acquire);
   }
 
+  /// Fault injection for tests of a supervisor (a daemon's stall detection): the control
+  /// thread, before its next cycle, blocks for `ns` as a hung driver or a starved thread would.
+  /// Any thread; a production caller never sets it.
+  void inject_stall(std::int64_t ns) noexcept { stall_ns_.store(ns, std::memory_order_relaxed); }
+
   /// Valid after run() returned or join() returned.
   [[nodiscard]] const LoopStats& stats() const noexcept { return *stats_; }
 
@@ -136,6 +141,7 @@ class ControlLoop {
   std::unique_ptr<LoopStats> stats_;
   std::atomic<bool> stop_requested_{false};
   std::atomic<bool> reset_requested_{false};
+  std::atomic<std::int64_t> stall_ns_{0};
   std::thread thread_;
   std::exception_ptr error_;
 };

@@ -28,6 +28,13 @@ struct DecisionRequest {
   scene::SceneState root;  ///< the scene to plan from: observed, or predicted at an action's end
   int actions_taken = 0;   ///< actions of the task executed before the root (timeout rule)
   std::int64_t deadline_ns = 0;
+  /// Ask-ahead only: the observed scene when the executing action began, and that action. A
+  /// source that can simulate it re-roots on the observation (the scene after `executing` from
+  /// `observed_start` in its model) instead of trusting the older prediction in `root`, so
+  /// prediction errors do not add up over a task.
+  bool has_observed_start = false;
+  scene::SceneState observed_start;
+  scene::ToolAction executing;
 };
 
 struct Candidate {

@@ -102,7 +102,9 @@ class Executive {
   /// Begins a task with the arm holding at `held` (the control side's current setpoint, no
   /// trajectory of anyone else's queued or running): the first decision comes from the actual
   /// scene. Turns the control side's continuous mode on.
-  void start_task(const hal::arm::JointVector& held);
+  /// `actions_before`: actions of this task already executed (a task resumed after a pause),
+  /// counted towards the action limit.
+  void start_task(const hal::arm::JointVector& held, int actions_before = 0);
   /// Ends the task at the next step(): no further trajectories (a queued one still executes),
   /// continuous mode off. Any thread (an atomic flag).
   void stop_task() noexcept { stop_task_requested_.store(true, std::memory_order_release); }
@@ -126,6 +128,7 @@ class Executive {
     std::uint64_t cycles = 0;  ///< control cycles from its start to its last setpoint
     bool has_prediction = false;
     scene::SceneState predicted;
+    scene::ToolAction action;  ///< the candidate's action (tool frame at its start)
   };
   static constexpr std::size_t kRing = 4;
 
@@ -149,6 +152,7 @@ class Executive {
   std::array<Handed, kRing> ring_{};
   hal::arm::JointVector plan_from_{};        ///< where the next trajectory starts
   std::atomic<std::uint64_t> submitted_{0};  ///< this task's trajectories handed over
+  int actions_before_ = 0;
   int refused_in_a_row_ = 0;  ///< decisions from the actual scene without an accepted candidate
   std::uint64_t started_base_ = 0;  ///< control-side counters at the task's start
   std::uint64_t completed_base_ = 0;
@@ -159,6 +163,7 @@ class Executive {
   Awaiting awaiting_ = Awaiting::kNothing;
   std::uint64_t asked_ahead_for_ = 0;  ///< trajectory whose successor was last asked for
   scene::SceneState observed_;
+  scene::SceneState observed_start_;  ///< scratch of request_ask_ahead
   Decision decision_;
 
   std::atomic<std::uint64_t> ask_ahead_requests_{0};
