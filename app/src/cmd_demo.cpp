@@ -1,11 +1,12 @@
 // `rhp demo`: the main job on its embedded defaults — rhpd against the virtual cell. It starts
-// `rhp virtual-arm` (the arm's CiA 402 drives) on a loopback CAN bus and `rhpd` on the shipped
-// cell file, has the daemon solve a few tasks through the whole stack (scene, anytime planner,
-// arm over CAN), stops it with SIGTERM, runs `rhp eval` on the same tasks for comparison, and
-// writes:
+// `rhp virtual-cell` (the arm's CiA 402 drives and a table world following them, perturbed from
+// the planner's model) on a loopback CAN bus and `rhpd` on the shipped cell file reading its
+// scenes from the cell's scene service, has the daemon solve a few tasks through the whole
+// stack (scene, executive, anytime planner, arm over CAN), stops it with SIGTERM, runs
+// `rhp eval` on the same tasks for comparison, and writes:
 //   <out>/summary.json     tasks, successes, success_rate, eval_success_rate, idle_fraction,
 //                          planner_misses, loop_p99_us, overruns, and more
-//   <out>/rhpd_summary.json, <out>/rhpd.log, <out>/virtual_arm.log
+//   <out>/rhpd_summary.json, <out>/rhpd.log, <out>/virtual_cell.log
 //   <out>/videos/task_<k>.avi   the cell after each action, the decision's roll-outs drawn over it
 #include <unistd.h>
 
@@ -48,12 +49,22 @@ int run_demo(const DemoArgs& args) {
   const std::string socket = fs::absolute(args.out + "/rhpd.sock").string();
   const std::string rhp = fs::read_symlink("/proc/self/exe").string();
 
-  ChildProcess arm({rhp, "virtual-arm", "--iface", bus, "--config", args.cell, "--control", control,
-                    "--seconds", "3600", "--fifo-priority", "70"},
-                   {args.out + "/virtual_arm.log", true, 0});
-  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  const std::string scene_socket = fs::absolute(args.out + "/virtual-cell.sock").string();
+  ChildProcess cell({rhp, "virtual-cell", "--iface", bus, "--config", args.cell, "--control",
+                     control, "--scene-socket", scene_socket, "--task-seed",
+                     std::to_string(args.seed), "--fifo-priority", "70"},
+                    {args.out + "/virtual_cell.log", true, 0});
+  for (int attempt = 0; !fs::exists(scene_socket); ++attempt) {
+    if (!cell.running() || attempt > 300) {
+      std::cerr << "demo: rhp virtual-cell did not come up; see " << args.out
+                << "/virtual_cell.log\n";
+      return 1;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
   ChildProcess daemon(
-      {sibling("rhpd"), "--config", args.cell, "--iface", bus, "--socket", socket, "--summary",
+      {sibling("rhpd"), "--config", args.cell, "--iface", bus, "--socket", socket, "--scene-source",
+       "virtual-cell", "--virtual-cell-socket", scene_socket, "--summary",
        args.out + "/rhpd_summary.json", "--video", args.out + "/videos", "--task-seed",
        std::to_string(args.seed), "--rt-policy", "warn"},
       {args.out + "/rhpd.log", true, 0});
@@ -116,7 +127,7 @@ int run_demo(const DemoArgs& args) {
               << s["tasks"]["last"].value("actions", 0) << " actions\n";
   }
   const int daemon_exit = daemon.terminate(30.0);
-  arm.terminate(5.0);
+  cell.terminate(5.0);
   if (daemon_exit != 0) {
     std::cerr << "demo: rhpd exited " << daemon_exit << " after SIGTERM; see " << args.out
               << "/rhpd.log\n";
@@ -186,7 +197,7 @@ void setup_demo(CLI::App& sub) {
   auto args = std::make_shared<DemoArgs>();
   sub.add_option("--out", args->out, "output directory (summary, logs, videos)");
   sub.add_option("--tasks", args->tasks, "number of tasks")->check(CLI::Range(1, 100));
-  sub.add_option("--seed", args->seed, "task seed (rhpd's daemon.task_seed)")
+  sub.add_option("--seed", args->seed, "task seed (the virtual cell's tasks, rhpd's decisions)")
       ->check(CLI::Range(0, 1 << 30));
   sub.add_option("--cell", args->cell, "cell file (default: the shipped config/cell.yaml)");
   sub.callback([args]() {

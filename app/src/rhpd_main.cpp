@@ -28,6 +28,11 @@ int main(int argc, char** argv) {
   int task_seed = -1;
   app.add_option("--task-seed", task_seed, "overrides daemon.task_seed")
       ->check(CLI::Range(0, 1 << 30));
+  std::string scene_source;
+  app.add_option("--scene-source", scene_source, "overrides daemon.scene_source")
+      ->check(CLI::IsMember({"simulated", "virtual-cell"}));
+  app.add_option("--virtual-cell-socket", options.virtual_cell_socket,
+                 "overrides daemon.virtual_cell_socket (the scene service of rhp virtual-cell)");
   app.add_option("--summary", options.summary_path,
                  "write the final status and control-loop statistics here (JSON) at exit");
   app.add_option("--video", options.video_dir,
@@ -67,6 +72,10 @@ int main(int argc, char** argv) {
       options.rt = rt;
     }
     if (task_seed >= 0) options.task_seed = task_seed;
+    if (!scene_source.empty())
+      options.scene_source = scene_source == "virtual-cell"
+                                 ? rhp::app::SceneSourceKind::kVirtualCell
+                                 : rhp::app::SceneSourceKind::kSimulated;
     rhp::app::Daemon daemon(options);
     const int code = daemon.run(signal_fd);
     close(signal_fd);

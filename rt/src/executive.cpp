@@ -1,6 +1,7 @@
 #include "rhp/rt/executive.h"
 
 #include <algorithm>
+#include <cmath>
 #include <stdexcept>
 #include <string>
 #include <utility>
@@ -211,6 +212,32 @@ void Executive::request_ask_ahead(std::uint64_t executing, std::int64_t now_ns) 
   ask_ahead_requests_.fetch_add(1, std::memory_order_relaxed);
 }
 
+bool Executive::plan_candidate(const scene::PlanarPose& tool_in_cell,
+                               const scene::ToolAction& tool_action,
+                               hal::arm::Trajectory& out) const {
+  scene::CellAction action = scene::to_cell_action(tool_in_cell, tool_action);
+  // As the planner's model does (sim/world.h), a target beyond the workspace is clamped to it:
+  // the model executes such an action to the edge, so the arm does too.
+  const hal::arm::ArmGeometry& g = arm_.model.geometry();
+  constexpr double kInside = 1e-4;  // m: the edge itself fails the arm's strict check
+  action.target.x =
+      std::clamp(action.target.x, g.workspace_x_min + kInside, g.workspace_x_max - kInside);
+  action.target.y =
+      std::clamp(action.target.y, g.workspace_y_min + kInside, g.workspace_y_max - kInside);
+  // The parallel jaw is symmetric under a half turn: if the turn the planner chose would take
+  // the wrist out of its range, the same jaw orientation the other way round serves.
+  const double turn = scene::wrap_angle(action.target.yaw - tool_in_cell.yaw);  // as the arm turns
+  for (const double yaw : {action.target.yaw, action.target.yaw - std::copysign(M_PI, turn)}) {
+    action.target.yaw = yaw;
+    try {
+      out = hal::arm::plan_action(arm_.model, arm_.motion, plan_from_, action, period_s_);
+      return true;
+    } catch (const hal::arm::MotionRefused&) {
+    }
+  }
+  return false;
+}
+
 void Executive::take_decision(const Decision& decision) {
   decisions_taken_.fetch_add(1, std::memory_order_relaxed);
   if (decision.deadline_missed) late_decisions_.fetch_add(1, std::memory_order_relaxed);
@@ -221,11 +248,8 @@ void Executive::take_decision(const Decision& decision) {
       std::min(decision.ranked.size(), static_cast<std::size_t>(config_.max_candidates));
   for (std::size_t i = 0; i < n; ++i) {
     const Candidate& candidate = decision.ranked[i];
-    const scene::CellAction action = scene::to_cell_action(tool_in_cell, candidate.action);
     hal::arm::Trajectory trajectory;
-    try {
-      trajectory = hal::arm::plan_action(arm_.model, arm_.motion, plan_from_, action, period_s_);
-    } catch (const hal::arm::MotionRefused&) {
+    if (!plan_candidate(tool_in_cell, candidate.action, trajectory)) {
       candidates_refused_.fetch_add(1, std::memory_order_relaxed);
       continue;
     }

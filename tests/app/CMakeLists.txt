@@ -15,6 +15,9 @@ rhp_add_test(test_planner_service SOURCES test_planner_service.cpp DEPS rhp::app
 
 rhp_add_test(test_daemon SOURCES test_daemon.cpp DEPS rhp::app LABELS "unit")
 
+# The virtual cell's world (follows a joint reader), scene JSON, the scene service's replies.
+rhp_add_test(test_virtual_cell SOURCES test_virtual_cell.cpp DEPS rhp::app LABELS "unit;threads")
+
 # rhpd end to end on the loopback bus against `rhp virtual-arm`: ready, a task through the whole
 # stack, status, refusals, pause/stop, SIGTERM safe stop with exit 0, SIGKILL -> drives stop.
 add_test(NAME rhpd_end_to_end

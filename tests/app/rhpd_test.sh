@@ -6,7 +6,14 @@
 #  - pause holds the task, resume continues it, stop ends it;
 #  - a drive fault mid-task quick-stops every drive, ends the task with the reason, and the next
 #    task recovers (fault reset);
+#  - a held planner (fault injection): the arm holds at the action boundary, the miss is
+#    counted on the control side, the executive re-plans from the observed scene and the task
+#    goes on;
 #  - SIGTERM: safe stop (drives disabled) and exit 0;
+#  - the scenes from a separate `rhp virtual-cell` process (its world follows the drives): a
+#    task to an outcome;
+#  - a stalled control loop (fault injection) under the notify protocol: quick stop, no more
+#    watchdog keep-alives, exit 4; the drives stop;
 #  - SIGKILL of a daemon whose arm is enabled: the drives quick-stop on their own (lost master
 #    heartbeat).
 #   rhpd_test.sh <rhpd binary> <rhp binary> <cell.yaml> <scratch dir>
@@ -25,8 +32,10 @@ cell="$scratch/cell.yaml"
 sed -e 's/pdo_timeout_cycles: [0-9]*/pdo_timeout_cycles: 25/' \
     -e 's/^  heartbeat_timeout_ms: [0-9]*/  heartbeat_timeout_ms: 250/' \
     -e 's/master_heartbeat_timeout_ms: [0-9]*/master_heartbeat_timeout_ms: 500/' \
-    -e 's/replan_budget_ms: [0-9]*/replan_budget_ms: 60/' "$shipped_cell" >"$cell"
-grep -q "pdo_timeout_cycles: 25" "$cell" || { echo "FAIL: could not derive the test cell"; exit 1; }
+    -e 's/replan_budget_ms: [0-9]*/replan_budget_ms: 60/' \
+    -e 's/allow_fault_injection: false/allow_fault_injection: true/' "$shipped_cell" >"$cell"
+grep -q "pdo_timeout_cycles: 25" "$cell" && grep -q "allow_fault_injection: true" "$cell" ||
+  { echo "FAIL: could not derive the test cell"; exit 1; }
 bus="loop:rhpd-$$"
 control="rhpd-test-$$"
 sock="$scratch/control.sock"
@@ -109,6 +118,37 @@ wait_for 60 "j['tasks']['current'] is None or j['tasks']['current']['actions'] >
 "$rhp" cell stop --socket "$sock" >/dev/null || fail "stop refused"
 wait_for 60 "j['tasks']['current'] is None and j['tasks']['started'] == 2" || fail "task 1 did not stop: $last"
 
+# --- a held planner: the arm holds at the boundary (a control-side miss), then the task goes on
+"$rhp" cell start --socket "$sock" >/dev/null 2>&1 || fail "start refused (held planner)"
+wait_for 60 "j['tasks']['current'] is not None and j['tasks']['current']['actions'] >= 1" ||
+  fail "task did not start acting (held planner): $last"
+misses_before=$(field "$last" "j['planner']['misses']")
+started_before=$(field "$last" "j['tasks']['started']")
+reply=$(python3 - "$sock" <<'PY'
+import json, socket, sys
+s = socket.socket(socket.AF_UNIX); s.connect(sys.argv[1])
+s.sendall((json.dumps({"command": "inject", "fault": "hold-planner", "ms": 2500}) + "\n").encode())
+print(s.makefile().readline().strip())
+PY
+)
+[[ $(field "$reply" "j['ok']") == "True" ]] || fail "inject hold-planner refused: $reply"
+if wait_for 30 "j['planner']['misses'] > $misses_before or j['tasks']['current'] is None"; then
+  if [[ $(field "$last" "j['tasks']['current'] is None") == "True" ]]; then
+    echo "held planner: the task ended before a boundary passed; not counted"
+  else
+    held_at=$(field "$last" "j['tasks']['current']['actions']")
+    wait_for 60 "j['tasks']['current'] is None or j['tasks']['current']['actions'] > $held_at" ||
+      fail "no action after the held planner: $last"
+    echo "held planner: $(field "$last" "j['planner']['misses']") misses (was $misses_before), the task went on"
+  fi
+else
+  fail "a held planner was not counted as a miss: $last"
+fi
+grep -q "fault injection: planner decisions held" "$scratch/rhpd.log" || fail "the held planner is not in the log"
+"$rhp" cell stop --socket "$sock" >/dev/null || fail "stop refused (held planner)"
+wait_for 60 "j['tasks']['current'] is None and j['tasks']['started'] == $started_before" ||
+  fail "the held-planner task did not stop: $last"
+
 # --- a drive fault mid-task: quick stop, the task ends with the reason, the next task recovers
 aborted_before=$(field "$(status_json)" "j['tasks']['aborted']")
 "$rhp" cell start --socket "$sock" >/dev/null 2>&1 || fail "third start refused"
@@ -116,7 +156,7 @@ wait_for 60 "j['tasks']['current'] is not None and j['tasks']['current']['action
   fail "task 2 did not start acting: $last"
 "$rhp" virtual-arm --control "$control" --send "emcy 3 0x2310" >"$scratch/emcy.txt" 2>&1 ||
   fail "could not inject the drive fault: $(cat "$scratch/emcy.txt")"
-wait_for 30 "j['tasks']['current'] is None and j['tasks']['started'] == 3" ||
+wait_for 30 "j['tasks']['current'] is None and j['tasks']['started'] == 4" ||
   fail "the faulted task did not end: $last"
 reason=$(field "$last" "j['tasks']['last']['outcome']")
 [[ "$reason" == aborted*fault* ]] || fail "the faulted task must end 'aborted ... fault ...', not '$reason'"
@@ -130,7 +170,7 @@ grep -q "rhpd \[error\] .*master faulted" "$scratch/rhpd.log" || fail "the fault
 wait_for 60 "j['tasks']['current'] is not None and j['tasks']['current']['actions'] >= 1" ||
   fail "no task could run after the fault (fault reset): $last"
 "$rhp" cell stop --socket "$sock" >/dev/null || fail "stop refused (after the fault)"
-wait_for 60 "j['tasks']['current'] is None and j['tasks']['started'] == 4" || fail "task 3 did not stop: $last"
+wait_for 60 "j['tasks']['current'] is None and j['tasks']['started'] == 5" || fail "task 4 did not stop: $last"
 
 # --- SIGTERM: safe stop, exit 0
 kill -TERM "$daemon_pid"
@@ -221,6 +261,86 @@ grep -c "master heartbeat lost" "$scratch/arm_after_kill.txt" | grep -q "^5$" ||
   fail "after SIGKILL every drive must have lost the master: $(cat "$scratch/arm_after_kill.txt")"
 grep -q "402 operation enabled" "$scratch/arm_after_kill.txt" &&
   fail "a drive stayed enabled after the daemon died: $(cat "$scratch/arm_after_kill.txt")"
+
+# --- scenes from `rhp virtual-cell` (its own bus: the drives there, the world following them)
+kill "$arm_pid" 2>/dev/null
+wait "$arm_pid" 2>/dev/null
+cell_bus="loop:rhpd-cell-$$"
+cell_sock="$scratch/virtual-cell.sock"
+"$rhp" virtual-cell --iface "$cell_bus" --config "$cell" --control "$control" --scene-socket "$cell_sock" \
+  --task-seed 3 --fifo-priority 70 >"$scratch/virtual_cell.log" 2>&1 &
+arm_pid=$!
+for _ in $(seq 1 100); do [[ -S "$cell_sock" ]] && break; sleep 0.1; done
+[[ -S "$cell_sock" ]] || fail "rhp virtual-cell did not come up: $(cat "$scratch/virtual_cell.log")"
+"$rhpd" --config "$cell" --iface "$cell_bus" --socket "$sock" --rt-policy warn --scene-source virtual-cell \
+  --virtual-cell-socket "$cell_sock" >"$scratch/rhpd_cell.log" 2>&1 &
+daemon_pid=$!
+wait_for 30 "j['state'] == 'idle'" || fail "rhpd (virtual cell) not ready: $last"
+grep -q "scenes from the virtual cell at $cell_sock" "$scratch/rhpd_cell.log" ||
+  fail "rhpd does not say it reads the virtual cell"
+"$rhp" cell start --socket "$sock" >/dev/null 2>&1 || fail "start refused (virtual cell)"
+wait_for 200 "j['tasks']['started'] == 1 and j['tasks']['current'] is None" ||
+  fail "the virtual cell's task did not end: $last"
+outcome=$(field "$last" "j['tasks']['last']['outcome']")
+echo "virtual cell: task 0 $outcome after $(field "$last" "j['tasks']['last']['actions']") actions"
+case "$outcome" in success | dropped | timeout) ;; *) fail "virtual cell task ended '$outcome'" ;; esac
+kill -TERM "$daemon_pid"
+wait "$daemon_pid"
+code=$?
+daemon_pid=
+[[ $code -eq 0 ]] || fail "rhpd (virtual cell) exited $code after SIGTERM"
+
+# --- a stalled control loop under the notify protocol: quick stop, keep-alives withheld, exit 4
+notify2="$scratch/notify2.sock"
+python3 - "$notify2" "$scratch/notify2.txt" <<'PY' &
+import socket, sys, time
+s = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
+s.bind(sys.argv[1])
+s.settimeout(8)
+with open(sys.argv[2], "w") as out:
+    try:
+        while True:
+            msg = s.recv(4096).decode()
+            out.write("%.3f %s\n" % (time.monotonic(), msg.replace("\n", " | ")))
+            out.flush()
+    except socket.timeout:
+        pass
+PY
+notify2_pid=$!
+for _ in $(seq 1 100); do [[ -S "$notify2" ]] && break; sleep 0.1; done
+NOTIFY_SOCKET="$notify2" WATCHDOG_USEC=400000 \
+  "$rhpd" --config "$cell" --iface "$cell_bus" --socket "$sock" --rt-policy warn --scene-source virtual-cell \
+  --virtual-cell-socket "$cell_sock" >"$scratch/rhpd_stall.log" 2>&1 &
+daemon_pid=$!
+wait_for 30 "j['state'] == 'idle'" || fail "rhpd (stall) not ready: $last"
+"$rhp" cell start --socket "$sock" >/dev/null 2>&1 || fail "start refused (stall)"
+wait_for 60 "j['arm']['all_enabled'] and j['tasks']['current'] is not None" || fail "arm not enabled (stall): $last"
+python3 - "$sock" <<'PY' >"$scratch/stall_reply.txt"
+import json, socket, sys
+s = socket.socket(socket.AF_UNIX); s.connect(sys.argv[1])
+s.sendall((json.dumps({"command": "inject", "fault": "stall-loop", "ms": 3000}) + "\n").encode())
+print(s.makefile().readline().strip())
+PY
+grep -q '"ok":true' "$scratch/stall_reply.txt" || fail "inject stall-loop refused: $(cat "$scratch/stall_reply.txt")"
+for _ in $(seq 1 200); do kill -0 "$daemon_pid" 2>/dev/null || break; sleep 0.1; done
+if kill -0 "$daemon_pid" 2>/dev/null; then
+  fail "rhpd still running 20 s after its control loop stalled"
+else
+  wait "$daemon_pid"
+  code=$?
+  [[ $code -eq 4 ]] || fail "rhpd exited $code after a stalled loop, expected 4"
+fi
+daemon_pid=
+wait "$notify2_pid" 2>/dev/null
+grep -q "control loop stalled" "$scratch/rhpd_stall.log" || fail "the stall is not in the log"
+grep -q "STATUS=control loop stalled" "$scratch/notify2.txt" || fail "no stall status to systemd"
+# No keep-alive after the stall was reported (systemd's watchdog would then act).
+after=$(awk '/STATUS=control loop stalled/ { seen = 1; next } seen && /WATCHDOG=1/ { n++ } END { print n + 0 }' "$scratch/notify2.txt")
+[[ "$after" == "0" ]] || fail "$after watchdog keep-alives after the stall"
+"$rhp" virtual-arm --control "$control" --send status >"$scratch/arm_after_stall.txt" 2>&1
+grep -q "402 operation enabled" "$scratch/arm_after_stall.txt" &&
+  fail "a drive stayed enabled after the stalled loop: $(cat "$scratch/arm_after_stall.txt")"
+echo "stalled loop: exit $code, $(grep -c "WATCHDOG=1" "$scratch/notify2.txt") keep-alives before the stall, none after"
 
 if ((failures > 0)); then
   echo "rhpd end-to-end: $failures failure(s); logs in $scratch"

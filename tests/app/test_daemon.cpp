@@ -79,7 +79,14 @@ TEST(DaemonConfig, EveryKeyIsRead) {
                             {"home_speed_fraction: 0.5", "home_speed_fraction: 0.25"},
                             {"action_space: continuous", "action_space: discrete"},
                             {"rollouts: 8", "rollouts: 16"},
-                            {"horizon: 4", "horizon: 3"}}));
+                            {"horizon: 4", "horizon: 3"},
+                            {"scene_source: simulated", "scene_source: virtual-cell"},
+                            {"virtual_cell_socket: /run/rhpd/virtual-cell.sock",
+                             "virtual_cell_socket: /tmp/cell-test.sock"},
+                            {"allow_fault_injection: false", "allow_fault_injection: true"}}));
+  EXPECT_EQ(s.daemon.scene_source, rhp::app::SceneSourceKind::kVirtualCell);
+  EXPECT_EQ(s.daemon.virtual_cell_socket, "/tmp/cell-test.sock");
+  EXPECT_TRUE(s.daemon.allow_fault_injection);
   EXPECT_EQ(s.daemon.socket_path, "/tmp/rhpd-test.sock");
   EXPECT_EQ(s.daemon.log_level, rhp::app::DaemonLogLevel::kDebug);
   EXPECT_DOUBLE_EQ(s.daemon.safe_stop_timeout_s, 3.0);
@@ -99,6 +106,16 @@ TEST(DaemonConfig, AnOutOfRangeValueNamesItsKeyValueAndRange) {
   const std::string stall =
       message_of(derived_cell("stall", {{"loop_stall_ms: 500", "loop_stall_ms: 5"}}));
   EXPECT_NE(stall.find("daemon.loop_stall_ms"), std::string::npos) << stall;
+  const std::string source =
+      message_of(derived_cell("source", {{"scene_source: simulated", "scene_source: camera"}}));
+  EXPECT_NE(source.find("daemon.scene_source"), std::string::npos) << source;
+  EXPECT_NE(source.find("virtual-cell"), std::string::npos) << "names the choices: " << source;
+}
+
+TEST(DaemonConfig, FaultInjectionIsOffInTheShippedCell) {
+  EXPECT_FALSE(rhp::app::load_daemon_settings(kShippedCell).daemon.allow_fault_injection);
+  EXPECT_EQ(rhp::app::load_daemon_settings(kShippedCell).daemon.scene_source,
+            rhp::app::SceneSourceKind::kSimulated);
 }
 
 TEST(DaemonConfig, TyposAreRefusedInSectionsAndAtTheTopLevel) {

@@ -89,7 +89,9 @@ struct Rig {
   static constexpr double kPeriodS = 0.004;
 
   explicit Rig(const ExecutiveConfig& config)
-      : arm(hal::arm::load_arm_config(std::string(RHP_TEST_DATA_DIR) + "/arm_good.yaml")),
+      : Rig(config, hal::arm::load_arm_config(std::string(RHP_TEST_DATA_DIR) + "/arm_good.yaml")) {}
+  Rig(const ExecutiveConfig& config, const hal::arm::ArmConfig& arm_config)
+      : arm(arm_config),
         motion(arm.model, arm.motion.home),
         executive(config, arm, kPeriodS, planner, scenes, motion, clock),
         t0(clock.now_ns()) {}
@@ -135,5 +137,30 @@ struct Rig {
   std::uint64_t period = 0;
   hal::arm::JointVector setpoint{};
 };
+
+/// The arm of arm_good.yaml with its reach cut to `reach_max` m, so that the far corners of the
+/// workspace rectangle lie beyond it (the test arm reaches all of its rectangle, and targets
+/// beyond the rectangle are clamped to it, so nothing else is refused).
+inline hal::arm::ArmConfig arm_with_short_reach(double reach_max) {
+  hal::arm::ArmConfig a =
+      hal::arm::load_arm_config(std::string(RHP_TEST_DATA_DIR) + "/arm_good.yaml");
+  hal::arm::ArmGeometry g = a.model.geometry();
+  g.reach_max = reach_max;
+  a.model = hal::arm::ArmModel(
+      g, a.model.limits(),
+      {a.model.encoder(hal::arm::Joint::kShoulder), a.model.encoder(hal::arm::Joint::kElbow),
+       a.model.encoder(hal::arm::Joint::kWrist), a.model.encoder(hal::arm::Joint::kLift),
+       a.model.encoder(hal::arm::Joint::kGripper)});
+  return a;
+}
+
+/// The tool-frame action from the arm's home pose to the far corner (+x, +y) of its workspace.
+inline scene::ToolAction to_far_corner(const hal::arm::ArmConfig& a) {
+  const scene::PlanarPose home = a.model.forward(a.motion.home);
+  const hal::arm::ArmGeometry& g = a.model.geometry();
+  const scene::PlanarPose corner{g.workspace_x_max - 0.01, g.workspace_y_max - 0.01, home.yaw};
+  const scene::PlanarPose local = scene::relative(home, corner);
+  return {local.x, local.y, 0.0, scene::JawCommand::kKeep};
+}
 
 }  // namespace rhp::rt::testing

@@ -5,8 +5,10 @@
 // threads (also run under TSan).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <cmath>
 #include <thread>
 
 #include "executive_fakes.h"
@@ -15,13 +17,16 @@
 namespace rhp::rt {
 namespace {
 
+using testing::arm_with_short_reach;
 using testing::candidate;
 using testing::Rig;
 using testing::scene_with_target_at;
+using testing::to_far_corner;
 
 constexpr scene::ToolAction kForward{0.03, 0.0, 0.1, scene::JawCommand::kKeep};
 constexpr scene::ToolAction kLeft{0.0, 0.03, -0.1, scene::JawCommand::kKeep};
-constexpr scene::ToolAction kUnreachable{1.5, 0.0, 0.0, scene::JawCommand::kKeep};
+/// Reach of the rigs whose far workspace corner is out of reach (to_far_corner).
+constexpr double kShortReach = 0.9;
 
 ExecutiveConfig config() {
   ExecutiveConfig c;
@@ -77,6 +82,10 @@ TEST(Executive, AsksAheadFromThePredictedSceneDueLeadBeforeTheActionEnds) {
   EXPECT_EQ(ahead.actions_taken, 1);
   EXPECT_DOUBLE_EQ(ahead.root.target().x, -0.07);  // the predicted scene, not the observed one
   EXPECT_EQ(rig.executive.stats().ask_ahead_requests, 1U);
+  // With it the observation as the action began and the action, for re-rooting.
+  ASSERT_TRUE(ahead.has_observed_start);
+  EXPECT_DOUBLE_EQ(ahead.observed_start.target().x, -0.1);
+  EXPECT_EQ(ahead.executing, kForward);
 
   // Answered before the boundary: the second trajectory starts from the first one's goal in the
   // cycle after the first ends; no miss, nothing held.
@@ -106,7 +115,8 @@ TEST(Executive, ShortActionsGetAtLeastTheMinimumBudget) {
 }
 
 TEST(Executive, FallsBackToTheNextBestCandidateWhenTheArmRefusesTheBest) {
-  Rig rig(config());
+  Rig rig(config(), arm_with_short_reach(kShortReach));
+  const scene::ToolAction kUnreachable = to_far_corner(rig.arm);
   rig.scenes.scene = scene_with_target_at(-0.1, 0.0);
   rig.executive.start_task(rig.arm.motion.home);
   rig.cycle();
@@ -122,10 +132,64 @@ TEST(Executive, FallsBackToTheNextBestCandidateWhenTheArmRefusesTheBest) {
   expect_joints_near(rig.setpoint, rig.plan(rig.arm.motion.home, kLeft).goal());
 }
 
-TEST(Executive, DecisionsWithoutAFeasibleCandidateEndTheTaskAfterThreeTries) {
+TEST(Executive, ATargetBeyondTheWorkspaceIsClampedToItsEdgeAsInThePlannersModel) {
   Rig rig(config());
   rig.scenes.scene = scene_with_target_at(-0.1, 0.0);
-  rig.planner.auto_answer = [](const DecisionRequest& r) {
+  rig.executive.start_task(rig.arm.motion.home);
+  rig.cycle();
+  rig.planner.answer(rig.planner.requests[0].id,
+                     {candidate({1.5, 0.0, 0.0, scene::JawCommand::kKeep}, 1.0, nullptr)});
+  rig.cycle();
+  EXPECT_EQ(rig.executive.stats().candidates_refused, 0U);
+  ASSERT_TRUE(rig.run_until([&] { return rig.motion.completed() == 1; }));
+  const scene::PlanarPose end = rig.arm.model.forward(rig.setpoint);
+  const hal::arm::ArmGeometry& g = rig.arm.model.geometry();
+  const double to_edge = std::min({end.x - g.workspace_x_min, g.workspace_x_max - end.x,
+                                   end.y - g.workspace_y_min, g.workspace_y_max - end.y});
+  EXPECT_GE(to_edge, 0.0);
+  EXPECT_LT(to_edge, 1e-3) << "the tool stopped at the workspace's edge";
+}
+
+TEST(Executive, ATurnTheWristCannotMakeIsMadeTheOtherWayRound) {
+  Rig rig(config());
+  rig.scenes.scene = scene_with_target_at(-0.1, 0.0);
+  // From the home wrist angle (-3.1 rad, range +-4.7) a turn of -1.7 rad leaves the range; the
+  // jaw's half-turn symmetry makes +1.44 rad the same jaw orientation.
+  const scene::ToolAction turn{0.0, 0.0, -1.7, scene::JawCommand::kKeep};
+  EXPECT_THROW((void)rig.plan(rig.arm.motion.home, turn), hal::arm::MotionRefused);
+  rig.executive.start_task(rig.arm.motion.home);
+  rig.cycle();
+  rig.planner.answer(rig.planner.requests[0].id, {candidate(turn, 1.0, nullptr)});
+  rig.cycle();
+  EXPECT_EQ(rig.executive.stats().candidates_refused, 0U);
+  ASSERT_TRUE(rig.run_until([&] { return rig.motion.completed() == 1; }));
+  const double home_yaw = rig.arm.model.forward(rig.arm.motion.home).yaw;
+  const double end_yaw = rig.arm.model.forward(rig.setpoint).yaw;
+  // The same jaw orientation (modulo a half turn), reached the other way: not the refused one.
+  EXPECT_NEAR(std::remainder(end_yaw - (home_yaw - 1.7), M_PI), 0.0, 1e-6);
+  EXPECT_NEAR(std::abs(std::remainder(end_yaw - (home_yaw - 1.7), 2.0 * M_PI)), M_PI, 1e-6);
+}
+
+TEST(Executive, AResumedTaskCountsTheActionsBeforeItsPause) {
+  Rig rig(config());
+  rig.scenes.scene = scene_with_target_at(-0.1, 0.0);
+  rig.executive.start_task(rig.arm.motion.home, 7);
+  rig.cycle();
+  ASSERT_EQ(rig.planner.requests.size(), 1U);
+  EXPECT_EQ(rig.planner.requests[0].actions_taken, 7);
+  // At the limit the task ends as timed out, counting those 7.
+  Rig limit(config());
+  limit.scenes.scene = scene_with_target_at(-0.1, 0.0);
+  limit.executive.start_task(limit.arm.motion.home, config().rules.max_actions);
+  limit.cycle();
+  EXPECT_EQ(limit.executive.stats().state, TaskState::kTimedOut);
+}
+
+TEST(Executive, DecisionsWithoutAFeasibleCandidateEndTheTaskAfterThreeTries) {
+  Rig rig(config(), arm_with_short_reach(kShortReach));
+  const scene::ToolAction kUnreachable = to_far_corner(rig.arm);
+  rig.scenes.scene = scene_with_target_at(-0.1, 0.0);
+  rig.planner.auto_answer = [kUnreachable](const DecisionRequest& r) {
     Decision d;
     d.request_id = r.id;
     d.ranked = {candidate(kUnreachable, 1.0, nullptr)};
@@ -170,7 +234,7 @@ TEST(Executive, StalledPlannerHoldsCountsAMissThenReplansFromTheActualSceneAndRe
   EXPECT_EQ(rig.executive.stats().replan_requests, 2U);
 
   // The stalled answer arrives late: ignored. Then the re-plan's answer: executed.
-  rig.planner.answer(ask_ahead_id, {candidate(kUnreachable, 9.0, nullptr)});
+  rig.planner.answer(ask_ahead_id, {candidate(kForward, 9.0, nullptr)});
   rig.cycle();
   EXPECT_EQ(rig.executive.stats().stale_decisions, 1U);
   EXPECT_EQ(rig.executive.stats().trajectories_submitted, 1U);

@@ -92,8 +92,10 @@ struct Daemon::Status {
   std::uint64_t fallbacks = 0;       ///< decisions executed with a candidate below the best
   double last_decision_ms = 0.0;
   double decision_ms_total = 0.0;
-  double moving_s = 0.0;  ///< arm executing actions, over all tasks
-  double idle_s = 0.0;    ///< between actions while a task runs (planning not overlapped)
+  std::uint64_t decisions_timed = 0;  ///< decisions behind decision_ms_total
+  std::uint64_t rerooted = 0;         ///< ask-ahead requests re-rooted on an observation
+  double moving_s = 0.0;              ///< arm executing actions, over all tasks
+  double idle_s = 0.0;  ///< between actions while a task runs (planning not overlapped)
 };
 
 /// The cell thread's working set: built on that thread, used only there (the scene source's
@@ -118,6 +120,9 @@ Daemon::Daemon(DaemonOptions options)
   if (!options_.socket_path.empty()) settings_.daemon.socket_path = options_.socket_path;
   if (options_.task_seed)
     settings_.daemon.task_seed = static_cast<std::uint64_t>(*options_.task_seed);
+  if (options_.scene_source) settings_.daemon.scene_source = *options_.scene_source;
+  if (!options_.virtual_cell_socket.empty())
+    settings_.daemon.virtual_cell_socket = options_.virtual_cell_socket;
   // Fail here, before any thread or bus exists, on a heuristic that cannot be built.
   sim::SimConfig sim;
   sim::apply_cell_gripper(sim, options_.config_path);
@@ -178,7 +183,9 @@ nlohmann::json Daemon::handle(const nlohmann::json& request) {
                {"fallbacks", s.fallbacks},
                {"last_decision_ms", s.last_decision_ms},
                {"mean_decision_ms",
-                s.decisions ? s.decision_ms_total / static_cast<double>(s.decisions) : 0.0},
+                s.decisions_timed ? s.decision_ms_total / static_cast<double>(s.decisions_timed)
+                                  : 0.0},
+               {"rerooted", s.rerooted},
                {"lead_ms", static_cast<double>(settings_.executive.executive.lead_ns) / 1e6},
                {"replan_budget_ms",
                 static_cast<double>(settings_.executive.executive.replan_budget_ns) / 1e6}}},
@@ -497,6 +504,29 @@ void Daemon::cell_main() {
     // stops. This thread steps it every executive.poll_period_ms and keeps the books.
     const rt::ArmMotion& motion = r.session->controller().motion();
     const rt::ExecutiveStats before = r.executive->stats();
+    Status books_before;  // the decision counters at the task's start (status shows them live)
+    {
+      std::lock_guard<std::mutex> lock(status_mutex_);
+      books_before.decisions = status_->decisions;
+      books_before.planner_misses = status_->planner_misses;
+      books_before.late_decisions = status_->late_decisions;
+      books_before.fallbacks = status_->fallbacks;
+    }
+    auto book_decisions = [&] {
+      const rt::ExecutiveStats now_stats = r.executive->stats();
+      std::lock_guard<std::mutex> lock(status_mutex_);
+      status_->decisions = books_before.decisions + now_stats.decisions - before.decisions;
+      status_->planner_misses =
+          books_before.planner_misses + now_stats.planner_misses - before.planner_misses;
+      status_->late_decisions =
+          books_before.late_decisions + now_stats.late_decisions - before.late_decisions;
+      status_->fallbacks = books_before.fallbacks + now_stats.fallbacks - before.fallbacks;
+      const DecisionTiming& t = r.planner->timing();
+      status_->last_decision_ms = t.last_ms;
+      status_->decision_ms_total = t.total_ms;
+      status_->decisions_timed = t.delivered;
+      status_->rerooted = r.planner->rerooted();
+    };
     const std::uint64_t completed_base = motion.completed();
     const std::uint64_t started_base = motion.started();
     int actions_before = 0;  // executed before a pause
@@ -554,6 +584,7 @@ void Daemon::cell_main() {
       if (executive_running && (want_stop || paused_.load())) r.executive->stop_task();
       if (executive_running) {
         r.executive->step();
+        book_decisions();
         const rt::ExecutiveStats st = r.executive->stats();
         if (st.state != rt::TaskState::kRunning) {
           executive_running = false;
@@ -607,7 +638,7 @@ void Daemon::cell_main() {
     }
     r.planner->cancel();  // an ended task leaves no search running
     r.session->wait_motion(motion_timeout_s);
-    const rt::ExecutiveStats after = r.executive->stats();
+    book_decisions();
     actions_done = static_cast<int>(motion.completed() - completed_base);
     // The outcome: the executive's judgement of the observed scene; where the source has the
     // executed world (virtual cells), the books count that world's judgement, as `rhp eval`
@@ -644,10 +675,6 @@ void Daemon::cell_main() {
       } else {
         ++status_->tasks_aborted;
       }
-      status_->decisions += after.decisions - before.decisions;
-      status_->planner_misses += after.planner_misses - before.planner_misses;
-      status_->late_decisions += after.late_decisions - before.late_decisions;
-      status_->fallbacks += after.fallbacks - before.fallbacks;
       status_->current_task["outcome"] = outcome;
       status_->current_task["observed"] = observed;
       status_->current_task["actions"] = actions_done;

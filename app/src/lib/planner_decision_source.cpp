@@ -125,6 +125,7 @@ void PlannerDecisionSource::request(const rt::DecisionRequest& request) {
   scratch_.actions_taken = request.actions_taken;
   scratch_.seed = sim::Rng::derive(options_.seed, request.id).next_u64();
   scratch_.deadline_ns = request.deadline_ns;
+  requested_ns_ = clock().now_ns();
   (void)thread_->submit(scratch_);
   awaited_id_ = request.id;
 }
@@ -138,6 +139,10 @@ bool PlannerDecisionSource::poll(rt::Decision& out) {
     return false;
   delivered_id_ = result->request_id;
   last_delivered_ = *result;
+  const double latency_ms = static_cast<double>(result->published_ns - requested_ns_) / 1e6;
+  timing_.last_ms = latency_ms;
+  timing_.total_ms += latency_ms;
+  ++timing_.delivered;
   out.request_id = result->request_id;
   out.deadline_missed = result->deadline_missed;
   out.ranked = rank_candidates(*result, options_.max_candidates);

@@ -48,11 +48,13 @@ namespace rhp::app {
 class PlannerDecisionSource;
 
 struct DaemonOptions {
-  std::string config_path;           ///< the cell file
-  std::string iface;                 ///< overrides can.interface when not empty
-  std::string socket_path;           ///< overrides daemon.socket when not empty
-  std::optional<rt::RtSettings> rt;  ///< overrides arm.rt
-  std::optional<int> task_seed;      ///< overrides daemon.task_seed
+  std::string config_path;                      ///< the cell file
+  std::string iface;                            ///< overrides can.interface when not empty
+  std::string socket_path;                      ///< overrides daemon.socket when not empty
+  std::optional<rt::RtSettings> rt;             ///< overrides arm.rt
+  std::optional<int> task_seed;                 ///< overrides daemon.task_seed
+  std::optional<SceneSourceKind> scene_source;  ///< overrides daemon.scene_source
+  std::string virtual_cell_socket;              ///< overrides daemon.virtual_cell_socket
   /// Written at exit (JSON): the last status plus the control loop's statistics. Empty: none.
   std::string summary_path;
   /// One video per task (<dir>/task_<k>.avi): the simulated cell after each action, with the

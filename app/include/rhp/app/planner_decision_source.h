@@ -50,6 +50,13 @@ struct PlannerServiceOptions {
 [[nodiscard]] std::vector<rt::Candidate> rank_candidates(const sim::PlanResult& result,
                                                          int max_candidates);
 
+/// Request-to-decision times of the delivered decisions (ms, on the source's clock).
+struct DecisionTiming {
+  std::uint64_t delivered = 0;
+  double last_ms = 0.0;
+  double total_ms = 0.0;
+};
+
 class PlannerDecisionSource final : public rt::DecisionSource {
  public:
   /// Throws std::invalid_argument for bad options, rt::RtSetupError if `cpus` cannot be applied.
@@ -74,6 +81,7 @@ class PlannerDecisionSource final : public rt::DecisionSource {
   [[nodiscard]] sim::PlannerThreadStats stats() const noexcept { return thread_->stats(); }
   /// The planner's result behind the last delivered decision (its roll-outs, for pictures).
   [[nodiscard]] const sim::PlanResult& last_delivered() const noexcept { return last_delivered_; }
+  [[nodiscard]] const DecisionTiming& timing() const noexcept { return timing_; }
   /// Ask-ahead requests re-rooted on the observation at the executing action's start.
   [[nodiscard]] std::uint64_t rerooted() const noexcept { return rerooted_; }
 
@@ -90,6 +98,8 @@ class PlannerDecisionSource final : public rt::DecisionSource {
   std::unique_ptr<sim::World> reroot_world_;  ///< the planner's model, for re-rooting
   sim::Task reroot_model_;
   std::uint64_t rerooted_ = 0;
+  std::int64_t requested_ns_ = 0;  ///< when the awaited request was made
+  DecisionTiming timing_;
   std::atomic<std::int64_t> hold_until_ns_{0};
 };
 

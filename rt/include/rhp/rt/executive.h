@@ -10,7 +10,10 @@
 //    cell-frame action from the arm's pose at the end of action k (scene::to_cell_action; the
 //    arm is position-controlled, so that is where the tool will be) and planned as a joint
 //    trajectory (hal::arm::plan_action: reach, workspace, joint limits, joint velocity and
-//    acceleration). The first the arm accepts is used; refused ones are counted.
+//    acceleration). As in the planner's model, a target beyond the workspace rectangle is
+//    clamped to it; a turn the wrist cannot make is tried the other way round (the parallel
+//    jaw is symmetric under a half turn). The first the arm accepts is used; refused ones are
+//    counted.
 //  - Handoff: the trajectory goes to the control thread through ArmMotion's wait-free SPSC queue
 //    (rhp::lockfree); at the boundary the control thread takes it without blocking, or holds and
 //    counts a planner miss on its side (arm_motion.h, continuous mode).
@@ -137,6 +140,11 @@ class Executive {
   void request_from_actual(std::uint64_t executed, std::int64_t now_ns);
   void request_ask_ahead(std::uint64_t executing, std::int64_t now_ns);
   void take_decision(const Decision& decision);
+  /// The candidate as a trajectory from plan_from_, false if the arm refuses it (also with the
+  /// target clamped into the workspace and the jaw's half-turn alternative).
+  [[nodiscard]] bool plan_candidate(const scene::PlanarPose& tool_in_cell,
+                                    const scene::ToolAction& tool_action,
+                                    hal::arm::Trajectory& out) const;
   void finish(TaskState state);
   [[nodiscard]] Handed& handed(std::uint64_t n) { return ring_[n % kRing]; }
 
