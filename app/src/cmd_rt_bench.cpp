@@ -24,6 +24,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cerrno>
 #include <chrono>
 #include <cmath>
@@ -33,15 +34,23 @@
 #include <iostream>
 #include <map>
 #include <memory>
+#include <mutex>
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <thread>
 
+#include "rhp/app/agents.h"
 #include "rhp/app/arm_session.h"
 #include "rhp/app/child_process.h"
 #include "rhp/app/command.h"
+#include "rhp/app/daemon_config.h"
+#include "rhp/app/planner_decision_source.h"
 #include "rhp/config/reader.h"
 #include "rhp/hal/canopen/master.h"
+#include "rhp/rt/rt_setup.h"
+#include "rhp/sim/config.h"
+#include "rhp/sim/task_generator.h"
+#include "rhp/sim/world.h"
 
 extern char** environ;
 
@@ -57,6 +66,7 @@ struct BenchOptions {
   std::string config;
   std::string iface;
   bool stress = true;
+  bool planner = false;             // the RHP planner searching back to back beside the loop
   int cyclictest_cpu = -2;          // -2: "the other core"; -1: no affinity
   std::vector<std::string> inject;  // passed to the virtual arm: "<ms>:<command>"
 };
@@ -136,6 +146,71 @@ std::string scheduling_of(pid_t pid) {
       return "policy " + std::to_string(policy);
   }
 }
+
+/// The RHP planner as rhpd runs it (the cell's heuristic, action space, N, H, planner threads
+/// and replan budget), searching back to back from a generated task's first scene, with its
+/// threads on `cpus` (off the loop's core): the load of issue "closed loop", goal 3.
+class PlannerLoad {
+ public:
+  PlannerLoad(const std::string& cell, std::vector<int> cpus)
+      : cell_(cell), cpus_(std::move(cpus)), thread_([this] { run(); }) {}
+  ~PlannerLoad() {
+    stop_.store(true);
+    thread_.join();
+  }
+  PlannerLoad(const PlannerLoad&) = delete;
+  PlannerLoad& operator=(const PlannerLoad&) = delete;
+  [[nodiscard]] std::uint64_t decisions() const { return decisions_.load(); }
+  [[nodiscard]] std::string error() const {
+    std::lock_guard<std::mutex> lock(error_mutex_);
+    return error_;
+  }
+
+ private:
+  void run() {
+    using namespace rhp;
+    try {
+      if (!cpus_.empty()) {
+        const rt::RtStepResult placed = rt::set_thread_cpus(cpus_);
+        if (!placed.ok) throw std::runtime_error("planner load: " + placed.message);
+      }
+      const app::DaemonSettings settings = app::load_daemon_settings(cell_);
+      app::PlannerServiceOptions po;
+      sim::apply_cell_gripper(po.sim, cell_);
+      po.space = sim::parse_action_space_kind(settings.planner.action_space);
+      po.planner.rollouts = settings.planner.rollouts;
+      po.planner.horizon = settings.planner.horizon;
+      po.planner.threads = settings.executive.planner.threads;
+      app::PlannerDecisionSource source(
+          app::make_heuristic(settings.planner.heuristic, po.sim, po.space), po);
+      const sim::TaskGenerator generator(po.sim.task, po.sim.world);
+      const sim::World world(generator.generate(1, 0), po.sim.world);
+      rt::DecisionRequest request;
+      request.root = world.scene_state();
+      rt::Decision decision;
+      const lockfree::Clock& clock = lockfree::monotonic_clock();
+      while (!stop_.load()) {
+        ++request.id;
+        request.deadline_ns = clock.now_ns() + settings.executive.executive.replan_budget_ns;
+        source.request(request);
+        while (!stop_.load() && !source.poll(decision))
+          std::this_thread::sleep_for(std::chrono::milliseconds(1));
+        decisions_.fetch_add(1);
+      }
+    } catch (const std::exception& e) {
+      std::lock_guard<std::mutex> lock(error_mutex_);
+      error_ = e.what();
+    }
+  }
+
+  std::string cell_;
+  std::vector<int> cpus_;
+  std::atomic<bool> stop_{false};
+  std::atomic<std::uint64_t> decisions_{0};
+  mutable std::mutex error_mutex_;
+  std::string error_;
+  std::thread thread_;
+};
 
 std::string self_exe() {
   char buf[4096];
@@ -238,6 +313,12 @@ int run_bench(const BenchOptions& o) {
                                  "--quiet"},
         ChildOptions{"/dev/null", false, 0});
   }
+  std::unique_ptr<PlannerLoad> planner;
+  if (o.planner) {
+    std::vector<int> cpus = rhp::app::load_daemon_settings(o.config).executive.planner.cpus;
+    if (cpus.empty() && other_cpu >= 0) cpus = {other_cpu};
+    planner = std::make_unique<PlannerLoad>(o.config, cpus);
+  }
   int ct_cpu = o.cyclictest_cpu;
   if (ct_cpu == -2) {
     ct_cpu = other_cpu;
@@ -310,6 +391,10 @@ int run_bench(const BenchOptions& o) {
   const std::uint64_t setpoint_failures = session.controller().setpoint_failures();
   const rt::LoopStats& s = session.stop();
   const int ct_status = cyclictest.wait();
+  const std::uint64_t planner_decisions = planner ? planner->decisions() : 0;
+  const std::string planner_error = planner ? planner->error() : std::string();
+  planner.reset();
+  if (!planner_error.empty()) std::cerr << "rhp.rt-bench: " << planner_error << "\n";
   if (stress) {
     stress->terminate();
   }
@@ -334,7 +419,8 @@ int run_bench(const BenchOptions& o) {
       "  ratio loop/cyclictest  p50 %.2f   p99 %.2f   max %.2f\n"
       "  overruns %llu, periods skipped %llu (largest burst %llu)\n"
       "  compute p50 %.1f us  p99 %.1f us  max %.1f us;  CPU time %.1f us per cycle\n"
-      "  master %s, fault %s; %llu moves completed, %llu rejected; %llu setpoint failures\n",
+      "  master %s, fault %s; %llu moves completed, %llu rejected; %llu setpoint failures\n"
+      "  planner beside the loop: %s (%llu decisions)\n",
       o.rate_hz, o.seconds, session.loopback() ? "loopback" : "SocketCAN", iface.c_str(), ncpu,
       o.stress ? "on" : "off", ct_cpu, loop_p50, loop_p99, loop_max,
       static_cast<unsigned long long>(s.cycles), ct.p50_us, ct.p99_us, ct.max_us,
@@ -349,7 +435,8 @@ int run_bench(const BenchOptions& o) {
           : hal::canopen::to_string(last.fault.cause),
       static_cast<unsigned long long>(motions_done),
       static_cast<unsigned long long>(motions_rejected),
-      static_cast<unsigned long long>(setpoint_failures));
+      static_cast<unsigned long long>(setpoint_failures), o.planner ? "on" : "off",
+      static_cast<unsigned long long>(planner_decisions));
   std::cout << text << "  virtual arm (drives): " << arm_sched << "\n"
             << "  " << session.bus_load().message << "\n"
             << "  rt setup: " << s.rt_report.summary();
@@ -389,6 +476,8 @@ int run_bench(const BenchOptions& o) {
     j["bus_load_ok"] = session.bus_load().ok;
     j["bus_load_message"] = session.bus_load().message;
     j["stress"] = o.stress;
+    j["planner"] = o.planner;
+    j["planner_decisions"] = planner_decisions;
     j["cyclictest_cpu"] = ct_cpu;
     j["rt_setup_ok"] = s.rt_report.all_ok();
     j["rt_setup"] = s.rt_report.summary();
@@ -422,6 +511,9 @@ void setup_rt_bench(CLI::App& sub) {
   sub.add_option("--config", o->config, "cell description")->check(CLI::ExistingFile);
   sub.add_option("--iface", o->iface, "CAN interface; default: a private loopback bus");
   sub.add_flag("!--no-stress", o->stress, "do not load the cores with stress-ng");
+  sub.add_flag("--planner", o->planner,
+               "run the cell's RHP planner beside the loop, searching back to back on "
+               "planner.cpus (default: the other core), as rhpd does");
   sub.add_option("--inject", o->inject,
                  "fault injection into the virtual arm, '<ms after its start>:<command>' "
                  "(repeatable; a faulted run is reported invalid, exit code 3)");

@@ -18,15 +18,27 @@ rhp_add_test(test_daemon SOURCES test_daemon.cpp DEPS rhp::app LABELS "unit")
 # The virtual cell's world (follows a joint reader), scene JSON, the scene service's replies.
 rhp_add_test(test_virtual_cell SOURCES test_virtual_cell.cpp DEPS rhp::app LABELS "unit;threads")
 
-# rhpd end to end on the loopback bus against `rhp virtual-arm`: ready, a task through the whole
-# stack, status, refusals, pause/stop, SIGTERM safe stop with exit 0, SIGKILL -> drives stop.
+# rhpd end to end on the loopback bus against `rhp virtual-arm` and `rhp virtual-cell`: ready, a
+# task through the whole stack, status, refusals, pause/stop, a held planner, a drive fault,
+# SIGTERM safe stop with exit 0, the notify protocol, SIGKILL -> drives stop, scenes from the
+# virtual cell, a stalled loop -> quick stop and exit 4.
 add_test(NAME rhpd_end_to_end
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/rhpd_test.sh $<TARGET_FILE:rhpd> $<TARGET_FILE:rhp>
                  ${PROJECT_SOURCE_DIR}/config/cell.yaml ${CMAKE_CURRENT_BINARY_DIR}/rhpd)
-set_tests_properties(rhpd_end_to_end PROPERTIES LABELS "e2e" TIMEOUT 400 RUN_SERIAL TRUE)
+set_tests_properties(rhpd_end_to_end PROPERTIES LABELS "e2e" TIMEOUT 900 RUN_SERIAL TRUE)
 
 # `rhp demo` (rhpd against the virtual cell, beside rhp eval) with one task.
 add_test(NAME demo_end_to_end
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/demo_test.sh $<TARGET_FILE:rhp>
                  ${CMAKE_CURRENT_BINARY_DIR}/demo)
 set_tests_properties(demo_end_to_end PROPERTIES LABELS "e2e" TIMEOUT 400 RUN_SERIAL TRUE)
+
+# rhpd on a real vcan0 inside the VM of tools/vcan_vm.sh (the host kernel has no CAN): the
+# drives configured and enabled over SocketCAN, a task acting, SIGTERM -> safe stop and exit 0,
+# SIGKILL -> the drives stop on their own. One boot; scratch space is the guest's /run/tmp.
+add_test(NAME rhpd_vcan_vm
+         COMMAND ${PROJECT_SOURCE_DIR}/tools/vcan_vm.sh --cache ${CMAKE_BINARY_DIR}/vcan-vm
+                 --timeout 800 -- ${CMAKE_CURRENT_SOURCE_DIR}/rhpd_vcan_test.sh
+                 $<TARGET_FILE:rhpd> $<TARGET_FILE:rhp> ${PROJECT_SOURCE_DIR}/config/cell.yaml
+                 /run/tmp/rhpd_vcan)
+set_tests_properties(rhpd_vcan_vm PROPERTIES LABELS "vcan;e2e" TIMEOUT 900 RUN_SERIAL TRUE)

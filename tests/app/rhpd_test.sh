@@ -67,6 +67,35 @@ wait_for() {  # <seconds> <python condition on j> ; leaves the last status in $l
   done
   return 1
 }
+# A stand-in for systemd's notify socket: binds <socket>, writes "<monotonic s> <message>" lines
+# to <file> until nothing came for <idle s> (or STOPPING=1 arrived, unless <all> is "all").
+notify_listener() {  # <socket> <file> <idle s> [all]
+  python3 - "$1" "$2" "$3" "${4:-}" <<'PY'
+import socket, sys, time
+s = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
+s.bind(sys.argv[1])
+s.settimeout(float(sys.argv[3]))
+with open(sys.argv[2], "w") as out:
+    try:
+        while True:
+            msg = s.recv(4096).decode()
+            out.write("%.3f %s\n" % (time.monotonic(), msg.replace("\n", " | ")))
+            out.flush()
+            if "STOPPING=1" in msg and sys.argv[4] != "all":
+                break
+    except socket.timeout:
+        pass
+PY
+}
+# Fault injection through the command socket (the test cell allows it); prints the reply.
+inject() {  # <fault> <ms>
+  python3 - "$sock" "$1" "$2" <<'PY'
+import json, socket, sys
+s = socket.socket(socket.AF_UNIX); s.connect(sys.argv[1])
+s.sendall((json.dumps({"command": "inject", "fault": sys.argv[2], "ms": float(sys.argv[3])}) + "\n").encode())
+print(s.makefile().readline().strip())
+PY
+}
 start_daemon() {  # <log file>
   "$rhpd" --config "$cell" --iface "$bus" --socket "$sock" --rt-policy warn >"$1" 2>&1 &
   daemon_pid=$!
@@ -124,13 +153,7 @@ wait_for 60 "j['tasks']['current'] is not None and j['tasks']['current']['action
   fail "task did not start acting (held planner): $last"
 misses_before=$(field "$last" "j['planner']['misses']")
 started_before=$(field "$last" "j['tasks']['started']")
-reply=$(python3 - "$sock" <<'PY'
-import json, socket, sys
-s = socket.socket(socket.AF_UNIX); s.connect(sys.argv[1])
-s.sendall((json.dumps({"command": "inject", "fault": "hold-planner", "ms": 2500}) + "\n").encode())
-print(s.makefile().readline().strip())
-PY
-)
+reply=$(inject hold-planner 2500)
 [[ $(field "$reply" "j['ok']") == "True" ]] || fail "inject hold-planner refused: $reply"
 if wait_for 30 "j['planner']['misses'] > $misses_before or j['tasks']['current'] is None"; then
   if [[ $(field "$last" "j['tasks']['current'] is None") == "True" ]]; then
@@ -193,22 +216,7 @@ grep -c "402 switch on disabled" "$scratch/arm_after_term.txt" | grep -q "^5$" |
 #     keep-alives at half of WATCHDOG_USEC, STOPPING=1 on SIGTERM; a second SIGTERM during a
 #     task quick-stops, still exit 0
 notify="$scratch/notify.sock"
-python3 - "$notify" "$scratch/notify.txt" <<'PY' &
-import socket, sys, time
-s = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
-s.bind(sys.argv[1])
-s.settimeout(60)
-with open(sys.argv[2], "w") as out:
-    try:
-        while True:
-            msg = s.recv(4096).decode()
-            out.write("%.3f %s\n" % (time.monotonic(), msg.replace("\n", " | ")))
-            out.flush()
-            if "STOPPING=1" in msg:
-                break
-    except socket.timeout:
-        pass
-PY
+notify_listener "$notify" "$scratch/notify.txt" 60 &
 notify_pid=$!
 for _ in $(seq 1 100); do [[ -S "$notify" ]] && break; sleep 0.1; done  # the listener is bound
 [[ -S "$notify" ]] || fail "the notify listener did not start"
@@ -292,20 +300,7 @@ daemon_pid=
 
 # --- a stalled control loop under the notify protocol: quick stop, keep-alives withheld, exit 4
 notify2="$scratch/notify2.sock"
-python3 - "$notify2" "$scratch/notify2.txt" <<'PY' &
-import socket, sys, time
-s = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
-s.bind(sys.argv[1])
-s.settimeout(8)
-with open(sys.argv[2], "w") as out:
-    try:
-        while True:
-            msg = s.recv(4096).decode()
-            out.write("%.3f %s\n" % (time.monotonic(), msg.replace("\n", " | ")))
-            out.flush()
-    except socket.timeout:
-        pass
-PY
+notify_listener "$notify2" "$scratch/notify2.txt" 8 all &
 notify2_pid=$!
 for _ in $(seq 1 100); do [[ -S "$notify2" ]] && break; sleep 0.1; done
 NOTIFY_SOCKET="$notify2" WATCHDOG_USEC=400000 \
@@ -315,13 +310,8 @@ daemon_pid=$!
 wait_for 30 "j['state'] == 'idle'" || fail "rhpd (stall) not ready: $last"
 "$rhp" cell start --socket "$sock" >/dev/null 2>&1 || fail "start refused (stall)"
 wait_for 60 "j['arm']['all_enabled'] and j['tasks']['current'] is not None" || fail "arm not enabled (stall): $last"
-python3 - "$sock" <<'PY' >"$scratch/stall_reply.txt"
-import json, socket, sys
-s = socket.socket(socket.AF_UNIX); s.connect(sys.argv[1])
-s.sendall((json.dumps({"command": "inject", "fault": "stall-loop", "ms": 3000}) + "\n").encode())
-print(s.makefile().readline().strip())
-PY
-grep -q '"ok":true' "$scratch/stall_reply.txt" || fail "inject stall-loop refused: $(cat "$scratch/stall_reply.txt")"
+reply=$(inject stall-loop 3000)
+[[ $(field "$reply" "j['ok']") == "True" ]] || fail "inject stall-loop refused: $reply"
 for _ in $(seq 1 200); do kill -0 "$daemon_pid" 2>/dev/null || break; sleep 0.1; done
 if kill -0 "$daemon_pid" 2>/dev/null; then
   fail "rhpd still running 20 s after its control loop stalled"

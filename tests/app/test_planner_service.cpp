@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -19,6 +20,7 @@
 #include "rhp/rt/control_loop.h"
 #include "rhp/rt/executive.h"
 #include "rhp/rt/rt_setup.h"
+#include "rhp/sim/real_to_sim.h"
 #include "rhp/sim/task_generator.h"
 #include "rhp/sim/world.h"
 
@@ -102,6 +104,65 @@ TEST(PlannerDecisionSource, AnswersARequestFromAnObservedSceneWithPredictions) {
     EXPECT_EQ(best.predicted.objects[i].id, request.root.objects[i].id);  // identity kept
   // Delivered once.
   EXPECT_FALSE(source.poll(decision));
+}
+
+/// Waits (at most 120 s) for the decision of the newest request.
+bool await_decision(PlannerDecisionSource& source, rt::Decision& decision) {
+  const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(120);
+  while (std::chrono::steady_clock::now() < give_up) {
+    if (source.poll(decision)) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
+  return false;
+}
+
+TEST(PlannerDecisionSource, ReRootsAnAskAheadRequestOnTheObservationAtTheExecutingActionsStart) {
+  PlannerServiceOptions o;
+  o.planner.rollouts = 4;
+  o.planner.horizon = 2;
+  o.cpus = rt::thread_cpus();
+  PlannerDecisionSource source(std::make_unique<heuristic::ScriptedHeuristic>(o.sim), o);
+  const sim::Task task = sim::TaskGenerator(o.sim.task, o.sim.world).generate(5, 0);
+  const sim::World world(task, o.sim.world);
+  const scene::SceneState observed = world.scene_state();
+  // The action executing: 6 cm back along the tool's approach axis (away from what it faces).
+  const scene::ToolAction executing{-0.06, 0.0, 0.0, scene::JawCommand::kKeep};
+  // Where the planner's model says the tool will be: the root a re-rooted request plans from.
+  sim::World model(
+      sim::model_task_from_scene(observed, std::vector<sim::ObjectPrior>(observed.objects.size())),
+      o.sim.world);
+  model.restore(sim::World::snapshot_of_scene(model.task(), o.sim.world, observed));
+  (void)model.execute(executing);
+  const scene::GripperState rerooted = model.scene_state().gripper;
+  const scene::GripperState stale = observed.gripper;  // an old prediction that never moved
+  ASSERT_GT(std::hypot(rerooted.x - stale.x, rerooted.y - stale.y), 0.04);
+
+  rt::DecisionRequest request;
+  request.id = 1;
+  request.root = observed;  // the older prediction: the tool where it was
+  request.has_observed_start = true;
+  request.observed_start = observed;
+  request.executing = executing;
+  request.actions_taken = 1;
+  request.deadline_ns = lockfree::monotonic_now_ns() + 300'000'000;
+  source.request(request);
+  rt::Decision decision;
+  ASSERT_TRUE(await_decision(source, decision));
+  EXPECT_EQ(source.rerooted(), 1U);
+  const rt::Candidate& best = decision.ranked.front();
+  ASSERT_TRUE(best.has_prediction);
+  // The predicted tool is the candidate's action from the re-rooted root, not from the stale one.
+  auto moved = [&](const scene::GripperState& g) {
+    return scene::to_cell_action({g.x, g.y, g.yaw}, best.action).target;
+  };
+  const scene::PlanarPose from_rerooted = moved(rerooted);
+  const scene::PlanarPose from_stale = moved(stale);
+  const double d_rerooted = std::hypot(best.predicted.gripper.x - from_rerooted.x,
+                                       best.predicted.gripper.y - from_rerooted.y);
+  const double d_stale =
+      std::hypot(best.predicted.gripper.x - from_stale.x, best.predicted.gripper.y - from_stale.y);
+  EXPECT_LT(d_rerooted, d_stale) << "planned from the stale root";
+  EXPECT_LT(d_rerooted, 0.02);
 }
 
 std::set<std::string> thread_ids() {

@@ -160,11 +160,12 @@ void ArmSession::wait_for(const std::function<bool(const ArmSnapshot&)>& done, d
     if (controller_->latest(s)) {
       last_ = s;
       if (options_.on_snapshot) options_.on_snapshot(s);
-      if (done(s)) {
-        return;
-      }
+      // A fault first: it also ends a motion (the drives stop), which must not read as done.
       if (fail_on_fault && s.master == MasterState::kFaulted) {
         throw ArmSessionError(std::string(what) + ": master faulted\n" + describe(s));
+      }
+      if (done(s)) {
+        return;
       }
     }
     if (options_.cancel != nullptr && options_.cancel->load()) {

@@ -1,0 +1,114 @@
+#!/usr/bin/env bash
+# rhpd on a real SocketCAN interface (vcan0), run inside the VM of tools/vcan_vm.sh: the same
+# daemon, `rhp virtual-cell` as the cell, the bus the kernel's. The checks of the loopback e2e
+# test (rhpd_test.sh) that depend on the bus:
+#  - the master configures and enables the drives over vcan0; a task acts through the whole stack;
+#  - SIGTERM: safe stop, exit 0, every drive disabled;
+#  - SIGKILL with the arm enabled: every drive stops on its own (lost master heartbeat).
+# The emulated VM is slow and stalls at times: the SYNC period is 20 ms (50 Hz), the supervision
+# windows wide, memory not locked (mlockall of a process that maps libtorch takes the guest's
+# memory); timing is not judged here.
+#   rhpd_vcan_test.sh <rhpd binary> <rhp binary> <cell.yaml> <scratch dir>
+set -u
+rhpd=$1
+rhp=$2
+shipped_cell=$3
+scratch=$4
+rm -rf "$scratch"
+mkdir -p "$scratch"
+[[ -e /sys/class/net/vcan0 ]] || { echo "FAIL: no vcan0 here (run inside tools/vcan_vm.sh)"; exit 1; }
+cell="$scratch/cell.yaml"
+sed -e 's/sync_period_us: [0-9]*/sync_period_us: 20000/' \
+    -e 's/^  heartbeat_producer_ms: [0-9]*/  heartbeat_producer_ms: 100/' \
+    -e 's/^  heartbeat_timeout_ms: [0-9]*/  heartbeat_timeout_ms: 1000/' \
+    -e 's/pdo_timeout_cycles: [0-9]*/pdo_timeout_cycles: 25/' \
+    -e 's/sdo_timeout_ms: [0-9]*/sdo_timeout_ms: 2000/' \
+    -e 's/boot_timeout_ms: [0-9]*/boot_timeout_ms: 20000/' \
+    -e 's/mode_switch_timeout_ms: [0-9]*/mode_switch_timeout_ms: 5000/' \
+    -e 's/master_heartbeat_ms: [0-9]*/master_heartbeat_ms: 100/' \
+    -e 's/master_heartbeat_timeout_ms: [0-9]*/master_heartbeat_timeout_ms: 1500/' \
+    -e 's/rate_hz: [0-9]*/rate_hz: 50/' \
+    -e 's/lock_memory: true/lock_memory: false/' \
+    -e 's/loop_stall_ms: [0-9]*/loop_stall_ms: 5000/' \
+    -e 's/replan_budget_ms: [0-9]*/replan_budget_ms: 300/' "$shipped_cell" >"$cell"
+grep -q "sync_period_us: 20000" "$cell" && grep -q "lock_memory: false" "$cell" ||
+  { echo "FAIL: could not derive the test cell"; exit 1; }
+control="rhpd-vcan-$$"
+sock="$scratch/control.sock"
+cell_sock="$scratch/virtual-cell.sock"
+failures=0
+fail() { echo "FAIL: $*"; failures=$((failures + 1)); }
+status_json() { timeout 30 "$rhp" status --socket "$sock" --json 2>/dev/null; }
+field() { python3 -c "import json,sys; j=json.loads(sys.argv[1]); print($2)" "$1" 2>/dev/null; }
+wait_for() {  # <seconds> <python condition on j> ; leaves the last status in $last
+  local deadline=$((SECONDS + $1))
+  while ((SECONDS < deadline)); do
+    last=$(status_json)
+    if [[ -n "$last" && $(field "$last" "bool($2)") == "True" ]]; then return 0; fi
+    sleep 0.5
+  done
+  return 1
+}
+
+"$rhp" virtual-cell --iface vcan0 --config "$cell" --control "$control" --scene-socket "$cell_sock" \
+  --task-seed 2 >"$scratch/virtual_cell.log" 2>&1 &
+cell_pid=$!
+daemon_pid=
+cleanup() {
+  [[ -n "$daemon_pid" ]] && kill -9 "$daemon_pid" 2>/dev/null
+  kill "$cell_pid" 2>/dev/null
+  wait 2>/dev/null
+}
+trap cleanup EXIT
+for _ in $(seq 1 1200); do [[ -S "$cell_sock" ]] && break; sleep 0.1; done
+[[ -S "$cell_sock" ]] || { echo "FAIL: rhp virtual-cell did not come up"; cat "$scratch/virtual_cell.log"; exit 1; }
+start_daemon() {  # <log file>
+  "$rhpd" --config "$cell" --iface vcan0 --socket "$sock" --rt-policy warn --scene-source virtual-cell \
+    --virtual-cell-socket "$cell_sock" >"$1" 2>&1 &
+  daemon_pid=$!
+}
+arm_status() { "$rhp" virtual-arm --control "$control" --send status 2>&1; }
+
+start_daemon "$scratch/rhpd.log"
+wait_for 180 "j['state'] == 'idle'" || fail "rhpd not ready on vcan0 within 180 s: $last"
+echo "ready after $(field "$last" "j['ready_ms']") ms on vcan0"
+[[ $(field "$last" "j['arm']['master']") == "operational" ]] || fail "master not operational: $last"
+"$rhp" cell start --socket "$sock" >"$scratch/start.txt" 2>&1 || fail "start refused: $(cat "$scratch/start.txt")"
+wait_for 240 "j['tasks']['current'] is not None and j['tasks']['current']['actions'] >= 1 or j['tasks']['last'] is not None" ||
+  fail "no action on vcan0 within 240 s: $last"
+echo "task 0 on vcan0: $(field "$last" "(j['tasks']['current'] or j['tasks']['last'])['actions']") actions," \
+  "$(field "$last" "j['planner']['decisions']") decisions"
+kill -TERM "$daemon_pid"
+for _ in $(seq 1 600); do kill -0 "$daemon_pid" 2>/dev/null || break; sleep 0.1; done
+if kill -0 "$daemon_pid" 2>/dev/null; then
+  fail "rhpd still running 60 s after SIGTERM"
+else
+  wait "$daemon_pid"
+  code=$?
+  [[ $code -eq 0 ]] || fail "rhpd exited $code after SIGTERM, expected 0"
+fi
+daemon_pid=
+arm_status >"$scratch/arm_after_term.txt"
+grep -c "402 switch on disabled" "$scratch/arm_after_term.txt" | grep -q "^5$" ||
+  fail "after SIGTERM every drive must be disabled: $(cat "$scratch/arm_after_term.txt")"
+
+start_daemon "$scratch/rhpd_killed.log"
+wait_for 180 "j['state'] == 'idle'" || fail "second rhpd not ready: $last"
+"$rhp" cell start --socket "$sock" >/dev/null 2>&1 || fail "start refused (second daemon)"
+wait_for 180 "j['arm']['all_enabled'] and j['tasks']['current'] is not None" || fail "arm not enabled: $last"
+kill -9 "$daemon_pid"
+wait "$daemon_pid" 2>/dev/null
+daemon_pid=
+sleep 4  # master_heartbeat_timeout_ms 1500 plus the guest's slowness
+arm_status >"$scratch/arm_after_kill.txt"
+grep -c "master heartbeat lost" "$scratch/arm_after_kill.txt" | grep -q "^5$" ||
+  fail "after SIGKILL every drive must have lost the master: $(cat "$scratch/arm_after_kill.txt")"
+grep -q "402 operation enabled" "$scratch/arm_after_kill.txt" &&
+  fail "a drive stayed enabled after the daemon died: $(cat "$scratch/arm_after_kill.txt")"
+
+if ((failures > 0)); then
+  echo "rhpd on vcan0: $failures failure(s)"
+  for f in "$scratch"/*.log; do echo "--- $f"; tail -20 "$f"; done
+  exit 1
+fi
+echo "rhpd on vcan0: all checks passed"
