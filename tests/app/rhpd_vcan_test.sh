@@ -4,6 +4,8 @@
 # test (rhpd_test.sh) that depend on the bus:
 #  - the master configures and enables the drives over vcan0; a task acts through the whole stack;
 #  - SIGTERM: safe stop, exit 0, every drive disabled;
+#  - a drive fault (EMCY) mid-task: every drive quick-stops, the task ends naming the fault, the
+#    next task recovers through a fault reset;
 #  - SIGKILL with the arm enabled: every drive stops on its own (lost master heartbeat).
 # The emulated VM is slow and stalls at times: the SYNC period is 20 ms (50 Hz), the supervision
 # windows wide, memory not locked (mlockall of a process that maps libtorch takes the guest's
@@ -38,7 +40,17 @@ sock="$scratch/control.sock"
 cell_sock="$scratch/virtual-cell.sock"
 failures=0
 fail() { echo "FAIL: $*"; failures=$((failures + 1)); }
-status_json() { timeout 30 "$rhp" status --socket "$sock" --json 2>/dev/null; }
+# Clients in Python, not `rhp status` / `rhp cell`: in the emulated guest every start of the
+# rhp binary (which maps libtorch) takes many seconds.
+request() {  # <json request> ; prints the reply line
+  timeout 30 python3 - "$sock" "$1" <<'PY' 2>/dev/null
+import socket, sys
+s = socket.socket(socket.AF_UNIX); s.settimeout(25); s.connect(sys.argv[1])
+s.sendall((sys.argv[2] + "\n").encode())
+print(s.makefile().readline().strip())
+PY
+}
+status_json() { request '{"command": "status"}'; }
 field() { python3 -c "import json,sys; j=json.loads(sys.argv[1]); print($2)" "$1" 2>/dev/null; }
 wait_for() {  # <seconds> <python condition on j> ; leaves the last status in $last
   local deadline=$((SECONDS + $1))
@@ -67,13 +79,23 @@ start_daemon() {  # <log file>
     --virtual-cell-socket "$cell_sock" >"$1" 2>&1 &
   daemon_pid=$!
 }
-arm_status() { "$rhp" virtual-arm --control "$control" --send status 2>&1; }
+arm_command() {  # <command> ; the virtual cell's drive control channel (fault injection, status)
+  timeout 30 python3 - "$control" "$1" <<'PY' 2>&1
+import os, socket, sys
+s = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM); s.settimeout(25)
+s.bind("\0rhpd-vcan-client-%d" % os.getpid())
+s.sendto(sys.argv[2].encode(), "\0rhp-virtual-arm:" + sys.argv[1])
+print(s.recv(65536).decode())
+PY
+}
+arm_status() { arm_command status; }
 
 start_daemon "$scratch/rhpd.log"
 wait_for 180 "j['state'] == 'idle'" || fail "rhpd not ready on vcan0 within 180 s: $last"
 echo "ready after $(field "$last" "j['ready_ms']") ms on vcan0"
 [[ $(field "$last" "j['arm']['master']") == "operational" ]] || fail "master not operational: $last"
-"$rhp" cell start --socket "$sock" >"$scratch/start.txt" 2>&1 || fail "start refused: $(cat "$scratch/start.txt")"
+reply=$(request '{"command": "start"}')
+[[ $(field "$reply" "j['ok']") == "True" ]] || fail "start refused: $reply"
 wait_for 240 "j['tasks']['current'] is not None and j['tasks']['current']['actions'] >= 1 or j['tasks']['last'] is not None" ||
   fail "no action on vcan0 within 240 s: $last"
 echo "task 0 on vcan0: $(field "$last" "(j['tasks']['current'] or j['tasks']['last'])['actions']") actions," \
@@ -94,8 +116,20 @@ grep -c "402 switch on disabled" "$scratch/arm_after_term.txt" | grep -q "^5$" |
 
 start_daemon "$scratch/rhpd_killed.log"
 wait_for 180 "j['state'] == 'idle'" || fail "second rhpd not ready: $last"
-"$rhp" cell start --socket "$sock" >/dev/null 2>&1 || fail "start refused (second daemon)"
-wait_for 180 "j['arm']['all_enabled'] and j['tasks']['current'] is not None" || fail "arm not enabled: $last"
+# A drive fault over vcan0 mid-task: every drive quick-stops, the task ends naming the fault.
+reply=$(request '{"command": "start"}')
+[[ $(field "$reply" "j['ok']") == "True" ]] || fail "start refused (second daemon): $reply"
+wait_for 240 "j['tasks']['current'] is not None and j['tasks']['current']['actions'] >= 1" ||
+  fail "the second task did not act: $last"
+arm_command "emcy 3 0x2310" | grep -q "^ok" || fail "could not inject the drive fault"
+wait_for 120 "j['tasks']['current'] is None and j['tasks']['started'] == 1" || fail "the faulted task did not end: $last"
+reason=$(field "$last" "j['tasks']['last']['outcome']")
+[[ "$reason" == aborted*fault* ]] || fail "the faulted task must end 'aborted ... fault ...', not '$reason'"
+arm_status | grep -q "402 operation enabled" && fail "a drive stayed enabled after the fault"
+# The next task recovers through a fault reset; then SIGKILL with the arm enabled.
+reply=$(request '{"command": "start"}')
+[[ $(field "$reply" "j['ok']") == "True" ]] || fail "start refused after the fault: $reply"
+wait_for 180 "j['arm']['all_enabled'] and j['tasks']['started'] == 2" || fail "arm not enabled again: $last"
 kill -9 "$daemon_pid"
 wait "$daemon_pid" 2>/dev/null
 daemon_pid=
