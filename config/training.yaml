@@ -1,6 +1,7 @@
 # Training of the learned heuristic: the embedded defaults, spelled out (heuristic/training_config.h
-# and heuristic/rrt.h document every key). `rhp collect` and `rhp train il` read this file with
-# --training-config; every value is range-checked at load and unknown keys are refused.
+# and heuristic/rrt.h document every key). `rhp collect`, `rhp train il` and `rhp train ppo` read
+# this file with --training-config; every value is range-checked at load and unknown keys are
+# refused.
 
 # The kinodynamic RRT that solves tasks for demonstrations (`rhp collect`).
 rrt:
@@ -32,3 +33,30 @@ imitation:
   observation_noise: true     # train on noisy observations when execution is perturbed
   gradient_clip_norm: 5.0     # 0: no clipping
   seed: 1
+
+# Reinforcement learning from the imitation model (`rhp train ppo`): actor-critic with PPO's
+# clipped surrogate and the baseline update. Rewards and the discount are the simulation config's
+# (reward: +1 success, -1 drop, -0.01 per action, gamma 0.95).
+ppo:
+  iterations: 40
+  episodes_per_iteration: 32  # roll-out episodes per iteration, each on a fresh training task
+  epochs: 4                   # passes of the PPO optimisation over the batch
+  batch: 64                   # transitions per optimiser step
+  lr: 0.0001                  # Adam learning rate
+  clip_epsilon: 0.2           # epsilon of the clipped surrogate
+  value_weight: 0.5           # beta: loss += beta * mean squared one-step value error
+  entropy_bonus: 0.001        # delta: loss -= delta * mean entropy (a bonus)
+  advantage: one_step         # one_step (the paper's) or gae
+  gae_lambda: 0.95            # with advantage: gae
+  normalise_advantages: true  # standardise each batch's advantages
+  baseline_update: true       # the baseline update before each optimisation (false: ablation)
+  baseline_epochs: 2          # passes of the baseline update over the batch
+  baseline_kl_weight: 1.0     # zeta: weight of KL(pi_old || pi_theta) in the baseline update
+  gradient_clip_norm: 1.0     # 0: no clipping
+  eval_every: 1               # held-out evaluation of the policy alone every this many iterations
+  eval_tasks: 20              # held-out tasks per evaluation
+  eval_greedy: true           # evaluate the policy's mode (false: samples)
+  task_seed: 1001             # training tasks
+  eval_task_seed: 7777        # held-out tasks (never trained on; must differ from task_seed)
+  seed: 1                     # policy samples, execution perturbations, shuffles
+  threads: 0                  # roll-out threads, 0: one per core

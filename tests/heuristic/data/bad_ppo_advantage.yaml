@@ -1,0 +1,2 @@
+ppo:
+  advantage: monte_carlo

@@ -1,0 +1,2 @@
+ppo:
+  clip_epsilon: 1.5

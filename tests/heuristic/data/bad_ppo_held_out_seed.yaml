@@ -1,0 +1,3 @@
+ppo:
+  task_seed: 5
+  eval_task_seed: 5

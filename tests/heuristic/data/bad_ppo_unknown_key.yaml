@@ -1,0 +1,2 @@
+ppo:
+  kl_weight: 1.0
