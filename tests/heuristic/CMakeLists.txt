@@ -12,3 +12,11 @@ set_source_files_properties(test_learned_image.cpp PROPERTIES SKIP_PRECOMPILE_HE
 rhp_add_test(test_rrt SOURCES test_rrt.cpp test_demo_file.cpp DEPS rhp::heuristic LABELS unit)
 # The pipeline end to end on a tiny task set: collect (RRT) -> imitation learning -> model file.
 rhp_add_test(test_imitation SOURCES test_imitation.cpp DEPS rhp::heuristic_learned LABELS unit)
+# PPO with the baseline update: config fixtures, transitions and advantages, the loss math at
+# the distributions' level, the baseline update's KL term on a real network, roll-outs.
+rhp_add_test(test_ppo SOURCES test_ppo.cpp DEPS rhp::heuristic_learned LABELS unit)
+target_include_directories(test_ppo PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
+# train_ppo end to end on a tiny task set: iterations, files, a resume that continues the run
+# exactly, a checkpoint of another configuration refused, the ablation without the update.
+rhp_add_test(test_ppo_training SOURCES test_ppo_training.cpp DEPS rhp::heuristic_learned
+             LABELS integration)
