@@ -1,8 +1,11 @@
 // `rhp train il`: imitation learning of the learned heuristic on RRT demonstrations
-// (heuristic/learned/imitation.h), with progress, a CSV log per epoch and PNG curves.
+// (heuristic/learned/imitation.h); `rhp train ppo`: reinforcement learning from an imitation model
+// (heuristic/learned/ppo.h). Both with progress and ETA on stderr, a CSV log and PNG curves drawn
+// by one panel helper.
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <iomanip>
 #include <iostream>
@@ -21,6 +24,7 @@
 #include "rhp/heuristic/collect.h"
 #include "rhp/heuristic/learned/imitation.h"
 #include "rhp/heuristic/learned/learned_heuristic.h"
+#include "rhp/heuristic/learned/ppo.h"
 #include "rhp/heuristic/training_config.h"
 
 namespace rhp::app {
@@ -63,29 +67,37 @@ struct Curve {
   std::string name;
   cv::Scalar colour;
   std::vector<double> values;
+  std::vector<double> x;  ///< x of each value; empty: 1, 2, ..., n
 };
 
-/// One panel: curves over epochs 1..n, y axis from the data's range, the legend above the plot
-/// area (never over the curves).
+/// One panel of a training-curve figure (`rhp train il` and `rhp train ppo`): curves over their
+/// x values (epochs or iterations), both axes from the data's range, the legend above the plot
+/// area (never over the curves), and a dashed vertical marker at `marker_x` (none if NaN).
 void draw_panel(cv::Mat& img, const cv::Rect& area, const std::string& title,
-                const std::vector<Curve>& curves, int best_epoch) {
+                const std::vector<Curve>& curves, const std::string& x_name, double marker_x,
+                const std::string& marker_name) {
   const cv::Scalar black(0, 0, 0);
   const cv::Scalar grey(215, 215, 215);
   const int left = area.x + 60;
   const int right = area.x + area.width - 15;
   const int top = area.y + 50;
   const int bottom = area.y + area.height - 40;
+  auto x_of = [](const Curve& c, std::size_t i) {
+    return c.x.empty() ? static_cast<double>(i + 1) : c.x[i];
+  };
   double lo = std::numeric_limits<double>::infinity();
   double hi = -lo;
-  std::size_t n = 0;
+  double x_lo = lo;
+  double x_hi = -lo;
   for (const Curve& c : curves) {
-    n = std::max(n, c.values.size());
-    for (double v : c.values) {
-      lo = std::min(lo, v);
-      hi = std::max(hi, v);
+    for (std::size_t i = 0; i < c.values.size(); ++i) {
+      lo = std::min(lo, c.values[i]);
+      hi = std::max(hi, c.values[i]);
+      x_lo = std::min(x_lo, x_of(c, i));
+      x_hi = std::max(x_hi, x_of(c, i));
     }
   }
-  if (n == 0) return;
+  if (!(x_hi >= x_lo)) return;  // no data
   if (!(hi > lo)) {
     hi = lo + 1e-3;
     lo -= 1e-3;
@@ -93,10 +105,10 @@ void draw_panel(cv::Mat& img, const cv::Rect& area, const std::string& title,
   const double pad = 0.05 * (hi - lo);
   lo -= pad;
   hi += pad;
-  auto xpix = [&](std::size_t i) {
-    return n <= 1 ? (left + right) / 2
-                  : left + static_cast<int>(std::lround(static_cast<double>(i) * (right - left) /
-                                                        static_cast<double>(n - 1)));
+  auto xpix = [&](double x) {
+    return x_hi <= x_lo
+               ? (left + right) / 2
+               : left + static_cast<int>(std::lround((x - x_lo) * (right - left) / (x_hi - x_lo)));
   };
   auto ypix = [&](double v) {
     return bottom - static_cast<int>(std::lround((v - lo) / (hi - lo) * (bottom - top)));
@@ -112,15 +124,20 @@ void draw_panel(cv::Mat& img, const cv::Rect& area, const std::string& title,
     cv::putText(img, t.str(), {area.x + 4, y + 4}, cv::FONT_HERSHEY_SIMPLEX, 0.35, black, 1,
                 cv::LINE_AA);
   }
-  if (best_epoch >= 1 && static_cast<std::size_t>(best_epoch) <= n) {
-    const int x = xpix(static_cast<std::size_t>(best_epoch - 1));
+  const bool marked = std::isfinite(marker_x) && marker_x >= x_lo && marker_x <= x_hi;
+  if (marked) {
+    const int x = xpix(marker_x);
     for (int y = top; y < bottom; y += 8) cv::line(img, {x, y}, {x, y + 4}, black, 1);
   }
   cv::rectangle(img, {left, top}, {right, bottom}, black, 1);
-  cv::putText(img, "epoch 1", {left - 20, bottom + 16}, cv::FONT_HERSHEY_SIMPLEX, 0.35, black, 1,
+  std::ostringstream first;
+  first << x_name << " " << x_lo;
+  std::ostringstream last;
+  last << x_hi;
+  cv::putText(img, first.str(), {left - 20, bottom + 16}, cv::FONT_HERSHEY_SIMPLEX, 0.35, black, 1,
               cv::LINE_AA);
-  cv::putText(img, std::to_string(n), {right - 12, bottom + 16}, cv::FONT_HERSHEY_SIMPLEX, 0.35,
-              black, 1, cv::LINE_AA);
+  cv::putText(img, last.str(), {right - 12, bottom + 16}, cv::FONT_HERSHEY_SIMPLEX, 0.35, black, 1,
+              cv::LINE_AA);
   int legend_x = left;
   for (const Curve& c : curves) {
     cv::line(img, {legend_x, area.y + 36}, {legend_x + 20, area.y + 36}, c.colour, 2, cv::LINE_AA);
@@ -128,14 +145,15 @@ void draw_panel(cv::Mat& img, const cv::Rect& area, const std::string& title,
                 1, cv::LINE_AA);
     legend_x += 30 + 9 * static_cast<int>(c.name.size());
     for (std::size_t i = 0; i < c.values.size(); ++i) {
-      const cv::Point p(xpix(i), ypix(c.values[i]));
+      const cv::Point p(xpix(x_of(c, i)), ypix(c.values[i]));
       cv::circle(img, p, 2, c.colour, cv::FILLED, cv::LINE_AA);
-      if (i > 0) cv::line(img, {xpix(i - 1), ypix(c.values[i - 1])}, p, c.colour, 2, cv::LINE_AA);
+      if (i > 0)
+        cv::line(img, {xpix(x_of(c, i - 1)), ypix(c.values[i - 1])}, p, c.colour, 2, cv::LINE_AA);
     }
   }
-  if (best_epoch >= 1)
-    cv::putText(img, "- - best", {right - 60, area.y + 40}, cv::FONT_HERSHEY_SIMPLEX, 0.4, black, 1,
-                cv::LINE_AA);
+  if (marked)
+    cv::putText(img, "- - " + marker_name, {right - 60, area.y + 40}, cv::FONT_HERSHEY_SIMPLEX, 0.4,
+                black, 1, cv::LINE_AA);
 }
 
 void write_png(const std::string& path, const std::vector<heuristic::ImitationEpoch>& history,
@@ -145,9 +163,10 @@ void write_png(const std::string& path, const std::vector<heuristic::ImitationEp
   cv::Mat img(panel_h, 3 * panel_w, CV_8UC3, cv::Scalar(255, 255, 255));
   const cv::Scalar train_colour(200, 90, 0);
   const cv::Scalar val_colour(0, 110, 230);
+  const double best = best_epoch >= 1 ? best_epoch : std::numeric_limits<double>::quiet_NaN();
   auto curves = [&](auto train_of, auto val_of) {
-    std::vector<Curve> out = {{"training", train_colour, {}}};
-    if (has_validation) out.push_back({"validation", val_colour, {}});
+    std::vector<Curve> out = {{"training", train_colour, {}, {}}};
+    if (has_validation) out.push_back({"validation", val_colour, {}, {}});
     for (const heuristic::ImitationEpoch& e : history) {
       out[0].values.push_back(train_of(e));
       if (has_validation) out[1].values.push_back(val_of(e));
@@ -157,15 +176,15 @@ void write_png(const std::string& path, const std::vector<heuristic::ImitationEp
   draw_panel(
       img, {0, 0, panel_w, panel_h}, "total loss",
       curves([](const auto& e) { return e.train_loss; }, [](const auto& e) { return e.val_loss; }),
-      best_epoch);
+      "epoch", best, "best");
   draw_panel(
       img, {panel_w, 0, panel_w, panel_h}, "policy NLL of the demonstrated actions",
       curves([](const auto& e) { return e.train_nll; }, [](const auto& e) { return e.val_nll; }),
-      best_epoch);
+      "epoch", best, "best");
   draw_panel(img, {2 * panel_w, 0, panel_w, panel_h}, "value MSE to the discounted returns",
              curves([](const auto& e) { return e.train_value; },
                     [](const auto& e) { return e.val_value; }),
-             best_epoch);
+             "epoch", best, "best");
   if (!cv::imwrite(path, img)) throw std::runtime_error("cannot write PNG file '" + path + "'");
 }
 
@@ -270,13 +289,212 @@ void setup_train_il(CLI::App& il) {
   });
 }
 
+struct TrainPpoArgs {
+  std::string init;
+  std::string out;
+  std::string config;
+  std::string execution;
+  std::string training_config;
+  std::string baseline_update;  ///< empty: the training config's; "on" or "off"
+  int iterations = 0;           ///< 0: the training config's
+  int episodes = 0;
+  int eval_tasks = 0;
+  long long seed = -1;
+  int threads = 0;
+  bool resume = false;
+  bool quiet = false;
+};
+
+void write_ppo_csv(const std::string& path, const std::vector<heuristic::PpoIteration>& history) {
+  std::ofstream out(path, std::ios::trunc);
+  out << "iteration,episodes,transitions,rollout_success_rate,rollout_drop_rate,"
+         "rollout_mean_return,rollout_mean_actions,baseline_value_before,baseline_value_after,"
+         "baseline_kl,surrogate,value_loss,entropy,advantage_mean,advantage_std,kl,clip_fraction,"
+         "evaluated,eval_success_rate,eval_mean_actions,eval_action_efficiency,eval_mean_return,"
+         "rollout_s,optimise_s,eval_s,seconds\n";
+  out << std::setprecision(9);
+  for (const heuristic::PpoIteration& i : history)
+    out << i.iteration << "," << i.episodes << "," << i.transitions << "," << i.rollout_success_rate
+        << "," << i.rollout_drop_rate << "," << i.rollout_mean_return << ","
+        << i.rollout_mean_actions << "," << i.baseline_value_before << "," << i.baseline_value_after
+        << "," << i.baseline_kl << "," << i.surrogate << "," << i.value_loss << "," << i.entropy
+        << "," << i.advantage_mean << "," << i.advantage_std << "," << i.kl << ","
+        << i.clip_fraction << "," << (i.evaluated ? 1 : 0) << "," << i.eval_success_rate << ","
+        << i.eval_mean_actions << "," << i.eval_action_efficiency << "," << i.eval_mean_return
+        << "," << i.rollout_s << "," << i.optimise_s << "," << i.eval_s << "," << i.seconds << "\n";
+  if (!out) throw std::runtime_error("cannot write CSV file '" + path + "'");
+}
+
+/// Six panels over iterations: losses, KL, entropy, returns, success rate, action efficiency.
+/// Iteration 0 (the initial model) holds only its held-out evaluation.
+void write_ppo_png(const std::string& path, const std::vector<heuristic::PpoIteration>& history,
+                   int best_iteration) {
+  const int panel_w = 420;
+  const int panel_h = 300;
+  cv::Mat img(2 * panel_h, 3 * panel_w, CV_8UC3, cv::Scalar(255, 255, 255));
+  const cv::Scalar blue(200, 90, 0);
+  const cv::Scalar orange(0, 110, 230);
+  const cv::Scalar green(40, 150, 40);
+  const cv::Scalar purple(150, 40, 150);
+  using Get = double (*)(const heuristic::PpoIteration&);
+  auto trained = [&](const std::string& name, cv::Scalar colour, Get get) {
+    Curve c{name, colour, {}, {}};
+    for (const heuristic::PpoIteration& i : history) {
+      if (i.iteration == 0) continue;
+      c.values.push_back(get(i));
+      c.x.push_back(i.iteration);
+    }
+    return c;
+  };
+  auto evaluated = [&](const std::string& name, cv::Scalar colour, Get get) {
+    Curve c{name, colour, {}, {}};
+    for (const heuristic::PpoIteration& i : history) {
+      if (!i.evaluated) continue;
+      c.values.push_back(get(i));
+      c.x.push_back(i.iteration);
+    }
+    return c;
+  };
+  const double best =
+      best_iteration >= 0 ? best_iteration : std::numeric_limits<double>::quiet_NaN();
+  auto panel = [&](int column, int row, const std::string& title,
+                   const std::vector<Curve>& curves) {
+    draw_panel(img, {column * panel_w, row * panel_h, panel_w, panel_h}, title, curves, "iteration",
+               best, "best");
+  };
+  panel(0, 0, "losses (PPO surrogate, value MSE)",
+        {trained("surrogate", blue, [](const auto& i) { return i.surrogate; }),
+         trained("value", orange, [](const auto& i) { return i.value_loss; }),
+         trained("baseline value", green, [](const auto& i) { return i.baseline_value_after; })});
+  panel(1, 0, "KL(pi_old || pi)",
+        {trained("after PPO", blue, [](const auto& i) { return i.kl; }),
+         trained("after baseline update", green, [](const auto& i) { return i.baseline_kl; })});
+  panel(2, 0, "policy entropy",
+        {trained("entropy", purple, [](const auto& i) { return i.entropy; })});
+  panel(0, 1, "return per episode (undiscounted)",
+        {trained("roll-outs", blue, [](const auto& i) { return i.rollout_mean_return; }),
+         evaluated("held-out", orange, [](const auto& i) { return i.eval_mean_return; })});
+  panel(1, 1, "success rate",
+        {trained("roll-outs (samples)", blue, [](const auto& i) { return i.rollout_success_rate; }),
+         evaluated("held-out", orange, [](const auto& i) { return i.eval_success_rate; })});
+  panel(2, 1, "held-out action efficiency",
+        {evaluated("efficiency", orange, [](const auto& i) { return i.eval_action_efficiency; })});
+  if (!cv::imwrite(path, img)) throw std::runtime_error("cannot write PNG file '" + path + "'");
+}
+
+void setup_train_ppo(CLI::App& ppo) {
+  auto args = std::make_shared<TrainPpoArgs>();
+  ppo.add_option("--init", args->init,
+                 "model file to start from (rhp train il --out); not read when resuming");
+  ppo.add_option("--out", args->out,
+                 "output directory: last.model, best.model, checkpoint, ppo.csv, ppo.png")
+      ->required();
+  ppo.add_option("--iterations", args->iterations, "iterations in total (default: the config's)")
+      ->check(CLI::Range(1, 100000));
+  ppo.add_option("--config", args->config, "simulation YAML (default: embedded defaults)");
+  ppo.add_option("--execution", args->execution,
+                 "perturbed (the default: roll-outs in the perturbed world) or exact")
+      ->check(CLI::IsMember({"exact", "perturbed"}));
+  ppo.add_option("--training-config", args->training_config,
+                 "training YAML (its ppo: section; default: config/training.yaml's values)");
+  ppo.add_option("--baseline-update", args->baseline_update,
+                 "on or off: the baseline update before each optimisation (off: the ablation)")
+      ->check(CLI::IsMember({"on", "off"}));
+  ppo.add_option("--episodes", args->episodes, "roll-out episodes per iteration")
+      ->check(CLI::Range(1, 100000));
+  ppo.add_option("--eval-tasks", args->eval_tasks, "held-out tasks per evaluation")
+      ->check(CLI::Range(1, 100000));
+  ppo.add_option("--seed", args->seed, "seed of samples, perturbations and shuffles")
+      ->check(CLI::Range(0LL, 1LL << 30));
+  ppo.add_option("--threads", args->threads, "roll-out and libtorch threads (0: one per core)")
+      ->check(CLI::Range(0, 256));
+  ppo.add_flag("--resume", args->resume, "continue from the checkpoint in --out if present");
+  ppo.add_flag("--quiet", args->quiet, "no progress line");
+  ppo.callback([args]() {
+    sim::SimConfig sim;
+    if (!args->config.empty()) sim = sim::load_sim_config_file(args->config);
+    if (!args->execution.empty()) sim.execution.mode = sim::parse_execution_mode(args->execution);
+    heuristic::PpoConfig config;
+    if (!args->training_config.empty())
+      config = heuristic::load_training_config_file(args->training_config).ppo;
+    if (args->iterations > 0) config.iterations = args->iterations;
+    if (args->episodes > 0) config.episodes_per_iteration = args->episodes;
+    if (args->eval_tasks > 0) config.eval_tasks = args->eval_tasks;
+    if (args->seed >= 0) config.seed = static_cast<std::uint64_t>(args->seed);
+    if (!args->baseline_update.empty()) config.baseline_update = args->baseline_update == "on";
+    if (args->threads > 0) config.threads = args->threads;
+    if (args->init.empty() && !args->resume)
+      throw CLI::ValidationError("--init", "a model to start from is required (or --resume)");
+
+    heuristic::PpoRun run;
+    run.init_model = args->init;
+    run.out_dir = args->out;
+    run.resume = args->resume;
+    run.optimiser_threads = args->threads;
+    run.training_info["command"] = "rhp train ppo";
+    run.training_info["init_model"] = args->init;
+    run.training_info["execution"] = sim::to_string(sim.execution.mode);
+    const std::string csv = (std::filesystem::path(args->out) / "ppo.csv").string();
+    const std::string png = (std::filesystem::path(args->out) / "ppo.png").string();
+    std::unique_ptr<ProgressReporter> progress;
+    int first_iteration = 0;
+    run.on_iteration = [&](const std::vector<heuristic::PpoIteration>& history, int iterations) {
+      const heuristic::PpoIteration& i = history.back();
+      if (!progress) {
+        first_iteration = i.iteration;
+        progress = std::make_unique<ProgressReporter>("train ppo", iterations - first_iteration + 1,
+                                                      !args->quiet);
+      }
+      std::ostringstream detail;
+      detail << "iteration " << i.iteration << ": " << i.transitions << " transitions, roll-out "
+             << std::setprecision(3) << 100.0 * i.rollout_success_rate << "% success";
+      if (i.evaluated) detail << ", held-out " << 100.0 * i.eval_success_rate << "%";
+      detail << ", KL " << std::setprecision(3) << i.kl << ", " << std::setprecision(3) << i.seconds
+             << " s";
+      progress->update(i.iteration - first_iteration + 1, detail.str());
+      write_ppo_csv(csv, history);
+    };
+    std::fprintf(stderr, "[train ppo] %s, baseline update %s, %d iterations of %d episodes\n",
+                 args->resume ? "resuming" : ("from '" + args->init + "'").c_str(),
+                 config.baseline_update ? "on" : "off", config.iterations,
+                 config.episodes_per_iteration);
+    const heuristic::PpoResult result = heuristic::train_ppo(sim, config, run);
+    if (progress) progress->finish("best iteration " + std::to_string(result.best_iteration));
+    write_ppo_csv(csv, result.history);
+    write_ppo_png(png, result.history, result.best_iteration);
+    double iteration_s = 0.0;
+    int trained = 0;
+    for (const heuristic::PpoIteration& i : result.history) {
+      if (i.iteration == 0) continue;
+      iteration_s += i.seconds;
+      ++trained;
+    }
+    std::printf("train ppo: %zu iterations recorded%s, %.1f s this run (%.1f s per iteration)\n",
+                result.history.size() - 1, result.resumed ? " (resumed)" : "", result.wall_s,
+                trained > 0 ? iteration_s / trained : 0.0);
+    for (const heuristic::PpoIteration& i : result.history)
+      if (i.evaluated)
+        std::printf("  iteration %3d  held-out success %5.1f%%  actions %.1f  efficiency %.3f\n",
+                    i.iteration, 100.0 * i.eval_success_rate, i.eval_mean_actions,
+                    i.eval_action_efficiency);
+    std::printf(
+        "  best              iteration %d (%.1f%%): %s\n  last              %s\n"
+        "  log               %s, %s\n",
+        result.best_iteration, 100.0 * result.best_success_rate, result.files.best_model.c_str(),
+        result.files.last_model.c_str(), csv.c_str(), png.c_str());
+  });
+}
+
 void setup_train(CLI::App& sub) {
   sub.require_subcommand(1);
   setup_train_il(*sub.add_subcommand("il", "Imitation learning on RRT demonstrations"));
+  setup_train_ppo(*sub.add_subcommand(
+      "ppo", "Reinforcement learning (PPO with the baseline update) from an imitation model"));
 }
 
 const bool kRegistered = register_command(
-    {"train", "Train the learned heuristic (il: imitation learning)", &setup_train});
+    {"train", "Train the learned heuristic (il: imitation learning, ppo: reinforcement learning)",
+     &setup_train});
 
 }  // namespace
 }  // namespace rhp::app

@@ -27,3 +27,10 @@ add_test(NAME demo_end_to_end
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/demo_test.sh $<TARGET_FILE:rhp>
                  ${CMAKE_CURRENT_BINARY_DIR}/demo)
 set_tests_properties(demo_end_to_end PROPERTIES LABELS "e2e" TIMEOUT 400 RUN_SERIAL TRUE)
+
+# The learning pipeline through the command line: collect -> train il -> train ppo (resumed) ->
+# eval of the resulting model, on a tiny task set.
+add_test(NAME ppo_pipeline_end_to_end
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/ppo_pipeline_test.sh $<TARGET_FILE:rhp>
+                 ${CMAKE_CURRENT_BINARY_DIR}/ppo_pipeline)
+set_tests_properties(ppo_pipeline_end_to_end PROPERTIES LABELS "integration" TIMEOUT 300)

@@ -1,0 +1,65 @@
+#!/usr/bin/env bash
+# The learning pipeline through the command line on a tiny task set (lone targets, 8 actions):
+# rhp collect -> rhp train il -> rhp train ppo (1 iteration) -> resumed to 2 -> rhp eval of the
+# resulting model on 2 held-out tasks. Asserts the artefacts and their invariants (files exist and
+# load, the CSV continues across the resume, losses are finite, the PNG is written), not a quality.
+#   ppo_pipeline_test.sh <rhp binary> <scratch dir>
+set -u
+rhp=$1
+out=$2
+rm -rf "$out"
+mkdir -p "$out"
+cat >"$out/sim.yaml" <<'EOF'
+task:
+  min_clutter: 0
+  max_clutter: 0
+reward:
+  max_actions: 8
+EOF
+cat >"$out/training.yaml" <<'EOF'
+imitation:
+  epochs: 3
+  batch: 16
+  validation_share: 0.0
+ppo:
+  episodes_per_iteration: 3
+  epochs: 2
+  batch: 8
+  baseline_epochs: 1
+  eval_tasks: 2
+EOF
+run() {
+  local name=$1
+  shift
+  timeout 180 "$rhp" "$@" >"$out/$name.log" 2>&1
+  local code=$?
+  [[ $code -eq 0 ]] || { echo "FAIL: rhp $* exited $code"; tail -20 "$out/$name.log"; exit 1; }
+}
+common=(--config "$out/sim.yaml")
+run collect collect "${common[@]}" --tasks 3 --seed 5 --max-expansions 400 --out "$out/demos" --quiet
+run il train il "${common[@]}" --training-config "$out/training.yaml" --demos "$out/demos" \
+  --out "$out/il.model" --quiet
+run ppo train ppo "${common[@]}" --training-config "$out/training.yaml" --init "$out/il.model" \
+  --out "$out/ppo" --iterations 1 --quiet
+run resume train ppo "${common[@]}" --training-config "$out/training.yaml" --out "$out/ppo" \
+  --iterations 2 --resume --quiet
+grep -q "(resumed)" "$out/resume.log" || { echo "FAIL: the second run did not resume"; exit 1; }
+run eval eval "${common[@]}" --tasks 2 --seed 31337 --planner none --greedy \
+  --heuristic "$out/ppo/best.model" --json "$out/eval.json" --quiet
+for f in last.model best.model checkpoint.json ppo.csv ppo.png; do
+  [[ -s "$out/ppo/$f" ]] || { echo "FAIL: no $out/ppo/$f"; exit 1; }
+done
+python3 - "$out/ppo/ppo.csv" "$out/eval.json" <<'PY' || exit 1
+import csv, json, math, sys
+rows = list(csv.DictReader(open(sys.argv[1])))
+assert [int(r["iteration"]) for r in rows] == [0, 1, 2], [r["iteration"] for r in rows]
+for r in rows[1:]:
+    for key in ["surrogate", "value_loss", "entropy", "kl", "baseline_kl", "baseline_value_after"]:
+        assert math.isfinite(float(r[key])), (r["iteration"], key, r[key])
+    assert 3 <= int(r["transitions"]) <= 24, r["transitions"]
+    assert r["evaluated"] == "1" and 0.0 <= float(r["eval_success_rate"]) <= 1.0, r
+e = json.load(open(sys.argv[2]))
+assert e["tasks"] == 2 and e["successes"] + e["drops"] + e["timeouts"] == 2, e
+print("ppo pipeline: held-out success", [r["eval_success_rate"] for r in rows], "eval", e["success_rate"])
+PY
+echo "ppo pipeline end-to-end: passed"
