@@ -151,8 +151,8 @@ void draw_panel(cv::Mat& img, const cv::Rect& area, const std::string& title,
         cv::line(img, {xpix(x_of(c, i - 1)), ypix(c.values[i - 1])}, p, c.colour, 2, cv::LINE_AA);
     }
   }
-  if (marked)
-    cv::putText(img, "- - " + marker_name, {right - 60, area.y + 40}, cv::FONT_HERSHEY_SIMPLEX, 0.4,
+  if (marked)  // after the curves' legend, never on it
+    cv::putText(img, "- - " + marker_name, {legend_x, area.y + 40}, cv::FONT_HERSHEY_SIMPLEX, 0.4,
                 black, 1, cv::LINE_AA);
 }
 
@@ -437,14 +437,14 @@ void setup_train_ppo(CLI::App& ppo) {
     const std::string csv = (std::filesystem::path(args->out) / "ppo.csv").string();
     const std::string png = (std::filesystem::path(args->out) / "ppo.png").string();
     std::unique_ptr<ProgressReporter> progress;
-    int first_iteration = 0;
-    run.on_iteration = [&](const std::vector<heuristic::PpoIteration>& history, int iterations) {
+    int first_iteration = 1;
+    run.on_start = [&](int first, int iterations) {
+      first_iteration = first;
+      progress = std::make_unique<ProgressReporter>(
+          "train ppo", std::max(0, iterations - first + 1), !args->quiet);
+    };
+    run.on_iteration = [&](const std::vector<heuristic::PpoIteration>& history, int) {
       const heuristic::PpoIteration& i = history.back();
-      if (!progress) {
-        first_iteration = i.iteration;
-        progress = std::make_unique<ProgressReporter>("train ppo", iterations - first_iteration + 1,
-                                                      !args->quiet);
-      }
       std::ostringstream detail;
       detail << "iteration " << i.iteration << ": " << i.transitions << " transitions, roll-out "
              << std::setprecision(3) << 100.0 * i.rollout_success_rate << "% success";

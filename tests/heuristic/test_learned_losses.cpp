@@ -4,21 +4,15 @@
 #include <cmath>
 
 #include "rhp/heuristic/learned/losses.h"
+#include "tensor_literals.h"
 
 namespace rhp::heuristic::loss {
 namespace {
 
-torch::Tensor d(std::initializer_list<double> values) {
-  return torch::tensor(std::vector<double>(values), torch::kFloat64);
-}
-torch::Tensor d2(std::initializer_list<std::initializer_list<double>> rows) {
-  std::vector<torch::Tensor> out;
-  for (auto r : rows) out.push_back(d(r));
-  return torch::stack(out);
-}
-double at(const torch::Tensor& t, int64_t i) {
-  return t[i].item<double>();
-}
+using test_tensors::at;
+using test_tensors::d;
+using test_tensors::d2;
+
 double scalar(const torch::Tensor& t) {
   return t.item<double>();
 }

@@ -47,20 +47,6 @@ Model model_for(ActionSpaceKind kind, std::uint64_t seed = 1) {
   return make_model(make_model_info(*space, ImageSpec{}), seed);
 }
 
-/// Sets the process-global thread count for one test and restores it afterwards.
-class ThreadCount {
- public:
-  explicit ThreadCount(int threads) : previous_(inference_threads()) {
-    set_inference_threads(threads);
-  }
-  ~ThreadCount() { set_inference_threads(previous_); }
-  ThreadCount(const ThreadCount&) = delete;
-  ThreadCount& operator=(const ThreadCount&) = delete;
-
- private:
-  int previous_;
-};
-
 TEST(PolicyValueNet, OutputShapesForBothActionSpaces) {
   const std::vector<sim::SceneState> states = scenes(3);
   for (ActionSpaceKind kind : {ActionSpaceKind::kContinuous, ActionSpaceKind::kDiscrete}) {
@@ -194,7 +180,7 @@ TEST(LearnedHeuristic, SameInputsThreadCountAndModeGiveIdenticalBits) {
     const auto space = sim::make_action_space(kind, config.actions);
     const Model model = model_for(kind, 3);
     for (int threads : {1, 2}) {
-      const ThreadCount scoped(threads);
+      const ScopedInferenceThreads scoped(threads);
       for (ForwardMode mode : {ForwardMode::kBatched, ForwardMode::kPerState}) {
         LearnedHeuristic h(model, {mode, false});
         const std::vector<double> first = evaluate_once(h, states, *space, 11);
@@ -354,7 +340,7 @@ TEST(LearnedHeuristic, RefusesAnotherActionSpace) {
 }
 
 TEST(InferenceThreads, CountIsProcessGlobalAndValidated) {
-  const ThreadCount scoped(2);
+  const ScopedInferenceThreads scoped(2);
   EXPECT_EQ(inference_threads(), 2);
   EXPECT_THROW(set_inference_threads(0), std::invalid_argument);
   EXPECT_EQ(parse_forward_mode("per-state"), ForwardMode::kPerState);

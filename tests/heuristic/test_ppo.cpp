@@ -18,23 +18,16 @@
 #include "rhp/heuristic/training_config.h"
 #include "rhp/sim/task_generator.h"
 #include "task_scene.h"
+#include "tensor_literals.h"
 
 namespace rhp::heuristic {
 namespace {
 
 constexpr double kTol = 1e-6;
 
-torch::Tensor d(std::initializer_list<double> values) {
-  return torch::tensor(std::vector<double>(values), torch::kFloat64);
-}
-torch::Tensor d2(std::initializer_list<std::initializer_list<double>> rows) {
-  std::vector<torch::Tensor> out;
-  for (auto r : rows) out.push_back(d(r));
-  return torch::stack(out);
-}
-double at(const torch::Tensor& t, int64_t i) {
-  return t[i].item<double>();
-}
+using test_tensors::at;
+using test_tensors::d;
+using test_tensors::d2;
 
 std::string data(const std::string& name) {
   return std::string(RHP_TEST_DATA_DIR) + "/" + name;

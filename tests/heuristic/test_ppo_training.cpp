@@ -93,6 +93,12 @@ TEST_F(PpoPipelineTest, CollectImitatePpoResumeAndEvaluate) {
   run.out_dir = (dir_ / "ppo").string();
   run.optimiser_threads = 1;
   int callbacks = 0;
+  int started_at = 0;
+  run.on_start = [&](int first_iteration, int iterations) {
+    started_at = first_iteration;
+    EXPECT_EQ(callbacks, 0) << "before any iteration";
+    EXPECT_EQ(iterations, 2);
+  };
   run.on_iteration = [&](const std::vector<PpoIteration>& history, int iterations) {
     ++callbacks;
     EXPECT_EQ(iterations, 2);
@@ -100,6 +106,7 @@ TEST_F(PpoPipelineTest, CollectImitatePpoResumeAndEvaluate) {
   };
   const PpoResult first = train_ppo(sim_, tiny_ppo(2), run);
   EXPECT_EQ(callbacks, 2);
+  EXPECT_EQ(started_at, 1);
   ASSERT_EQ(first.history.size(), 3U) << "the initial model's evaluation, then 2 iterations";
   EXPECT_EQ(first.history[0].iteration, 0);
   EXPECT_TRUE(first.history[0].evaluated);
@@ -147,12 +154,14 @@ TEST_F(PpoPipelineTest, CollectImitatePpoResumeAndEvaluate) {
   resume.init_model.clear();
   resume.resume = true;
   callbacks = 2;
+  resume.on_start = [&](int first_iteration, int) { started_at = first_iteration; };
   resume.on_iteration = [&](const std::vector<PpoIteration>& history, int) {
     ++callbacks;
     EXPECT_EQ(history.back().iteration, callbacks);
   };
   const PpoResult resumed = train_ppo(sim_, tiny_ppo(3), resume);
   EXPECT_TRUE(resumed.resumed);
+  EXPECT_EQ(started_at, 3) << "the iteration after the checkpoint's";
   ASSERT_EQ(resumed.history.size(), 4U);
   EXPECT_EQ(resumed.history[2].surrogate, first.history[2].surrogate);
   EXPECT_EQ(resumed.history[3].iteration, 3);
@@ -162,6 +171,7 @@ TEST_F(PpoPipelineTest, CollectImitatePpoResumeAndEvaluate) {
   PpoRun straight = run;
   straight.out_dir = (dir_ / "ppo_straight").string();
   straight.on_iteration = nullptr;
+  straight.on_start = nullptr;
   const PpoResult uninterrupted = train_ppo(sim_, tiny_ppo(3), straight);
   ASSERT_EQ(uninterrupted.history.size(), 4U);
   EXPECT_EQ(uninterrupted.history[3].transitions, resumed.history[3].transitions);
@@ -185,6 +195,7 @@ TEST_F(PpoPipelineTest, CollectImitatePpoResumeAndEvaluate) {
   PpoRun ablation_run = run;
   ablation_run.out_dir = (dir_ / "ppo_ablation").string();
   ablation_run.on_iteration = nullptr;
+  ablation_run.on_start = nullptr;
   const PpoResult without = train_ppo(sim_, ablation, ablation_run);
   ASSERT_EQ(without.history.size(), 2U);
   EXPECT_EQ(without.history[1].baseline_kl, 0.0);

@@ -20,19 +20,21 @@
 #include "rhp/heuristic/learned/model_file.h"
 #include "rhp/sim/execution.h"
 #include "rhp/sim/task_generator.h"
+#include "training_support.h"
 
 namespace rhp::heuristic {
 namespace {
+
+using training::now_s;
+using training::number_text;
+using training::shuffle;
+using training::write_text_atomically;
 
 // Streams of a training run, apart from each other.
 constexpr std::uint64_t kSplitStream = 1;
 constexpr std::uint64_t kShuffleStream = 2;
 constexpr std::uint64_t kTrainNoiseStream = 3;
 constexpr std::uint64_t kValidationNoiseStream = 4;
-
-double now_s() {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
-}
 
 /// One demonstrated step.
 struct Example {
@@ -41,21 +43,6 @@ struct Example {
   int primitive = -1;
   double return_to_go = 0.0;
 };
-
-template <typename T>
-void shuffle(std::vector<T>& items, sim::Rng& rng) {
-  for (std::size_t i = items.size(); i > 1; --i) {
-    const auto j = static_cast<std::size_t>(rng.uniform_int(0, static_cast<int>(i) - 1));
-    std::swap(items[i - 1], items[j]);
-  }
-}
-
-std::string number_text(double v) {
-  std::ostringstream out;
-  out.precision(6);
-  out << v;
-  return out.str();
-}
 
 nlohmann::json epoch_json(const ImitationEpoch& e) {
   return {{"epoch", e.epoch},
@@ -85,16 +72,6 @@ ImitationEpoch epoch_from_json(const nlohmann::json& j) {
   e.seconds = j.at("seconds").get<double>();
   e.best = j.at("best").get<bool>();
   return e;
-}
-
-void write_text_atomically(const std::string& path, const std::string& text) {
-  const std::string temporary = path + ".part";
-  {
-    std::ofstream out(temporary, std::ios::trunc);
-    out << text;
-    if (!out) throw ModelFileError("checkpoint '" + path + "': cannot write '" + temporary + "'");
-  }
-  std::filesystem::rename(temporary, path);
 }
 
 /// Sums of the loss parts over batches, weighted by batch size.

@@ -20,6 +20,14 @@ int inference_threads() {
   return at::get_num_threads();
 }
 
+ScopedInferenceThreads::ScopedInferenceThreads(int threads) : previous_(inference_threads()) {
+  set_inference_threads(threads);
+}
+
+ScopedInferenceThreads::~ScopedInferenceThreads() {
+  set_inference_threads(previous_);
+}
+
 const char* to_string(ForwardMode mode) {
   return mode == ForwardMode::kBatched ? "batched" : "per-state";
 }

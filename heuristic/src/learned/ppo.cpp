@@ -23,9 +23,26 @@
 #include "rhp/heuristic/learned/losses.h"
 #include "rhp/heuristic/learned/model_file.h"
 #include "rhp/sim/task_generator.h"
+#include "training_support.h"
 
 namespace rhp::heuristic {
+
+// The checkpoint's history: every field by its name.
+NLOHMANN_DEFINE_TYPE_NON_INTRUSIVE(PpoIteration, iteration, episodes, transitions,
+                                   rollout_success_rate, rollout_drop_rate, rollout_mean_return,
+                                   rollout_mean_actions, baseline_value_before,
+                                   baseline_value_after, baseline_kl, surrogate, value_loss,
+                                   entropy, advantage_mean, advantage_std, kl, clip_fraction,
+                                   evaluated, eval_success_rate, eval_mean_actions,
+                                   eval_action_efficiency, eval_mean_return, rollout_s, optimise_s,
+                                   eval_s, seconds)
+
 namespace {
+
+using training::now_s;
+using training::number_text;
+using training::shuffle;
+using training::write_text_atomically;
 
 // Streams of a training run, apart from each other and from the tasks' own.
 constexpr std::uint64_t kRolloutStream = 11;
@@ -36,90 +53,9 @@ constexpr std::uint64_t kSamplingStream = 2;
 // Rows per gradient-free forward over a whole batch (bounds its activations).
 constexpr std::int64_t kForwardChunk = 256;
 
-double now_s() {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
-}
-
 int default_threads(int threads) {
   return threads > 0 ? threads
                      : static_cast<int>(std::max(1U, std::thread::hardware_concurrency()));
-}
-
-std::string number_text(double v) {
-  std::ostringstream out;
-  out.precision(6);
-  out << v;
-  return out.str();
-}
-
-void write_text_atomically(const std::string& path, const std::string& text) {
-  const std::string temporary = path + ".part";
-  {
-    std::ofstream out(temporary, std::ios::trunc);
-    out << text;
-    if (!out) throw ModelFileError("checkpoint '" + path + "': cannot write '" + temporary + "'");
-  }
-  std::filesystem::rename(temporary, path);
-}
-
-nlohmann::json iteration_json(const PpoIteration& i) {
-  return {{"iteration", i.iteration},
-          {"episodes", i.episodes},
-          {"transitions", i.transitions},
-          {"rollout_success_rate", i.rollout_success_rate},
-          {"rollout_drop_rate", i.rollout_drop_rate},
-          {"rollout_mean_return", i.rollout_mean_return},
-          {"rollout_mean_actions", i.rollout_mean_actions},
-          {"baseline_value_before", i.baseline_value_before},
-          {"baseline_value_after", i.baseline_value_after},
-          {"baseline_kl", i.baseline_kl},
-          {"surrogate", i.surrogate},
-          {"value_loss", i.value_loss},
-          {"entropy", i.entropy},
-          {"advantage_mean", i.advantage_mean},
-          {"advantage_std", i.advantage_std},
-          {"kl", i.kl},
-          {"clip_fraction", i.clip_fraction},
-          {"evaluated", i.evaluated},
-          {"eval_success_rate", i.eval_success_rate},
-          {"eval_mean_actions", i.eval_mean_actions},
-          {"eval_action_efficiency", i.eval_action_efficiency},
-          {"eval_mean_return", i.eval_mean_return},
-          {"rollout_s", i.rollout_s},
-          {"optimise_s", i.optimise_s},
-          {"eval_s", i.eval_s},
-          {"seconds", i.seconds}};
-}
-
-PpoIteration iteration_from_json(const nlohmann::json& j) {
-  PpoIteration i;
-  i.iteration = j.at("iteration").get<int>();
-  i.episodes = j.at("episodes").get<int>();
-  i.transitions = j.at("transitions").get<int>();
-  i.rollout_success_rate = j.at("rollout_success_rate").get<double>();
-  i.rollout_drop_rate = j.at("rollout_drop_rate").get<double>();
-  i.rollout_mean_return = j.at("rollout_mean_return").get<double>();
-  i.rollout_mean_actions = j.at("rollout_mean_actions").get<double>();
-  i.baseline_value_before = j.at("baseline_value_before").get<double>();
-  i.baseline_value_after = j.at("baseline_value_after").get<double>();
-  i.baseline_kl = j.at("baseline_kl").get<double>();
-  i.surrogate = j.at("surrogate").get<double>();
-  i.value_loss = j.at("value_loss").get<double>();
-  i.entropy = j.at("entropy").get<double>();
-  i.advantage_mean = j.at("advantage_mean").get<double>();
-  i.advantage_std = j.at("advantage_std").get<double>();
-  i.kl = j.at("kl").get<double>();
-  i.clip_fraction = j.at("clip_fraction").get<double>();
-  i.evaluated = j.at("evaluated").get<bool>();
-  i.eval_success_rate = j.at("eval_success_rate").get<double>();
-  i.eval_mean_actions = j.at("eval_mean_actions").get<double>();
-  i.eval_action_efficiency = j.at("eval_action_efficiency").get<double>();
-  i.eval_mean_return = j.at("eval_mean_return").get<double>();
-  i.rollout_s = j.at("rollout_s").get<double>();
-  i.optimise_s = j.at("optimise_s").get<double>();
-  i.eval_s = j.at("eval_s").get<double>();
-  i.seconds = j.at("seconds").get<double>();
-  return i;
 }
 
 /// What a checkpoint must share with the configuration resuming it: everything that decides the
@@ -134,28 +70,6 @@ nlohmann::json run_identity(const PpoConfig& c, sim::ActionSpaceKind space) {
           {"baseline_update", c.baseline_update},
           {"advantage", to_string(c.advantage)}};
 }
-
-template <typename T>
-void shuffle(std::vector<T>& items, sim::Rng& rng) {
-  for (std::size_t i = items.size(); i > 1; --i) {
-    const auto j = static_cast<std::size_t>(rng.uniform_int(0, static_cast<int>(i) - 1));
-    std::swap(items[i - 1], items[j]);
-  }
-}
-
-/// Restores the process-global libtorch thread count when a scope ends (also on throw).
-class InferenceThreadScope {
- public:
-  explicit InferenceThreadScope(int threads) : previous_(inference_threads()) {
-    set_inference_threads(threads);
-  }
-  ~InferenceThreadScope() { set_inference_threads(previous_); }
-  InferenceThreadScope(const InferenceThreadScope&) = delete;
-  InferenceThreadScope& operator=(const InferenceThreadScope&) = delete;
-
- private:
-  int previous_;
-};
 
 /// One iteration's batch as tensors. Every state of every episode is rendered once (row order:
 /// episode by episode, s_0..s_T); transition k acts in state_row[k] and lands in next_row[k].
@@ -481,7 +395,7 @@ PpoResult train_ppo(const sim::SimConfig& sim_config, const PpoConfig& config, c
                                   ", this configuration is " + identity.dump());
     torch::load(optimiser, files.optimiser);
     for (const nlohmann::json& i : state.at("history"))
-      result.history.push_back(iteration_from_json(i));
+      result.history.push_back(i.get<PpoIteration>());
     first_iteration = state.at("iteration").get<int>() + 1;
     result.best_iteration = state.at("best_iteration").get<int>();
     result.best_success_rate = state.at("best_success_rate").get<double>();
@@ -516,7 +430,7 @@ PpoResult train_ppo(const sim::SimConfig& sim_config, const PpoConfig& config, c
     progress("eval", 0, 1);
     PolicyEvaluation e;
     {
-      InferenceThreadScope one_per_worker(1);
+      ScopedInferenceThreads one_per_worker(1);
       e = evaluate_held_out(model, sim_config, config, rollout_threads);
     }
     progress("eval", 1, 1);
@@ -528,6 +442,7 @@ PpoResult train_ppo(const sim::SimConfig& sim_config, const PpoConfig& config, c
     record.eval_s = now_s() - eval_start;
   };
 
+  if (run.on_start) run.on_start(first_iteration, config.iterations);
   if (!resuming) {
     model.info.training["iteration"] = "0";
     PpoIteration initial;
@@ -553,7 +468,7 @@ PpoResult train_ppo(const sim::SimConfig& sim_config, const PpoConfig& config, c
     progress("roll-outs", 0, 1);
     std::vector<PolicyEpisode> episodes;
     {
-      InferenceThreadScope one_per_worker(1);
+      ScopedInferenceThreads one_per_worker(1);
       const LearnedHeuristic policy(model);
       PolicyRunOptions options;
       options.sim = sim_config;
@@ -698,7 +613,7 @@ PpoResult train_ppo(const sim::SimConfig& sim_config, const PpoConfig& config, c
     torch::save(optimiser, files.optimiser + ".part");
     std::filesystem::rename(files.optimiser + ".part", files.optimiser);
     nlohmann::json history = nlohmann::json::array();
-    for (const PpoIteration& i : result.history) history.push_back(iteration_json(i));
+    for (const PpoIteration& i : result.history) history.push_back(nlohmann::json(i));
     write_text_atomically(files.state,
                           nlohmann::json{{"iteration", iteration},
                                          {"identity", run_identity(config, kind)},

@@ -39,6 +39,20 @@ void set_inference_threads(int threads);
 /// The process-global intra-op thread count in effect now.
 int inference_threads();
 
+/// Sets the inference thread count for a scope and restores the previous one when the scope ends
+/// (also on a throw): e.g. 1 while worker threads each run their own network. The contract above
+/// holds: no inference may run while the count changes.
+class ScopedInferenceThreads {
+ public:
+  explicit ScopedInferenceThreads(int threads);
+  ~ScopedInferenceThreads();
+  ScopedInferenceThreads(const ScopedInferenceThreads&) = delete;
+  ScopedInferenceThreads& operator=(const ScopedInferenceThreads&) = delete;
+
+ private:
+  int previous_;
+};
+
 enum class ForwardMode { kBatched, kPerState };
 const char* to_string(ForwardMode mode);
 /// "batched" or "per-state"; throws std::invalid_argument otherwise.

@@ -170,6 +170,9 @@ struct PpoRun {
   int optimiser_threads = 0;  ///< libtorch threads while optimising; 0: one per core
   /// Recorded in the models' metadata (ModelInfo::training) beside the hyper-parameters.
   std::map<std::string, std::string> training_info;
+  /// Once, before any roll-out: the first iteration this call runs (1, or the one after the
+  /// checkpoint's) and the iteration limit.
+  std::function<void(int first_iteration, int iterations)> on_start;
   /// After every iteration (the whole history so far, the iteration limit).
   std::function<void(const std::vector<PpoIteration>&, int iterations)> on_iteration;
   /// Within an iteration: phase ("roll-outs", "baseline", "ppo", "eval"), its steps done, total.
