@@ -9,6 +9,8 @@
 
 #include <cmath>
 #include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
 
 #include "rhp/heuristic/collect.h"
 #include "rhp/heuristic/learned/imitation.h"
@@ -187,6 +189,24 @@ TEST_F(PpoPipelineTest, CollectImitatePpoResumeAndEvaluate) {
     FAIL() << "a checkpoint of another seed resumed";
   } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("checkpoint.json"), std::string::npos) << e.what();
+  }
+
+  // Files that disagree on the iteration (a run stopped between writing the model and the
+  // checkpoint's JSON) are refused instead of resuming with mismatched weights.
+  {
+    nlohmann::json state;
+    {
+      std::ifstream in(first.files.state);
+      state = nlohmann::json::parse(in);
+    }
+    state["iteration"] = 2;
+    std::ofstream(first.files.state, std::ios::trunc) << state.dump();
+  }
+  try {
+    (void)train_ppo(sim_, tiny_ppo(4), resume);
+    FAIL() << "a checkpoint at iteration 2 resumed with the weights of iteration 3";
+  } catch (const ModelFileError& e) {
+    EXPECT_NE(std::string(e.what()).find("stopped while writing"), std::string::npos) << e.what();
   }
 
   // The ablation: no baseline update, so nothing moves before the PPO phase.

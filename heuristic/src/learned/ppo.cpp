@@ -67,6 +67,7 @@ nlohmann::json run_identity(const PpoConfig& c, sim::ActionSpaceKind space) {
           {"eval_task_seed", c.eval_task_seed},
           {"eval_tasks", c.eval_tasks},
           {"seed", c.seed},
+          {"eval_greedy", c.eval_greedy},
           {"baseline_update", c.baseline_update},
           {"advantage", to_string(c.advantage)}};
 }
@@ -219,7 +220,6 @@ PolicyEvaluation evaluate_held_out(const Model& model, const sim::SimConfig& sim
   run.task_seed = config.eval_task_seed;
   run.tasks = config.eval_tasks;
   run.seed = sim::Rng::derive(config.seed, kEvalStream).next_u64();
-  run.greedy = config.eval_greedy;
   run.record = false;
   run.threads = threads;
   return summarise_policy_episodes(run_policy_episodes(policy, run));
@@ -382,9 +382,15 @@ PpoResult train_ppo(const sim::SimConfig& sim_config, const PpoConfig& config, c
   int first_iteration = 1;
   if (resuming) {
     nlohmann::json state;
+    int checkpoint_iteration = 0;
     try {
       std::ifstream in(files.state);
       state = nlohmann::json::parse(in);
+      checkpoint_iteration = state.at("iteration").get<int>();
+      for (const nlohmann::json& i : state.at("history"))
+        result.history.push_back(i.get<PpoIteration>());
+      result.best_iteration = state.at("best_iteration").get<int>();
+      result.best_success_rate = state.at("best_success_rate").get<double>();
     } catch (const std::exception& e) {
       throw ModelFileError("checkpoint '" + files.state + "': " + e.what());
     }
@@ -393,12 +399,14 @@ PpoResult train_ppo(const sim::SimConfig& sim_config, const PpoConfig& config, c
       throw std::invalid_argument("ppo: checkpoint '" + files.state + "' was written by " +
                                   state.value("identity", nlohmann::json()).dump() +
                                   ", this configuration is " + identity.dump());
+    const auto saved = model.info.training.find("iteration");
+    if (saved == model.info.training.end() || saved->second != std::to_string(checkpoint_iteration))
+      throw ModelFileError("checkpoint '" + files.state + "' is at iteration " +
+                           std::to_string(checkpoint_iteration) + " but '" + files.last_model +
+                           "' at " + (saved == model.info.training.end() ? "none" : saved->second) +
+                           ": the run stopped while writing its checkpoint; resume is not safe");
     torch::load(optimiser, files.optimiser);
-    for (const nlohmann::json& i : state.at("history"))
-      result.history.push_back(i.get<PpoIteration>());
-    first_iteration = state.at("iteration").get<int>() + 1;
-    result.best_iteration = state.at("best_iteration").get<int>();
-    result.best_success_rate = state.at("best_success_rate").get<double>();
+    first_iteration = checkpoint_iteration + 1;
     result.resumed = true;
   }
 

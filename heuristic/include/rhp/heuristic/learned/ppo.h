@@ -37,7 +37,8 @@
 // `resume`, training continues after the checkpoint's iteration; the iteration's tasks and seeds
 // depend only on the configuration and the iteration number, so a resumed run draws what an
 // uninterrupted one would. A checkpoint of another configuration identity (seeds, batch size,
-// action space, baseline update) is refused.
+// action space, baseline update, advantage estimator, held-out evaluation) is refused, and so is
+// one whose files disagree on the iteration (a run stopped while writing them).
 //
 // Memory: one iteration's batch (at most episodes_per_iteration * max_actions transitions and
 // their rendered states) plus one mini-batch's autograd graph; nothing grows with the iterations
@@ -86,9 +87,8 @@ struct PolicyRunOptions {
   int tasks = 1;
   /// Streams of the execution perturbation and the policy's samples, per task index.
   std::uint64_t seed = 1;
-  bool greedy = false;  ///< the heuristic decides greedily itself; recorded for the caller only
-  bool record = true;   ///< keep states, actions and rewards (roll-outs) or only the outcome
-  int threads = 0;      ///< 0: one per core
+  bool record = true;  ///< keep states, actions and rewards (roll-outs) or only the outcome
+  int threads = 0;     ///< 0: one per core
 };
 
 /// Runs options.tasks episodes with `policy`'s samples (one sample per decision; one clone of
