@@ -452,7 +452,16 @@ void setup_train_ppo(CLI::App& ppo) {
       detail << ", KL " << std::setprecision(3) << i.kl << ", " << std::setprecision(3) << i.seconds
              << " s";
       progress->update(i.iteration - first_iteration + 1, detail.str());
+      // Both logs after every iteration, so that a long run can be watched and survives a stop.
       write_ppo_csv(csv, history);
+      int best = 0;
+      double best_rate = -1.0;
+      for (const heuristic::PpoIteration& h : history)
+        if (h.evaluated && h.eval_success_rate > best_rate) {
+          best_rate = h.eval_success_rate;
+          best = h.iteration;
+        }
+      write_ppo_png(png, history, best);
     };
     std::fprintf(stderr, "[train ppo] %s, baseline update %s, %d iterations of %d episodes\n",
                  args->resume ? "resuming" : ("from '" + args->init + "'").c_str(),
