@@ -209,9 +209,11 @@ TEST_F(PpoPipelineTest, CollectImitatePpoResumeAndEvaluate) {
     EXPECT_NE(std::string(e.what()).find("stopped while writing"), std::string::npos) << e.what();
   }
 
-  // The ablation: no baseline update, so nothing moves before the PPO phase.
+  // The ablation: no baseline update, so nothing moves before the PPO phase (here with GAE
+  // advantages, the estimator's other setting).
   PpoConfig ablation = tiny_ppo(1);
   ablation.baseline_update = false;
+  ablation.advantage = AdvantageEstimator::kGae;
   PpoRun ablation_run = run;
   ablation_run.out_dir = (dir_ / "ppo_ablation").string();
   ablation_run.on_iteration = nullptr;
