@@ -42,3 +42,10 @@ add_test(NAME rhpd_vcan_vm
                  $<TARGET_FILE:rhpd> $<TARGET_FILE:rhp> ${PROJECT_SOURCE_DIR}/config/cell.yaml
                  /run/tmp/rhpd_vcan)
 set_tests_properties(rhpd_vcan_vm PROPERTIES LABELS "vcan;e2e" TIMEOUT 900 RUN_SERIAL TRUE)
+
+# The learning pipeline through the command line: collect -> train il -> train ppo (resumed) ->
+# eval of the resulting model, on a tiny task set.
+add_test(NAME ppo_pipeline_end_to_end
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/ppo_pipeline_test.sh $<TARGET_FILE:rhp>
+                 ${CMAKE_CURRENT_BINARY_DIR}/ppo_pipeline)
+set_tests_properties(ppo_pipeline_end_to_end PROPERTIES LABELS "integration" TIMEOUT 300)
