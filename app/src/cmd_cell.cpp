@@ -56,7 +56,9 @@ int send(const CellArgs& args, const nlohmann::json& request) {
     if (!tasks["current"].is_null())
       std::cout << "current task: " << tasks["current"].dump() << "\n";
     std::cout << "planner: " << planner.value("decisions", 0UL) << " decisions, "
-              << planner.value("misses", 0UL) << " misses, mean " << std::fixed
+              << planner.value("misses", 0UL) << " misses, " << planner.value("late_decisions", 0UL)
+              << " late, " << planner.value("fallbacks", 0UL) << " fallbacks, "
+              << planner.value("rerooted", 0UL) << " re-rooted, mean " << std::fixed
               << std::setprecision(1) << planner.value("mean_decision_ms", 0.0) << " ms (lead "
               << planner.value("lead_ms", 0.0) << " ms)\n";
     std::cout << "motion: idle " << std::setprecision(3)
