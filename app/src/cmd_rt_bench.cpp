@@ -149,7 +149,8 @@ std::string scheduling_of(pid_t pid) {
 
 /// The RHP planner as rhpd runs it (the cell's heuristic, action space, N, H, planner threads
 /// and replan budget), searching back to back from a generated task's first scene, with its
-/// threads on `cpus` (off the loop's core): the load of issue "closed loop", goal 3.
+/// threads on `cpus` (off the loop's core): the load under which the loop must keep its wake-up
+/// latency.
 class PlannerLoad {
  public:
   PlannerLoad(const std::string& cell, std::vector<int> cpus)

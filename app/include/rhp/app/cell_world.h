@@ -1,7 +1,7 @@
 #pragma once
 // The world of the virtual cell: an ODE table whose tool follows the arm.
 //
-// The stand-in for the real world (issue "closed loop", §5). The planner never sees this world:
+// The stand-in for the real world. The planner never sees this world:
 // it sees what an observer of it reports (observe(): object poses with noise, the tool from the
 // arm, no masses) and the cell's catalogue of the objects laid out (prepare(): shapes and the
 // priors of their masses and frictions). The executed masses and frictions are perturbed from

@@ -1,7 +1,7 @@
 #pragma once
 // The executive: the non-real-time thread between the planner and the control thread.
 //
-// What it owns (DESIGN "the system", issue 9 §2):
+// What it owns (DESIGN "the system"):
 //  - Ask-ahead: while action k executes, it requests the decision for action k+1 from the scene
 //    the planner predicted after action k, due `lead_ns` before action k ends (the end is the
 //    control side's own schedule: the start stamp of the executing trajectory plus its cycles),
