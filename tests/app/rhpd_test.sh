@@ -39,8 +39,8 @@ grep -q "pdo_timeout_cycles: 25" "$cell" && grep -q "allow_fault_injection: true
 bus="loop:rhpd-$$"
 control="rhpd-test-$$"
 sock="$scratch/control.sock"
-failures=0
-fail() { echo "FAIL: $*"; failures=$((failures + 1)); }
+# shellcheck source=e2e_lib.sh
+source "$(dirname "$0")/e2e_lib.sh"
 
 "$rhp" virtual-arm --iface "$bus" --config "$cell" --control "$control" --seconds 600 --fifo-priority 70 \
   >"$scratch/virtual_arm.log" 2>&1 &
@@ -55,18 +55,6 @@ trap cleanup EXIT
 sleep 0.5
 
 status_json() { timeout 10 "$rhp" status --socket "$sock" --json 2>/dev/null; }
-field() {  # <json> <python expression on j>
-  python3 -c "import json,sys; j=json.loads(sys.argv[1]); print($2)" "$1" 2>/dev/null
-}
-wait_for() {  # <seconds> <python condition on j> ; leaves the last status in $last
-  local deadline=$((SECONDS + $1))
-  while ((SECONDS < deadline)); do
-    last=$(status_json)
-    if [[ -n "$last" && $(field "$last" "bool($2)") == "True" ]]; then return 0; fi
-    sleep 0.2
-  done
-  return 1
-}
 # A stand-in for systemd's notify socket: binds <socket>, writes "<monotonic s> <message>" lines
 # to <file> until nothing came for <idle s> (or STOPPING=1 arrived, unless <all> is "all").
 notify_listener() {  # <socket> <file> <idle s> [all]
@@ -197,18 +185,10 @@ wait_for 60 "j['tasks']['current'] is None and j['tasks']['started'] == 5" || fa
 
 # --- SIGTERM: safe stop, exit 0
 kill -TERM "$daemon_pid"
-for _ in $(seq 1 300); do kill -0 "$daemon_pid" 2>/dev/null || break; sleep 0.1; done
-if kill -0 "$daemon_pid" 2>/dev/null; then
-  fail "rhpd still running 30 s after SIGTERM"
-else
-  wait "$daemon_pid"
-  code=$?
-  [[ $code -eq 0 ]] || fail "rhpd exited $code after SIGTERM, expected 0"
-fi
-daemon_pid=
+expect_exit 30 0 "SIGTERM"
 grep -q "safe stop: drives disabled" "$scratch/rhpd.log" || fail "no safe stop in the log"
 "$rhp" virtual-arm --control "$control" --send status >"$scratch/arm_after_term.txt" 2>&1
-grep -c "402 switch on disabled" "$scratch/arm_after_term.txt" | grep -q "^5$" ||
+all_drives "$scratch/arm_after_term.txt" "402 switch on disabled" ||
   fail "after SIGTERM every drive must be disabled: $(cat "$scratch/arm_after_term.txt")"
 [[ -e "$sock" ]] && fail "the control socket was not removed"
 
@@ -265,7 +245,7 @@ wait "$daemon_pid" 2>/dev/null
 daemon_pid=
 sleep 1
 "$rhp" virtual-arm --control "$control" --send status >"$scratch/arm_after_kill.txt" 2>&1
-grep -c "master heartbeat lost" "$scratch/arm_after_kill.txt" | grep -q "^5$" ||
+all_drives "$scratch/arm_after_kill.txt" "master heartbeat lost" ||
   fail "after SIGKILL every drive must have lost the master: $(cat "$scratch/arm_after_kill.txt")"
 grep -q "402 operation enabled" "$scratch/arm_after_kill.txt" &&
   fail "a drive stayed enabled after the daemon died: $(cat "$scratch/arm_after_kill.txt")"
@@ -293,10 +273,7 @@ outcome=$(field "$last" "j['tasks']['last']['outcome']")
 echo "virtual cell: task 0 $outcome after $(field "$last" "j['tasks']['last']['actions']") actions"
 case "$outcome" in success | dropped | timeout) ;; *) fail "virtual cell task ended '$outcome'" ;; esac
 kill -TERM "$daemon_pid"
-wait "$daemon_pid"
-code=$?
-daemon_pid=
-[[ $code -eq 0 ]] || fail "rhpd (virtual cell) exited $code after SIGTERM"
+expect_exit 30 0 "SIGTERM (virtual cell)"
 
 # --- a stalled control loop under the notify protocol: quick stop, keep-alives withheld, exit 4
 notify2="$scratch/notify2.sock"
@@ -312,15 +289,7 @@ wait_for 30 "j['state'] == 'idle'" || fail "rhpd (stall) not ready: $last"
 wait_for 60 "j['arm']['all_enabled'] and j['tasks']['current'] is not None" || fail "arm not enabled (stall): $last"
 reply=$(inject stall-loop 3000)
 [[ $(field "$reply" "j['ok']") == "True" ]] || fail "inject stall-loop refused: $reply"
-for _ in $(seq 1 200); do kill -0 "$daemon_pid" 2>/dev/null || break; sleep 0.1; done
-if kill -0 "$daemon_pid" 2>/dev/null; then
-  fail "rhpd still running 20 s after its control loop stalled"
-else
-  wait "$daemon_pid"
-  code=$?
-  [[ $code -eq 4 ]] || fail "rhpd exited $code after a stalled loop, expected 4"
-fi
-daemon_pid=
+expect_exit 20 4 "its control loop stalled"
 wait "$notify2_pid" 2>/dev/null
 grep -q "control loop stalled" "$scratch/rhpd_stall.log" || fail "the stall is not in the log"
 grep -q "STATUS=control loop stalled" "$scratch/notify2.txt" || fail "no stall status to systemd"

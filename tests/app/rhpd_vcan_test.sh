@@ -38,8 +38,8 @@ grep -q "sync_period_us: 20000" "$cell" && grep -q "lock_memory: false" "$cell" 
 control="rhpd-vcan-$$"
 sock="$scratch/control.sock"
 cell_sock="$scratch/virtual-cell.sock"
-failures=0
-fail() { echo "FAIL: $*"; failures=$((failures + 1)); }
+# shellcheck source=e2e_lib.sh
+source "$(dirname "$0")/e2e_lib.sh"
 # Clients in Python, not `rhp status` / `rhp cell`: in the emulated guest every start of the
 # rhp binary (which maps libtorch) takes many seconds.
 request() {  # <json request> ; prints the reply line
@@ -51,16 +51,6 @@ print(s.makefile().readline().strip())
 PY
 }
 status_json() { request '{"command": "status"}'; }
-field() { python3 -c "import json,sys; j=json.loads(sys.argv[1]); print($2)" "$1" 2>/dev/null; }
-wait_for() {  # <seconds> <python condition on j> ; leaves the last status in $last
-  local deadline=$((SECONDS + $1))
-  while ((SECONDS < deadline)); do
-    last=$(status_json)
-    if [[ -n "$last" && $(field "$last" "bool($2)") == "True" ]]; then return 0; fi
-    sleep 0.5
-  done
-  return 1
-}
 
 "$rhp" virtual-cell --iface vcan0 --config "$cell" --control "$control" --scene-socket "$cell_sock" \
   --task-seed 2 >"$scratch/virtual_cell.log" 2>&1 &
@@ -101,17 +91,9 @@ wait_for 240 "j['tasks']['current'] is not None and j['tasks']['current']['actio
 echo "task 0 on vcan0: $(field "$last" "(j['tasks']['current'] or j['tasks']['last'])['actions']") actions," \
   "$(field "$last" "j['planner']['decisions']") decisions"
 kill -TERM "$daemon_pid"
-for _ in $(seq 1 600); do kill -0 "$daemon_pid" 2>/dev/null || break; sleep 0.1; done
-if kill -0 "$daemon_pid" 2>/dev/null; then
-  fail "rhpd still running 60 s after SIGTERM"
-else
-  wait "$daemon_pid"
-  code=$?
-  [[ $code -eq 0 ]] || fail "rhpd exited $code after SIGTERM, expected 0"
-fi
-daemon_pid=
+expect_exit 60 0 "SIGTERM"
 arm_status >"$scratch/arm_after_term.txt"
-grep -c "402 switch on disabled" "$scratch/arm_after_term.txt" | grep -q "^5$" ||
+all_drives "$scratch/arm_after_term.txt" "402 switch on disabled" ||
   fail "after SIGTERM every drive must be disabled: $(cat "$scratch/arm_after_term.txt")"
 
 start_daemon "$scratch/rhpd_killed.log"
@@ -135,7 +117,7 @@ wait "$daemon_pid" 2>/dev/null
 daemon_pid=
 sleep 4  # master_heartbeat_timeout_ms 1500 plus the guest's slowness
 arm_status >"$scratch/arm_after_kill.txt"
-grep -c "master heartbeat lost" "$scratch/arm_after_kill.txt" | grep -q "^5$" ||
+all_drives "$scratch/arm_after_kill.txt" "master heartbeat lost" ||
   fail "after SIGKILL every drive must have lost the master: $(cat "$scratch/arm_after_kill.txt")"
 grep -q "402 operation enabled" "$scratch/arm_after_kill.txt" &&
   fail "a drive stayed enabled after the daemon died: $(cat "$scratch/arm_after_kill.txt")"
