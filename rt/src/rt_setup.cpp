@@ -1,5 +1,6 @@
 #include "rhp/rt/rt_setup.h"
 
+#include <malloc.h>
 #include <pthread.h>
 #include <sched.h>
 #include <sys/mman.h>
@@ -28,10 +29,17 @@ RtSettings read_rt_settings(const config::Reader& section) {
 }
 
 RtStepResult lock_memory() {
+  // The heap keeps what it has, locked or not: every munmap or trim by another thread of this
+  // process (the planner frees roll-out memory all the time) sends a TLB-shootdown interrupt to
+  // each CPU that runs one of its threads, the control thread's included. Measured beside the
+  // planner at 250 Hz (rt-bench --planner): wake-up p99 2.2x cyclictest and 3 overruns in 60 s
+  // without this, 0.94x and none with it.
+  (void)mallopt(M_MMAP_MAX, 0);         // large blocks from the heap, not from mmap
+  (void)mallopt(M_TRIM_THRESHOLD, -1);  // never give the heap's top back
   if (mlockall(MCL_CURRENT | MCL_FUTURE) != 0) {
     return {false, std::string("mlockall(MCL_CURRENT|MCL_FUTURE) failed: ") + std::strerror(errno)};
   }
-  return {true, "memory locked (mlockall)"};
+  return {true, "memory locked (mlockall), heap never returned to the system"};
 }
 
 RtStepResult set_fifo_priority(int priority) {

@@ -1,5 +1,8 @@
 // RT settings: parsing with refusals, warn-and-continue vs enforce.
 #include <gtest/gtest.h>
+#include <malloc.h>
+
+#include <cstdlib>
 
 #include "rhp/config/reader.h"
 #include "rhp/rt/rt_setup.h"
@@ -45,6 +48,18 @@ TEST(RtSetup, ImpossibleRequestWarnsUnderWarnAndThrowsUnderEnforce) {
   s.policy = RtPolicy::kOff;
   EXPECT_TRUE(apply_rt_settings(s).all_ok());
 }
+
+// glibc's heap policy; a sanitizer build replaces glibc's allocator, so there is nothing to test.
+#if !defined(RHP_SANITIZED)
+TEST(RtSetup, LockingMemoryKeepsLargeBlocksOnTheHeap) {
+  (void)lock_memory();  // the heap policy holds even where mlockall is not permitted
+  const std::size_t before = mallinfo2().hblks;
+  void* big = std::malloc(64u << 20);  // far above glibc's default mmap threshold (128 KiB)
+  ASSERT_NE(big, nullptr);
+  EXPECT_EQ(mallinfo2().hblks, before) << "a 64 MiB block came from mmap";
+  std::free(big);
+}
+#endif
 
 }  // namespace
 }  // namespace rhp::rt
