@@ -30,11 +30,11 @@ RtSettings read_rt_settings(const config::Reader& section) {
 
 RtStepResult lock_memory() {
   // The heap keeps what it has, locked or not: every munmap or trim by another thread of this
-  // process (the planner frees roll-out memory all the time) sends a TLB-shootdown interrupt to
-  // each CPU that runs one of its threads, the control thread's included. Measured beside the
-  // planner at 250 Hz (rt-bench --planner, 60 s runs on a 2-vCPU VM): wake-up p99 2.2x and 5.4x
-  // cyclictest with 3 and 2 overruns without this; 0.94x, 1.8x and 2.5x with 0, 0 and 1 overruns
-  // with it. Better, not yet enough: another source of interference remains.
+  // process (the planner frees roll-out memory all the time) makes the kernel flush the TLB of
+  // each CPU that runs one of its threads, the control thread's included (an interrupt there on
+  // bare metal). Measured beside the planner at 250 Hz (rt-bench --planner, 60 s runs on a
+  // 2-vCPU VM): wake-up p99 2.2x and 5.4x cyclictest with 3 and 2 overruns without this; 0.94x,
+  // 1.8x and 2.5x with 0, 0 and 1 overruns with it. Within the runs' spread, not yet a cure.
   (void)mallopt(M_MMAP_MAX, 0);         // large blocks from the heap, not from mmap
   (void)mallopt(M_TRIM_THRESHOLD, -1);  // never give the heap's top back
   if (mlockall(MCL_CURRENT | MCL_FUTURE) != 0) {
