@@ -20,6 +20,7 @@
 #include "rhp/app/virtual_cell.h"
 #include "rhp/config/reader.h"
 #include "rhp/hal/arm/arm_config.h"
+#include "rhp/hal/arm/joint_drives.h"
 #include "rhp/hal/can/bus.h"
 #include "rhp/hal/canopen/cell_config.h"
 #include "rhp/hal/virtual_arm/virtual_arm.h"
@@ -51,22 +52,9 @@ int run_virtual_cell(const Options& o) {
   auto bus = hal::can::open_bus(can.interface, hal::can::BusSelection::kAuto,
                                 [](const std::string& line) { std::cerr << line << "\n"; });
   hal::virtual_arm::VirtualArm arm(can, std::move(bus), o.control);
-  // Joint positions in drives: order; the arm's joints by name.
-  std::array<std::size_t, hal::arm::kJointCount> drive_of_joint{};
-  for (std::size_t j = 0; j < hal::arm::kJointCount; ++j) {
-    bool found = false;
-    for (std::size_t d = 0; d < can.drives.size(); ++d) {
-      if (can.drives[d].name == hal::arm::kJointNames[j]) {
-        drive_of_joint[j] = d;
-        found = true;
-      }
-    }
-    if (!found) {
-      std::cerr << "rhp virtual-cell: " << o.config << ": no drive named '"
-                << hal::arm::kJointNames[j] << "' in drives:\n";
-      return 2;
-    }
-  }
+  // Joint positions come in drives: order; the arm's joints by name.
+  const std::array<std::size_t, hal::arm::kJointCount> drive_of_joint =
+      hal::arm::drive_of_each_joint(can.drives);
   const hal::arm::ArmModel model = arm_config.model;
   app::CellWorld world(world_options, [&](hal::arm::JointVector& q) {
     const std::vector<double> counts = arm.positions();

@@ -3,6 +3,8 @@
 #include <stdexcept>
 #include <string>
 
+#include "rhp/hal/arm/joint_drives.h"
+
 namespace rhp::rt {
 
 using hal::arm::Joint;
@@ -13,35 +15,12 @@ using hal::canopen::Cia402State;
 using hal::canopen::DriveGoal;
 using hal::canopen::MasterState;
 
-namespace {
-
-std::array<std::size_t, kJointCount> map_joints(const hal::canopen::CanopenMaster& master) {
-  std::array<std::size_t, kJointCount> map{};
-  const auto& drives = master.config().drives;
-  for (std::size_t j = 0; j < kJointCount; ++j) {
-    bool found = false;
-    for (std::size_t d = 0; d < drives.size(); ++d) {
-      if (drives[d].name == kJointNames[j]) {
-        map[j] = d;
-        found = true;
-      }
-    }
-    if (!found) {
-      throw std::invalid_argument(std::string("drives: no drive named '") + kJointNames[j] +
-                                  "' (the arm needs shoulder, elbow, wrist, lift, gripper)");
-    }
-  }
-  return map;
-}
-
-}  // namespace
-
 ArmController::ArmController(const hal::arm::ArmConfig& arm, hal::canopen::CanopenMaster& master,
                              RtLog* log)
     : model_(arm.model),
       master_(master),
       log_(log),
-      drive_of_joint_(map_joints(master)),
+      drive_of_joint_(hal::arm::drive_of_each_joint(master.config().drives)),
       motion_(arm.model, arm.motion.home) {}
 
 JointVector ArmController::measured() const noexcept {

@@ -96,8 +96,11 @@ void ControlLoop::run_cycles() {
       break;
     }
     clock_.sleep_until_ns(deadline);
-    if (const std::int64_t stall = stall_ns_.exchange(0, std::memory_order_relaxed); stall > 0)
+    // A plain load each cycle; the read-modify-write only when a stall was injected.
+    if (stall_ns_.load(std::memory_order_relaxed) > 0) {
+      const std::int64_t stall = stall_ns_.exchange(0, std::memory_order_relaxed);
       clock_.sleep_until_ns(clock_.now_ns() + stall);
+    }
     const std::int64_t wake = clock_.now_ns();
     CycleContext context;
     context.cycle = cycle_index++;
