@@ -1,8 +1,9 @@
-# Test helper: rhp_add_test(<name> SOURCES ... DEPS ... [LABELS ...]) builds one gtest binary and
-# registers its tests with ctest (one ctest entry per gtest case).
+# Test helper: rhp_add_test(<name> SOURCES ... DEPS ... [LABELS ...] [SERIAL]) builds one gtest
+# binary and registers its tests with ctest (one ctest entry per gtest case). SERIAL: its cases
+# run alone (RUN_SERIAL), for timing-bounded cases that another test's load would falsify.
 include(GoogleTest)
 function(rhp_add_test name)
-  cmake_parse_arguments(ARG "" "TIMEOUT" "SOURCES;DEPS;LABELS" ${ARGN})
+  cmake_parse_arguments(ARG "SERIAL" "TIMEOUT" "SOURCES;DEPS;LABELS" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE rhp::options ${ARG_DEPS} GTest::gtest GTest::gtest_main)
   target_compile_definitions(${name} PRIVATE RHP_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")
@@ -10,8 +11,13 @@ function(rhp_add_test name)
   if(NOT ARG_TIMEOUT)
     set(ARG_TIMEOUT 300)
   endif()
+  if(ARG_SERIAL)
+    set(serial TRUE)
+  else()
+    set(serial FALSE)
+  endif()
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 TEST_LIST ${name}_TESTS
-    PROPERTIES TIMEOUT ${ARG_TIMEOUT})
+    PROPERTIES TIMEOUT ${ARG_TIMEOUT} RUN_SERIAL ${serial})
   # Labels are set by an include file that runs after discovery: gtest_discover_tests' PROPERTIES
   # cannot carry a list value such as "unit;threads".
   if(ARG_LABELS)

@@ -13,7 +13,7 @@ rhp_add_test(test_hal_can_unit SOURCES test_can_unit.cpp test_bus_load.cpp DEPS 
 
 rhp_add_test(test_hal_can_loopback SOURCES test_loopback_bus.cpp test_master_integration.cpp
              test_drive_supervision.cpp test_master_clock.cpp test_can_log_threads.cpp
-             DEPS rhp::hal LABELS "integration;threads" TIMEOUT 300)
+             DEPS rhp::hal LABELS "integration;threads" TIMEOUT 300 SERIAL)
 target_compile_definitions(test_hal_can_loopback PRIVATE RHP_BIN="$<TARGET_FILE:rhp>")
 add_dependencies(test_hal_can_loopback rhp)
 
