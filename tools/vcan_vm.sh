@@ -107,6 +107,12 @@ timeout "$timeout_s" qemu-system-x86_64 "${accel[@]}" -m 1024 -smp 2 -nographic 
 qemu_status=${PIPESTATUS[0]}
 set -e
 status=$(tr -d '\r' <"$console_log" | sed -n 's/^RHP_VM_EXIT=\([0-9]*\)$/\1/p' | tail -1)
+if [[ $status != 0 ]]; then
+  # The console is long; repeat what explains a failure last, where a truncated log keeps it.
+  echo "vcan_vm: failure lines of the console (the first 60):"
+  tr -d '\r' <"$console_log" | sed 's/\x1b\[[0-9;]*m//g' |
+    grep -E -A4 'Failure$|FAILED|^FAIL|: FAIL|fail:' | head -60 || true
+fi
 rm -f "$console_log"
 if [[ -z $status ]]; then
   die "the VM did not report a result (qemu exit $qemu_status; timeout ${timeout_s}s) — boot or test failure"

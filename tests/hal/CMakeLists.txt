@@ -5,7 +5,8 @@
 #                             process) over the in-host loopback bus; drives supervising a
 #                             master process that gets SIGKILLed; the master's supervision on
 #                             an injected virtual clock; the CAN log's order under two
-#                             producer threads                                   [integration threads]
+#                             producer threads; the virtual arm's injections as the master
+#                             sees them                                   [integration threads]
 #   test_hal_vcan             the same integration cases on a real vcan0, run inside the VM of
 #                             tools/vcan_vm.sh, as ONE ctest entry (one boot)  [vcan]
 rhp_add_test(test_hal_can_unit SOURCES test_can_unit.cpp test_bus_load.cpp DEPS rhp::hal
@@ -13,6 +14,7 @@ rhp_add_test(test_hal_can_unit SOURCES test_can_unit.cpp test_bus_load.cpp DEPS 
 
 rhp_add_test(test_hal_can_loopback SOURCES test_loopback_bus.cpp test_master_integration.cpp
              test_drive_supervision.cpp test_master_clock.cpp test_can_log_threads.cpp
+             test_virtual_arm_faults.cpp
              DEPS rhp::hal LABELS "integration;threads" TIMEOUT 300 SERIAL)
 target_compile_definitions(test_hal_can_loopback PRIVATE RHP_BIN="$<TARGET_FILE:rhp>")
 add_dependencies(test_hal_can_loopback rhp)

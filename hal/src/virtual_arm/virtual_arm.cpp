@@ -172,6 +172,7 @@ std::string VirtualArm::apply(const std::string& command, std::int64_t now_ns) {
     }
     bus_silent_ = false;
     for (auto& g : gates_) g = Gate{};
+    delayed_.clear();
     for (auto& d : drives_) {
       d->set_heartbeat_stopped(false);
       d->set_sdo_silent(false);

@@ -20,7 +20,9 @@
 //                                  (default 0x00: a warning), no state change
 //   mode-delay NODE MS             0x6061 follows a 0x6060 write MS ms later (default: sim)
 //   reboot NODE                    power-cycle the drive (boot-up, unconfigured)
-//   clear                          undo every injection (after bus-off: a restarted frame)
+//   clear                          undo every injection (after bus-off: a restarted frame);
+//                                  frames still held back by `delay` are discarded: they are
+//                                  stale, and a healthy bus must not deliver them late
 // Command-line injections use the same commands, scheduled: "<ms after start>:<command>".
 
 #include <atomic>
