@@ -31,8 +31,8 @@ class VirtualArmFaults : public ::testing::Test {
     config_.master_heartbeat_timeout_ms = 5000;
     arm_ = std::make_unique<virtual_arm::VirtualArm>(config_, can::open_bus(config_.interface));
     arm_thread_ = std::thread([this] { arm_->run(stop_arm_); });
-    master_ = CanopenMaster::open(config_, can::BusSelection::kAuto, nullptr,
-                                  [](const std::string&) {});
+    master_ =
+        CanopenMaster::open(config_, can::BusSelection::kAuto, nullptr, [](const std::string&) {});
     std::future<void> configured = master_->configure_async();
     while (configured.wait_for(std::chrono::seconds(0)) != std::future_status::ready) paced();
     configured.get();
@@ -73,8 +73,7 @@ TEST_F(VirtualArmFaults, ClearDiscardsTheFramesADelayStillHolds) {
   const std::uint64_t undelayed = master_->drive(1).tpdo_count - undelayed_before;
   EXPECT_GT(undelayed, static_cast<std::uint64_t>(cycles_after / 2)) << "the drives went quiet";
   EXPECT_GT(delayed + 2, undelayed) << "the delayed drive stayed quiet after the clear";
-  EXPECT_LE(delayed, undelayed + 2)
-      << "TPDOs held back before the clear were delivered after it";
+  EXPECT_LE(delayed, undelayed + 2) << "TPDOs held back before the clear were delivered after it";
 }
 
 }  // namespace
