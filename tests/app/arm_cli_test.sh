@@ -3,11 +3,14 @@
 # Checks exit codes and what the tool prints: status after boot, a refused Cartesian move from the
 # power-on pose, home, a move that ends at the commanded pose, a refused unreachable move, and a
 # bad config refused with its key.
-#   arm_cli_test.sh <rhp binary> <cell.yaml> <scratch dir>
+# The standalone rhp-virtual-arm (the same drive side without the planner) is checked to serve a
+# bus the same way and to refuse bad input alike.
+#   arm_cli_test.sh <rhp binary> <cell.yaml> <scratch dir> <rhp-virtual-arm binary>
 set -u
 rhp=$1
 shipped_cell=$2
 scratch=$3
+standalone_arm=$4
 mkdir -p "$scratch"
 # The shipped cell supervises tightly (TPDO timeout 3 cycles = 12 ms, heartbeat 50 ms), right for
 # the robot. Here the virtual arm is an ordinary process on a shared, possibly sanitizer-slowed
@@ -63,6 +66,27 @@ timeout 30 "$rhp" arm --iface "$bus" --config "$scratch/bad_cell.yaml" status >"
 code=$?
 [[ $code -ne 0 ]] || fail "a bad cell config must be refused"
 grep -q "bitrate" "$scratch/bad.txt" || fail "the refusal must name the key: $(cat "$scratch/bad.txt")"
+
+# The standalone virtual arm on a bus of its own: `rhp arm status` sees its five drives.
+bus2="loop:armcli-standalone-$$"
+"$standalone_arm" --iface "$bus2" --config "$cell" --seconds 60 >"$scratch/standalone_arm.log" 2>&1 &
+standalone_pid=$!
+trap 'kill $arm_pid $standalone_pid 2>/dev/null; wait 2>/dev/null' EXIT
+sleep 0.5
+timeout 60 "$rhp" arm --iface "$bus2" --config "$cell" status >"$scratch/standalone_status.txt" 2>&1 ||
+  fail "rhp arm status against rhp-virtual-arm failed: $(tail -3 "$scratch/standalone_status.txt")"
+[[ $(grep -cE "^ +(shoulder|elbow|wrist|lift|gripper) +node" "$scratch/standalone_status.txt") -eq 5 ]] ||
+  fail "rhp-virtual-arm: status must list five drives: $(cat "$scratch/standalone_status.txt")"
+kill "$standalone_pid" 2>/dev/null
+wait "$standalone_pid" 2>/dev/null
+timeout 30 "$standalone_arm" --iface "$bus2" --config "$scratch/bad_cell.yaml" --seconds 1 \
+  >"$scratch/standalone_bad.txt" 2>&1
+code=$?
+[[ $code -ne 0 ]] || fail "rhp-virtual-arm must refuse a bad cell config"
+grep -q "bitrate" "$scratch/standalone_bad.txt" ||
+  fail "rhp-virtual-arm's refusal must name the key: $(cat "$scratch/standalone_bad.txt")"
+timeout 30 "$standalone_arm" --send status >"$scratch/standalone_send.txt" 2>&1
+[[ $? -eq 2 ]] || fail "rhp-virtual-arm --send without --control must exit 2"
 
 if ((failures > 0)); then
   echo "$failures check(s) failed"

@@ -23,13 +23,17 @@ add_dependencies(test_hal_can_loopback rhp)
 add_executable(test_hal_vcan test_master_integration.cpp test_drive_supervision.cpp
                test_vcan_extra.cpp)
 target_link_libraries(test_hal_vcan PRIVATE rhp::options rhp::hal GTest::gtest GTest::gtest_main)
-target_compile_definitions(test_hal_vcan PRIVATE RHP_VCAN_TEST=1 RHP_BIN="$<TARGET_FILE:rhp>"
+# Inside the emulated VM the drives are the standalone rhp-virtual-arm: every start of `rhp`
+# (libtorch's static initialisation) costs seconds there, and these cases start the arm a dozen
+# times. The host's loopback cases run `rhp virtual-arm`: the same code (app/src/virtual_arm_cli.h).
+target_compile_definitions(test_hal_vcan PRIVATE RHP_VCAN_TEST=1
+                           RHP_VIRTUAL_ARM_BIN="$<TARGET_FILE:rhp-virtual-arm>"
                            RHP_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")
 set_target_properties(test_hal_vcan PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
-add_dependencies(test_hal_vcan rhp)
+add_dependencies(test_hal_vcan rhp-virtual-arm)
 add_test(NAME hal_vcan_vm
          COMMAND ${PROJECT_SOURCE_DIR}/tools/vcan_vm.sh --cache ${CMAKE_BINARY_DIR}/vcan-vm
-                 -- $<TARGET_FILE:test_hal_vcan>)
+                 --timeout 840 -- $<TARGET_FILE:test_hal_vcan>)
 # RUN_SERIAL: the emulated VM takes a whole core for a minute; timing-sensitive tests must not
 # share the machine with it.
 set_tests_properties(hal_vcan_vm PROPERTIES LABELS vcan TIMEOUT 900 RUN_SERIAL TRUE)

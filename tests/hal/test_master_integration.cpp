@@ -122,8 +122,13 @@ class MasterWithVirtualArm : public ::testing::Test {
   }
 
   void start_arm(const std::vector<std::string>& extra = {}) {
-    std::vector<std::string> args = {RHP_BIN,   "virtual-arm",     "--config",  kCellFile,
-                                     "--iface", config_.interface, "--control", control_};
+#ifdef RHP_VIRTUAL_ARM_BIN
+    std::vector<std::string> args = {RHP_VIRTUAL_ARM_BIN};
+#else
+    std::vector<std::string> args = {RHP_BIN, "virtual-arm"};
+#endif
+    args.insert(args.end(),
+                {"--config", kCellFile, "--iface", config_.interface, "--control", control_});
     args.insert(args.end(), extra.begin(), extra.end());
     child_ = fork();
     ASSERT_GE(child_, 0);
