@@ -27,3 +27,5 @@ function(rhp_torch_precompiled_headers target)
     <torch/types.h> <torch/nn/module.h> <torch/nn/modules/conv.h> <torch/nn/modules/linear.h>
     <torch/serialize/archive.h>)
 endfunction()
+# Cyclone DDS (C API, idlc and its idlc_generate() function): the cell's topics (hal/dds).
+find_package(CycloneDDS REQUIRED)
