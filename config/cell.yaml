@@ -131,3 +131,19 @@ planner:
   threads: 1                 # RHP workers including the planner thread
   torch_threads: 1           # intra-op threads of a learned heuristic
   cpus: [0]                  # planner, its workers, the heuristic's threads and the executive
+
+# --- dds: the cell's topics on Cyclone DDS (rhp/hal/dds/dds_config.h): SceneState, PlannerDecision,
+# ArmTelemetry, Health published by rhpd, Command taken by it. Every key optional; these are the
+# defaults. Discovery is unicast to `peers` (no multicast).
+dds:
+  domain_id: 0               # 0..230, the DDS domain on the wire
+  cell_id: cell-1            # key of every sample; a Command must name this cell
+  network_interface: lo      # interface name or address; lo keeps the topics on this host
+  peers: "127.0.0.1"         # comma-separated unicast discovery peers
+  # security:                # DDS Security (all six files; relative to this file's directory),
+  #   identity_ca: dds/identity_ca.pem           # e.g. as tools/dds_security.sh creates them
+  #   identity_certificate: dds/daemon_cert.pem
+  #   private_key: dds/daemon_key.pem
+  #   permissions_ca: dds/permissions_ca.pem
+  #   governance: dds/governance.p7s
+  #   permissions: dds/daemon_permissions.p7s

@@ -20,7 +20,8 @@ const char* to_string(DaemonLogLevel level) {
 
 DaemonSettings read_daemon_settings(const config::Reader& root) {
   // The cell file's sections and who reads them; anything else is a typo.
-  root.reject_unknown_keys({"can", "drives", "gripper", "arm", "daemon", "executive", "planner"});
+  root.reject_unknown_keys(
+      {"can", "drives", "gripper", "arm", "daemon", "executive", "planner", "dds"});
   DaemonSettings s;
   const config::Reader d = root.optional_section("daemon");
   d.reject_unknown_keys({"socket", "log_level", "safe_stop_timeout_s", "loop_stall_ms",

@@ -73,6 +73,22 @@ DdsResult CellBridge::publish_health(HealthSample health) {
   return health_.publish(health);
 }
 
+std::uint32_t CellBridge::matched_readers(TopicKind kind) const {
+  switch (kind) {
+    case TopicKind::kScene:
+      return scenes_.writer().matched_readers();
+    case TopicKind::kDecision:
+      return decisions_.writer().matched_readers();
+    case TopicKind::kTelemetry:
+      return telemetry_.writer().matched_readers();
+    case TopicKind::kHealth:
+      return health_.writer().matched_readers();
+    case TopicKind::kCommand:
+      return 0;
+  }
+  return 0;
+}
+
 std::vector<ReceivedCommand> CellBridge::take_commands() {
   std::vector<ReceivedCommand> received;
   Taken<CommandSample> taken = commands_.take();

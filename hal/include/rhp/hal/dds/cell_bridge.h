@@ -63,6 +63,9 @@ class CellBridge {
     return commands_.wait(timeout_ns);
   }
 
+  /// Readers currently matched by the bridge's writer of `kind` (Command: 0, the bridge reads it).
+  [[nodiscard]] std::uint32_t matched_readers(TopicKind kind) const;
+
   [[nodiscard]] Participant& participant() noexcept { return participant_; }
   [[nodiscard]] const std::string& cell_id() const noexcept { return settings_.cell_id; }
 

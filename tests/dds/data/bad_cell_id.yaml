@@ -1,0 +1,2 @@
+dds:
+  cell_id: "cell one"

@@ -1,0 +1,2 @@
+dds:
+  domain_id: 231

@@ -1,0 +1,2 @@
+dds:
+  peers: "127.0.0.1,,localhost"
