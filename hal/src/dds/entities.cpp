@@ -1,6 +1,7 @@
 #include "rhp/hal/dds/entities.h"
 
-#include <atomic>
+#include <mutex>
+#include <set>
 
 #include "rhp_cell.h"
 
@@ -13,11 +14,28 @@ std::string describe(const std::string& call, dds_return_t code, const std::stri
   return text;
 }
 
-/// Local (in-process) domain ids handed out to participants. Each participant gets its own
-/// domain instance so that it can have its own configuration (security identity); the wire
-/// domain is the configuration's ExternalDomainId. Started well away from the ids an
-/// application would pass to dds_create_participant directly.
-std::atomic<dds_domainid_t> next_local_domain{100000};
+/// Local (in-process) domain ids in use by Participants. Each participant gets its own domain
+/// instance so that it can have its own configuration (security identity); the wire domain is
+/// the configuration's ExternalDomainId. DDS Security's access control checks the *local* id
+/// against the governance and permissions domains, and Cyclone's governance parser accepts ids
+/// 0..230 only: the first participant of a wire domain in a process takes the wire id itself,
+/// a further one the highest free id of 0..230 (covered by documents for all domains).
+std::mutex local_domains_mutex;
+std::set<dds_domainid_t> local_domains_in_use;
+constexpr dds_domainid_t kMaxLocalDomain = 230;
+
+dds_domainid_t acquire_local_domain(int wire_domain) {
+  std::lock_guard<std::mutex> lock(local_domains_mutex);
+  if (local_domains_in_use.insert(static_cast<dds_domainid_t>(wire_domain)).second) {
+    return static_cast<dds_domainid_t>(wire_domain);
+  }
+  for (dds_domainid_t id = kMaxLocalDomain;; --id) {
+    if (local_domains_in_use.insert(id).second) return id;
+    if (id == 0) break;
+  }
+  throw DdsError("dds_create_domain", DDS_RETCODE_OUT_OF_RESOURCES,
+                 "all 231 local domain ids of this process are in use");
+}
 
 const dds_topic_descriptor_t* descriptor(TopicKind kind) {
   switch (kind) {
@@ -159,8 +177,16 @@ dds_qos_t* qos_for(TopicKind kind) {
   return qos;
 }
 
-Participant::Participant(const DdsSettings& settings) : settings_(settings) {
-  const dds_domainid_t local_id = next_local_domain.fetch_add(1);
+LocalDomain::LocalDomain(int wire_domain) : id_(acquire_local_domain(wire_domain)) {}
+
+LocalDomain::~LocalDomain() {
+  std::lock_guard<std::mutex> lock(local_domains_mutex);
+  local_domains_in_use.erase(id_);
+}
+
+Participant::Participant(const DdsSettings& settings)
+    : settings_(settings), local_domain_(settings.domain_id) {
+  const dds_domainid_t local_id = local_domain_.id();
   const std::string xml = cyclone_xml(settings_);
   domain_ = Entity(check_dds(dds_create_domain(local_id, xml.c_str()), "dds_create_domain",
                              "domain " + std::to_string(settings_.domain_id)));

@@ -72,13 +72,33 @@ enum class TopicKind : std::uint8_t { kScene, kDecision, kTelemetry, kCommand, k
 /// choice are at its definition (entities.cpp).
 [[nodiscard]] dds_qos_t* qos_for(TopicKind kind);
 
+/// A process-unique local domain id for a wire domain (see Participant), released on
+/// destruction.
+class LocalDomain {
+ public:
+  explicit LocalDomain(int wire_domain);
+  LocalDomain(const LocalDomain&) = delete;
+  LocalDomain& operator=(const LocalDomain&) = delete;
+  ~LocalDomain();
+  [[nodiscard]] dds_domainid_t id() const noexcept { return id_; }
+
+ private:
+  dds_domainid_t id_;
+};
+
 /// A domain participant on `settings` (interface, peers, security). It lives in its own
-/// in-process domain instance (a process-unique local id mapped to settings.domain_id on the
-/// wire), so one process can hold participants with different identities. Throws DdsError (a
-/// refused security configuration: "dds_create_participant" with Cyclone's reason on stderr).
+/// in-process domain instance mapped to settings.domain_id on the wire (ExternalDomainId), so
+/// one process can hold participants with different identities. The local id is the wire id for
+/// the first participant of that domain in the process (a daemon's only participant), else a free
+/// id of 0..230: DDS Security checks the local id against the governance and permissions
+/// domains (so documents for several secure participants in one process cover 0..230). Throws
+/// DdsError (a refused security configuration: "dds_create_participant", with Cyclone's reason on
+/// stderr).
 class Participant {
  public:
   explicit Participant(const DdsSettings& settings);
+  Participant(const Participant&) = delete;
+  Participant& operator=(const Participant&) = delete;
   [[nodiscard]] dds_entity_t handle() const noexcept { return participant_.get(); }
   [[nodiscard]] const DdsSettings& settings() const noexcept { return settings_; }
   /// The topic of `kind` in this participant (created on first use, then shared).
@@ -86,6 +106,7 @@ class Participant {
 
  private:
   DdsSettings settings_;
+  LocalDomain local_domain_;  // released last: after the domain instance is deleted
   Entity domain_;
   Entity participant_;
   dds_entity_t topics_[5] = {0, 0, 0, 0, 0};
