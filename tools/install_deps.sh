@@ -16,6 +16,8 @@ packages=(
   can-utils iproute2 qemu-system-x86 busybox-static cpio kmod rt-tests stress-ng
   # the evaluation matrix's table (tools/matrix_table.py)
   python3
+  # DDS Security test material (tools/dds_security.sh)
+  openssl
 )
 
 missing=()

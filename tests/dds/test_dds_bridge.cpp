@@ -145,3 +145,22 @@ TEST(DdsBridge, OverlongStringIsAnErrorValueNotAWrite) {
 
 }  // namespace
 }  // namespace rhp::hal::dds
+
+namespace rhp::hal::dds {
+namespace {
+
+TEST(DdsBridge, CApiFailureNamesTheCallAndItsReason) {
+  DdsSettings settings = testing::loopback_settings(185);
+  settings.network_interface = "nosuch0";
+  try {
+    Participant participant(settings);
+    FAIL() << "a participant on a missing interface was created";
+  } catch (const DdsError& e) {
+    EXPECT_LT(e.code(), 0);
+    EXPECT_NE(std::string(e.what()).find("dds_create_domain"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find(dds_strretcode(e.code())), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace rhp::hal::dds

@@ -4,11 +4,13 @@
 // commands.
 //
 // Contract:
-//  - publish_*: convert and write one sample; never block (every topic the bridge writes keeps
-//    only the latest samples, KEEP_LAST, so a slow or absent reader cannot hold the writer) but
-//    they do allocate and lock inside Cyclone: call them from a non-real-time thread, never from
-//    the control loop. The sequence number of each topic is stamped here (+1 per call); the
-//    caller's `sequence` field is ignored. A failure comes back as DdsResult.
+//  - publish_*: convert and write one sample without waiting for readers: every topic the
+//    bridge writes keeps only its latest samples (KEEP_LAST), so a slow or absent reader cannot
+//    fill the writer's history; Cyclone's flow control (bounded by the QoS' 100 ms
+//    max_blocking_time) engages only above hundreds of kB unacknowledged, which histories this
+//    small never hold. They allocate and lock inside Cyclone: call them from a non-real-time
+//    thread, never from the control loop. The sequence number of each topic is stamped here (+1 per
+//    call); the caller's `sequence` field is ignored. A failure comes back as DdsResult.
 //  - take_commands: every command received since the last call, in order, each either accepted
 //    (valid for this cell) or rejected with the reason. Nothing is dropped silently: a command
 //    for another cell, an empty issuer, id 0, an unknown kind, a start whose region is not
