@@ -90,13 +90,19 @@ TEST(DdsCli, InvalidCommandIsRefusedBeforeSending) {
   EXPECT_TRUE(bridge.take_commands().empty());
 }
 
-TEST(DdsCli, UnknownTopicAndSilenceAreErrors) {
+TEST(DdsCli, UnknownTopicIsAnErrorListingTheTopics) {
   const CliRun unknown = rhp("dds echo Scene --domain 189 --timeout 1");
   EXPECT_EQ(unknown.exit_code, 1) << unknown.output;
   EXPECT_NE(unknown.output.find("PlannerDecision"), std::string::npos) << unknown.output;
+}
+
+TEST(DdsCli, TooFewSamplesWithinTheTimeoutIsAnError) {
   const CliRun silent = rhp("dds echo Health --domain 189 --count 1 --timeout 0.5");
   EXPECT_EQ(silent.exit_code, 1) << silent.output;
   EXPECT_NE(silent.output.find("0 of 1 Health samples"), std::string::npos) << silent.output;
+}
+
+TEST(DdsCli, SendWithoutADaemonIsAnError) {
   const CliRun no_daemon = rhp("dds send stop --domain 189 --timeout 0.5");
   EXPECT_EQ(no_daemon.exit_code, 1) << no_daemon.output;
   EXPECT_NE(no_daemon.output.find("no Command reader"), std::string::npos) << no_daemon.output;
