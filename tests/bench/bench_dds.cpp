@@ -3,15 +3,21 @@
 // binary re-run with --subscriber). Both processes stamp on CLOCK_MONOTONIC (the runtime clock,
 // shared by all processes of a host), so the difference is the one-way latency.
 //
+// The subscriber takes in one of two ways, both measured: from a thread blocked in a waitset
+// (what `rhp dds echo` and CellBridge::wait_for_command do; one thread hand-off more) and in a
+// data-available listener (Cyclone's receive thread calls it, as ddsperf's default pong does).
+//
 // Baseline, side by side in the same run: Cyclone's own `ddsperf` ping/pong (two processes, the
 // same loopback configuration, the same rate and about the same payload size), which reports
 // round-trip times per second; its one-way figure is taken as half the round trip. Rounds
-// alternate ours and ddsperf, never concurrently; medians over rounds are reported.
+// alternate ours (waitset, listener) and ddsperf, never concurrently; medians over rounds are
+// reported.
 //
 //   build/bin/bench_dds [--rounds 3] [--samples 1000] [--rate 500] [--objects 5]
 //                       [--domain 201] [--json FILE]
-// Goal: p99 of ours <= 1 ms.
+// Goal: p99 of ours (waitset) <= 1 ms.
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -46,6 +52,7 @@ struct Options {
   int domain = 201;
   std::string json_path;
   bool subscriber = false;
+  bool listener = false;  ///< subscriber: take in a data-available listener, not a waitset
 };
 
 DdsSettings loopback(int domain) {
@@ -81,6 +88,44 @@ int run_subscriber(const Options& options) {
   std::vector<std::int64_t> latencies_ns;
   latencies_ns.reserve(static_cast<std::size_t>(options.samples));
   const auto last = static_cast<std::uint64_t>(options.warmup + options.samples);
+  if (options.listener) {
+    struct Context {
+      const Subscription<SceneSample>* scenes;
+      std::vector<std::int64_t>* latencies_ns;
+      std::uint64_t warmup;
+      std::atomic<std::uint64_t> newest{0};
+    } context{&scenes, &latencies_ns, static_cast<std::uint64_t>(options.warmup)};
+    dds_listener_t* listener = dds_create_listener(&context);
+    dds_lset_data_available(listener, [](dds_entity_t, void* arg) {
+      auto* c = static_cast<Context*>(arg);
+      const auto taken = c->scenes->take();
+      const std::int64_t now = monotonic_now_ns();
+      for (const SceneSample& sample : taken.samples) {
+        if (sample.sequence > c->warmup) c->latencies_ns->push_back(now - sample.stamp_ns);
+        if (sample.sequence > c->newest.load(std::memory_order_relaxed)) {
+          c->newest.store(sample.sequence, std::memory_order_release);
+        }
+      }
+    });
+    if (dds_set_listener(scenes.reader().handle(), listener) < 0) return 1;
+    dds_delete_listener(listener);
+    std::uint64_t seen = 0;
+    auto idle_since = std::chrono::steady_clock::now();
+    while (context.newest.load(std::memory_order_acquire) < last &&
+           std::chrono::steady_clock::now() - idle_since < std::chrono::seconds(3)) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+      const std::uint64_t newest = context.newest.load(std::memory_order_acquire);
+      if (newest != seen) {
+        seen = newest;
+        idle_since = std::chrono::steady_clock::now();
+      }
+    }
+    // No callback runs after this returns: the latencies are ours alone from here.
+    (void)dds_set_listener(scenes.reader().handle(), nullptr);
+    for (std::int64_t ns : latencies_ns) std::printf("%lld\n", static_cast<long long>(ns));
+    std::printf("done\n");
+    return 0;
+  }
   std::uint64_t newest = 0;
   auto idle_since = std::chrono::steady_clock::now();
   while (newest < last) {
@@ -124,10 +169,11 @@ struct RoundResult {
   std::size_t published = 0;
 };
 
-RoundResult run_ours(const Options& options, const std::string& self) {
-  const std::string command =
-      "'" + self + "' --subscriber --domain " + std::to_string(options.domain) + " --samples " +
-      std::to_string(options.samples) + " --warmup " + std::to_string(options.warmup);
+RoundResult run_ours(const Options& options, const std::string& self, bool listener) {
+  const std::string command = "'" + self + "' --subscriber --domain " +
+                              std::to_string(options.domain) + " --samples " +
+                              std::to_string(options.samples) + " --warmup " +
+                              std::to_string(options.warmup) + (listener ? " --listener" : "");
   FILE* child = ::popen(command.c_str(), "r");
   if (child == nullptr) throw std::runtime_error("cannot start " + command);
   RoundResult result;
@@ -237,6 +283,8 @@ Options parse(int argc, char** argv) {
       options.json_path = value();
     else if (arg == "--subscriber")
       options.subscriber = true;
+    else if (arg == "--listener")
+      options.listener = true;
     else
       throw std::invalid_argument("unknown option " + arg);
   }
@@ -271,46 +319,55 @@ int main(int argc, char** argv) {
   const int payload_bytes = 190 + 72 * options.objects;
 
   nlohmann::json rounds = nlohmann::json::array();
-  std::vector<double> pooled, ours_p50, ours_p99, base_p50, base_p99;
+  std::vector<double> pooled, wait_p50, wait_p99, listen_p50, listen_p99, base_p50, base_p99;
   try {
     for (int round = 0; round < options.rounds; ++round) {
-      const RoundResult ours = run_ours(options, self);
+      const RoundResult waitset = run_ours(options, self, false);
+      const RoundResult listener = run_ours(options, self, true);
       const DdsperfResult base = run_ddsperf(options, payload_bytes);
-      const double p50 = percentile_us(ours.latencies_us, 0.5);
-      const double p99 = percentile_us(ours.latencies_us, 0.99);
-      ours_p50.push_back(p50);
-      ours_p99.push_back(p99);
+      wait_p50.push_back(percentile_us(waitset.latencies_us, 0.5));
+      wait_p99.push_back(percentile_us(waitset.latencies_us, 0.99));
+      listen_p50.push_back(percentile_us(listener.latencies_us, 0.5));
+      listen_p99.push_back(percentile_us(listener.latencies_us, 0.99));
       base_p50.push_back(median(base.rtt_p50_us));
       base_p99.push_back(median(base.rtt_p99_us));
-      pooled.insert(pooled.end(), ours.latencies_us.begin(), ours.latencies_us.end());
-      rounds.push_back({{"scene_published", ours.published},
-                        {"scene_received", ours.latencies_us.size()},
-                        {"scene_p50_us", p50},
-                        {"scene_p99_us", p99},
-                        {"scene_max_us", percentile_us(ours.latencies_us, 1.0)},
+      pooled.insert(pooled.end(), waitset.latencies_us.begin(), waitset.latencies_us.end());
+      rounds.push_back({{"scene_published", waitset.published},
+                        {"scene_received_waitset", waitset.latencies_us.size()},
+                        {"scene_waitset_p50_us", wait_p50.back()},
+                        {"scene_waitset_p99_us", wait_p99.back()},
+                        {"scene_waitset_max_us", percentile_us(waitset.latencies_us, 1.0)},
+                        {"scene_received_listener", listener.latencies_us.size()},
+                        {"scene_listener_p50_us", listen_p50.back()},
+                        {"scene_listener_p99_us", listen_p99.back()},
                         {"ddsperf_roundtrips", base.roundtrips},
                         {"ddsperf_rtt_p50_us", base_p50.back()},
                         {"ddsperf_rtt_p99_us", base_p99.back()}});
       std::printf(
-          "round %d: SceneState one-way p50 %.1f us p99 %.1f us (%zu of %zu received) | ddsperf "
-          "rtt p50 %.1f us p99 %.1f us\n",
-          round + 1, p50, p99, ours.latencies_us.size(), ours.published, base_p50.back(),
-          base_p99.back());
+          "round %d: SceneState one-way waitset p50 %.1f p99 %.1f us (%zu of %zu) | listener p50 "
+          "%.1f p99 %.1f us (%zu of %zu) | ddsperf rtt p50 %.1f p99 %.1f us\n",
+          round + 1, wait_p50.back(), wait_p99.back(), waitset.latencies_us.size(),
+          waitset.published, listen_p50.back(), listen_p99.back(), listener.latencies_us.size(),
+          listener.published, base_p50.back(), base_p99.back());
     }
   } catch (const std::exception& e) {
     std::cerr << "bench_dds: " << e.what() << "\n";
     return 1;
   }
-  const double p50 = median(ours_p50);
-  const double p99 = median(ours_p99);
+  const double p50 = median(wait_p50);
+  const double p99 = median(wait_p99);
+  const double listener50 = median(listen_p50);
+  const double listener99 = median(listen_p99);
   const double rtt50 = median(base_p50);
   const double rtt99 = median(base_p99);
   std::printf(
-      "median of %d rounds: SceneState one-way p50 %.1f us, p99 %.1f us (goal <= 1000 us: %s); "
-      "ddsperf ping/pong rtt p50 %.1f us, p99 %.1f us (one-way ~ %.1f / %.1f us); ratio of p50 "
-      "ours / ddsperf one-way %.2f\n",
-      options.rounds, p50, p99, p99 <= 1000.0 ? "met" : "MISSED", rtt50, rtt99, rtt50 / 2,
-      rtt99 / 2, rtt50 > 0 ? p50 / (rtt50 / 2) : 0.0);
+      "median of %d rounds: SceneState one-way waitset p50 %.1f us, p99 %.1f us (goal <= 1000 "
+      "us: %s); listener p50 %.1f us, p99 %.1f us; ddsperf ping/pong rtt p50 %.1f us, p99 %.1f "
+      "us (one-way ~ %.1f / %.1f us); p50 ratio to ddsperf one-way: waitset %.2f, listener "
+      "%.2f\n",
+      options.rounds, p50, p99, p99 <= 1000.0 ? "met" : "MISSED", listener50, listener99, rtt50,
+      rtt99, rtt50 / 2, rtt99 / 2, rtt50 > 0 ? p50 / (rtt50 / 2) : 0.0,
+      rtt50 > 0 ? listener50 / (rtt50 / 2) : 0.0);
   if (!options.json_path.empty()) {
     nlohmann::json out = {{"benchmark", "dds_scene_latency"},
                           {"settings",
@@ -320,9 +377,11 @@ int main(int argc, char** argv) {
                             {"objects", options.objects},
                             {"payload_bytes_ddsperf", payload_bytes}}},
                           {"rounds", rounds},
-                          {"scene_p50_us_median", p50},
-                          {"scene_p99_us_median", p99},
-                          {"scene_p99_us_pooled", percentile_us(pooled, 0.99)},
+                          {"scene_waitset_p50_us_median", p50},
+                          {"scene_waitset_p99_us_median", p99},
+                          {"scene_waitset_p99_us_pooled", percentile_us(pooled, 0.99)},
+                          {"scene_listener_p50_us_median", listener50},
+                          {"scene_listener_p99_us_median", listener99},
                           {"ddsperf_rtt_p50_us_median", rtt50},
                           {"ddsperf_rtt_p99_us_median", rtt99},
                           {"goal_p99_us", 1000.0},
