@@ -2,8 +2,8 @@
 # own domain id on loopback, with unicast discovery (no multicast).
 #   test_dds_unit      IDL conversion, dds: settings fixtures and their Cyclone XML, command
 #                      validation                                                   [unit]
-#   test_dds_bridge    CellBridge and an operator: late joiner, commands, the other topics,
-#                      C API errors                                          [integration]
+#   test_dds_bridge    CellBridge and an operator: late joiners (scene, health), commands,
+#                      the other topics, C API errors                        [integration]
 #   test_dds_security  DDS Security with material from tools/dds_security.sh: the operator
 #                      steers; the observer cannot create a Command writer; participants of
 #                      another CA or without security get nothing and steer nothing  [e2e]

@@ -164,3 +164,28 @@ TEST(DdsBridge, CApiFailureNamesTheCallAndItsReason) {
 
 }  // namespace
 }  // namespace rhp::hal::dds
+
+namespace rhp::hal::dds {
+namespace {
+
+TEST(DdsBridge, LateJoinerGetsTheLatestHealthOfEachComponent) {
+  CellBridge bridge(testing::loopback_settings(180));
+  ASSERT_TRUE(bridge.publish_health({"", "planner", 1, 0, HealthLevel::kOk, "first"}).ok());
+  ASSERT_TRUE(bridge.publish_health({"", "planner", 2, 0, HealthLevel::kError, "stalled"}).ok());
+  ASSERT_TRUE(bridge.publish_health({"", "drives", 3, 0, HealthLevel::kOk, ""}).ok());
+  Participant late(testing::loopback_settings(180));
+  Subscription<HealthSample> health(late);
+  auto samples = testing::take_at_least(health, 2, std::chrono::milliseconds(5000));
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  for (auto& s : health.take().samples) samples.push_back(std::move(s));
+  ASSERT_EQ(samples.size(), 2U) << "one sample per component (key cell_id + component)";
+  std::sort(samples.begin(), samples.end(),
+            [](const auto& a, const auto& b) { return a.component < b.component; });
+  EXPECT_EQ(samples[0].component, "drives");
+  EXPECT_EQ(samples[1].component, "planner");
+  EXPECT_EQ(samples[1].level, HealthLevel::kError);
+  EXPECT_EQ(samples[1].detail, "stalled");
+}
+
+}  // namespace
+}  // namespace rhp::hal::dds
