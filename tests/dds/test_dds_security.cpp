@@ -84,6 +84,8 @@ TEST_F(DdsSecurity, OperatorSeesTheSceneAndSteers) {
   }));
   EXPECT_TRUE(received[0].accepted) << received[0].rejection;
   EXPECT_EQ(received[0].command.issuer, "operator");
+  // Only the daemon publishes the scene: the operator cannot forge one.
+  EXPECT_THROW(Publication<SceneSample> forged(operator_side), DdsError);
 }
 
 TEST_F(DdsSecurity, ObserverReadsButCannotCreateACommandWriter) {
