@@ -14,10 +14,18 @@
 // reported.
 //
 //   build/bin/bench_dds [--rounds 3] [--samples 1000] [--rate 500] [--objects 5]
-//                       [--domain 201] [--json FILE]
+//                       [--domain 201] [--fifo PRIORITY] [--json FILE]
+// --fifo: run this process under SCHED_FIFO at PRIORITY (1..99, below the control loop's); the
+// subscriber processes, ddsperf and every thread Cyclone starts inherit it, so ours and the
+// baseline are measured alike. Without it, both run at normal priority and the tails show the
+// host's load.
 // Goal: p99 of ours (waitset) <= 1 ms.
+#include <sched.h>
+#include <unistd.h>
+
 #include <algorithm>
 #include <atomic>
+#include <cerrno>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -53,6 +61,7 @@ struct Options {
   std::string json_path;
   bool subscriber = false;
   bool listener = false;  ///< subscriber: take in a data-available listener, not a waitset
+  int fifo_priority = 0;  ///< 0: normal scheduling
 };
 
 DdsSettings loopback(int domain) {
@@ -285,15 +294,18 @@ Options parse(int argc, char** argv) {
       options.subscriber = true;
     else if (arg == "--listener")
       options.listener = true;
+    else if (arg == "--fifo")
+      options.fifo_priority = std::stoi(value());
     else
       throw std::invalid_argument("unknown option " + arg);
   }
   if (options.rounds < 1 || options.samples < 10 || options.rate_hz <= 0.0 ||
       options.rate_hz > 10000.0 || options.objects < 1 || options.objects > 64 ||
-      options.domain < 0 || options.domain > 229 || options.warmup < 0) {
+      options.domain < 0 || options.domain > 229 || options.warmup < 0 ||
+      options.fifo_priority < 0 || options.fifo_priority > 99) {
     throw std::invalid_argument(
         "out of range: rounds >= 1, samples >= 10, rate in (0, 10000] Hz, objects 1..64, "
-        "domain 0..229, warmup >= 0");
+        "domain 0..229, warmup >= 0, fifo 0..99");
   }
   return options;
 }
@@ -309,6 +321,15 @@ int main(int argc, char** argv) {
     return 2;
   }
   if (options.subscriber) return run_subscriber(options);
+  if (options.fifo_priority > 0) {
+    sched_param param{};
+    param.sched_priority = options.fifo_priority;
+    if (::sched_setscheduler(0, SCHED_FIFO, &param) != 0) {
+      std::cerr << "bench_dds: sched_setscheduler(SCHED_FIFO, " << options.fifo_priority
+                << "): " << std::strerror(errno) << "\n";
+      return 1;
+    }
+  }
 
   char self[4096];
   const ssize_t length = ::readlink("/proc/self/exe", self, sizeof self - 1);
@@ -375,6 +396,7 @@ int main(int argc, char** argv) {
                             {"samples_per_round", options.samples},
                             {"rate_hz", options.rate_hz},
                             {"objects", options.objects},
+                            {"fifo_priority", options.fifo_priority},
                             {"payload_bytes_ddsperf", payload_bytes}}},
                           {"rounds", rounds},
                           {"scene_waitset_p50_us_median", p50},
