@@ -7,7 +7,8 @@
 #   test_dds_security  DDS Security with material from tools/dds_security.sh: the operator
 #                      steers; the observer cannot create a Command writer; participants of
 #                      another CA or without security get nothing and steer nothing  [e2e]
-#   test_dds_cli       `rhp dds echo` / `rhp dds send` against a CellBridge       [integration]
+#   test_dds_cli       `rhp dds echo` / `rhp dds send` against a CellBridge, also with the
+#                      security material (an observer echoes, cannot send)   [integration]
 rhp_add_test(test_dds_unit SOURCES test_dds_unit.cpp DEPS rhp::hal LABELS unit)
 
 rhp_add_test(test_dds_bridge SOURCES test_dds_bridge.cpp DEPS rhp::hal LABELS integration
@@ -18,5 +19,6 @@ target_compile_definitions(test_dds_security PRIVATE RHP_SOURCE_DIR="${PROJECT_S
 
 rhp_add_test(test_dds_cli SOURCES test_dds_cli.cpp DEPS rhp::hal nlohmann_json::nlohmann_json
              LABELS integration TIMEOUT 60)
-target_compile_definitions(test_dds_cli PRIVATE RHP_BIN="$<TARGET_FILE:rhp>")
+target_compile_definitions(test_dds_cli PRIVATE RHP_BIN="$<TARGET_FILE:rhp>"
+                           RHP_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(test_dds_cli rhp)

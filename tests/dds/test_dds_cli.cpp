@@ -2,8 +2,10 @@
 // (loopback, one domain per case).
 #include <gtest/gtest.h>
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include <cstdio>
+#include <cstdlib>
 #include <future>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -106,6 +108,32 @@ TEST(DdsCli, SendWithoutADaemonIsAnError) {
   const CliRun no_daemon = rhp("dds send stop --domain 189 --timeout 0.5");
   EXPECT_EQ(no_daemon.exit_code, 1) << no_daemon.output;
   EXPECT_NE(no_daemon.output.find("no Command reader"), std::string::npos) << no_daemon.output;
+}
+
+TEST(DdsCli, SecureObserverEchoesButCannotSend) {
+  const std::string dir =
+      ::testing::TempDir() + "rhp_dds_cli_security_" + std::to_string(::getpid());
+  ASSERT_EQ(
+      std::system((std::string(RHP_SOURCE_DIR) + "/tools/dds_security.sh '" + dir + "' > /dev/null")
+                      .c_str()),
+      0);
+  DdsSettings daemon_settings = load_dds_settings(dir + "/daemon.yaml");
+  daemon_settings.domain_id = 179;
+  CellBridge bridge(daemon_settings);
+  scene::SceneState scene;
+  scene.objects.emplace_back();
+  ASSERT_TRUE(bridge.publish_scene(11, scene).ok());
+  const CliRun echo = rhp("dds echo SceneState --config '" + dir +
+                          "/observer.yaml' --domain 179 --count 1 "
+                          "--timeout 8");
+  EXPECT_EQ(echo.exit_code, 0) << echo.output;
+  EXPECT_NE(echo.output.find("\"stamp_ns\":11"), std::string::npos) << echo.output;
+  const CliRun send =
+      rhp("dds send stop --config '" + dir + "/observer.yaml' --domain 179 --timeout 2");
+  EXPECT_EQ(send.exit_code, 1) << send.output;
+  EXPECT_NE(send.output.find("dds_create_writer"), std::string::npos) << send.output;
+  EXPECT_TRUE(bridge.take_commands().empty());
+  (void)std::system(("rm -rf '" + dir + "'").c_str());
 }
 
 }  // namespace
