@@ -1,0 +1,89 @@
+#include "rhp/recording/format.h"
+
+#include <array>
+#include <cstring>
+
+namespace rhp::recording {
+
+namespace {
+
+constexpr std::uint32_t kCrc32cPolynomial = 0x82F63B78u;  // reflected Castagnoli
+
+constexpr std::array<std::uint32_t, 256> make_crc_table() {
+  std::array<std::uint32_t, 256> table{};
+  for (std::uint32_t i = 0; i < 256; ++i) {
+    std::uint32_t crc = i;
+    for (int bit = 0; bit < 8; ++bit) crc = (crc >> 1) ^ ((crc & 1u) ? kCrc32cPolynomial : 0u);
+    table[i] = crc;
+  }
+  return table;
+}
+
+constexpr std::array<std::uint32_t, 256> kCrcTable = make_crc_table();
+
+constexpr const char* kStreamNames[kStreamCount] = {"scene",   "decision", "telemetry",
+                                                    "command", "events",   "camera"};
+
+}  // namespace
+
+const char* to_string(Stream stream) noexcept {
+  const auto index = static_cast<std::size_t>(stream);
+  return index < kStreamCount ? kStreamNames[index] : "unknown";
+}
+
+std::optional<Stream> parse_stream(std::string_view name) noexcept {
+  for (const Stream stream : kAllStreams) {
+    if (name == to_string(stream)) return stream;
+  }
+  return std::nullopt;
+}
+
+std::string stream_file_name(Stream stream) {
+  return std::string(to_string(stream)) + ".rec";
+}
+
+std::uint32_t crc32c(const void* data, std::size_t size, std::uint32_t crc) noexcept {
+  const auto* bytes = static_cast<const unsigned char*>(data);
+  crc = ~crc;
+  for (std::size_t i = 0; i < size; ++i) crc = kCrcTable[(crc ^ bytes[i]) & 0xFFu] ^ (crc >> 8);
+  return ~crc;
+}
+
+void encode_file_header(Stream stream, unsigned char* out) noexcept {
+  std::memset(out, 0, kFileHeaderBytes);
+  std::memcpy(out, kFileMagic, sizeof kFileMagic);
+  put_u16(out + 8, static_cast<std::uint16_t>(kFormatVersion));
+  put_u16(out + 10, static_cast<std::uint16_t>(kFileHeaderBytes));
+  const char* name = to_string(stream);
+  std::memcpy(out + 12, name, std::strlen(name));  // every name is shorter than 16 bytes
+  put_u32(out + 28, crc32c(out, 28));
+}
+
+void encode_record_header(std::uint32_t payload_bytes, std::uint16_t type, std::int64_t stamp_ns,
+                          unsigned char* out) noexcept {
+  put_u32(out, kRecordSync);
+  put_u32(out + 4, payload_bytes);
+  put_u16(out + 8, type);
+  put_u16(out + 10, 0);
+  put_u64(out + 12, static_cast<std::uint64_t>(stamp_ns));
+  put_u32(out + 20, crc32c(out, 20));
+}
+
+void encode_camera_header(const CameraFrameHeader& header, unsigned char* out) noexcept {
+  put_u64(out, header.sequence);
+  put_u64(out + 8, static_cast<std::uint64_t>(header.capture_ns));
+  put_u32(out + 16, header.width);
+  put_u32(out + 20, header.height);
+}
+
+bool decode_camera_header(std::string_view payload, CameraFrameHeader& header) noexcept {
+  if (payload.size() < kCameraHeaderBytes) return false;
+  const auto* p = reinterpret_cast<const unsigned char*>(payload.data());
+  header.sequence = get_u64(p);
+  header.capture_ns = static_cast<std::int64_t>(get_u64(p + 8));
+  header.width = get_u32(p + 16);
+  header.height = get_u32(p + 20);
+  return true;
+}
+
+}  // namespace rhp::recording
