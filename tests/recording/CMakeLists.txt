@@ -6,3 +6,6 @@ rhp_add_test(test_recording SOURCES test_recording.cpp DEPS rhp::recording LABEL
 # a child process recording at a high rate is killed with SIGKILL and its session checked.
 rhp_add_test(test_recording_threads SOURCES test_recording_threads.cpp test_recording_crash.cpp
              DEPS rhp::recording LABELS threads)
+# Replaces the global operator new to count allocations on a producer thread: its own binary.
+rhp_add_test(test_recording_alloc SOURCES test_recording_alloc.cpp DEPS rhp::recording
+             LABELS threads)

@@ -96,11 +96,16 @@ TEST(SessionCrash, SigkilledRecorderLeavesASoundSessionWithEverythingFlushed) {
   }
   close(pipe_fds[1]);
 
-  // Read progress reports for a while; keep the last complete one.
+  // Read progress reports, keeping the last complete one, until every stream has records on
+  // disk and then for 200 ms more (mid-stream); the child's start-up time varies (sanitizers).
   std::array<std::uint64_t, 3> reported{};
   std::string pending;
-  const auto until = std::chrono::steady_clock::now() + std::chrono::milliseconds(400);
+  const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(15);
+  auto until = give_up;
   while (std::chrono::steady_clock::now() < until) {
+    if (until == give_up && reported[0] >= 20 && reported[1] >= 20 && reported[2] >= 20) {
+      until = std::chrono::steady_clock::now() + std::chrono::milliseconds(200);
+    }
     pollfd p{pipe_fds[0], POLLIN, 0};
     if (poll(&p, 1, 50) <= 0) continue;
     char buffer[4096];
