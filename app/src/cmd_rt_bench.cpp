@@ -16,6 +16,13 @@
 // A run in which the CANopen master faulted is not a measurement: the window ends at the fault,
 // the report says "INVALID RUN" with the cause, the JSON has "valid": false, and the exit code
 // is 3. Loop figures only count from runs without faults.
+//
+// With --record DIR the run also measures what session recording costs the loop: the loaded
+// window is cut into phases of --phase-seconds, alternately without and with recording into the
+// session DIR (every cycle's wake-up latency and arm state from the control thread into the
+// telemetry stream, a synthetic 30 Hz scene stream from another thread; the CAN log into the
+// session throughout). The loop's wake-up p99 is taken per phase, and the medians over the
+// phases of each kind and their ratio (with / without, goal <= 1.1) are reported.
 #include <fcntl.h>
 #include <sched.h>
 #include <signal.h>
@@ -47,6 +54,8 @@
 #include "rhp/app/planner_decision_source.h"
 #include "rhp/config/reader.h"
 #include "rhp/hal/canopen/master.h"
+#include "rhp/heuristic/learned/model_info.h"
+#include "rhp/recording/session_recorder.h"
 #include "rhp/rt/rt_setup.h"
 #include "rhp/sim/config.h"
 #include "rhp/sim/task_generator.h"
@@ -69,6 +78,8 @@ struct BenchOptions {
   bool planner = false;             // the RHP planner searching back to back beside the loop
   int cyclictest_cpu = -2;          // -2: "the other core"; -1: no affinity
   std::vector<std::string> inject;  // passed to the virtual arm: "<ms>:<command>"
+  std::string record;               // session directory: phases without/with recording
+  double phase_seconds = 2.0;
 };
 
 /// cyclictest --histfile: "<us> <count>" lines per bucket, then "# ..." summary lines.
@@ -213,6 +224,126 @@ class PlannerLoad {
   std::thread thread_;
 };
 
+/// Per-phase wake-up latency of the loop and, in recording phases, every cycle's telemetry into
+/// the session, on the control thread (rt::CycleObserver: no allocation, no lock).
+class PhasedTelemetry final : public rhp::rt::CycleObserver {
+ public:
+  PhasedTelemetry(std::size_t phases, rhp::recording::SessionRecorder::Producer& producer)
+      : producer_(producer), latency_(phases) {}
+
+  void on_cycle_end(const rhp::rt::CycleContext& context,
+                    const rhp::rt::ArmSnapshot& snapshot) noexcept override {
+    const int phase = phase_.load(std::memory_order_relaxed);
+    if (phase < 0 || static_cast<std::size_t>(phase) >= latency_.size()) return;
+    const std::int64_t latency_ns = context.wake_ns - context.deadline_ns;
+    latency_[static_cast<std::size_t>(phase)].record(latency_ns);
+    if (!recording_.load(std::memory_order_relaxed)) return;
+    char text[640];
+    const auto& q = snapshot.setpoint;
+    const auto& m = snapshot.measured;
+    const int n = std::snprintf(
+        text, sizeof text,
+        "{\"cycle\":%llu,\"deadline_ns\":%lld,\"wake_ns\":%lld,\"wake_latency_ns\":%lld,"
+        "\"skipped_before\":%u,\"master\":\"%s\",\"all_enabled\":%s,\"motion_active\":%s,"
+        "\"setpoint\":[%.6f,%.6f,%.6f,%.6f,%.6f],\"measured\":[%.6f,%.6f,%.6f,%.6f,%.6f]}",
+        static_cast<unsigned long long>(context.cycle), static_cast<long long>(context.deadline_ns),
+        static_cast<long long>(context.wake_ns), static_cast<long long>(latency_ns),
+        context.skipped_before, rhp::hal::canopen::to_string(snapshot.master),
+        snapshot.all_enabled ? "true" : "false", snapshot.motion_active ? "true" : "false", q[0],
+        q[1], q[2], q[3], q[4], m[0], m[1], m[2], m[3], m[4]);
+    if (n > 0 && static_cast<std::size_t>(n) < sizeof text) {
+      (void)producer_.try_record(rhp::recording::Stream::kTelemetry,
+                                 rhp::recording::kTelemetryCycleType,
+                                 std::string_view(text, static_cast<std::size_t>(n)));
+    }
+  }
+
+  /// Operator thread: which phase the cycles belong to, and whether it records.
+  void enter_phase(int phase, bool recording) noexcept {
+    recording_.store(recording, std::memory_order_relaxed);
+    phase_.store(phase, std::memory_order_relaxed);
+  }
+  void end() noexcept { enter_phase(-1, false); }
+  /// After the loop stopped.
+  [[nodiscard]] const rhp::rt::Histogram& latency(std::size_t phase) const {
+    return latency_[phase];
+  }
+  [[nodiscard]] std::size_t phases() const noexcept { return latency_.size(); }
+
+ private:
+  rhp::recording::SessionRecorder::Producer& producer_;
+  std::vector<rhp::rt::Histogram> latency_;  // one per phase, allocated before the loop starts
+  std::atomic<int> phase_{-1};
+  std::atomic<bool> recording_{false};
+};
+
+/// A synthetic perceived scene at 30 Hz (ten objects, about 1 KB of JSON) into the session's
+/// scene stream while `recording` is set: the load of a perception thread beside the loop.
+class SceneStream {
+ public:
+  /// The thread runs on `cpus` (empty: anywhere), off the loop's core like a perception thread.
+  SceneStream(rhp::recording::SessionRecorder::Producer& producer,
+              const std::atomic<bool>& recording, std::vector<int> cpus)
+      : producer_(producer),
+        recording_(recording),
+        cpus_(std::move(cpus)),
+        thread_([this] { run(); }) {}
+  ~SceneStream() {
+    stop_.store(true);
+    thread_.join();
+  }
+  SceneStream(const SceneStream&) = delete;
+  SceneStream& operator=(const SceneStream&) = delete;
+  [[nodiscard]] std::uint64_t frames() const { return frames_.load(); }
+
+ private:
+  void run() {
+    if (!cpus_.empty()) {
+      const rhp::rt::RtStepResult placed = rhp::rt::set_thread_cpus(cpus_);
+      if (!placed.ok) std::cerr << "rhp.rt-bench: scene stream: " << placed.message << "\n";
+    }
+    const rhp::lockfree::Clock& clock = rhp::lockfree::monotonic_clock();
+    std::int64_t next_ns = clock.now_ns();
+    for (std::uint64_t frame = 0; !stop_.load(); ++frame) {
+      next_ns += 1'000'000'000 / 30;
+      std::this_thread::sleep_for(std::chrono::nanoseconds(next_ns - clock.now_ns()));
+      if (!recording_.load()) continue;
+      nlohmann::json scene;
+      scene["frame"] = frame;
+      scene["t_ns"] = clock.now_ns();
+      nlohmann::json objects = nlohmann::json::array();
+      for (int i = 0; i < 10; ++i) {
+        const double phase = 0.01 * static_cast<double>(frame) + i;
+        objects.push_back({{"id", i},
+                           {"shape", i % 2 == 0 ? "box" : "cylinder"},
+                           {"x", 0.4 + 0.05 * std::cos(phase)},
+                           {"y", 0.1 * i - 0.5},
+                           {"yaw", std::sin(phase)},
+                           {"size", {0.04, 0.04, 0.06}}});
+      }
+      scene["objects"] = objects;
+      if (producer_.try_record(rhp::recording::Stream::kScene, rhp::recording::kSceneStateType,
+                               scene.dump())) {
+        frames_.fetch_add(1);
+      }
+    }
+  }
+
+  rhp::recording::SessionRecorder::Producer& producer_;
+  const std::atomic<bool>& recording_;
+  std::vector<int> cpus_;
+  std::atomic<bool> stop_{false};
+  std::atomic<std::uint64_t> frames_{0};
+  std::thread thread_;
+};
+
+double median_of(std::vector<double> values) {
+  if (values.empty()) return std::nan("");
+  std::sort(values.begin(), values.end());
+  const std::size_t mid = values.size() / 2;
+  return values.size() % 2 == 1 ? values[mid] : 0.5 * (values[mid - 1] + values[mid]);
+}
+
 std::string self_exe() {
   char buf[4096];
   const ssize_t n = readlink("/proc/self/exe", buf, sizeof(buf) - 1);
@@ -272,14 +403,39 @@ int run_bench(const BenchOptions& o) {
                            "with the load")
             << "\n";
 
+  // The session (if recording) first: the CAN log goes into it, written from the start.
+  std::unique_ptr<recording::SessionRecorder> recorder;
+  std::unique_ptr<PhasedTelemetry> phased;
+  recording::SessionRecorder::Producer* scene_producer = nullptr;
+  std::atomic<bool> scene_recording{false};
+  if (!o.record.empty()) {
+    recording::RecorderOptions ro;
+    ro.directory = o.record;
+    std::ifstream config_file(o.config);
+    std::stringstream config_text;
+    config_text << config_file.rdbuf();
+    ro.info.config_text = config_text.str();
+    ro.info.software_version = heuristic::source_revision();
+    ro.info.can_log = true;
+    if (other_cpu >= 0) ro.writer_cpus = {other_cpu};  // as rhpd would: off the loop's core
+    recorder = std::make_unique<recording::SessionRecorder>(ro);
+    const auto phases =
+        static_cast<std::size_t>(std::max(2.0, std::floor(o.seconds / o.phase_seconds)));
+    phased =
+        std::make_unique<PhasedTelemetry>(phases, recorder->add_producer({"control", 640, 1024}));
+    scene_producer = &recorder->add_producer({"scene", 8192, 64});
+  }
+
   app::ArmSessionOptions so;
   so.config_path = o.config;
+  if (recorder) so.can_log_path = recorder->can_log_path();
   so.iface = iface;
   so.rate_hz = o.rate_hz;
   so.allow_overload_on_loopback = true;
   so.log = [](const std::string& line) { std::cerr << "rhp.rt-bench: " << line << "\n"; };
   app::ArmSession session(so);
   std::cerr << "rhp.rt-bench: " << session.bus_load().message << "\n";
+  if (phased) session.controller().set_cycle_observer(phased.get());
   session.start();
   session.enable(5.0);
   session.home(0.8, 120.0);
@@ -344,6 +500,24 @@ int run_bench(const BenchOptions& o) {
   }
   ChildProcess cyclictest(ct_args, {"/dev/null", false, 0});
   session.loop().request_stats_reset();
+  const auto window_start = std::chrono::steady_clock::now();
+  std::unique_ptr<SceneStream> scene_stream;
+  if (phased) {
+    phased->enter_phase(0, false);
+    scene_stream = std::make_unique<SceneStream>(
+        *scene_producer, scene_recording,
+        other_cpu >= 0 ? std::vector<int>{other_cpu} : std::vector<int>{});
+  }
+  // Phase k runs without recording for even k, with it for odd k.
+  auto update_phase = [&] {
+    if (!phased) return;
+    const double elapsed_s =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - window_start).count();
+    const int phase = std::min(static_cast<int>(phased->phases()) - 1,
+                               static_cast<int>(elapsed_s / o.phase_seconds));
+    phased->enter_phase(phase, phase % 2 == 1);
+    scene_recording.store(phase % 2 == 1);
+  };
 
   // A fault ends the window: what follows is a stopped arm, not the loop under test.
   bool faulted = false;
@@ -352,6 +526,7 @@ int run_bench(const BenchOptions& o) {
   const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(o.seconds);
   while (std::chrono::steady_clock::now() < end) {
     try {
+      update_phase();
       keep_moving();
       const rt::ArmSnapshot snap = session.snapshot(1.0);
       if (snap.master == hal::canopen::MasterState::kFaulted ||
@@ -390,6 +565,10 @@ int run_bench(const BenchOptions& o) {
   const std::uint64_t motions_done = motion.completed() - done_before;
   const std::uint64_t motions_rejected = motion.rejected();
   const std::uint64_t setpoint_failures = session.controller().setpoint_failures();
+  if (phased) {
+    phased->end();
+    scene_recording.store(false);
+  }
   const rt::LoopStats& s = session.stop();
   const int ct_status = cyclictest.wait();
   const std::uint64_t planner_decisions = planner ? planner->decisions() : 0;
@@ -441,6 +620,57 @@ int run_bench(const BenchOptions& o) {
   std::cout << text << "  virtual arm (drives): " << arm_sched << "\n"
             << "  " << session.bus_load().message << "\n"
             << "  rt setup: " << s.rt_report.summary();
+  nlohmann::json record_json;
+  if (phased) {
+    const std::uint64_t scene_frames = scene_stream->frames();
+    scene_stream.reset();
+    recorder->stop();
+    std::vector<double> off_p99;
+    std::vector<double> on_p99;
+    std::string off_text;
+    std::string on_text;
+    for (std::size_t k = 0; k < phased->phases(); ++k) {
+      if (phased->latency(k).count() == 0) continue;
+      const double p99 = us(phased->latency(k).quantile_ns(0.99));
+      char one[32];
+      std::snprintf(one, sizeof one, " %.1f", p99);
+      (k % 2 == 1 ? on_p99 : off_p99).push_back(p99);
+      (k % 2 == 1 ? on_text : off_text) += one;
+    }
+    const double off_median = median_of(off_p99);
+    const double on_median = median_of(on_p99);
+    const double ratio = off_median > 0 ? on_median / off_median : std::nan("");
+    const recording::RecorderStatus status = recorder->status();
+    char summary[1024];
+    std::snprintf(
+        summary, sizeof summary,
+        "  recording: %zu phases of %.1f s alternating without/with; wake-up p99 median "
+        "without %.1f us, with %.1f us: ratio with/without %.3f (goal <= 1.1)\n"
+        "  per-phase p99 (us): without%s; with%s\n"
+        "  session %s: %llu telemetry records, %llu scene records (%llu produced), %llu dropped, "
+        "%s\n",
+        phased->phases(), o.phase_seconds, off_median, on_median, ratio, off_text.c_str(),
+        on_text.c_str(), o.record.c_str(),
+        static_cast<unsigned long long>(recorder->records_written(recording::Stream::kTelemetry)),
+        static_cast<unsigned long long>(recorder->records_written(recording::Stream::kScene)),
+        static_cast<unsigned long long>(scene_frames),
+        static_cast<unsigned long long>(recorder->records_dropped()),
+        status.ok ? "writer ok" : ("writer FAILED: " + status.error).c_str());
+    std::cout << summary;
+    record_json = {{"directory", o.record},
+                   {"phases", phased->phases()},
+                   {"phase_seconds", o.phase_seconds},
+                   {"p99_without_us", off_p99},
+                   {"p99_with_us", on_p99},
+                   {"p99_median_without_us", off_median},
+                   {"p99_median_with_us", on_median},
+                   {"ratio_with_without", ratio},
+                   {"telemetry_records", recorder->records_written(recording::Stream::kTelemetry)},
+                   {"scene_records", recorder->records_written(recording::Stream::kScene)},
+                   {"records_dropped", recorder->records_dropped()},
+                   {"writer_ok", status.ok},
+                   {"writer_error", status.error}};
+  }
   if (!valid) {
     const std::string line =
         "rt-bench: INVALID RUN: " + invalid_reason +
@@ -492,6 +722,7 @@ int run_bench(const BenchOptions& o) {
     j["invalid_reason"] = invalid_reason;
     j["virtual_arm_sched"] = arm_sched;
     j["virtual_arm_fifo"] = arm_fifo;
+    if (!record_json.is_null()) j["recording"] = record_json;
     std::ofstream out(o.json);
     out << j.dump(2) << "\n";
     if (!out) {
@@ -518,6 +749,12 @@ void setup_rt_bench(CLI::App& sub) {
   sub.add_option("--inject", o->inject,
                  "fault injection into the virtual arm, '<ms after its start>:<command>' "
                  "(repeatable; a faulted run is reported invalid, exit code 3)");
+  sub.add_option("--record", o->record,
+                 "also measure session recording: alternate phases without/with recording into "
+                 "this new session directory and compare the loop's wake-up p99");
+  sub.add_option("--phase-seconds", o->phase_seconds,
+                 "length of each phase with --record (at least two phases run)")
+      ->check(CLI::Range(0.5, 600.0));
   sub.add_option("--cyclictest-cpu", o->cyclictest_cpu,
                  "CPU for cyclictest (-1: none; default: the core next to the loop's)");
   sub.callback([o] {

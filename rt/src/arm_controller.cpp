@@ -111,6 +111,7 @@ CycleStatus ArmController::on_cycle(const CycleContext& context) noexcept {
   snap.all_enabled = enabled;
   snap.motion_active = motion_.active();
   snapshots_.write(snap);
+  if (observer_ != nullptr) observer_->on_cycle_end(context, snap);
   cycles_completed_.fetch_add(1, std::memory_order_relaxed);
   return CycleStatus::kContinue;
 }

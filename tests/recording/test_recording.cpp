@@ -1,6 +1,7 @@
 // The session format, the recorder on virtual time, the reader's verdicts on damaged files and
 // the manifest's validation.
 #include <gtest/gtest.h>
+#include <sched.h>
 #include <signal.h>
 #include <sys/resource.h>
 #include <sys/wait.h>
@@ -399,6 +400,30 @@ TEST(SessionRecorder, BadOptionsAreRefusedNamingTheOption) {
   EXPECT_THROW(recorder.add_producer({"p", 1024, 1000}), std::invalid_argument);  // not 2^k
   EXPECT_THROW(recorder.add_producer({"p", 8, 16}), std::invalid_argument);
   EXPECT_THROW(recorder.add_producer({"recorder", 64, 16}), std::invalid_argument);  // taken
+}
+
+TEST(SessionRecorder, WriterThreadPlacementIsAppliedOrRefusedWithTheCpus) {
+  TempSessionDir dir;
+  ManualClock clock(kStartNs);
+  RecorderOptions o = options_for(dir, clock);
+  o.writer_cpus = {CPU_SETSIZE + 5};  // no such CPU: an empty set
+  try {
+    SessionRecorder recorder(o);
+    FAIL() << "an impossible placement was accepted";
+  } catch (const SessionError& e) {
+    EXPECT_NE(std::string(e.what()).find("cannot place the writer thread on CPUs " +
+                                         std::to_string(CPU_SETSIZE + 5)),
+              std::string::npos)
+        << e.what();
+  }
+  TempSessionDir other;
+  o.directory = other.path();
+  o.writer_cpus = {sched_getcpu()};  // a CPU this process may run on
+  SessionRecorder recorder(o);
+  SessionRecorder::Producer& producer = recorder.add_producer({"p", 64, 16});
+  ASSERT_TRUE(producer.try_record(Stream::kEvents, kEventType, "{}"));
+  recorder.flush();
+  EXPECT_EQ(recorder.records_written(Stream::kEvents), 1u);
 }
 
 TEST(SessionRecorder, RefusesADirectoryThatHoldsASession) {

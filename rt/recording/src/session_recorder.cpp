@@ -2,6 +2,8 @@
 
 #include <dirent.h>
 #include <fcntl.h>
+#include <pthread.h>
+#include <sched.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -157,6 +159,21 @@ SessionRecorder::SessionRecorder(const RecorderOptions& options)
   own_ = &add_producer({"recorder", 4096, 64});
   last_sync_ns_ = clock_.now_ns();
   writer_ = std::thread([this] { run(); });
+  if (!options.writer_cpus.empty()) {
+    cpu_set_t set;
+    CPU_ZERO(&set);
+    std::string cpus;
+    for (const int cpu : options.writer_cpus) {
+      if (cpu >= 0 && cpu < CPU_SETSIZE) CPU_SET(cpu, &set);
+      cpus += (cpus.empty() ? "" : ",") + std::to_string(cpu);
+    }
+    const int error = pthread_setaffinity_np(writer_.native_handle(), sizeof set, &set);
+    if (error != 0) {
+      stop();
+      throw SessionError(directory_ + ": cannot place the writer thread on CPUs " + cpus + ": " +
+                         errno_text(error));
+    }
+  }
 }
 
 SessionRecorder::~SessionRecorder() {

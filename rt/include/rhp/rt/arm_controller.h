@@ -50,6 +50,16 @@ struct ArmSnapshot {
   bool motion_active = false;
 };
 
+/// Sees every completed cycle on the control thread, e.g. a session recorder's telemetry producer
+/// or a benchmark's latency histograms. Keeps the control thread's contract: no allocation, no
+/// lock, no blocking, no I/O.
+class CycleObserver {
+ public:
+  virtual ~CycleObserver() = default;
+  /// After the cycle's snapshot was published; `snapshot` is that snapshot.
+  virtual void on_cycle_end(const CycleContext& context, const ArmSnapshot& snapshot) noexcept = 0;
+};
+
 class ArmController final : public ControlCycle {
  public:
   /// Throws std::invalid_argument if the master's drives do not name the five joints.
@@ -77,6 +87,10 @@ class ArmController final : public ControlCycle {
     return cycles_completed_.load(std::memory_order_relaxed);
   }
 
+  /// Installs `observer` (nullptr: none). Set-up time only, before the loop starts: the control
+  /// thread reads it without synchronisation. The observer must outlive the loop.
+  void set_cycle_observer(CycleObserver* observer) noexcept { observer_ = observer; }
+
   // ---- control thread ----
   [[nodiscard]] CycleStatus on_cycle(const CycleContext& context) noexcept override;
   /// Commands a quick stop if any drive is enabled and sends it with one last master cycle.
@@ -96,6 +110,7 @@ class ArmController final : public ControlCycle {
   hal::canopen::MasterState last_master_state_ = hal::canopen::MasterState::kUnconfigured;
   std::atomic<std::uint64_t> setpoint_failures_{0};
   std::atomic<std::uint64_t> cycles_completed_{0};
+  CycleObserver* observer_ = nullptr;
 };
 
 }  // namespace rhp::rt

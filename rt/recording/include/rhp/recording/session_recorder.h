@@ -66,6 +66,9 @@ struct RecorderOptions {
   int sync_period_ms = 1000;  ///< fdatasync period, [0 (never), 60000]
   /// The session's runtime clock (must outlive the recorder); nullptr: the monotonic clock.
   const lockfree::Clock* clock = nullptr;
+  /// CPUs the writer thread may run on; empty: no affinity. Keep the writer (its system calls
+  /// and page-cache work) off the control thread's core.
+  std::vector<int> writer_cpus;
 };
 
 struct ProducerOptions {
@@ -137,8 +140,9 @@ class SessionRecorder {
   };
 
   /// Creates the directory, writes the manifest (atomically), creates every stream file with its
-  /// header and starts the writer thread. Throws SessionError naming the path on failure and
-  /// std::invalid_argument naming the option on a bad option.
+  /// header and starts the writer thread. Throws SessionError naming the path on failure (or the
+  /// CPUs the writer could not be placed on) and std::invalid_argument naming the option on a
+  /// bad option.
   explicit SessionRecorder(const RecorderOptions& options);
   /// stop().
   ~SessionRecorder();
