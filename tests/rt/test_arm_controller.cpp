@@ -53,5 +53,52 @@ TEST(ArmController, LatestIsTheLastCycleEvenAfterManyUnreadCycles) {
   EXPECT_EQ(snap.cycle, kUnread);
 }
 
+// The cycle observer (e.g. a session recorder's telemetry) sees every cycle, on the control
+// thread, with that cycle's context and the snapshot the operator then reads.
+TEST(ArmController, CycleObserverSeesEveryCycleWithItsPublishedSnapshot) {
+  const std::string cell = config::default_config_dir() + "/cell.yaml";
+  const hal::arm::ArmConfig arm = hal::arm::load_arm_config(cell);
+  hal::canopen::CanCellConfig can = hal::canopen::load_can_config(cell);
+  can.interface = "loop:rt-observer-" + std::to_string(getpid());
+  lockfree::ManualClock clock;
+  auto master = hal::canopen::CanopenMaster::open(
+      can, hal::can::BusSelection::kAuto, nullptr, [](const std::string&) {}, clock);
+  ArmController controller(arm, *master);
+
+  struct Recorder final : CycleObserver {
+    void on_cycle_end(const CycleContext& context, const ArmSnapshot& snapshot) noexcept override {
+      ++calls;
+      last_context = context;
+      last_snapshot = snapshot;
+    }
+    int calls = 0;
+    CycleContext last_context;
+    ArmSnapshot last_snapshot;
+  } observer;
+  controller.set_cycle_observer(&observer);
+
+  CycleContext c;
+  c.period_ns = can.sync_period_ns();
+  for (std::uint64_t i = 0; i < 10; ++i) {
+    c.cycle = i;
+    c.period_index = i + 1;
+    clock.advance(c.period_ns);
+    c.deadline_ns = clock.now_ns();
+    c.wake_ns = c.deadline_ns + 1234;
+    ASSERT_EQ(controller.on_cycle(c), CycleStatus::kContinue);
+    EXPECT_EQ(observer.calls, static_cast<int>(i) + 1);
+    EXPECT_EQ(observer.last_context.wake_ns - observer.last_context.deadline_ns, 1234);
+    ArmSnapshot published;
+    ASSERT_TRUE(controller.latest(published));
+    EXPECT_EQ(observer.last_snapshot.cycle, published.cycle);
+    EXPECT_EQ(observer.last_snapshot.cycle, i);
+    EXPECT_EQ(observer.last_snapshot.master, published.master);
+  }
+  controller.set_cycle_observer(nullptr);
+  c.cycle = 10;
+  ASSERT_EQ(controller.on_cycle(c), CycleStatus::kContinue);
+  EXPECT_EQ(observer.calls, 10);
+}
+
 }  // namespace
 }  // namespace rhp::rt
