@@ -10,6 +10,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <fstream>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
@@ -201,6 +202,22 @@ TEST(SessionRecorder, OversizeAndOverflowingRecordsAreDroppedCountedAndNoted) {
     if (r.type == kEventType) ++accepted_records;
   }
   EXPECT_EQ(report.records_dropped, 1u + 1000u - accepted_records);
+}
+
+TEST(SessionReader, JsonReportCarriesTheVerdictPerStream) {
+  TempSessionDir dir;
+  record_telemetry(dir, 10);
+  const std::string path = dir.file("telemetry.rec");
+  const std::string bytes = read_bytes(path);
+  write_bytes(path, bytes.substr(0, bytes.size() - 7));
+  const nlohmann::json j = nlohmann::json::parse(report_json(check_session(dir.path())));
+  EXPECT_TRUE(j["ok"].get<bool>());
+  EXPECT_EQ(j["streams"]["telemetry"]["records"].get<int>(), 9);
+  EXPECT_TRUE(j["streams"]["telemetry"]["torn_tail"].get<bool>());
+  EXPECT_FALSE(j["streams"]["scene"]["torn_tail"].get<bool>());
+  EXPECT_NEAR(j["streams"]["telemetry"]["span_s"].get<double>(), 0.008, 1e-9);
+  EXPECT_EQ(j["software_version"].get<std::string>(), "test-1");
+  EXPECT_TRUE(j["errors"].empty());
 }
 
 TEST(SessionReader, CorruptByteInTheMiddleIsAnErrorNamingFileAndOffset) {

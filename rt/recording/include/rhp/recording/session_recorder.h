@@ -160,12 +160,13 @@ class SessionRecorder {
   /// Idempotent.
   void stop();
 
+  /// Any thread except a producer's real-time one: it may wait for a drain in progress.
   [[nodiscard]] RecorderStatus status() const;
   /// Records of `stream` written to the kernel so far (any thread).
   [[nodiscard]] std::uint64_t records_written(Stream stream) const noexcept {
     return written_[static_cast<std::size_t>(stream)].load(std::memory_order_acquire);
   }
-  /// Records refused by all producers.
+  /// Records refused by all producers (may wait for a drain in progress, like status()).
   [[nodiscard]] std::uint64_t records_dropped() const;
   [[nodiscard]] const std::string& directory() const noexcept { return directory_; }
   /// Where a hal::can::CanLogger should write the session's CAN log.
