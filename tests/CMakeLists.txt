@@ -28,7 +28,7 @@ function(rhp_add_test name)
   endif()
 endfunction()
 
-foreach(sub scene config sim planner heuristic hal arm rt app bench)
+foreach(sub scene config sim planner heuristic hal perception arm rt app bench)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${sub}/CMakeLists.txt)
     add_subdirectory(${sub})
   endif()
