@@ -1,0 +1,3 @@
+camera:
+  table_markers:
+    corner_ids: [1, 2, 2, 3]

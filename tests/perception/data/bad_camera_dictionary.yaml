@@ -1,0 +1,3 @@
+camera:
+  table_markers:
+    dictionary: 7x7_1000

@@ -1,0 +1,4 @@
+camera:
+  effects:
+    light_min: 1.2
+    light_max: 0.9

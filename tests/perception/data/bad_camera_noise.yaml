@@ -1,0 +1,3 @@
+camera:
+  effects:
+    noise_sigma: 80.0

@@ -1,0 +1,4 @@
+camera:
+  intrinsics:
+    width_px: 640
+    cx_px: 700.0

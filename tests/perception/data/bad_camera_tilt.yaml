@@ -1,0 +1,3 @@
+camera:
+  mount:
+    pitch_rad: 0.9

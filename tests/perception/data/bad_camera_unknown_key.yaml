@@ -1,0 +1,3 @@
+camera:
+  mount:
+    z_meters: 1.0
