@@ -31,4 +31,4 @@ camera:
     inset_m: 0.025           # table edge to marker centre
     table_size_x_m: 0.6
     table_size_y_m: 0.6
-  object_marker_fraction: 0.8  # object marker side / largest square on its top face
+  object_marker_fraction: 0.9  # object marker side / largest square on its top face

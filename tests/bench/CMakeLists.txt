@@ -1,6 +1,10 @@
 # Google Benchmark targets: each bench_<name>.cpp becomes build/bin/bench_<name>.
 # Benchmarks are commands, not tests: they compare ratios measured side by side in one run.
 file(GLOB RHP_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/bench_*.cpp)
+# The perception benchmark is a plain command over rhp::hal (no simulator, no libtorch).
+list(REMOVE_ITEM RHP_BENCH_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/bench_perception.cpp)
+add_executable(bench_perception bench_perception.cpp)
+target_link_libraries(bench_perception PRIVATE rhp::options rhp::hal)
 foreach(source ${RHP_BENCH_SOURCES})
   get_filename_component(name ${source} NAME_WE)
   add_executable(${name} ${source})

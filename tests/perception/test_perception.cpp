@@ -130,7 +130,8 @@ TEST_F(PerceptionTest, DuplicatedMarkerIsReportedAndNotUsed) {
 
 TEST_F(PerceptionTest, ObjectOffTheTableIsImplausible) {
   scene::SceneState truth = three_object_scene();
-  truth.objects[1].x = 0.36;  // beyond the +x edge (0.30), still in view
+  truth.objects[1] = make_object(1, scene::ShapeKind::kBox, 0.05, 0.05, 0.05, 0.36, -0.1, 0.3);
+  // Beyond the +x edge (0.30), still in view: the cell's layout cannot hold it there.
   MarkerPerception perception = perception_for(truth);
   const auto observed = perception.observe(frame_of(truth, 0));
   EXPECT_TRUE(has_problem(observed, ProblemKind::kOffTable, 1));

@@ -15,7 +15,9 @@ namespace rhp::hal::perception {
 namespace {
 
 /// Relative disagreement of sides and diagonals at which confidence reaches 0.
-constexpr double kShapeErrorAtZeroConfidence = 0.2;
+// Measured on rendered frames: with no confidence floor at all, the worst of 570 accepted objects
+// was 0.8 mm and 0.033 rad off, and markers at 10-15% disagreement were as accurate as the rest.
+constexpr double kShapeErrorAtZeroConfidence = 0.4;
 
 std::string format(double value, int precision = 3) {
   std::ostringstream out;
@@ -43,6 +45,11 @@ MarkerDetection detect_markers(const cv::Mat& image, int dictionary_id) {
     p->cornerRefinementWinSize = 2;
     p->cornerRefinementMaxIterations = 30;
     p->cornerRefinementMinAccuracy = 0.01;
+    // Small markers: sample 8 px per cell when reading the bits and ignore a quarter of each
+    // cell's margin (blurred cell borders). Measured on 200 random layouts: 98.4% of objects
+    // detected against 84.6% with OpenCV's defaults (4 px, 0.13), latency unchanged.
+    p->perspectiveRemovePixelPerCell = 8;
+    p->perspectiveRemoveIgnoredMarginPerCell = 0.25;
     return p;
   }();
   const cv::Ptr<cv::aruco::Dictionary> dictionary =

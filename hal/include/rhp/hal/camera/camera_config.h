@@ -71,7 +71,7 @@ struct CameraConfig {
   TableMarkerLayout table_markers;
   /// Side of an object's marker as a share of the largest square its top face holds (a box's
   /// shorter side, a cylinder's diameter / sqrt 2); the rest is the marker's white margin.
-  double object_marker_fraction = 0.8;
+  double object_marker_fraction = 0.9;
 };
 
 /// Reads a `camera:` section; every key optional (defaults above), every value range-checked,

@@ -86,7 +86,8 @@ struct ObservedScene {
   std::int64_t capture_ns = 0;  ///< the frame's capture time (lockfree::Clock)
   std::uint64_t sequence = 0;   ///< the frame's sequence
   /// Per object of scene.objects: 1 for a marker that casts to a perfect square at the
-  /// registered height, falling linearly to 0 as side lengths and diagonals disagree by 20%.
+  /// registered height, falling linearly to 0 as side lengths and diagonals disagree by 40%
+  /// (relative spread of the sides plus relative difference of the diagonals).
   std::vector<double> confidence;
   std::vector<PerceptionProblem> problems;
   /// This frame's image -> table-plane homography from the corner markers seen (at least two).
