@@ -2,4 +2,4 @@
 #   test_perception_unit   camera config fixtures, pinhole model, renderer determinism, marker
 #                          perception on rendered frames (poses, height correction, problems),
 #                          calibration from rendered frames, frame sources        [unit]
-rhp_add_test(test_perception_unit SOURCES test_perception.cpp test_camera.cpp DEPS rhp::hal LABELS unit)
+rhp_add_test(test_perception_unit SOURCES test_perception.cpp test_camera.cpp test_frame_source.cpp DEPS rhp::hal LABELS unit)
