@@ -32,3 +32,11 @@ camera:
     table_size_x_m: 0.6
     table_size_y_m: 0.6
   object_marker_fraction: 0.9  # object marker side / largest square on its top face
+
+# Marker perception (rhp/hal/perception/marker_perception.h): what it refuses to pass on.
+perception:
+  max_speed_mps: 0.5               # faster jumps between accepted sightings are misdetections
+  position_noise_m: 0.005          # allowed on top of max_speed_mps * dt
+  off_table_margin_m: 0.0          # object centres beyond the table edges by more are refused
+  max_table_reprojection_px: 2.0   # corner markers further from the calibration: camera moved
+  min_confidence: 0.5              # marker squareness at the registered height (0..1)

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <opencv2/imgproc.hpp>
 
 #include "rhp/hal/camera/virtual_camera.h"
 #include "rhp/hal/perception/marker_perception.h"
@@ -187,6 +188,37 @@ TEST_F(PerceptionTest, RegistryRefusesCornerIdsAndIdsOutsideTheDictionary) {
   scene::SceneState outside = three_object_scene();
   outside.objects[1].id = 50;
   EXPECT_THROW(perception_for(outside), std::invalid_argument);
+}
+
+TEST_F(PerceptionTest, FrameOfAnotherResolutionOrEmptyIsABadFrameNotACrash) {
+  const scene::SceneState truth = three_object_scene();
+  MarkerPerception perception = perception_for(truth);
+  Frame small = frame_of(truth, 0);
+  cv::resize(small.image, small.image, cv::Size(320, 240));
+  const auto observed = perception.observe(small);
+  EXPECT_TRUE(has_problem(observed, ProblemKind::kBadFrame, -1));
+  EXPECT_TRUE(observed.scene.objects.empty());
+  EXPECT_FALSE(observed.trustworthy());
+  EXPECT_TRUE(has_problem(perception.observe(Frame{}), ProblemKind::kBadFrame, -1));
+}
+
+TEST(PerceptionConfig, ShippedSectionLoadsAndBadValuesNameKeyAndValue) {
+  const auto shipped =
+      hal::perception::load_perception_config(std::string(RHP_CONFIG_DIR) + "/camera.yaml");
+  EXPECT_DOUBLE_EQ(shipped.max_speed_mps, 0.5);
+  EXPECT_DOUBLE_EQ(shipped.min_confidence, 0.5);
+  const std::string data = RHP_TEST_DATA_DIR;
+  try {
+    (void)hal::perception::load_perception_config(data + "/bad_perception_speed.yaml");
+    ADD_FAILURE() << "max_speed_mps 40 accepted";
+  } catch (const config::ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("perception.max_speed_mps"), std::string::npos)
+        << e.what();
+    EXPECT_NE(std::string(e.what()).find("40"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(
+      (void)hal::perception::load_perception_config(data + "/bad_perception_unknown_key.yaml"),
+      config::ConfigError);
 }
 
 TEST_F(PerceptionTest, CaptureTimeAndSequenceComeFromTheFrame) {

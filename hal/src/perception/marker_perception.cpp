@@ -80,6 +80,10 @@ PerceptionConfig read_perception_config(const config::Reader& r) {
   return c;
 }
 
+PerceptionConfig load_perception_config(const std::string& path) {
+  return read_perception_config(config::Reader::load_file(path).optional_section("perception"));
+}
+
 const char* to_string(ProblemKind kind) {
   switch (kind) {
     case ProblemKind::kLostObject:
@@ -98,6 +102,8 @@ const char* to_string(ProblemKind kind) {
       return "table-markers-missing";
     case ProblemKind::kCameraMoved:
       return "camera-moved";
+    case ProblemKind::kBadFrame:
+      return "bad-frame";
   }
   return "unknown";
 }
@@ -158,6 +164,19 @@ ObservedScene MarkerPerception::observe(const camera::Frame& frame) {
   out.sequence = frame.sequence;
   out.scene.table_size_x = layout_.table_size_x_m;
   out.scene.table_size_y = layout_.table_size_y_m;
+  const camera::Intrinsics& in = calibration_.intrinsics;
+  if (frame.image.empty() || frame.image.cols != in.width_px || frame.image.rows != in.height_px ||
+      frame.image.depth() != CV_8U ||
+      (frame.image.channels() != 1 && frame.image.channels() != 3)) {
+    out.problems.push_back(PerceptionProblem{
+        ProblemKind::kBadFrame, -1,
+        "frame " + std::to_string(frame.image.cols) + "x" + std::to_string(frame.image.rows) +
+            " with " + std::to_string(frame.image.channels()) +
+            " channel(s): perception needs 8-bit grey or "
+            "BGR at the calibrated " +
+            std::to_string(in.width_px) + "x" + std::to_string(in.height_px)});
+    return out;
+  }
   const MarkerDetection detection = detect_markers(frame.image, dictionary_id_);
 
   std::map<int, std::vector<std::size_t>> by_id;

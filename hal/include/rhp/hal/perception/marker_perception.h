@@ -58,6 +58,8 @@ struct PerceptionConfig {
 };
 /// Reads a `perception:` section (every key optional, ranges checked, unknown keys refused).
 [[nodiscard]] PerceptionConfig read_perception_config(const config::Reader& section);
+/// The `perception:` section of a file (config/camera.yaml); defaults if the file has none.
+[[nodiscard]] PerceptionConfig load_perception_config(const std::string& path);
 
 enum class ProblemKind {
   kLostObject,           ///< registered, not seen (occluded, out of view, marker unreadable)
@@ -68,6 +70,7 @@ enum class ProblemKind {
   kUnknownMarker,        ///< a marker id neither registered nor a table corner (not blocking)
   kTableMarkersMissing,  ///< no corner marker seen: the calibration cannot be checked
   kCameraMoved,          ///< corner markers away from where the calibration expects them
+  kBadFrame,             ///< empty, or not the calibrated resolution: nothing was detected
 };
 [[nodiscard]] const char* to_string(ProblemKind kind);
 /// Whether a problem of this kind makes the scene untrustworthy.

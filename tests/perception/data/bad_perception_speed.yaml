@@ -1,0 +1,2 @@
+perception:
+  max_speed_mps: 40.0

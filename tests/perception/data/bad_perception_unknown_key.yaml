@@ -1,0 +1,2 @@
+perception:
+  min_confidance: 0.5
