@@ -6,9 +6,11 @@
 //
 // Prints, against the rendered ground truth: position error p50/p95 (mm), yaw error p50/p95
 // (rad), the share of objects detected, and per-frame latency p50/p95 (ms, one OpenCV thread) of
-// MarkerPerception::observe. Measured side by side on the same frames, interleaved: the bare
-// cv::aruco::detectMarkers with OpenCV's default parameters (latency baseline), and the same
-// detections cast onto the table plane instead of the top face (what the height correction buys).
+// MarkerPerception::observe, wall time and the thread's CPU time (on a loaded shared machine the
+// two differ by what other processes took). Measured side by side on the same frames, interleaved:
+// the bare cv::aruco::detectMarkers with OpenCV's default parameters (latency baseline), and the
+// same detections cast onto the table plane instead of the top face (what the height correction
+// buys).
 //
 //   build/bin/bench_perception                       # 300 scenes, seed 1
 //   build/bin/bench_perception --scenes 1000 --seed 7 --json perception.json
@@ -152,6 +154,7 @@ int main(int argc, char** argv) {
   std::vector<double> yaw_error_rad;
   std::vector<double> plane_position_error_mm;
   std::vector<double> latency_ms;
+  std::vector<double> cpu_ms;
   std::vector<double> baseline_latency_ms;
   int objects_total = 0;
   int objects_detected = 0;
@@ -180,7 +183,9 @@ int main(int argc, char** argv) {
                                     1e-6);
     }
     const std::int64_t start = lockfree::monotonic_now_ns();
+    const std::int64_t start_cpu = lockfree::thread_cpu_now_ns();
     const hal::perception::ObservedScene observed = perception.observe(frame);
+    cpu_ms.push_back(static_cast<double>(lockfree::thread_cpu_now_ns() - start_cpu) * 1e-6);
     latency_ms.push_back(static_cast<double>(lockfree::monotonic_now_ns() - start) * 1e-6);
     const hal::perception::ObservedScene flat = table_plane.observe(frame);
 
@@ -224,6 +229,10 @@ int main(int argc, char** argv) {
               percentile(plane_position_error_mm, 0.5), percentile(plane_position_error_mm, 0.95));
   std::printf("latency observe p50 %.2f ms  p95 %.2f ms  (goal p95 <= 15 ms)\n",
               percentile(latency_ms, 0.5), latency_p95);
+  std::printf(
+      "  its thread CPU time p50 %.2f ms  p95 %.2f ms  (the share of the latency not lost to "
+      "other processes)\n",
+      percentile(cpu_ms, 0.5), percentile(cpu_ms, 0.95));
   std::printf("  baseline detectMarkers, OpenCV defaults: p50 %.2f ms  p95 %.2f ms\n",
               percentile(baseline_latency_ms, 0.5), percentile(baseline_latency_ms, 0.95));
   if (!options.json.empty()) {
@@ -242,6 +251,8 @@ int main(int argc, char** argv) {
         << ",\n"
         << "  \"latency_p50_ms\": " << percentile(latency_ms, 0.5) << ",\n"
         << "  \"latency_p95_ms\": " << latency_p95 << ",\n"
+        << "  \"cpu_p50_ms\": " << percentile(cpu_ms, 0.5) << ",\n"
+        << "  \"cpu_p95_ms\": " << percentile(cpu_ms, 0.95) << ",\n"
         << "  \"baseline_latency_p50_ms\": " << percentile(baseline_latency_ms, 0.5) << ",\n"
         << "  \"baseline_latency_p95_ms\": " << percentile(baseline_latency_ms, 0.95) << ",\n"
         << "  \"calibration_position_error_mm\": " << calibration_position_error_mm << "\n"
