@@ -230,8 +230,7 @@ int main(int argc, char** argv) {
   std::printf("latency observe p50 %.2f ms  p95 %.2f ms  (goal p95 <= 15 ms)\n",
               percentile(latency_ms, 0.5), latency_p95);
   std::printf(
-      "  its thread CPU time p50 %.2f ms  p95 %.2f ms  (the share of the latency not lost to "
-      "other processes)\n",
+      "  its thread CPU time p50 %.2f ms  p95 %.2f ms  (wall time above also waits for the core)\n",
       percentile(cpu_ms, 0.5), percentile(cpu_ms, 0.95));
   std::printf("  baseline detectMarkers, OpenCV defaults: p50 %.2f ms  p95 %.2f ms\n",
               percentile(baseline_latency_ms, 0.5), percentile(baseline_latency_ms, 0.95));
