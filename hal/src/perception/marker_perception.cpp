@@ -177,10 +177,31 @@ ObservedScene MarkerPerception::observe(const camera::Frame& frame) {
             std::to_string(in.width_px) + "x" + std::to_string(in.height_px)});
     return out;
   }
-  const MarkerDetection detection = detect_markers(frame.image, dictionary_id_);
-
+  MarkerDetection detection = detect_markers(frame.image, dictionary_id_);
   std::map<int, std::vector<std::size_t>> by_id;
   for (std::size_t k = 0; k < detection.ids.size(); ++k) by_id[detection.ids[k]].push_back(k);
+  const bool any_missing = std::any_of(registry_.begin(), registry_.end(), [&](const auto& entry) {
+    return by_id.count(entry.first) == 0;
+  });
+  if (any_missing) {
+    // Second look at twice the resolution, for registered markers the first pass missed: the
+    // smallest (3 cm cylinders, 2.6 px per marker cell) are read reliably only when upsampled.
+    // Costs about four first passes, and only on frames that miss an object.
+    cv::Mat upsampled;
+    cv::resize(frame.image, upsampled, cv::Size(), 2.0, 2.0, cv::INTER_LINEAR);
+    const MarkerDetection fine = detect_markers(upsampled, dictionary_id_);
+    for (std::size_t k = 0; k < fine.ids.size(); ++k) {
+      const int id = fine.ids[k];
+      if (registry_.count(id) == 0 || by_id.count(id) != 0) continue;
+      std::vector<cv::Point2f> corners = fine.corners[k];
+      // Pixel u of the original is centred at 2u + 0.5 in the upsampled image.
+      for (cv::Point2f& c : corners) c = cv::Point2f((c.x - 0.5F) / 2.0F, (c.y - 0.5F) / 2.0F);
+      detection.ids.push_back(id);
+      detection.corners.push_back(std::move(corners));
+    }
+    by_id.clear();
+    for (std::size_t k = 0; k < detection.ids.size(); ++k) by_id[detection.ids[k]].push_back(k);
+  }
   const auto report = [&out](ProblemKind kind, int id, std::string detail) {
     out.problems.push_back(PerceptionProblem{kind, id, std::move(detail)});
   };
