@@ -31,7 +31,11 @@ camera:
     inset_m: 0.025           # table edge to marker centre
     table_size_x_m: 0.6
     table_size_y_m: 0.6
-  object_marker_fraction: 0.9  # object marker side / largest square on its top face
+  # Object marker side / largest square on the top face (box: shorter side; cylinder:
+  # diameter / sqrt 2). Cylinders more: their inscribed square is small, and the marker's cells,
+  # not its margin, limit detection (its corners then almost touch the rim).
+  box_marker_fraction: 0.9
+  cylinder_marker_fraction: 0.95
 
 # Marker perception (rhp/hal/perception/marker_perception.h): what it refuses to pass on.
 perception:

@@ -96,6 +96,33 @@ TEST_F(PerceptionTest, TopFaceHeightCorrectsTheParallaxOfTallObjects) {
   EXPECT_GT(error(uncorrected.scene.objects[0]), 0.012);
 }
 
+TEST_F(PerceptionTest, SmallestCylindersAreFoundAndPlaced) {
+  // 3 cm cylinders, the task's smallest objects: markers of 19 mm, 2.5 px per cell.
+  scene::SceneState truth;
+  const double places[][3] = {{-0.2, 0.15, 0.3},
+                              {0.1, 0.05, -2.0},
+                              {0.18, -0.2, 1.1},
+                              {-0.05, -0.12, 2.7},
+                              {-0.2, -0.05, -0.7}};
+  for (int k = 0; k < 5; ++k) {
+    truth.objects.push_back(make_object(k, scene::ShapeKind::kCylinder, 0.03, 0.03,
+                                        0.04 + 0.005 * k, places[k][0], places[k][1], places[k][2],
+                                        k == 0));
+  }
+  MarkerPerception perception = perception_for(truth);
+  for (std::uint64_t seed = 0; seed < 3; ++seed) {
+    perception.reset();
+    const ObservedScene observed = perception.observe(frame_of(truth, seed));
+    for (const auto& p : observed.problems) ADD_FAILURE() << "seed " << seed << ": " << p.detail;
+    ASSERT_EQ(observed.scene.objects.size(), truth.objects.size()) << "seed " << seed;
+    for (std::size_t k = 0; k < truth.objects.size(); ++k) {
+      const auto& seen = observed.scene.objects[k];
+      EXPECT_LT(std::hypot(seen.x - truth.objects[k].x, seen.y - truth.objects[k].y), 0.003);
+      EXPECT_LT(std::abs(scene::wrap_angle(seen.yaw - truth.objects[k].yaw)), 0.06);
+    }
+  }
+}
+
 TEST_F(PerceptionTest, RegisteredButUnseenObjectIsLost) {
   const scene::SceneState truth = three_object_scene();
   scene::SceneState layout = truth;

@@ -102,16 +102,17 @@ int aruco_max_id(const std::string& name) {
 }
 
 CameraConfig read_camera_config(const config::Reader& r) {
-  r.reject_unknown_keys(
-      {"intrinsics", "mount", "rate_hz", "effects", "table_markers", "object_marker_fraction"});
+  r.reject_unknown_keys({"intrinsics", "mount", "rate_hz", "effects", "table_markers",
+                         "box_marker_fraction", "cylinder_marker_fraction"});
   CameraConfig c;
   c.intrinsics = read_intrinsics(r.optional_section("intrinsics"));
   c.mount = read_mount(r.optional_section("mount"));
   c.rate_hz = r.number("rate_hz", c.rate_hz, 1.0, 240.0);
   c.effects = read_effects(r.optional_section("effects"));
   c.table_markers = read_table_markers(r.optional_section("table_markers"));
-  c.object_marker_fraction =
-      r.number("object_marker_fraction", c.object_marker_fraction, 0.3, 0.95);
+  c.box_marker_fraction = r.number("box_marker_fraction", c.box_marker_fraction, 0.3, 0.95);
+  c.cylinder_marker_fraction =
+      r.number("cylinder_marker_fraction", c.cylinder_marker_fraction, 0.3, 1.0);
   return c;
 }
 

@@ -20,10 +20,10 @@ std::array<Eigen::Vector3d, 4> table_marker_corners(const TableMarkerLayout& lay
   return corners;
 }
 
-double object_marker_side_m(scene::ShapeKind shape, double size_x, double size_y, double fraction) {
-  const double square = shape == scene::ShapeKind::kBox ? std::min(size_x, size_y)
-                                                        : std::min(size_x, size_y) / std::sqrt(2.0);
-  return fraction * square;
+double object_marker_side_m(const CameraConfig& config, scene::ShapeKind shape, double size_x,
+                            double size_y) {
+  if (shape == scene::ShapeKind::kBox) return config.box_marker_fraction * std::min(size_x, size_y);
+  return config.cylinder_marker_fraction * std::min(size_x, size_y) / std::sqrt(2.0);
 }
 
 }  // namespace rhp::hal::camera

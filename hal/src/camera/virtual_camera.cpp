@@ -189,8 +189,8 @@ cv::Mat VirtualCameraRenderer::render(const scene::SceneState& scene, std::uint6
     bool corner_id = false;
     for (const int id : layout.corner_ids) corner_id = corner_id || id == object->id;
     if (!corner_id) {
-      const double side = object_marker_side_m(object->shape, object->size_x, object->size_y,
-                                               config_.object_marker_fraction);
+      const double side =
+          object_marker_side_m(config_, object->shape, object->size_x, object->size_y);
       draw_marker(object->id, side, [&](double x, double y) {
         return to_table(*object, Eigen::Vector2d(x, y), object->height);
       });

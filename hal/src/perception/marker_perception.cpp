@@ -185,7 +185,8 @@ ObservedScene MarkerPerception::observe(const camera::Frame& frame) {
   });
   if (any_missing) {
     // Second look at twice the resolution, for registered markers the first pass missed: the
-    // smallest (3 cm cylinders, 2.6 px per marker cell) are read reliably only when upsampled.
+    // markers of 2.5-3 px per cell (3 cm objects) are read more reliably upsampled (with object
+    // markers of 0.9 of a cylinder's square: 98.4% of objects found without it, 99.3% with it).
     // Costs about four first passes, and only on frames that miss an object.
     cv::Mat upsampled;
     cv::resize(frame.image, upsampled, cv::Size(), 2.0, 2.0, cv::INTER_LINEAR);

@@ -70,8 +70,12 @@ struct CameraConfig {
   ImageEffects effects;
   TableMarkerLayout table_markers;
   /// Side of an object's marker as a share of the largest square its top face holds (a box's
-  /// shorter side, a cylinder's diameter / sqrt 2); the rest is the marker's white margin.
-  double object_marker_fraction = 0.9;
+  /// shorter side, a cylinder's diameter / sqrt 2); the rest is the marker's white margin. A
+  /// cylinder's square is small (a 3 cm cylinder's marker has 2.6 px cells at 640x480), so its
+  /// cells, not its margin, limit detection: measured on 300 random layouts, cylinder fractions
+  /// 0.8 / 0.9 / 0.95 detected 97.8 / 99.3 / 100% of objects.
+  double box_marker_fraction = 0.9;
+  double cylinder_marker_fraction = 0.95;
 };
 
 /// Reads a `camera:` section; every key optional (defaults above), every value range-checked,

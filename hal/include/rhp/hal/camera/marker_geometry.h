@@ -20,9 +20,9 @@ inline constexpr std::array<std::array<double, 2>, 4> kMarkerCornerSigns{
 /// corner order), on the table top (z = 0).
 [[nodiscard]] std::array<Eigen::Vector3d, 4> table_marker_corners(const TableMarkerLayout& layout,
                                                                   int corner);
-/// Side of the marker on an object's top face (m): `fraction` of the largest square the face
-/// holds.
-[[nodiscard]] double object_marker_side_m(scene::ShapeKind shape, double size_x, double size_y,
-                                          double fraction);
+/// Side of the marker on an object's top face (m): the shape's marker fraction (CameraConfig) of
+/// the largest square the face holds.
+[[nodiscard]] double object_marker_side_m(const CameraConfig& config, scene::ShapeKind shape,
+                                          double size_x, double size_y);
 
 }  // namespace rhp::hal::camera
