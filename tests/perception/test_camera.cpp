@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdio>
 #include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
 #include <string>
 
 #include "rhp/hal/camera/camera_config.h"
@@ -117,6 +118,38 @@ TEST(VirtualCamera, SameSeedSameImageOtherSeedOtherNoise) {
   EXPECT_GT(cv::norm(a, c, cv::NORM_INF), 0.0);
   // Different only by noise of sigma 2: the mean absolute difference is small.
   EXPECT_LT(cv::norm(a, c, cv::NORM_L1) / static_cast<double>(a.total() * 3), 4.0);
+}
+
+TEST(VirtualCamera, EffectsFollowTheConfig) {
+  CameraConfig clean = shipped_camera();
+  clean.effects.noise_sigma = 0.0;
+  clean.effects.blur_sigma_px = 0.0;
+  clean.effects.light_min = 1.0;
+  clean.effects.light_max = 1.0;
+  const VirtualCameraRenderer flat(clean);
+  const auto scene = perception_test::three_object_scene();
+  // Without noise the seed does not matter.
+  EXPECT_EQ(cv::norm(flat.render(scene, 1), flat.render(scene, 2), cv::NORM_INF), 0.0);
+  // The lighting gradient rises along light_direction_rad: with direction 0 (towards +u) the
+  // table's right part is brighter than its left part, by about light_max / light_min.
+  CameraConfig lit = clean;
+  lit.effects.light_min = 0.6;
+  lit.effects.light_max = 1.0;
+  lit.effects.light_direction_rad = 0.0;
+  const cv::Mat image = VirtualCameraRenderer(lit).render_empty_table(1);
+  const double left = cv::mean(image(cv::Rect(150, 200, 40, 80)))[0];
+  const double right = cv::mean(image(cv::Rect(450, 200, 40, 80)))[0];
+  EXPECT_GT(right / left, 1.2);
+  // Blur softens edges: the gradient energy (L2) drops; its L1 is kept by a blurred step.
+  CameraConfig blurred = clean;
+  blurred.effects.blur_sigma_px = 2.0;
+  const auto variation = [](const cv::Mat& m) {
+    cv::Mat dx;
+    cv::Sobel(m, dx, CV_32F, 1, 0);
+    return cv::norm(dx, cv::NORM_L2);
+  };
+  EXPECT_LT(variation(VirtualCameraRenderer(blurred).render(scene, 1)),
+            0.7 * variation(flat.render(scene, 1)));
 }
 
 TEST(VirtualCamera, TallObjectTopIsDrawnWhereThePerspectiveProjectionPutsIt) {
