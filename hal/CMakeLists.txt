@@ -12,4 +12,6 @@ set_target_properties(rhp_cell_types PROPERTIES POSITION_INDEPENDENT_CODE ON)
 rhp_add_library(hal
   SOURCES ${RHP_HAL_SOURCES}
   PUBLIC_DEPS rhp::lockfree rhp::scene rhp::config Eigen3::Eigen Threads::Threads
+              opencv_core opencv_imgproc opencv_imgcodecs opencv_videoio opencv_calib3d
+              opencv_aruco
               rhp_cell_types)

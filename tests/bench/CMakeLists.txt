@@ -6,6 +6,10 @@ file(GLOB RHP_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/bench_
 list(REMOVE_ITEM RHP_BENCH_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/bench_dds.cpp)
 add_executable(bench_dds bench_dds.cpp)
 target_link_libraries(bench_dds PRIVATE rhp::options rhp::hal nlohmann_json::nlohmann_json)
+# The perception benchmark is a plain command over rhp::hal (no simulator, no libtorch).
+list(REMOVE_ITEM RHP_BENCH_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/bench_perception.cpp)
+add_executable(bench_perception bench_perception.cpp)
+target_link_libraries(bench_perception PRIVATE rhp::options rhp::hal)
 foreach(source ${RHP_BENCH_SOURCES})
   get_filename_component(name ${source} NAME_WE)
   add_executable(${name} ${source})
