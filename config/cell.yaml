@@ -108,6 +108,8 @@ daemon:
   task_seed: 1               # simulated cell: task k of a run is the generator's (task_seed, k)
   allow_fault_injection: false  # `inject` requests (held planner, stalled loop): tests of the runtime only
   home_speed_fraction: 0.5   # homing before the first task, share of the joint limits
+  record: true               # record each run as a session (docs/session-format.md; `rhp session check DIR`)
+  sessions_dir: /var/lib/rhpd/sessions  # one <UTC start>-<pid> directory per run; the unit's StateDirectory
 
 # --- executive: the non-real-time thread between the planner and the control thread
 # (rt/executive.h; schema and ranges in rt/executive_config.h). It asks the planner for the next

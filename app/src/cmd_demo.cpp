@@ -62,12 +62,28 @@ int run_demo(const DemoArgs& args) {
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
   }
-  ChildProcess daemon(
-      {sibling("rhpd"), "--config", args.cell, "--iface", bus, "--socket", socket, "--scene-source",
-       "virtual-cell", "--virtual-cell-socket", scene_socket, "--summary",
-       args.out + "/rhpd_summary.json", "--video", args.out + "/videos", "--task-seed",
-       std::to_string(args.seed), "--rt-policy", "warn"},
-      {args.out + "/rhpd.log", true, 0});
+  ChildProcess daemon({sibling("rhpd"),
+                       "--config",
+                       args.cell,
+                       "--iface",
+                       bus,
+                       "--socket",
+                       socket,
+                       "--scene-source",
+                       "virtual-cell",
+                       "--virtual-cell-socket",
+                       scene_socket,
+                       "--summary",
+                       args.out + "/rhpd_summary.json",
+                       "--video",
+                       args.out + "/videos",
+                       "--sessions-dir",
+                       args.out + "/sessions",
+                       "--task-seed",
+                       std::to_string(args.seed),
+                       "--rt-policy",
+                       "warn"},
+                      {args.out + "/rhpd.log", true, 0});
   auto status = [&]() { return control_request(socket, {{"command", "status"}}, 10000); };
   nlohmann::json s;
   for (int attempt = 0;; ++attempt) {

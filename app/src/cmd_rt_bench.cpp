@@ -56,6 +56,7 @@
 #include "rhp/hal/canopen/master.h"
 #include "rhp/heuristic/learned/model_info.h"
 #include "rhp/recording/session_recorder.h"
+#include "rhp/rt/cycle_telemetry.h"
 #include "rhp/rt/rt_setup.h"
 #include "rhp/sim/config.h"
 #include "rhp/sim/task_generator.h"
@@ -238,23 +239,11 @@ class PhasedTelemetry final : public rhp::rt::CycleObserver {
     const std::int64_t latency_ns = context.wake_ns - context.deadline_ns;
     latency_[static_cast<std::size_t>(phase)].record(latency_ns);
     if (!recording_.load(std::memory_order_relaxed)) return;
-    char text[640];
-    const auto& q = snapshot.setpoint;
-    const auto& m = snapshot.measured;
-    const int n = std::snprintf(
-        text, sizeof text,
-        "{\"cycle\":%llu,\"deadline_ns\":%lld,\"wake_ns\":%lld,\"wake_latency_ns\":%lld,"
-        "\"skipped_before\":%u,\"master\":\"%s\",\"all_enabled\":%s,\"motion_active\":%s,"
-        "\"setpoint\":[%.6f,%.6f,%.6f,%.6f,%.6f],\"measured\":[%.6f,%.6f,%.6f,%.6f,%.6f]}",
-        static_cast<unsigned long long>(context.cycle), static_cast<long long>(context.deadline_ns),
-        static_cast<long long>(context.wake_ns), static_cast<long long>(latency_ns),
-        context.skipped_before, rhp::hal::canopen::to_string(snapshot.master),
-        snapshot.all_enabled ? "true" : "false", snapshot.motion_active ? "true" : "false", q[0],
-        q[1], q[2], q[3], q[4], m[0], m[1], m[2], m[3], m[4]);
-    if (n > 0 && static_cast<std::size_t>(n) < sizeof text) {
+    char text[rhp::rt::kCycleTelemetryBytes];
+    const std::size_t n = rhp::rt::format_cycle_telemetry(context, snapshot, text, sizeof text);
+    if (n > 0) {
       (void)producer_.try_record(rhp::recording::Stream::kTelemetry,
-                                 rhp::recording::kTelemetryCycleType,
-                                 std::string_view(text, static_cast<std::size_t>(n)));
+                                 rhp::recording::kTelemetryCycleType, std::string_view(text, n));
     }
   }
 

@@ -33,6 +33,10 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"simulated", "virtual-cell"}));
   app.add_option("--virtual-cell-socket", options.virtual_cell_socket,
                  "overrides daemon.virtual_cell_socket (the scene service of rhp virtual-cell)");
+  app.add_option("--sessions-dir", options.sessions_dir,
+                 "record the run as a session under this directory (overrides "
+                 "daemon.sessions_dir and daemon.record)");
+  app.add_flag("--no-record", options.no_record, "record no session (overrides daemon.record)");
   app.add_option("--summary", options.summary_path,
                  "write the final status and control-loop statistics here (JSON) at exit");
   app.add_option("--video", options.video_dir,

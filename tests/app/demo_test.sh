@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The demo job end to end with one task: `rhp demo` must leave a summary.json whose figures add
-# up (every task ends in exactly one way, rates within [0, 1], the loop ran) and a video.
+# up (every task ends in exactly one way, rates within [0, 1], the loop ran), a video, and the
+# daemon's recorded session under <out>/sessions/, which `rhp session check` accepts.
 #   demo_test.sh <rhp binary> <scratch dir>
 set -u
 rhp=$1
@@ -25,4 +26,17 @@ assert s["rhpd_exit"] == 0, s
 print("demo summary:", json.dumps(s))
 PY
 [[ -s "$out/videos/task_0.avi" ]] || { echo "FAIL: no video of task 0"; exit 1; }
+sessions=("$out"/sessions/*/)
+[[ ${#sessions[@]} -eq 1 && -f "${sessions[0]}manifest.json" ]] ||
+  { echo "FAIL: expected one recorded session under $out/sessions"; ls -la "$out/sessions"; exit 1; }
+"$rhp" session check "${sessions[0]}" --json >"$out/session_check.json" ||
+  { echo "FAIL: rhp session check refused the demo's session"; cat "$out/session_check.json"; exit 1; }
+python3 - "$out/session_check.json" <<'PY' || exit 1
+import json, sys
+r = json.load(open(sys.argv[1]))
+assert r["ok"] and r["closed_cleanly"], r
+for stream in ("scene", "decision", "telemetry", "command", "events"):
+    assert r["streams"][stream]["records"] >= 1, (stream, r["streams"][stream])
+print("demo session:", {k: v["records"] for k, v in r["streams"].items()})
+PY
 echo "demo end-to-end: passed"

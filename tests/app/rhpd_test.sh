@@ -33,8 +33,10 @@ sed -e 's/pdo_timeout_cycles: [0-9]*/pdo_timeout_cycles: 25/' \
     -e 's/^  heartbeat_timeout_ms: [0-9]*/  heartbeat_timeout_ms: 250/' \
     -e 's/master_heartbeat_timeout_ms: [0-9]*/master_heartbeat_timeout_ms: 500/' \
     -e 's/replan_budget_ms: [0-9]*/replan_budget_ms: 60/' \
-    -e 's/allow_fault_injection: false/allow_fault_injection: true/' "$shipped_cell" >"$cell"
-grep -q "pdo_timeout_cycles: 25" "$cell" && grep -q "allow_fault_injection: true" "$cell" ||
+    -e 's/allow_fault_injection: false/allow_fault_injection: true/' \
+    -e "s|^  sessions_dir: .*|  sessions_dir: $scratch/sessions|" "$shipped_cell" >"$cell"
+grep -q "pdo_timeout_cycles: 25" "$cell" && grep -q "allow_fault_injection: true" "$cell" &&
+  grep -q "sessions_dir: $scratch/sessions" "$cell" ||
   { echo "FAIL: could not derive the test cell"; exit 1; }
 bus="loop:rhpd-$$"
 control="rhpd-test-$$"
@@ -156,6 +158,12 @@ else
   fail "a held planner was not counted as a miss: $last"
 fi
 grep -q "fault injection: planner decisions held" "$scratch/rhpd.log" || fail "the held planner is not in the log"
+for bad in "hold-planner 600001 600000" "stall-loop 60001 60000"; do
+  read -r fault ms limit <<<"$bad"
+  reply=$(inject "$fault" "$ms")
+  [[ $(field "$reply" "j['ok']") == "False" && $(field "$reply" "j['error']") == *"[0, $limit]"* ]] ||
+    fail "inject $fault $ms must be refused naming [0, $limit]: $reply"
+done
 "$rhp" cell stop --socket "$sock" >/dev/null || fail "stop refused (held planner)"
 wait_for 60 "j['tasks']['current'] is None and j['tasks']['started'] == $started_before" ||
   fail "the held-planner task did not stop: $last"
@@ -191,6 +199,31 @@ grep -q "safe stop: drives disabled" "$scratch/rhpd.log" || fail "no safe stop i
 all_drives "$scratch/arm_after_term.txt" "402 switch on disabled" ||
   fail "after SIGTERM every drive must be disabled: $(cat "$scratch/arm_after_term.txt")"
 [[ -e "$sock" ]] && fail "the control socket was not removed"
+
+# --- the run's recorded session: sound, closed cleanly, every stream fed
+# <daemon log> <clean: True|False> ; checks the session the daemon named in its log
+check_session() {
+  local dir
+  dir=$(sed -n 's/.*recording the session to \(.*\)$/\1/p' "$1" | head -1)
+  [[ -n "$dir" && -f "$dir/manifest.json" ]] || { fail "no recorded session named in $1"; return; }
+  "$rhp" session check "$dir" --json >"$dir.check.json" 2>"$dir.check.err" ||
+    { fail "rhp session check refused $dir: $(cat "$dir.check.err") $(head -c 2000 "$dir.check.json")"; return; }
+  python3 - "$dir.check.json" "$2" <<'PY' || fail "session $dir: $(cat "$dir.check.json" | head -c 3000)"
+import json, sys
+r = json.load(open(sys.argv[1])); clean = sys.argv[2] == "True"
+s = r["streams"]
+assert r["ok"] and not r["errors"], r["errors"]
+assert r["closed_cleanly"] == clean, ("closed_cleanly", r["closed_cleanly"])
+assert s["telemetry"]["records"] >= 50, s["telemetry"]
+assert r["can_log"]["frames"] >= 100 and not r["can_log"]["error"], r["can_log"]
+if clean:
+    assert s["scene"]["records"] >= 1 and s["decision"]["records"] >= 1, (s["scene"], s["decision"])
+    assert s["command"]["records"] >= 1 and s["events"]["records"] >= 2, (s["command"], s["events"])
+    assert not any(v["torn_tail"] for v in s.values()), "a cleanly closed session has no torn tail"
+PY
+  echo "session $(basename "$dir"): $(python3 -c "import json,sys; r=json.load(open(sys.argv[1])); print(', '.join('%s %d' % (k, v['records']) for k, v in r['streams'].items()), '; can', r['can_log']['frames'], '; clean', r['closed_cleanly'])" "$dir.check.json")"
+}
+check_session "$scratch/rhpd.log" True
 
 # --- under systemd's notify protocol (a stand-in notify socket): READY=1 once ready, WATCHDOG=1
 #     keep-alives at half of WATCHDOG_USEC, STOPPING=1 on SIGTERM; a second SIGTERM during a
@@ -249,6 +282,8 @@ all_drives "$scratch/arm_after_kill.txt" "master heartbeat lost" ||
   fail "after SIGKILL every drive must have lost the master: $(cat "$scratch/arm_after_kill.txt")"
 grep -q "402 operation enabled" "$scratch/arm_after_kill.txt" &&
   fail "a drive stayed enabled after the daemon died: $(cat "$scratch/arm_after_kill.txt")"
+# The killed daemon's session: sound up to what it wrote last (at most a torn tail per stream).
+check_session "$scratch/rhpd_killed.log" False
 
 # --- scenes from `rhp virtual-cell` (its own bus: the drives there, the world following them)
 kill "$arm_pid" 2>/dev/null

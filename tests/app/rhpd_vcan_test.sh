@@ -32,8 +32,11 @@ sed -e 's/sync_period_us: [0-9]*/sync_period_us: 20000/' \
     -e 's/rate_hz: [0-9]*/rate_hz: 50/' \
     -e 's/lock_memory: true/lock_memory: false/' \
     -e 's/loop_stall_ms: [0-9]*/loop_stall_ms: 5000/' \
-    -e 's/replan_budget_ms: [0-9]*/replan_budget_ms: 300/' "$shipped_cell" >"$cell"
-grep -q "sync_period_us: 20000" "$cell" && grep -q "lock_memory: false" "$cell" ||
+    -e 's/replan_budget_ms: [0-9]*/replan_budget_ms: 300/' \
+    -e 's/allow_fault_injection: false/allow_fault_injection: true/' \
+    -e "s|^  sessions_dir: .*|  sessions_dir: $scratch/sessions|" "$shipped_cell" >"$cell"
+grep -q "sync_period_us: 20000" "$cell" && grep -q "lock_memory: false" "$cell" &&
+  grep -q "allow_fault_injection: true" "$cell" ||
   { echo "FAIL: could not derive the test cell"; exit 1; }
 control="rhpd-vcan-$$"
 sock="$scratch/control.sock"
@@ -99,19 +102,37 @@ all_drives "$scratch/arm_after_term.txt" "402 switch on disabled" ||
 start_daemon "$scratch/rhpd_killed.log"
 wait_for 180 "j['state'] == 'idle'" || fail "second rhpd not ready: $last"
 # A drive fault over vcan0 mid-task: every drive quick-stops, the task ends naming the fault.
+# "Mid-task" must be certain, and a status poll in the slow guest takes seconds, long enough
+# for a short task to end between the poll and the fault. So the planner is held first: the
+# task starts (drives enabled, tool to the start pose, objects laid out) and then waits for its
+# first decision, which cannot come before the fault does.
+hold_planner() {  # <ms>
+  local reply
+  reply=$(request "{\"command\": \"inject\", \"fault\": \"hold-planner\", \"ms\": $1}")
+  [[ $(field "$reply" "j['ok']") == "True" ]] || fail "inject hold-planner $1 refused: $reply"
+}
+hold_planner 600000  # released below; long, for a guest that is slow under load
 reply=$(request '{"command": "start"}')
 [[ $(field "$reply" "j['ok']") == "True" ]] || fail "start refused (second daemon): $reply"
-wait_for 240 "j['tasks']['current'] is not None and j['tasks']['current']['actions'] >= 1" ||
-  fail "the second task did not act: $last"
+wait_for 240 "j['tasks']['current'] is not None and j['arm']['all_enabled']" ||
+  fail "the second task did not start: $last"
+sleep 5  # the tool on its way to the start pose, or waiting for the held planner
+last=$(status_json)
+[[ $(field "$last" "j['tasks']['current'] is not None and j['tasks']['current']['actions'] == 0") == "True" ]] ||
+  fail "with the planner held the task must be running without an action: $last"
+faulted_started=$(field "$last" "j['tasks']['started']")
 arm_command "emcy 3 0x2310" | grep -q "^ok" || fail "could not inject the drive fault"
-wait_for 120 "j['tasks']['current'] is None and j['tasks']['started'] == 1" || fail "the faulted task did not end: $last"
+wait_for 120 "j['tasks']['current'] is None and j['tasks']['started'] == $faulted_started" ||
+  fail "the faulted task did not end: $last"
+hold_planner 0
 reason=$(field "$last" "j['tasks']['last']['outcome']")
 [[ "$reason" == aborted*fault* ]] || fail "the faulted task must end 'aborted ... fault ...', not '$reason'"
 arm_status | grep -q "402 operation enabled" && fail "a drive stayed enabled after the fault"
 # The next task recovers through a fault reset; then SIGKILL with the arm enabled.
 reply=$(request '{"command": "start"}')
 [[ $(field "$reply" "j['ok']") == "True" ]] || fail "start refused after the fault: $reply"
-wait_for 180 "j['arm']['all_enabled'] and j['tasks']['started'] == 2" || fail "arm not enabled again: $last"
+wait_for 180 "j['arm']['all_enabled'] and j['tasks']['started'] == $((faulted_started + 1))" ||
+  fail "arm not enabled again: $last"
 kill -9 "$daemon_pid"
 wait "$daemon_pid" 2>/dev/null
 daemon_pid=

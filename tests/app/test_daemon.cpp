@@ -83,7 +83,11 @@ TEST(DaemonConfig, EveryKeyIsRead) {
                             {"scene_source: simulated", "scene_source: virtual-cell"},
                             {"virtual_cell_socket: /run/rhpd/virtual-cell.sock",
                              "virtual_cell_socket: /tmp/cell-test.sock"},
-                            {"allow_fault_injection: false", "allow_fault_injection: true"}}));
+                            {"allow_fault_injection: false", "allow_fault_injection: true"},
+                            {"record: true", "record: false"},
+                            {"sessions_dir: /var/lib/rhpd/sessions", "sessions_dir: /tmp/s"}}));
+  EXPECT_FALSE(s.daemon.record);
+  EXPECT_EQ(s.daemon.sessions_dir, "/tmp/s");
   EXPECT_EQ(s.daemon.scene_source, rhp::app::SceneSourceKind::kVirtualCell);
   EXPECT_EQ(s.daemon.virtual_cell_socket, "/tmp/cell-test.sock");
   EXPECT_TRUE(s.daemon.allow_fault_injection);
@@ -110,6 +114,18 @@ TEST(DaemonConfig, AnOutOfRangeValueNamesItsKeyValueAndRange) {
       message_of(derived_cell("source", {{"scene_source: simulated", "scene_source: camera"}}));
   EXPECT_NE(source.find("daemon.scene_source"), std::string::npos) << source;
   EXPECT_NE(source.find("virtual-cell"), std::string::npos) << "names the choices: " << source;
+  const std::string record =
+      message_of(derived_cell("record", {{"record: true", "record: sometimes"}}));
+  EXPECT_NE(record.find("daemon.record"), std::string::npos) << record;
+  const std::string dir = message_of(
+      derived_cell("sessions", {{"sessions_dir: /var/lib/rhpd/sessions", "sessions_dir: \"\""}}));
+  EXPECT_NE(dir.find("daemon.sessions_dir"), std::string::npos) << dir;
+}
+
+TEST(DaemonConfig, TheShippedCellRecordsIntoTheServicesStateDirectory) {
+  const auto s = rhp::app::load_daemon_settings(kShippedCell);
+  EXPECT_TRUE(s.daemon.record);
+  EXPECT_EQ(s.daemon.sessions_dir, "/var/lib/rhpd/sessions");  // StateDirectory=rhpd
 }
 
 TEST(DaemonConfig, FaultInjectionIsOffInTheShippedCell) {

@@ -20,6 +20,7 @@
 #include "rhp/app/arm_session.h"
 #include "rhp/app/cell_scene_source.h"
 #include "rhp/app/control_socket.h"
+#include "rhp/app/daemon_recording.h"
 #include "rhp/app/planner_decision_source.h"
 #include "rhp/app/service_notifier.h"
 #include "rhp/hal/arm/trajectory.h"
@@ -28,6 +29,7 @@
 #include "rhp/sim/planner.h"
 #include "rhp/sim/planner_thread.h"
 #include "rhp/sim/renderer.h"
+#include "rhp/sim/scene_json.h"
 #include "rhp/sim/task_generator.h"
 
 namespace rhp::app {
@@ -62,6 +64,85 @@ cv::Mat decision_frame(const sim::Renderer& renderer, const sim::SceneState& aft
   }
   return frame;
 }
+
+nlohmann::json tool_action_json(const scene::ToolAction& a) {
+  return {{"dx", a.dx}, {"dy", a.dy}, {"dyaw", a.dyaw}, {"jaw", scene::to_string(a.jaw)}};
+}
+
+/// One delivered decision for the session's decision stream (docs/session-format.md): the
+/// request as the runtime made it, the seed and priors the planner used, and what it found.
+nlohmann::json decision_json(const PlannerDecisionSource& planner) {
+  const rt::DecisionRequest& q = planner.last_delivered_request();
+  const sim::PlanResult& r = planner.last_delivered();
+  nlohmann::json priors = nlohmann::json::array();
+  for (const sim::ObjectPrior& p : planner.last_delivered_priors())
+    priors.push_back({{"mass_kg", p.mass_kg}, {"friction", p.friction}});
+  nlohmann::json j = {{"request_id", q.id},
+                      {"seed", planner.last_delivered_seed()},
+                      {"actions_taken", q.actions_taken},
+                      {"deadline_ns", q.deadline_ns},
+                      {"root", q.root},
+                      {"rerooted", q.has_observed_start},
+                      {"priors", priors},
+                      {"action", tool_action_json(r.action)},
+                      {"value", r.score},
+                      {"fallback", r.fallback},
+                      {"rollouts", r.rollouts_completed},
+                      {"rollouts_truncated", r.rollouts_truncated},
+                      {"waves", r.waves},
+                      {"stop", sim::to_string(r.stop)},
+                      {"queue_ns", static_cast<std::int64_t>(r.queue_ms * 1e6)},
+                      {"search_ns", static_cast<std::int64_t>(r.search_ms * 1e6)},
+                      {"published_ns", r.published_ns},
+                      {"late", r.deadline_missed}};
+  if (q.has_observed_start) {
+    j["observed_start"] = q.observed_start;
+    j["executing"] = tool_action_json(q.executing);
+  }
+  if (r.has_prediction) j["predicted"] = r.predicted;
+  return j;
+}
+
+/// True if `a` and `b` report the same poses (an unchanged observation is not recorded twice).
+bool same_observation(const scene::SceneState& a, const scene::SceneState& b) {
+  if (a.objects.size() != b.objects.size()) return false;
+  for (std::size_t i = 0; i < a.objects.size(); ++i) {
+    const scene::SceneObject& p = a.objects[i];
+    const scene::SceneObject& q = b.objects[i];
+    if (p.id != q.id || p.x != q.x || p.y != q.y || p.z != q.z || p.yaw != q.yaw ||
+        p.dropped != q.dropped)
+      return false;
+  }
+  return a.gripper.x == b.gripper.x && a.gripper.y == b.gripper.y &&
+         a.gripper.yaw == b.gripper.yaw && a.gripper.jaw_gap == b.gripper.jaw_gap &&
+         a.gripper.grasped == b.gripper.grasped && a.region_x == b.region_x &&
+         a.region_y == b.region_y;
+}
+
+/// The executive's scene source, recording each new observation it hands over (stamped when
+/// the executive took it, on the session's clock). Without a recording: a pass-through.
+class RecordedSceneSource final : public rt::SceneSource {
+ public:
+  RecordedSceneSource(rt::SceneSource& inner, DaemonRecording* recording,
+                      const lockfree::Clock& clock)
+      : inner_(inner), recording_(recording), clock_(clock) {}
+  [[nodiscard]] bool latest(scene::SceneState& out) override {
+    if (!inner_.latest(out)) return false;
+    if (recording_ != nullptr && (!recorded_any_ || !same_observation(out, last_))) {
+      recording_->scene(clock_.now_ns(), out);
+      last_ = out;
+      recorded_any_ = true;
+    }
+    return true;
+  }
+
+ private:
+  rt::SceneSource& inner_;
+  DaemonRecording* recording_;
+  const lockfree::Clock& clock_;
+  scene::SceneState last_;
+  bool recorded_any_ = false;
+};
 
 }  // namespace
 
@@ -106,6 +187,7 @@ struct Daemon::Runner {
   std::unique_ptr<ArmSession> session;
   std::unique_ptr<PlannerDecisionSource> planner;
   std::unique_ptr<CellSceneSource> scenes;
+  std::unique_ptr<RecordedSceneSource> recorded_scenes;  ///< what the executive reads
   std::unique_ptr<rt::Executive> executive;
   int task_index = 0;
   std::mutex measured_mutex;
@@ -123,6 +205,11 @@ Daemon::Daemon(DaemonOptions options)
   if (options_.scene_source) settings_.daemon.scene_source = *options_.scene_source;
   if (!options_.virtual_cell_socket.empty())
     settings_.daemon.virtual_cell_socket = options_.virtual_cell_socket;
+  if (!options_.sessions_dir.empty()) {
+    settings_.daemon.sessions_dir = options_.sessions_dir;
+    settings_.daemon.record = true;
+  }
+  if (options_.no_record) settings_.daemon.record = false;
   // Fail here, before any thread or bus exists, on a heuristic that cannot be built.
   sim::SimConfig sim;
   sim::apply_cell_gripper(sim, options_.config_path);
@@ -141,6 +228,10 @@ Daemon::~Daemon() {
 void Daemon::log(DaemonLogLevel level, const std::string& line) {
   if (level < settings_.daemon.log_level) return;
   const std::string text = std::string("rhpd [") + to_string(level) + "] " + line;
+  if (level >= DaemonLogLevel::kWarn) {
+    std::lock_guard<std::mutex> lock(recording_mutex_);
+    if (DaemonRecording* rec = recording_live_.load()) rec->event(to_string(level), line);
+  }
   std::lock_guard<std::mutex> lock(log_mutex_);
   if (options_.log) {
     options_.log(text);
@@ -266,8 +357,13 @@ nlohmann::json Daemon::handle(const nlohmann::json& request) {
     const std::string fault = request.value("fault", std::string());
     const double ms =
         request.contains("ms") && request["ms"].is_number() ? request["ms"].get<double>() : -1.0;
-    if (ms < 0.0 || ms > 60'000.0)
-      return {{"ok", false}, {"error", "inject: \"ms\" must be a number in [0, 60000]"}};
+    // A held planner costs nothing but progress (0 releases a hold): up to 10 minutes, which a
+    // test in a slow emulated guest may need. A stalled loop trips the arm: at most a minute.
+    const double max_ms = fault == "hold-planner" ? 600'000.0 : 60'000.0;
+    if (ms < 0.0 || ms > max_ms)
+      return {{"ok", false},
+              {"error", "inject: \"ms\" must be a number in [0, " +
+                            std::to_string(static_cast<int>(max_ms)) + "] for " + fault}};
     const auto ns = static_cast<std::int64_t>(ms * 1e6);
     if (fault == "hold-planner") {
       std::lock_guard<std::mutex> lock(planner_mutex_);
@@ -342,8 +438,21 @@ void Daemon::cell_main() {
     r.planner = std::make_unique<PlannerDecisionSource>(
         make_heuristic(settings_.planner.heuristic, r.sim, r.space), po);
 
+    if (settings_.daemon.record) {
+      DaemonRecordingOptions ro;
+      ro.sessions_dir = settings_.daemon.sessions_dir;
+      ro.config_path = options_.config_path;
+      ro.heuristic = settings_.planner.heuristic;
+      recording_ = std::make_unique<DaemonRecording>(ro);
+      {
+        std::lock_guard<std::mutex> lock(recording_mutex_);
+        recording_live_.store(recording_.get());
+      }
+      log(DaemonLogLevel::kInfo, "recording the session to " + recording_->directory());
+    }
     ArmSessionOptions so;
     so.config_path = options_.config_path;
+    if (recording_) so.can_log_path = recording_->can_log_path();
     so.iface = options_.iface;
     so.rt = options_.rt;
     so.cancel = &cancel_waits_;
@@ -356,6 +465,7 @@ void Daemon::cell_main() {
     };
     so.log = [this](const std::string& line) { log(DaemonLogLevel::kInfo, line); };
     r.session = std::make_unique<ArmSession>(so);
+    if (recording_) r.session->controller().set_cycle_observer(&recording_->cycle_observer());
     r.session->start();
     {
       std::lock_guard<std::mutex> lock(controller_mutex_);
@@ -373,11 +483,13 @@ void Daemon::cell_main() {
                                           return r.measured_known;
                                         });
     }
+    r.recorded_scenes =
+        std::make_unique<RecordedSceneSource>(*r.scenes, recording_.get(), r.session->clock());
     rt::ExecutiveConfig ec = settings_.executive.executive;
     ec.rules.max_actions = r.sim.reward.max_actions;
     ec.cpus.clear();  // step() runs on this thread, already placed
     r.executive = std::make_unique<rt::Executive>(
-        ec, r.session->arm_config(), 1.0 / r.session->rate_hz(), *r.planner, *r.scenes,
+        ec, r.session->arm_config(), 1.0 / r.session->rate_hz(), *r.planner, *r.recorded_scenes,
         r.session->controller().motion(), r.session->clock());
     log(DaemonLogLevel::kInfo, "scenes from the " + r.scenes->describe());
   } catch (const std::exception& e) {
@@ -394,6 +506,13 @@ void Daemon::cell_main() {
         loop_ = nullptr;
       }
       (void)r.session->stop();
+    }
+    if (recording_) {
+      {
+        std::lock_guard<std::mutex> lock(recording_mutex_);
+        recording_live_.store(nullptr);
+      }
+      recording_->stop();  // the session says how far the start came
     }
     cell_exit_.store(kExitStartFailed);
     cell_done_.store(true);
@@ -435,6 +554,13 @@ void Daemon::cell_main() {
     }
     log(DaemonLogLevel::kInfo,
         "task " + std::to_string(index) + ": " + std::to_string(task.objects.size()) + " objects");
+    if (recording_)
+      recording_->event(
+          "task_start", "task " + std::to_string(index),
+          {{"index", index},
+           {"objects", task.objects.size()},
+           {"region",
+            {{"x", task.region_x}, {"y", task.region_y}, {"radius", task.region_radius}}}});
 
     // The drives: fault reset if needed, enable, home once, then the tool to the task's start.
     rt::ArmSnapshot s = r.session->snapshot();
@@ -527,6 +653,7 @@ void Daemon::cell_main() {
       status_->decisions_timed = t.delivered;
       status_->rerooted = r.planner->rerooted();
     };
+    std::uint64_t decisions_recorded = r.planner->timing().delivered;
     const std::uint64_t completed_base = motion.completed();
     const std::uint64_t started_base = motion.started();
     int actions_before = 0;  // executed before a pause
@@ -585,6 +712,10 @@ void Daemon::cell_main() {
       if (executive_running) {
         r.executive->step();
         book_decisions();
+        if (recording_ && r.planner->timing().delivered != decisions_recorded) {
+          decisions_recorded = r.planner->timing().delivered;
+          recording_->decision(decision_json(*r.planner));
+        }
         const rt::ExecutiveStats st = r.executive->stats();
         if (st.state != rt::TaskState::kRunning) {
           executive_running = false;
@@ -685,6 +816,12 @@ void Daemon::cell_main() {
     log(DaemonLogLevel::kInfo, "task " + std::to_string(index) + ": " + outcome +
                                    (observed.empty() ? "" : " (executive: " + observed + ")") +
                                    " after " + std::to_string(actions_done) + " actions");
+    if (recording_)
+      recording_->event("task_end", "task " + std::to_string(index) + ": " + outcome,
+                        {{"index", index},
+                         {"outcome", outcome},
+                         {"observed", observed},
+                         {"actions", actions_done}});
   };
 
   while (shutdown() == Shutdown::kNone) {
@@ -745,6 +882,17 @@ void Daemon::cell_main() {
     loop_ = nullptr;
   }
   const rt::LoopStats& stats = r.session->stop();
+  if (recording_) {
+    {
+      std::lock_guard<std::mutex> lock(recording_mutex_);
+      recording_live_.store(nullptr);
+    }
+    recording_->stop();
+    const recording::RecorderStatus rs = recording_->status();
+    log(rs.ok ? DaemonLogLevel::kInfo : DaemonLogLevel::kError,
+        "session " + recording_->directory() + (rs.ok ? " closed" : ": " + rs.error) + "; " +
+            std::to_string(recording_->records_dropped()) + " records dropped");
+  }
   const auto us = [](std::int64_t ns) { return static_cast<double>(ns) / 1000.0; };
   write_summary({{"cycles", stats.cycles},
                  {"overruns", stats.overruns},
@@ -826,7 +974,14 @@ int Daemon::run(int signal_fd) {
         }
       }
     }
-    server->serve([this](const nlohmann::json& request) { return handle(request); });
+    server->serve([this](const nlohmann::json& request) {
+      nlohmann::json reply = handle(request);
+      if (request.value("command", std::string()) != "status") {
+        std::lock_guard<std::mutex> lock(recording_mutex_);
+        if (DaemonRecording* rec = recording_live_.load()) rec->command("socket", request, reply);
+      }
+      return reply;
+    });
 
     if (!announced_ready && ready_.load()) {
       announced_ready = true;

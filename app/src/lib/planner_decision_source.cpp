@@ -128,6 +128,8 @@ void PlannerDecisionSource::request(const rt::DecisionRequest& request) {
   requested_ns_ = clock().now_ns();
   (void)thread_->submit(scratch_);
   awaited_id_ = request.id;
+  awaited_request_ = request;
+  awaited_priors_ = priors_;
 }
 
 bool PlannerDecisionSource::poll(rt::Decision& out) {
@@ -139,6 +141,10 @@ bool PlannerDecisionSource::poll(rt::Decision& out) {
     return false;
   delivered_id_ = result->request_id;
   last_delivered_ = *result;
+  delivered_request_ = awaited_request_;
+  delivered_seed_ =
+      scratch_.seed;  // scratch_ holds the awaited request's (a newer one replaces both)
+  delivered_priors_ = awaited_priors_;
   const double latency_ms = static_cast<double>(result->published_ns - requested_ns_) / 1e6;
   timing_.last_ms = latency_ms;
   timing_.total_ms += latency_ms;

@@ -46,6 +46,7 @@
 namespace rhp::app {
 
 class PlannerDecisionSource;
+class DaemonRecording;
 
 struct DaemonOptions {
   std::string config_path;                      ///< the cell file
@@ -55,6 +56,9 @@ struct DaemonOptions {
   std::optional<int> task_seed;                 ///< overrides daemon.task_seed
   std::optional<SceneSourceKind> scene_source;  ///< overrides daemon.scene_source
   std::string virtual_cell_socket;              ///< overrides daemon.virtual_cell_socket
+  /// Overrides daemon.sessions_dir and turns recording on when not empty.
+  std::string sessions_dir;
+  bool no_record = false;  ///< overrides daemon.record: no session is recorded
   /// Written at exit (JSON): the last status plus the control loop's statistics. Empty: none.
   std::string summary_path;
   /// One video per task (<dir>/task_<k>.avi): the simulated cell after each action, with the
@@ -128,6 +132,12 @@ class Daemon {
   double table_size_x_ = 0.0;  ///< m, the simulated cell's table (bounds task regions)
   double table_size_y_ = 0.0;
   std::int64_t started_ns_ = 0;
+  /// The run's session (daemon.record): created by the cell thread before the arm comes up,
+  /// stopped after the control loop; recording_live_ lets other threads record commands and
+  /// events while it runs (nullptr before and after).
+  std::unique_ptr<DaemonRecording> recording_;
+  std::atomic<DaemonRecording*> recording_live_{nullptr};
+  std::mutex recording_mutex_;  ///< against the session's stop while another thread records
   std::thread cell_thread_;
 };
 

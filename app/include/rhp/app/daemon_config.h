@@ -47,6 +47,9 @@ struct DaemonConfig {
   bool allow_fault_injection = false;
   /// Joint speed for homing before the first task, as a share of the joint limits.
   double home_speed_fraction = 0.5;
+  /// Record each daemon run as a session (rhp/app/daemon_recording.h) under sessions_dir.
+  bool record = true;
+  std::string sessions_dir = "/var/lib/rhpd/sessions";
 };
 
 /// What decides (the `planner:` keys rt does not read; rt checks the section's key set).

@@ -82,6 +82,15 @@ class PlannerDecisionSource final : public rt::DecisionSource {
   /// The planner's result behind the last delivered decision (its roll-outs, for pictures).
   [[nodiscard]] const sim::PlanResult& last_delivered() const noexcept { return last_delivered_; }
   [[nodiscard]] const DecisionTiming& timing() const noexcept { return timing_; }
+  /// The request behind the last delivered decision, as the runtime made it (for the session
+  /// recording: what a replay re-plans), and the seed and priors the planner used for it.
+  [[nodiscard]] const rt::DecisionRequest& last_delivered_request() const noexcept {
+    return delivered_request_;
+  }
+  [[nodiscard]] std::uint64_t last_delivered_seed() const noexcept { return delivered_seed_; }
+  [[nodiscard]] const std::vector<sim::ObjectPrior>& last_delivered_priors() const noexcept {
+    return delivered_priors_;
+  }
   /// Ask-ahead requests re-rooted on the observation at the executing action's start.
   [[nodiscard]] std::uint64_t rerooted() const noexcept { return rerooted_; }
 
@@ -95,6 +104,11 @@ class PlannerDecisionSource final : public rt::DecisionSource {
   std::uint64_t awaited_id_ = 0;
   std::uint64_t delivered_id_ = 0;
   sim::PlanResult last_delivered_;
+  rt::DecisionRequest awaited_request_;  ///< the request of awaited_id_
+  std::vector<sim::ObjectPrior> awaited_priors_;
+  rt::DecisionRequest delivered_request_;  ///< the request of delivered_id_
+  std::uint64_t delivered_seed_ = 0;
+  std::vector<sim::ObjectPrior> delivered_priors_;
   std::unique_ptr<sim::World> reroot_world_;  ///< the planner's model, for re-rooting
   sim::Task reroot_model_;
   std::uint64_t rerooted_ = 0;

@@ -1,0 +1,87 @@
+#pragma once
+// rhpd's session recording (docs/session-format.md): one session directory per daemon run,
+// <daemon.sessions_dir>/<UTC start, YYYYmmddTHHMMSSZ>-<pid>, with
+//  - the manifest (the cell file verbatim, the heuristic and its model file's hash, the build's
+//    revision, the clock offsets);
+//  - the CAN log of every frame in and out (the session's CanLogger, ArmSessionOptions);
+//  - telemetry of every control cycle, from the control thread (rt::CycleTelemetryRecorder);
+//  - every scene the executive observed, every decision the planner delivered (with the request
+//    it answered: root scene, seed, actions taken, deadline), from the cell thread;
+//  - every command request with its reply (the control socket, DDS) and the daemon's events
+//    (task starts and ends, faults, holds, warnings), from any thread.
+//
+// Threads: scene() and decision() on the cell thread only (one producer); command() and event()
+// from any thread (serialised by a mutex: neither is on the real-time path). Nothing here blocks
+// on the disk: the recorder's writer thread does the I/O; a full ring drops the record, and the
+// session records how many were dropped.
+
+#include <atomic>
+#include <cstdint>
+#include <memory>
+#include <mutex>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "rhp/recording/session_recorder.h"
+#include "rhp/rt/cycle_telemetry.h"
+#include "rhp/scene/scene.h"
+
+namespace rhp::app {
+
+struct DaemonRecordingOptions {
+  std::string sessions_dir;  ///< parent of the session directories (created if missing)
+  std::string config_path;   ///< the cell file, recorded verbatim
+  std::string heuristic;     ///< "scripted" or a model file (hashed into the manifest)
+  const lockfree::Clock* clock = nullptr;  ///< the session's time base; nullptr: monotonic
+};
+
+/// FNV-1a 64-bit hash of a file's bytes as "fnv1a64:<16 hex digits>". Throws
+/// std::runtime_error naming the file if it cannot be read.
+[[nodiscard]] std::string hash_file(const std::string& path);
+
+class DaemonRecording {
+ public:
+  /// Creates the session directory and writes its manifest. Throws recording::SessionError
+  /// (naming the path) or std::runtime_error (an unreadable cell or model file).
+  explicit DaemonRecording(const DaemonRecordingOptions& options);
+  ~DaemonRecording();  ///< stop()
+  DaemonRecording(const DaemonRecording&) = delete;
+  DaemonRecording& operator=(const DaemonRecording&) = delete;
+
+  [[nodiscard]] const std::string& directory() const noexcept { return recorder_->directory(); }
+  /// Where the session's CAN log goes (ArmSessionOptions::can_log_path).
+  [[nodiscard]] std::string can_log_path() const { return recorder_->can_log_path(); }
+  /// For ArmController::set_cycle_observer, before the loop starts.
+  [[nodiscard]] rt::CycleTelemetryRecorder& cycle_observer() noexcept { return *telemetry_; }
+
+  /// Cell thread: one observed scene, stamped `stamp_ns` on the session's clock.
+  void scene(std::int64_t stamp_ns, const scene::SceneState& scene);
+  /// Cell thread: one delivered decision (docs/session-format.md, decision stream).
+  void decision(const nlohmann::json& decision);
+  /// Any thread: a command request and the reply it got; `origin` e.g. "socket", "dds".
+  void command(const std::string& origin, const nlohmann::json& request,
+               const nlohmann::json& reply);
+  /// Any thread: a daemon event of `kind` ("task", "fault", "hold", "warning", ...).
+  void event(const std::string& kind, const std::string& message,
+             const nlohmann::json& fields = nlohmann::json::object());
+
+  /// Stops recording: the control thread must no longer cycle into the telemetry observer
+  /// (the arm session stopped). Writes out everything and closes the session. Idempotent.
+  void stop();
+  [[nodiscard]] recording::RecorderStatus status() const { return recorder_->status(); }
+  [[nodiscard]] std::uint64_t records_dropped() const { return recorder_->records_dropped(); }
+
+ private:
+  void record_json(recording::SessionRecorder::Producer& producer, recording::Stream stream,
+                   std::uint16_t type, const nlohmann::json& payload);
+
+  std::unique_ptr<recording::SessionRecorder> recorder_;
+  recording::SessionRecorder::Producer* control_ = nullptr;  ///< control thread
+  recording::SessionRecorder::Producer* cell_ = nullptr;     ///< cell thread
+  recording::SessionRecorder::Producer* shared_ = nullptr;   ///< any thread, under shared_mutex_
+  std::mutex shared_mutex_;
+  std::unique_ptr<rt::CycleTelemetryRecorder> telemetry_;
+  std::atomic<bool> stopped_{false};
+};
+
+}  // namespace rhp::app

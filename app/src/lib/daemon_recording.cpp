@@ -1,0 +1,128 @@
+#include "rhp/app/daemon_recording.h"
+
+#include <unistd.h>
+
+#include <cstdio>
+#include <ctime>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <stdexcept>
+
+#include "rhp/heuristic/learned/model_info.h"
+#include "rhp/sim/scene_json.h"
+
+namespace rhp::app {
+namespace {
+
+std::string read_text(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw std::runtime_error("cannot read " + path);
+  std::ostringstream text;
+  text << in.rdbuf();
+  return text.str();
+}
+
+/// <UTC now as YYYYmmddTHHMMSSZ>-<pid>: sorts by start time, unique per process.
+std::string session_name() {
+  const std::time_t now = std::time(nullptr);
+  std::tm utc{};
+  gmtime_r(&now, &utc);
+  char stamp[32];
+  std::strftime(stamp, sizeof stamp, "%Y%m%dT%H%M%SZ", &utc);
+  return std::string(stamp) + "-" + std::to_string(static_cast<long>(getpid()));
+}
+
+}  // namespace
+
+std::string hash_file(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw std::runtime_error("cannot read " + path + " to hash it");
+  std::uint64_t hash = 0xcbf29ce484222325ULL;  // FNV-1a 64-bit offset basis
+  char buffer[1 << 16];
+  while (in) {
+    in.read(buffer, sizeof buffer);
+    for (std::streamsize i = 0; i < in.gcount(); ++i) {
+      hash ^= static_cast<unsigned char>(buffer[i]);
+      hash *= 0x100000001b3ULL;  // FNV prime
+    }
+  }
+  char hex[17];
+  std::snprintf(hex, sizeof hex, "%016llx", static_cast<unsigned long long>(hash));
+  return std::string("fnv1a64:") + hex;
+}
+
+DaemonRecording::DaemonRecording(const DaemonRecordingOptions& options) {
+  std::error_code ec;
+  std::filesystem::create_directories(options.sessions_dir, ec);
+  if (ec)
+    throw recording::SessionError("cannot create the sessions directory " + options.sessions_dir +
+                                  ": " + ec.message());
+  recording::RecorderOptions ro;
+  ro.directory = (std::filesystem::path(options.sessions_dir) / session_name()).string();
+  ro.info.config_text = read_text(options.config_path);
+  ro.info.model_hash =
+      options.heuristic == "scripted" ? std::string("scripted") : hash_file(options.heuristic);
+  ro.info.software_version = heuristic::source_revision();
+  ro.info.can_log = true;
+  ro.clock = options.clock;
+  recorder_ = std::make_unique<recording::SessionRecorder>(ro);
+  // Control thread: one record per cycle (about 400 bytes); 4096 slots are 16 s at 250 Hz.
+  control_ = &recorder_->add_producer({"control", rt::kCycleTelemetryBytes, 4096});
+  // Cell thread: scenes (a few kB) and decisions with their root scene.
+  cell_ = &recorder_->add_producer({"cell", 64 * 1024, 256});
+  shared_ = &recorder_->add_producer({"daemon", 16 * 1024, 256});
+  telemetry_ = std::make_unique<rt::CycleTelemetryRecorder>(*control_);
+}
+
+DaemonRecording::~DaemonRecording() {
+  stop();
+}
+
+void DaemonRecording::record_json(recording::SessionRecorder::Producer& producer,
+                                  recording::Stream stream, std::uint16_t type,
+                                  const nlohmann::json& payload) {
+  const std::string text = payload.dump();
+  (void)producer.try_record(stream, type, text);  // refused: counted, noted in the session
+}
+
+void DaemonRecording::scene(std::int64_t stamp_ns, const scene::SceneState& scene) {
+  if (stopped_) return;
+  nlohmann::json j = scene;
+  j["t_ns"] = stamp_ns;
+  record_json(*cell_, recording::Stream::kScene, recording::kSceneStateType, j);
+}
+
+void DaemonRecording::decision(const nlohmann::json& decision) {
+  if (stopped_) return;
+  record_json(*cell_, recording::Stream::kDecision, recording::kDecisionType, decision);
+}
+
+void DaemonRecording::command(const std::string& origin, const nlohmann::json& request,
+                              const nlohmann::json& reply) {
+  std::lock_guard<std::mutex> lock(shared_mutex_);
+  if (stopped_) return;
+  record_json(*shared_, recording::Stream::kCommand, recording::kCommandType,
+              {{"kind", "request"}, {"origin", origin}, {"request", request}, {"reply", reply}});
+}
+
+void DaemonRecording::event(const std::string& kind, const std::string& message,
+                            const nlohmann::json& fields) {
+  std::lock_guard<std::mutex> lock(shared_mutex_);
+  if (stopped_) return;
+  nlohmann::json j = fields.is_object() ? fields : nlohmann::json::object();
+  j["kind"] = kind;
+  j["message"] = message;
+  record_json(*shared_, recording::Stream::kEvents, recording::kEventType, j);
+}
+
+void DaemonRecording::stop() {
+  {
+    std::lock_guard<std::mutex> lock(shared_mutex_);
+    if (stopped_.exchange(true)) return;
+  }
+  telemetry_->set_enabled(false);
+  recorder_->stop();
+}
+
+}  // namespace rhp::app
