@@ -110,6 +110,7 @@ daemon:
   home_speed_fraction: 0.5   # homing before the first task, share of the joint limits
   record: true               # record each run as a session (docs/session-format.md; `rhp session check DIR`)
   sessions_dir: /var/lib/rhpd/sessions  # one <UTC start>-<pid> directory per run; the unit's StateDirectory
+  dds: true                  # publish the cell on DDS and take its commands (the dds: section below)
 
 # --- executive: the non-real-time thread between the planner and the control thread
 # (rt/executive.h; schema and ranges in rt/executive_config.h). It asks the planner for the next

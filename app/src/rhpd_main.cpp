@@ -37,6 +37,7 @@ int main(int argc, char** argv) {
                  "record the run as a session under this directory (overrides "
                  "daemon.sessions_dir and daemon.record)");
   app.add_flag("--no-record", options.no_record, "record no session (overrides daemon.record)");
+  app.add_flag("--no-dds", options.no_dds, "no DDS participant (overrides daemon.dds)");
   app.add_option("--summary", options.summary_path,
                  "write the final status and control-loop statistics here (JSON) at exit");
   app.add_option("--video", options.video_dir,

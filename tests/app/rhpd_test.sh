@@ -29,12 +29,14 @@ mkdir -p "$scratch"
 # the drives' of the master (a starved daemon must not look dead). A small first-decision budget
 # keeps the task short.
 cell="$scratch/cell.yaml"
+dds_domain=171  # this test's DDS domain (the dds tests use others)
 sed -e 's/pdo_timeout_cycles: [0-9]*/pdo_timeout_cycles: 25/' \
     -e 's/^  heartbeat_timeout_ms: [0-9]*/  heartbeat_timeout_ms: 250/' \
     -e 's/master_heartbeat_timeout_ms: [0-9]*/master_heartbeat_timeout_ms: 500/' \
     -e 's/replan_budget_ms: [0-9]*/replan_budget_ms: 60/' \
     -e 's/allow_fault_injection: false/allow_fault_injection: true/' \
-    -e "s|^  sessions_dir: .*|  sessions_dir: $scratch/sessions|" "$shipped_cell" >"$cell"
+    -e "s|^  sessions_dir: .*|  sessions_dir: $scratch/sessions|" \
+    -e "s/^  domain_id: [0-9]*/  domain_id: $dds_domain/" "$shipped_cell" >"$cell"
 grep -q "pdo_timeout_cycles: 25" "$cell" && grep -q "allow_fault_injection: true" "$cell" &&
   grep -q "sessions_dir: $scratch/sessions" "$cell" ||
   { echo "FAIL: could not derive the test cell"; exit 1; }
@@ -137,6 +139,35 @@ wait_for 60 "j['tasks']['current'] is None or j['tasks']['current']['actions'] >
 "$rhp" cell stop --socket "$sock" >/dev/null || fail "stop refused"
 wait_for 60 "j['tasks']['current'] is None and j['tasks']['started'] == 2" || fail "task 1 did not stop: $last"
 
+# --- DDS: a late joiner gets the current scene and the arm's telemetry; commands over DDS start
+#     and stop a task as the control socket's do
+timeout 60 "$rhp" dds echo SceneState --config "$cell" --count 1 --timeout 20 >"$scratch/dds_scene.jsonl" 2>&1 ||
+  fail "rhp dds echo SceneState: $(tail -3 "$scratch/dds_scene.jsonl")"
+timeout 60 "$rhp" dds echo ArmTelemetry --config "$cell" --count 1 --timeout 20 >"$scratch/dds_telemetry.jsonl" 2>&1 ||
+  fail "rhp dds echo ArmTelemetry: $(tail -3 "$scratch/dds_telemetry.jsonl")"
+python3 - "$scratch/dds_scene.jsonl" "$scratch/dds_telemetry.jsonl" <<'PY' || fail "DDS samples: $(head -c 1500 "$scratch/dds_scene.jsonl") $(head -c 1500 "$scratch/dds_telemetry.jsonl")"
+import json, sys
+def first(path):
+    for line in open(path):
+        line = line.strip()
+        if line.startswith("{"):
+            return json.loads(line)
+    raise AssertionError("no JSON sample in " + path)
+scene, telemetry = first(sys.argv[1]), first(sys.argv[2])
+text = json.dumps(scene)
+assert "objects" in text and '"cell-1"' in text, scene
+assert len(json.dumps(telemetry).split('"drive_state"')) - 1 == 5, telemetry
+print("dds: late joiner got the scene and telemetry of cell-1")
+PY
+started_before=$(field "$(status_json)" "j['tasks']['started']")
+timeout 60 "$rhp" dds send start --config "$cell" --region 0.05 0.0 --radius 0.05 --issuer rhpd-e2e \
+  >"$scratch/dds_start.txt" 2>&1 || fail "rhp dds send start: $(cat "$scratch/dds_start.txt")"
+wait_for 30 "j['tasks']['started'] == $started_before + 1" || fail "a start over DDS did not start a task: $last"
+timeout 60 "$rhp" dds send stop --config "$cell" --issuer rhpd-e2e >"$scratch/dds_stop.txt" 2>&1 ||
+  fail "rhp dds send stop: $(cat "$scratch/dds_stop.txt")"
+wait_for 60 "j['tasks']['current'] is None" || fail "a stop over DDS did not stop the task: $last"
+grep -q "dds: start from rhpd-e2e" "$scratch/rhpd.log" || fail "the DDS command is not in the log"
+
 # --- a held planner: the arm holds at the boundary (a control-side miss), then the task goes on
 "$rhp" cell start --socket "$sock" >/dev/null 2>&1 || fail "start refused (held planner)"
 wait_for 60 "j['tasks']['current'] is not None and j['tasks']['current']['actions'] >= 1" ||
@@ -170,12 +201,13 @@ wait_for 60 "j['tasks']['current'] is None and j['tasks']['started'] == $started
 
 # --- a drive fault mid-task: quick stop, the task ends with the reason, the next task recovers
 aborted_before=$(field "$(status_json)" "j['tasks']['aborted']")
+faulted_task=$(($(field "$(status_json)" "j['tasks']['started']") + 1))
 "$rhp" cell start --socket "$sock" >/dev/null 2>&1 || fail "third start refused"
 wait_for 60 "j['tasks']['current'] is not None and j['tasks']['current']['actions'] >= 1" ||
   fail "task 2 did not start acting: $last"
 "$rhp" virtual-arm --control "$control" --send "emcy 3 0x2310" >"$scratch/emcy.txt" 2>&1 ||
   fail "could not inject the drive fault: $(cat "$scratch/emcy.txt")"
-wait_for 30 "j['tasks']['current'] is None and j['tasks']['started'] == 4" ||
+wait_for 30 "j['tasks']['current'] is None and j['tasks']['started'] == $faulted_task" ||
   fail "the faulted task did not end: $last"
 reason=$(field "$last" "j['tasks']['last']['outcome']")
 [[ "$reason" == aborted*fault* ]] || fail "the faulted task must end 'aborted ... fault ...', not '$reason'"
@@ -189,7 +221,8 @@ grep -q "rhpd \[error\] .*master faulted" "$scratch/rhpd.log" || fail "the fault
 wait_for 60 "j['tasks']['current'] is not None and j['tasks']['current']['actions'] >= 1" ||
   fail "no task could run after the fault (fault reset): $last"
 "$rhp" cell stop --socket "$sock" >/dev/null || fail "stop refused (after the fault)"
-wait_for 60 "j['tasks']['current'] is None and j['tasks']['started'] == 5" || fail "task 4 did not stop: $last"
+wait_for 60 "j['tasks']['current'] is None and j['tasks']['started'] == $((faulted_task + 1))" ||
+  fail "the task after the fault did not stop: $last"
 
 # --- SIGTERM: safe stop, exit 0
 kill -TERM "$daemon_pid"

@@ -34,7 +34,8 @@ sed -e 's/sync_period_us: [0-9]*/sync_period_us: 20000/' \
     -e 's/loop_stall_ms: [0-9]*/loop_stall_ms: 5000/' \
     -e 's/replan_budget_ms: [0-9]*/replan_budget_ms: 300/' \
     -e 's/allow_fault_injection: false/allow_fault_injection: true/' \
-    -e "s|^  sessions_dir: .*|  sessions_dir: $scratch/sessions|" "$shipped_cell" >"$cell"
+    -e "s|^  sessions_dir: .*|  sessions_dir: $scratch/sessions|" \
+    -e 's/^  dds: true/  dds: false/' "$shipped_cell" >"$cell"
 grep -q "sync_period_us: 20000" "$cell" && grep -q "lock_memory: false" "$cell" &&
   grep -q "allow_fault_injection: true" "$cell" ||
   { echo "FAIL: could not derive the test cell"; exit 1; }

@@ -20,7 +20,9 @@
 #include "rhp/app/arm_session.h"
 #include "rhp/app/cell_scene_source.h"
 #include "rhp/app/control_socket.h"
+#include "rhp/app/daemon_dds.h"
 #include "rhp/app/daemon_recording.h"
+#include "rhp/hal/dds/dds_config.h"
 #include "rhp/app/planner_decision_source.h"
 #include "rhp/app/service_notifier.h"
 #include "rhp/hal/arm/trajectory.h"
@@ -119,30 +121,45 @@ bool same_observation(const scene::SceneState& a, const scene::SceneState& b) {
          a.region_y == b.region_y;
 }
 
-/// The executive's scene source, recording each new observation it hands over (stamped when
-/// the executive took it, on the session's clock). Without a recording: a pass-through.
-class RecordedSceneSource final : public rt::SceneSource {
+/// The executive's scene source, handing each new observation it passes on (stamped when the
+/// executive took it, on the session's clock) to `on_new` (the recording, DDS). Without one: a
+/// pass-through.
+class ObservedSceneTap final : public rt::SceneSource {
  public:
-  RecordedSceneSource(rt::SceneSource& inner, DaemonRecording* recording,
-                      const lockfree::Clock& clock)
-      : inner_(inner), recording_(recording), clock_(clock) {}
+  using OnNew = std::function<void(std::int64_t, const scene::SceneState&)>;
+  ObservedSceneTap(rt::SceneSource& inner, OnNew on_new, const lockfree::Clock& clock)
+      : inner_(inner), on_new_(std::move(on_new)), clock_(clock) {}
   [[nodiscard]] bool latest(scene::SceneState& out) override {
     if (!inner_.latest(out)) return false;
-    if (recording_ != nullptr && (!recorded_any_ || !same_observation(out, last_))) {
-      recording_->scene(clock_.now_ns(), out);
+    if (on_new_ && (!seen_any_ || !same_observation(out, last_))) {
+      on_new_(clock_.now_ns(), out);
       last_ = out;
-      recorded_any_ = true;
+      seen_any_ = true;
     }
     return true;
   }
 
  private:
   rt::SceneSource& inner_;
-  DaemonRecording* recording_;
+  OnNew on_new_;
   const lockfree::Clock& clock_;
   scene::SceneState last_;
-  bool recorded_any_ = false;
+  bool seen_any_ = false;
 };
+
+/// A delivered decision as the DecisionSample of the PlannerDecision topic.
+hal::dds::DecisionSample decision_sample(const PlannerDecisionSource& planner,
+                                         std::int64_t stamp_ns) {
+  const sim::PlanResult& r = planner.last_delivered();
+  hal::dds::DecisionSample d;
+  d.stamp_ns = stamp_ns;
+  d.request_id = r.request_id;
+  d.action = r.action;
+  d.score = r.score;
+  d.rollouts = r.rollouts_completed;
+  if (r.has_prediction) d.predicted.push_back(r.predicted);
+  return d;
+}
 
 }  // namespace
 
@@ -187,7 +204,9 @@ struct Daemon::Runner {
   std::unique_ptr<ArmSession> session;
   std::unique_ptr<PlannerDecisionSource> planner;
   std::unique_ptr<CellSceneSource> scenes;
-  std::unique_ptr<RecordedSceneSource> recorded_scenes;  ///< what the executive reads
+  std::unique_ptr<ObservedSceneTap> observed_scenes;  ///< what the executive reads
+  std::unique_ptr<LiveLoopStats> loop_stats;  ///< the control thread's cycle observer
+  std::unique_ptr<DaemonDds> dds;             ///< last: stops first (it calls handle())
   std::unique_ptr<rt::Executive> executive;
   int task_index = 0;
   std::mutex measured_mutex;
@@ -210,6 +229,7 @@ Daemon::Daemon(DaemonOptions options)
     settings_.daemon.record = true;
   }
   if (options_.no_record) settings_.daemon.record = false;
+  if (options_.no_dds) settings_.daemon.dds = false;
   // Fail here, before any thread or bus exists, on a heuristic that cannot be built.
   sim::SimConfig sim;
   sim::apply_cell_gripper(sim, options_.config_path);
@@ -404,6 +424,16 @@ void Daemon::cell_main() {
     status_->state = state;
   };
   auto publish = [&](const rt::ArmSnapshot& s) {
+    if (r.dds) {
+      r.dds->telemetry(lockfree::monotonic_clock().now_ns(), s);
+      const bool faulted = s.master == hal::canopen::MasterState::kFaulted;
+      r.dds->health("drives",
+                    faulted                                          ? hal::dds::HealthLevel::kError
+                    : s.master == hal::canopen::MasterState::kOperational ? hal::dds::HealthLevel::kOk
+                                                                     : hal::dds::HealthLevel::kWarn,
+                    faulted ? std::string("faulted: ") + hal::canopen::to_string(s.fault.cause)
+                            : std::string(hal::canopen::to_string(s.master)));
+    }
     std::lock_guard<std::mutex> lock(status_mutex_);
     status_->master = hal::canopen::to_string(s.master);
     status_->fault = s.master == hal::canopen::MasterState::kFaulted
@@ -465,7 +495,29 @@ void Daemon::cell_main() {
     };
     so.log = [this](const std::string& line) { log(DaemonLogLevel::kInfo, line); };
     r.session = std::make_unique<ArmSession>(so);
-    if (recording_) r.session->controller().set_cycle_observer(&recording_->cycle_observer());
+    r.loop_stats =
+        std::make_unique<LiveLoopStats>(recording_ ? &recording_->cycle_observer() : nullptr);
+    r.session->controller().set_cycle_observer(r.loop_stats.get());
+    if (settings_.daemon.dds) {
+      const hal::dds::DdsSettings ds = hal::dds::load_dds_settings(options_.config_path);
+      hal::dds::CommandLimits limits;  // what `start` accepts (handle() checks it again)
+      limits.centre_limit_m = std::min(table_size_x_, table_size_y_) / 2.0;
+      limits.min_radius_m = 0.01;
+      limits.max_radius_m = 0.2;
+      r.dds = std::make_unique<DaemonDds>(
+          ds, limits,
+          [this](const nlohmann::json& request) {
+            nlohmann::json reply = handle(request);
+            std::lock_guard<std::mutex> lock(recording_mutex_);
+            if (DaemonRecording* rec = recording_live_.load()) rec->command("dds", request, reply);
+            return reply;
+          },
+          [this](DaemonLogLevel level, const std::string& line) { log(level, line); },
+          r.loop_stats.get());
+      log(DaemonLogLevel::kInfo, "dds: cell '" + ds.cell_id + "' on domain " +
+                                     std::to_string(ds.domain_id) + " (" +
+                                     (ds.security ? "DDS Security" : "no security") + ")");
+    }
     r.session->start();
     {
       std::lock_guard<std::mutex> lock(controller_mutex_);
@@ -483,13 +535,20 @@ void Daemon::cell_main() {
                                           return r.measured_known;
                                         });
     }
-    r.recorded_scenes =
-        std::make_unique<RecordedSceneSource>(*r.scenes, recording_.get(), r.session->clock());
+    r.observed_scenes = std::make_unique<ObservedSceneTap>(
+        *r.scenes,
+        (recording_ || r.dds)
+            ? ObservedSceneTap::OnNew([this, &r](std::int64_t t, const scene::SceneState& sc) {
+                if (recording_) recording_->scene(t, sc);
+                if (r.dds) r.dds->scene(t, sc);
+              })
+            : ObservedSceneTap::OnNew(),
+        r.session->clock());
     rt::ExecutiveConfig ec = settings_.executive.executive;
     ec.rules.max_actions = r.sim.reward.max_actions;
     ec.cpus.clear();  // step() runs on this thread, already placed
     r.executive = std::make_unique<rt::Executive>(
-        ec, r.session->arm_config(), 1.0 / r.session->rate_hz(), *r.planner, *r.recorded_scenes,
+        ec, r.session->arm_config(), 1.0 / r.session->rate_hz(), *r.planner, *r.observed_scenes,
         r.session->controller().motion(), r.session->clock());
     log(DaemonLogLevel::kInfo, "scenes from the " + r.scenes->describe());
   } catch (const std::exception& e) {
@@ -712,9 +771,14 @@ void Daemon::cell_main() {
       if (executive_running) {
         r.executive->step();
         book_decisions();
-        if (recording_ && r.planner->timing().delivered != decisions_recorded) {
+        if (r.planner->timing().delivered != decisions_recorded) {
           decisions_recorded = r.planner->timing().delivered;
-          recording_->decision(decision_json(*r.planner));
+          if (recording_) recording_->decision(decision_json(*r.planner));
+          if (r.dds) {
+            r.dds->decision(decision_sample(*r.planner, r.session->clock().now_ns()));
+            r.dds->health("planner", hal::dds::HealthLevel::kOk,
+                          std::to_string(decisions_recorded) + " decisions");
+          }
         }
         const rt::ExecutiveStats st = r.executive->stats();
         if (st.state != rt::TaskState::kRunning) {

@@ -26,7 +26,7 @@ DaemonSettings read_daemon_settings(const config::Reader& root) {
   const config::Reader d = root.optional_section("daemon");
   d.reject_unknown_keys({"socket", "log_level", "safe_stop_timeout_s", "loop_stall_ms",
                          "scene_source", "virtual_cell_socket", "task_seed", "home_speed_fraction",
-                         "allow_fault_injection", "record", "sessions_dir"});
+                         "allow_fault_injection", "record", "sessions_dir", "dds"});
   s.daemon.socket_path = d.text("socket", s.daemon.socket_path);
   if (s.daemon.socket_path.empty() || s.daemon.socket_path.size() > 100) {
     throw d.error("socket", "'" + s.daemon.socket_path +
@@ -56,6 +56,7 @@ DaemonSettings read_daemon_settings(const config::Reader& root) {
   s.daemon.home_speed_fraction =
       d.number("home_speed_fraction", s.daemon.home_speed_fraction, 0.05, 1.0);
   s.daemon.record = d.boolean("record", s.daemon.record);
+  s.daemon.dds = d.boolean("dds", s.daemon.dds);
   s.daemon.sessions_dir = d.text("sessions_dir", s.daemon.sessions_dir);
   if (s.daemon.sessions_dir.empty())
     throw d.error("sessions_dir", "'' is not a directory path (a non-empty path)");

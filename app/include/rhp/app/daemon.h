@@ -59,6 +59,7 @@ struct DaemonOptions {
   /// Overrides daemon.sessions_dir and turns recording on when not empty.
   std::string sessions_dir;
   bool no_record = false;  ///< overrides daemon.record: no session is recorded
+  bool no_dds = false;     ///< overrides daemon.dds: no DDS participant
   /// Written at exit (JSON): the last status plus the control loop's statistics. Empty: none.
   std::string summary_path;
   /// One video per task (<dir>/task_<k>.avi): the simulated cell after each action, with the

@@ -50,6 +50,8 @@ struct DaemonConfig {
   /// Record each daemon run as a session (rhp/app/daemon_recording.h) under sessions_dir.
   bool record = true;
   std::string sessions_dir = "/var/lib/rhpd/sessions";
+  /// Publish the cell on DDS and take its commands (rhp/app/daemon_dds.h; the `dds:` section).
+  bool dds = true;
 };
 
 /// What decides (the `planner:` keys rt does not read; rt checks the section's key set).
