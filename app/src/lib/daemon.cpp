@@ -22,10 +22,10 @@
 #include "rhp/app/control_socket.h"
 #include "rhp/app/daemon_dds.h"
 #include "rhp/app/daemon_recording.h"
-#include "rhp/hal/dds/dds_config.h"
 #include "rhp/app/planner_decision_source.h"
 #include "rhp/app/service_notifier.h"
 #include "rhp/hal/arm/trajectory.h"
+#include "rhp/hal/dds/dds_config.h"
 #include "rhp/rt/executive.h"
 #include "rhp/sim/config.h"
 #include "rhp/sim/planner.h"
@@ -205,8 +205,8 @@ struct Daemon::Runner {
   std::unique_ptr<PlannerDecisionSource> planner;
   std::unique_ptr<CellSceneSource> scenes;
   std::unique_ptr<ObservedSceneTap> observed_scenes;  ///< what the executive reads
-  std::unique_ptr<LiveLoopStats> loop_stats;  ///< the control thread's cycle observer
-  std::unique_ptr<DaemonDds> dds;             ///< last: stops first (it calls handle())
+  std::unique_ptr<LiveLoopStats> loop_stats;          ///< the control thread's cycle observer
+  std::unique_ptr<DaemonDds> dds;                     ///< last: stops first (it calls handle())
   std::unique_ptr<rt::Executive> executive;
   int task_index = 0;
   std::mutex measured_mutex;
@@ -428,9 +428,10 @@ void Daemon::cell_main() {
       r.dds->telemetry(lockfree::monotonic_clock().now_ns(), s);
       const bool faulted = s.master == hal::canopen::MasterState::kFaulted;
       r.dds->health("drives",
-                    faulted                                          ? hal::dds::HealthLevel::kError
-                    : s.master == hal::canopen::MasterState::kOperational ? hal::dds::HealthLevel::kOk
-                                                                     : hal::dds::HealthLevel::kWarn,
+                    faulted ? hal::dds::HealthLevel::kError
+                    : s.master == hal::canopen::MasterState::kOperational
+                        ? hal::dds::HealthLevel::kOk
+                        : hal::dds::HealthLevel::kWarn,
                     faulted ? std::string("faulted: ") + hal::canopen::to_string(s.fault.cause)
                             : std::string(hal::canopen::to_string(s.master)));
     }

@@ -12,7 +12,7 @@ namespace {
 
 constexpr std::int64_t kTelemetryPeriodNs = 100'000'000;  // 10 Hz
 constexpr std::int64_t kHealthPeriodNs = 1'000'000'000;   // and on every change
-constexpr std::size_t kMaxQueuedDecisions = 32;  // a stalled bridge keeps the newest
+constexpr std::size_t kMaxQueuedDecisions = 32;           // a stalled bridge keeps the newest
 
 }  // namespace
 
@@ -40,7 +40,8 @@ hal::dds::LoopTelemetry LiveLoopStats::read() const noexcept {
   t.jitter_max_us = static_cast<double>(max_latency_ns_.load(std::memory_order_relaxed)) / 1e3;
   std::uint64_t counts[kBuckets];
   std::uint64_t total = 0;
-  for (int b = 0; b < kBuckets; ++b) total += counts[b] = buckets_[b].load(std::memory_order_relaxed);
+  for (int b = 0; b < kBuckets; ++b)
+    total += counts[b] = buckets_[b].load(std::memory_order_relaxed);
   // Wake-up latency quantiles (the "period" fields of the telemetry type): the upper edge of
   // the bucket holding the quantile.
   const auto quantile_us = [&](double q) {

@@ -67,8 +67,7 @@ class DaemonDds {
   void decision(hal::dds::DecisionSample decision);
   void telemetry(std::int64_t stamp_ns, const rt::ArmSnapshot& snapshot);
   /// A component's state; published when it changes and every second.
-  void health(const std::string& component, hal::dds::HealthLevel level,
-              const std::string& detail);
+  void health(const std::string& component, hal::dds::HealthLevel level, const std::string& detail);
 
  private:
   void run();
