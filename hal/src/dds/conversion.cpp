@@ -30,14 +30,25 @@ std::string read_bounded(const char (&in)[N]) {
 rhp_dds_ShapeKind shape_to_wire(scene::ShapeKind kind) {
   return kind == scene::ShapeKind::kCylinder ? rhp_dds_SHAPE_CYLINDER : rhp_dds_SHAPE_BOX;
 }
-scene::ShapeKind shape_from_wire(rhp_dds_ShapeKind kind) {
+/// The integer a wire enum field holds, read without loading it as the enum type: a peer may
+/// send any value, and loading one outside the enumerators is undefined behaviour.
+template <class Enum>
+std::int32_t wire_enum_value(const Enum& stored) {
+  static_assert(sizeof(Enum) == sizeof(std::int32_t), "IDL enums are 32-bit on the wire");
+  std::int32_t value = 0;
+  std::memcpy(&value, &stored, sizeof value);
+  return value;
+}
+
+scene::ShapeKind shape_from_wire(const rhp_dds_ShapeKind& stored) {
+  const std::int32_t kind = wire_enum_value(stored);
   switch (kind) {
     case rhp_dds_SHAPE_BOX:
       return scene::ShapeKind::kBox;
     case rhp_dds_SHAPE_CYLINDER:
       return scene::ShapeKind::kCylinder;
   }
-  bad_enum("objects[].shape", static_cast<int>(kind));
+  bad_enum("objects[].shape", kind);
 }
 
 rhp_dds_JawCommand jaw_to_wire(scene::JawCommand jaw) {
@@ -51,7 +62,8 @@ rhp_dds_JawCommand jaw_to_wire(scene::JawCommand jaw) {
   }
   return rhp_dds_JAW_KEEP;
 }
-scene::JawCommand jaw_from_wire(rhp_dds_JawCommand jaw) {
+scene::JawCommand jaw_from_wire(const rhp_dds_JawCommand& stored) {
+  const std::int32_t jaw = wire_enum_value(stored);
   switch (jaw) {
     case rhp_dds_JAW_KEEP:
       return scene::JawCommand::kKeep;
@@ -60,7 +72,7 @@ scene::JawCommand jaw_from_wire(rhp_dds_JawCommand jaw) {
     case rhp_dds_JAW_CLOSE:
       return scene::JawCommand::kClose;
   }
-  bad_enum("action.jaw", static_cast<int>(jaw));
+  bad_enum("action.jaw", jaw);
 }
 
 rhp_dds_CommandKind command_to_wire(CommandKind kind) {
@@ -74,7 +86,8 @@ rhp_dds_CommandKind command_to_wire(CommandKind kind) {
   }
   return rhp_dds_COMMAND_STOP;
 }
-CommandKind command_from_wire(rhp_dds_CommandKind kind) {
+CommandKind command_from_wire(const rhp_dds_CommandKind& stored) {
+  const std::int32_t kind = wire_enum_value(stored);
   switch (kind) {
     case rhp_dds_COMMAND_START:
       return CommandKind::kStart;
@@ -83,7 +96,7 @@ CommandKind command_from_wire(rhp_dds_CommandKind kind) {
     case rhp_dds_COMMAND_PAUSE:
       return CommandKind::kPause;
   }
-  bad_enum("kind", static_cast<int>(kind));
+  bad_enum("kind", kind);
 }
 
 rhp_dds_HealthLevel health_to_wire(HealthLevel level) {
@@ -97,7 +110,8 @@ rhp_dds_HealthLevel health_to_wire(HealthLevel level) {
   }
   return rhp_dds_HEALTH_ERROR;
 }
-HealthLevel health_from_wire(rhp_dds_HealthLevel level) {
+HealthLevel health_from_wire(const rhp_dds_HealthLevel& stored) {
+  const std::int32_t level = wire_enum_value(stored);
   switch (level) {
     case rhp_dds_HEALTH_OK:
       return HealthLevel::kOk;
@@ -106,7 +120,7 @@ HealthLevel health_from_wire(rhp_dds_HealthLevel level) {
     case rhp_dds_HEALTH_ERROR:
       return HealthLevel::kError;
   }
-  bad_enum("level", static_cast<int>(level));
+  bad_enum("level", level);
 }
 
 template <class Element>
