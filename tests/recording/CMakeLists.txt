@@ -10,3 +10,4 @@ rhp_add_test(test_recording_threads SOURCES test_recording_threads.cpp test_reco
 # Replaces the global operator new to count allocations on a producer thread: its own binary.
 rhp_add_test(test_recording_alloc SOURCES test_recording_alloc.cpp DEPS rhp::recording
              LABELS threads)
+target_include_directories(test_recording_alloc PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)

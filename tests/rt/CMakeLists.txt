@@ -14,3 +14,4 @@ rhp_add_test(test_rt_alloc SOURCES test_no_alloc.cpp DEPS rhp::rt LABELS threads
 # The executive with a fake decision source: lockstep tests on virtual time, and the executive
 # and the control loop on their own threads (label threads: also run under TSan).
 rhp_add_test(test_executive SOURCES test_executive.cpp DEPS rhp::rt LABELS threads)
+target_include_directories(test_rt_alloc PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)

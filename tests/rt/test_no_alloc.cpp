@@ -13,6 +13,7 @@
 #include <thread>
 #include <vector>
 
+#include "counting_allocator.h"
 #include "rhp/hal/arm/arm_config.h"
 #include "rhp/hal/canopen/cell_config.h"
 #include "rhp/hal/canopen/master.h"
@@ -21,80 +22,6 @@
 #include "rhp/rt/arm_motion.h"
 #include "rhp/rt/control_loop.h"
 #include "rhp/rt/rt_log.h"
-
-namespace {
-
-thread_local bool t_counting = false;
-std::atomic<std::uint64_t> g_allocations{0};
-
-void* counted_alloc(std::size_t size, std::size_t align) {
-  if (t_counting) {
-    g_allocations.fetch_add(1, std::memory_order_relaxed);
-  }
-  if (size == 0) {
-    size = 1;
-  }
-  void* p = align > alignof(std::max_align_t)
-                ? std::aligned_alloc(align, (size + align - 1) / align * align)
-                : std::malloc(size);
-  if (p == nullptr) {
-    throw std::bad_alloc();
-  }
-  return p;
-}
-
-}  // namespace
-
-void* operator new(std::size_t size) {
-  return counted_alloc(size, 0);
-}
-void* operator new[](std::size_t size) {
-  return counted_alloc(size, 0);
-}
-void* operator new(std::size_t size, std::align_val_t a) {
-  return counted_alloc(size, static_cast<std::size_t>(a));
-}
-void* operator new[](std::size_t size, std::align_val_t a) {
-  return counted_alloc(size, static_cast<std::size_t>(a));
-}
-void* operator new(std::size_t size, const std::nothrow_t&) noexcept {
-  try {
-    return counted_alloc(size, 0);
-  } catch (...) {
-    return nullptr;
-  }
-}
-void* operator new[](std::size_t size, const std::nothrow_t&) noexcept {
-  try {
-    return counted_alloc(size, 0);
-  } catch (...) {
-    return nullptr;
-  }
-}
-void operator delete(void* p) noexcept {
-  std::free(p);
-}
-void operator delete[](void* p) noexcept {
-  std::free(p);
-}
-void operator delete(void* p, std::size_t) noexcept {
-  std::free(p);
-}
-void operator delete[](void* p, std::size_t) noexcept {
-  std::free(p);
-}
-void operator delete(void* p, std::align_val_t) noexcept {
-  std::free(p);
-}
-void operator delete[](void* p, std::align_val_t) noexcept {
-  std::free(p);
-}
-void operator delete(void* p, std::size_t, std::align_val_t) noexcept {
-  std::free(p);
-}
-void operator delete[](void* p, std::size_t, std::align_val_t) noexcept {
-  std::free(p);
-}
 
 namespace rhp::rt {
 namespace {
