@@ -38,6 +38,10 @@ namespace rhp::app {
 
 namespace {
 
+/// The target region radii a `start` may ask for (m): the control socket's and DDS's.
+constexpr double kMinRegionRadiusM = 0.01;
+constexpr double kMaxRegionRadiusM = 0.2;
+
 std::int64_t steady_ns() {
   return std::chrono::duration_cast<std::chrono::nanoseconds>(
              std::chrono::steady_clock::now().time_since_epoch())
@@ -342,8 +346,8 @@ nlohmann::json Daemon::handle(const nlohmann::json& request) {
                               ") is off the table (|x| <= " + std::to_string(half_x) +
                               " m, |y| <= " + std::to_string(half_y) + " m)"}};
       if (r.contains("radius")) {
-        if (!r["radius"].is_number() || r["radius"].get<double>() < 0.01 ||
-            r["radius"].get<double>() > 0.2)
+        if (!r["radius"].is_number() || r["radius"].get<double>() < kMinRegionRadiusM ||
+            r["radius"].get<double>() > kMaxRegionRadiusM)
           return {{"ok", false}, {"error", "region radius must be a number in [0.01, 0.2] m"}};
         task.region_radius = r["radius"].get<double>();
       }
@@ -503,8 +507,8 @@ void Daemon::cell_main() {
       const hal::dds::DdsSettings ds = hal::dds::load_dds_settings(options_.config_path);
       hal::dds::CommandLimits limits;  // what `start` accepts (handle() checks it again)
       limits.centre_limit_m = std::min(table_size_x_, table_size_y_) / 2.0;
-      limits.min_radius_m = 0.01;
-      limits.max_radius_m = 0.2;
+      limits.min_radius_m = kMinRegionRadiusM;
+      limits.max_radius_m = kMaxRegionRadiusM;
       r.dds = std::make_unique<DaemonDds>(
           ds, limits,
           [this](const nlohmann::json& request) {

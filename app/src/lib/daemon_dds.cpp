@@ -26,8 +26,10 @@ void LiveLoopStats::on_cycle_end(const rt::CycleContext& context,
   const std::int64_t latency = std::max<std::int64_t>(0, context.wake_ns - context.deadline_ns);
   if (latency > max_latency_ns_.load(std::memory_order_relaxed))
     max_latency_ns_.store(latency, std::memory_order_relaxed);  // one writer: no lost maximum
-  int bucket = 0;
-  while (bucket < kBuckets - 1 && (std::int64_t{1} << bucket) <= latency) ++bucket;
+  // The smallest b with latency < 2^b: the bit width of the latency, capped at the last bucket.
+  const int width =
+      latency == 0 ? 0 : 64 - __builtin_clzll(static_cast<unsigned long long>(latency));
+  const int bucket = std::min(width, kBuckets - 1);
   buckets_[bucket].fetch_add(1, std::memory_order_relaxed);
   if (next_ != nullptr) next_->on_cycle_end(context, snapshot);
 }
