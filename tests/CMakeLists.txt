@@ -20,6 +20,9 @@ function(rhp_add_test name)
     PROPERTIES TIMEOUT ${ARG_TIMEOUT} RUN_SERIAL ${serial})
   # Labels are set by an include file that runs after discovery: gtest_discover_tests' PROPERTIES
   # cannot carry a list value such as "unit;threads".
+  if("threads" IN_LIST ARG_LABELS)
+    set_property(GLOBAL APPEND PROPERTY RHP_THREADS_TEST_TARGETS ${name})
+  endif()
   if(ARG_LABELS)
     set(labels_file ${CMAKE_CURRENT_BINARY_DIR}/${name}_labels.cmake)
     file(WRITE ${labels_file}
@@ -33,6 +36,12 @@ foreach(sub scene config sim planner heuristic hal dds perception arm rt recordi
     add_subdirectory(${sub})
   endif()
 endforeach()
+
+# threads_tests: every test binary labelled "threads" (and what it runs), so that the
+# ThreadSanitizer build compiles only what `ctest -L threads` needs.
+get_property(rhp_threads_test_targets GLOBAL PROPERTY RHP_THREADS_TEST_TARGETS)
+add_custom_target(threads_tests)
+add_dependencies(threads_tests ${rhp_threads_test_targets})
 
 # Every C++ source follows the root .clang-format.
 add_test(NAME format_check COMMAND ${PROJECT_SOURCE_DIR}/tools/check_format.sh)

@@ -11,15 +11,28 @@ root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 cd "$root"
 jobs=${RHP_JOBS:-$(nproc)}
 
-configure_and_build() {  # <build dir> [extra cmake args...]
+configure_and_build() {  # <build dir> [extra cmake args...] [-- <targets...>]
   local dir=$1
   shift
-  if [[ ! -f "$dir/build.ninja" ]]; then
-    cmake -S . -B "$dir" -G Ninja "$@"
-  else
-    cmake -S . -B "$dir" "$@" >/dev/null
+  local cmake_args=() targets=()
+  while (($#)) && [[ $1 != -- ]]; do
+    cmake_args+=("$1")
+    shift
+  done
+  if (($#)); then
+    shift
+    targets=("$@")
   fi
-  cmake --build "$dir" --parallel "$jobs"
+  if [[ ! -f "$dir/build.ninja" ]]; then
+    cmake -S . -B "$dir" -G Ninja "${cmake_args[@]}"
+  else
+    cmake -S . -B "$dir" "${cmake_args[@]}" >/dev/null
+  fi
+  if ((${#targets[@]})); then
+    cmake --build "$dir" --parallel "$jobs" --target "${targets[@]}"
+  else
+    cmake --build "$dir" --parallel "$jobs"
+  fi
 }
 
 build_release() {
@@ -37,7 +50,7 @@ run_tests() {
     ASAN_OPTIONS=detect_leaks=0:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
       ctest --test-dir build-asan --no-tests=error --output-on-failure --parallel "$jobs" --timeout 900 -LE vcan
     echo "== ctest: TSan (threaded tests)"
-    configure_and_build build-tsan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DRHP_SANITIZE=thread
+    configure_and_build build-tsan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DRHP_SANITIZE=thread -- threads_tests
     TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1:suppressions=$root/tools/tsan.supp" OMP_NUM_THREADS=1 \
       ctest --test-dir build-tsan --no-tests=error --output-on-failure --parallel "$jobs" --timeout 900 -L threads
   fi
