@@ -105,6 +105,12 @@ daemon:
   loop_stall_ms: 500         # no new control cycle for this long: quick stop, watchdog withheld, exit 4
   scene_source: simulated    # simulated: a virtual cell inside rhpd; virtual-cell: `rhp virtual-cell`'s scene service
   virtual_cell_socket: /run/rhpd/virtual-cell.sock  # scene service of `rhp virtual-cell` (scene_source virtual-cell)
+  observation: camera        # camera: objects from marker perception on camera frames; ground-truth: the cell's own observer
+  camera_source: virtual     # virtual: rendered in rhpd (scene_source simulated); socket: `rhp virtual-cell --camera-socket`; v4l2
+  camera_socket: /run/rhpd/camera.sock  # camera_source socket
+  camera_device: /dev/video0 # camera_source v4l2
+  camera_file: camera.yaml   # camera and perception (config/camera.yaml); relative: beside this file, else the shipped one
+  calibration_file: ""       # `rhp calibrate`'s output; empty: calibrate at start from the empty table
   task_seed: 1               # simulated cell: task k of a run is the generator's (task_seed, k)
   allow_fault_injection: false  # `inject` requests (held planner, stalled loop): tests of the runtime only
   home_speed_fraction: 0.5   # homing before the first task, share of the joint limits

@@ -1,9 +1,10 @@
 // `rhp demo`: the main job on its embedded defaults — rhpd against the virtual cell. It starts
 // `rhp virtual-cell` (the arm's CiA 402 drives and a table world following them, perturbed from
-// the planner's model) on a loopback CAN bus and `rhpd` on the shipped cell file reading its
-// scenes from the cell's scene service, has the daemon solve a few tasks through the whole
-// stack (scene, executive, anytime planner, arm over CAN), stops it with SIGTERM, runs
-// `rhp eval` on the same tasks for comparison, and writes:
+// the planner's model, and the cell's camera rendering it) on a loopback CAN bus and `rhpd` on
+// the shipped cell file, which sees the objects through marker perception on the camera's frames
+// (the cell's scene service gives the task's catalogue, lay-out and, for the report, the truth),
+// has the daemon solve a few tasks through the whole stack (scene, executive, anytime planner, arm
+// over CAN), stops it with SIGTERM, runs `rhp eval` on the same tasks for comparison, and writes:
 //   <out>/summary.json     tasks, successes, success_rate, eval_success_rate, idle_fraction,
 //                          planner_misses, loop_p99_us, overruns, and more
 //   <out>/rhpd_summary.json, <out>/rhpd.log, <out>/virtual_cell.log
@@ -34,6 +35,9 @@ struct DemoArgs {
   std::string cell = config::default_config_dir() + "/cell.yaml";
   int tasks = 3;
   int seed = 7;
+  /// "camera" (the default: perception on the virtual cell's camera) or "ground-truth" (the
+  /// cell's own observer), for comparing the two on the same tasks.
+  std::string observation = "camera";
 };
 
 std::string sibling(const std::string& name) {
@@ -50,11 +54,12 @@ int run_demo(const DemoArgs& args) {
   const std::string rhp = fs::read_symlink("/proc/self/exe").string();
 
   const std::string scene_socket = fs::absolute(args.out + "/virtual-cell.sock").string();
+  const std::string camera_socket = fs::absolute(args.out + "/camera.sock").string();
   ChildProcess cell({rhp, "virtual-cell", "--iface", bus, "--config", args.cell, "--control",
-                     control, "--scene-socket", scene_socket, "--task-seed",
-                     std::to_string(args.seed), "--fifo-priority", "70"},
+                     control, "--scene-socket", scene_socket, "--camera-socket", camera_socket,
+                     "--task-seed", std::to_string(args.seed), "--fifo-priority", "70"},
                     {args.out + "/virtual_cell.log", true, 0});
-  for (int attempt = 0; !fs::exists(scene_socket); ++attempt) {
+  for (int attempt = 0; !fs::exists(scene_socket) || !fs::exists(camera_socket); ++attempt) {
     if (!cell.running() || attempt > 300) {
       std::cerr << "demo: rhp virtual-cell did not come up; see " << args.out
                 << "/virtual_cell.log\n";
@@ -73,6 +78,12 @@ int run_demo(const DemoArgs& args) {
                        "virtual-cell",
                        "--virtual-cell-socket",
                        scene_socket,
+                       "--observation",
+                       args.observation,
+                       "--camera-source",
+                       "socket",
+                       "--camera-socket",
+                       camera_socket,
                        "--summary",
                        args.out + "/rhpd_summary.json",
                        "--video",
@@ -188,6 +199,8 @@ int run_demo(const DemoArgs& args) {
       {"planner_misses", daemon_summary["planner"].value("misses", 0)},
       {"mean_decision_ms", daemon_summary["planner"].value("mean_decision_ms", 0.0)},
       {"loop_p99_us", daemon_summary["loop"].value("wake_p99_us", 0.0)},
+      {"observation", args.observation},
+      {"perception", daemon_summary["perception"]},
       {"loop_max_us", daemon_summary["loop"].value("wake_max_us", 0.0)},
       {"overruns", daemon_summary["loop"].value("overruns", 0)},
       {"ready_ms", daemon_summary.value("ready_ms", -1.0)},
@@ -215,6 +228,10 @@ void setup_demo(CLI::App& sub) {
   sub.add_option("--tasks", args->tasks, "number of tasks")->check(CLI::Range(1, 100));
   sub.add_option("--seed", args->seed, "task seed (the virtual cell's tasks, rhpd's decisions)")
       ->check(CLI::Range(0, 1 << 30));
+  sub.add_option("--observation", args->observation,
+                 "camera: perception on the virtual cell's camera; ground-truth: the cell's "
+                 "own observer (to compare the two on the same tasks)")
+      ->check(CLI::IsMember({"camera", "ground-truth"}));
   sub.add_option("--cell", args->cell, "cell file (default: the shipped config/cell.yaml)");
   sub.callback([args]() {
     try {

@@ -2,10 +2,14 @@
 // with its fault-injection channel) plus a table world whose tool follows the drives' joint
 // positions through the arm's kinematics, with physics perturbed from the planner's model
 // (rhp/app/cell_world.h). Its scene socket serves observations of that world
-// (rhp/app/virtual_cell.h); rhpd reads it with `daemon.scene_source: virtual-cell`.
+// (rhp/app/virtual_cell.h); rhpd reads it with `daemon.scene_source: virtual-cell`. With
+// --camera-socket, the cell's camera (hal/camera/virtual_camera.h: the camera file's mount,
+// rate, noise and blur) renders the world at its rate and serves the frames there
+// (hal/camera/frame_socket.h); rhpd reads them with `daemon.camera_source: socket`.
 //
 //   rhp virtual-cell --config config/cell.yaml --iface vcan0 --scene-socket /run/rhpd/cell.sock
 //   rhp virtual-cell --iface loop:demo --control arm1 --fifo-priority 70 --task-seed 11
+//   rhp virtual-cell --iface loop:demo --camera-socket /run/rhpd/camera.sock
 #include <poll.h>
 
 #include <atomic>
@@ -21,6 +25,9 @@
 #include "rhp/config/reader.h"
 #include "rhp/hal/arm/arm_config.h"
 #include "rhp/hal/arm/joint_drives.h"
+#include "rhp/hal/camera/camera_config.h"
+#include "rhp/hal/camera/frame_socket.h"
+#include "rhp/hal/camera/frame_source.h"
 #include "rhp/hal/can/bus.h"
 #include "rhp/hal/canopen/cell_config.h"
 #include "rhp/hal/virtual_arm/virtual_arm.h"
@@ -38,6 +45,8 @@ struct Options {
   std::string config;
   std::string control;
   std::string scene_socket = "/run/rhpd/virtual-cell.sock";
+  std::string camera_socket;  ///< empty: no camera
+  std::string camera_file;    ///< the camera's description (config/camera.yaml)
   int task_seed = 1;
   int fifo_priority = 0;
 };
@@ -64,6 +73,27 @@ int run_virtual_cell(const Options& o) {
     return true;
   });
   app::ControlServer server(o.scene_socket);
+  // The camera: loaded before any thread starts, so that a bad file refuses the start.
+  std::unique_ptr<hal::camera::FrameServer> frames;
+  std::unique_ptr<hal::camera::VirtualCameraSource> camera;
+  if (!o.camera_socket.empty()) {
+    const hal::camera::CameraConfig camera_config = hal::camera::load_camera_config(o.camera_file);
+    const double sx = world_options.sim.world.table_size_x;
+    const double sy = world_options.sim.world.table_size_y;
+    camera = std::make_unique<hal::camera::VirtualCameraSource>(
+        camera_config,
+        [&world, sx, sy] {
+          scene::SceneState truth;
+          if (!world.truth(truth)) {  // the table is clear
+            truth = scene::SceneState{};
+            truth.table_size_x = sx;
+            truth.table_size_y = sy;
+          }
+          return truth;
+        },
+        lockfree::monotonic_clock(), static_cast<std::uint64_t>(o.task_seed) + 1);
+    frames = std::make_unique<hal::camera::FrameServer>(o.camera_socket);
+  }
 
   struct sigaction sa {};
   sa.sa_handler = on_cell_signal;
@@ -86,9 +116,22 @@ int run_virtual_cell(const Options& o) {
     }
   });
   world.start();
+  std::thread camera_thread;
+  if (camera) {
+    // Renders at the camera's rate on the monotonic clock (the runtime clock of rhpd reading
+    // the frames); a frame no client takes in time is dropped by the server, not queued.
+    camera_thread = std::thread([&] {
+      while (!g_stop.load()) {
+        const hal::camera::FrameResult r = camera->next(100'000'000);
+        if (r.status == hal::camera::FrameStatus::kFrame) frames->publish(r.frame);
+      }
+    });
+  }
   std::cerr << "rhp.virtual-cell: " << can.drives.size() << " drives on "
             << can.interface << (o.control.empty() ? "" : ", control channel '" + o.control + "'")
-            << ", scene socket " << server.path() << ", task seed " << o.task_seed << "\n";
+            << ", scene socket " << server.path()
+            << (frames ? ", camera socket " + frames->path() : std::string()) << ", task seed "
+            << o.task_seed << "\n";
   while (!g_stop.load()) {
     std::vector<pollfd> fds;
     for (const int fd : server.poll_fds()) fds.push_back({fd, POLLIN, 0});
@@ -97,6 +140,7 @@ int run_virtual_cell(const Options& o) {
       return app::handle_virtual_cell_request(world, request);
     });
   }
+  if (camera_thread.joinable()) camera_thread.join();
   world.stop();
   drives.join();
   const app::CellWorldStats s = world.stats();
@@ -113,6 +157,10 @@ void setup(CLI::App& sub) {
                  "CAN interface (overrides can.interface); loop:<name> = loopback bus");
   sub.add_option("--control", opts->control, "name of the drives' fault-injection channel");
   sub.add_option("--scene-socket", opts->scene_socket, "Unix socket of the scene service");
+  opts->camera_file = rhp::config::default_config_dir() + "/camera.yaml";
+  sub.add_option("--camera-socket", opts->camera_socket,
+                 "render the cell's camera and serve its frames on this Unix socket");
+  sub.add_option("--camera", opts->camera_file, "the camera's description (camera: section)");
   sub.add_option("--task-seed", opts->task_seed, "task k laid out is the generator's (seed, k)")
       ->check(CLI::Range(0, 2147483647));
   sub.add_option("--fifo-priority", opts->fifo_priority,

@@ -33,6 +33,14 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"simulated", "virtual-cell"}));
   app.add_option("--virtual-cell-socket", options.virtual_cell_socket,
                  "overrides daemon.virtual_cell_socket (the scene service of rhp virtual-cell)");
+  std::string observation;
+  app.add_option("--observation", observation, "overrides daemon.observation")
+      ->check(CLI::IsMember({"camera", "ground-truth"}));
+  std::string camera_source;
+  app.add_option("--camera-source", camera_source, "overrides daemon.camera_source")
+      ->check(CLI::IsMember({"virtual", "socket", "v4l2"}));
+  app.add_option("--camera-socket", options.camera_socket,
+                 "overrides daemon.camera_socket (the frames of rhp virtual-cell --camera-socket)");
   app.add_option("--sessions-dir", options.sessions_dir,
                  "record the run as a session under this directory (overrides "
                  "daemon.sessions_dir and daemon.record)");
@@ -81,6 +89,13 @@ int main(int argc, char** argv) {
       options.scene_source = scene_source == "virtual-cell"
                                  ? rhp::app::SceneSourceKind::kVirtualCell
                                  : rhp::app::SceneSourceKind::kSimulated;
+    if (!observation.empty())
+      options.observation = observation == "camera" ? rhp::app::ObservationKind::kCamera
+                                                    : rhp::app::ObservationKind::kGroundTruth;
+    if (!camera_source.empty())
+      options.camera_source = camera_source == "socket" ? rhp::app::CameraKind::kSocket
+                              : camera_source == "v4l2" ? rhp::app::CameraKind::kV4l2
+                                                        : rhp::app::CameraKind::kVirtual;
     rhp::app::Daemon daemon(options);
     const int code = daemon.run(signal_fd);
     close(signal_fd);

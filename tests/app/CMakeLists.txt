@@ -18,6 +18,10 @@ rhp_add_test(test_daemon SOURCES test_daemon.cpp DEPS rhp::app LABELS "unit")
 
 # The virtual cell's world (follows a joint reader), scene JSON, the scene service's replies.
 rhp_add_test(test_virtual_cell SOURCES test_virtual_cell.cpp DEPS rhp::app LABELS "unit;threads")
+# Camera perception as rhpd's scene source, on the virtual camera (OpenCV's own threads: not
+# under TSan).
+rhp_add_test(test_perceived_scene_source SOURCES test_perceived_scene_source.cpp DEPS rhp::app
+             LABELS unit)
 
 # rhpd end to end on the loopback bus against `rhp virtual-arm` and `rhp virtual-cell`: ready, a
 # task through the whole stack, status, refusals, pause/stop, a held planner, a drive fault,

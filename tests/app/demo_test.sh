@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # The demo job end to end with one task: `rhp demo` must leave a summary.json whose figures add
-# up (every task ends in exactly one way, rates within [0, 1], the loop ran), a video, and the
-# daemon's recorded session under <out>/sessions/, which `rhp session check` accepts.
+# up (every task ends in exactly one way, rates within [0, 1], the loop ran, the scene came from
+# camera perception of frames served by the virtual cell), a video, and the daemon's recorded
+# session under <out>/sessions/, which `rhp session check` accepts, with the camera's frames and
+# their perception in it.
 #   demo_test.sh <rhp binary> <scratch dir>
 set -u
 rhp=$1
@@ -23,6 +25,11 @@ assert ends == 1, f"the task must end in exactly one way: {s}"
 assert 0.0 <= s["success_rate"] <= 1.0 and 0.0 <= s["eval_success_rate"] <= 1.0, s
 assert s["planner_decisions"] >= 1 and s["loop_p99_us"] > 0, s
 assert s["rhpd_exit"] == 0, s
+p = s["perception"]
+assert s["observation"] == "camera" and p is not None, s
+assert p["camera"].startswith("socket:"), p
+assert p["frames"] >= 10 and p["failure"] == "", p
+assert 0 < p["calibration_rms_px"] < 2.0, p
 print("demo summary:", json.dumps(s))
 PY
 [[ -s "$out/videos/task_0.avi" ]] || { echo "FAIL: no video of task 0"; exit 1; }
@@ -35,8 +42,11 @@ python3 - "$out/session_check.json" <<'PY' || exit 1
 import json, sys
 r = json.load(open(sys.argv[1]))
 assert r["ok"] and r["closed_cleanly"], r
-for stream in ("scene", "decision", "telemetry", "command", "events"):
+for stream in ("scene", "decision", "telemetry", "command", "events", "camera"):
     assert r["streams"][stream]["records"] >= 1, (stream, r["streams"][stream])
+# Every perceived frame is recorded beside the scenes the executive took: more scene records
+# than decisions.
+assert r["streams"]["scene"]["records"] > r["streams"]["decision"]["records"], r
 print("demo session:", {k: v["records"] for k, v in r["streams"].items()})
 PY
 echo "demo end-to-end: passed"

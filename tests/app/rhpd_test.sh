@@ -10,7 +10,8 @@
 #    counted on the control side, the executive re-plans from the observed scene and the task
 #    goes on;
 #  - SIGTERM: safe stop (drives disabled) and exit 0;
-#  - the scenes from a separate `rhp virtual-cell` process (its world follows the drives): a
+#  - the objects seen through the camera: the in-process virtual camera by default, and the frames
+#    a separate `rhp virtual-cell` process renders and serves (its world follows the drives): a
 #    task to an outcome;
 #  - a stalled control loop (fault injection) under the notify protocol: quick stop, no more
 #    watchdog keep-alives, exit 4; the drives stop;
@@ -118,6 +119,10 @@ echo "task 0: $outcome after $actions actions; $decisions decisions, $(field "$l
 case "$outcome" in success | dropped | timeout) ;; *) fail "task 0 ended '$outcome', not a task outcome" ;; esac
 [[ "$actions" =~ ^[0-9]+$ && "$actions" -ge 1 ]] || fail "task 0 took no action"
 [[ "$decisions" == "$actions" ]] || fail "decisions ($decisions) != actions ($actions)"
+# The shipped cell sees the objects through the camera: the in-process virtual camera, perceived
+# frame by frame, calibrated from the empty table at start.
+[[ $(field "$last" "j['perception']['camera'] == 'virtual' and j['perception']['frames'] >= 10 and j['perception']['failure'] == '' and 0 < j['perception']['calibration_rms_px'] < 2") == "True" ]] ||
+  fail "the task must have been seen through the virtual camera: $(field "$last" "j['perception']")"
 [[ $(field "$last" "j['arm']['homed'] and j['arm']['all_enabled']") == "True" ]] ||
   fail "after a task the arm must be homed and enabled: $last"
 "$rhp" status --socket "$sock" >"$scratch/status.txt" 2>&1 || fail "rhp status failed"
@@ -251,6 +256,7 @@ assert s["telemetry"]["records"] >= 50, s["telemetry"]
 assert r["can_log"]["frames"] >= 100 and not r["can_log"]["error"], r["can_log"]
 if clean:
     assert s["scene"]["records"] >= 1 and s["decision"]["records"] >= 1, (s["scene"], s["decision"])
+    assert s["camera"]["records"] >= 10, ("the camera's frames are recorded", s["camera"])
     assert s["command"]["records"] >= 1 and s["events"]["records"] >= 2, (s["command"], s["events"])
     assert not any(v["torn_tail"] for v in s.values()), "a cleanly closed session has no torn tail"
 PY
@@ -323,23 +329,28 @@ kill "$arm_pid" 2>/dev/null
 wait "$arm_pid" 2>/dev/null
 cell_bus="loop:rhpd-cell-$$"
 cell_sock="$scratch/virtual-cell.sock"
+camera_sock="$scratch/camera.sock"
 "$rhp" virtual-cell --iface "$cell_bus" --config "$cell" --control "$control" --scene-socket "$cell_sock" \
-  --task-seed 3 --fifo-priority 70 >"$scratch/virtual_cell.log" 2>&1 &
+  --camera-socket "$camera_sock" --task-seed 3 --fifo-priority 70 >"$scratch/virtual_cell.log" 2>&1 &
 arm_pid=$!
-for _ in $(seq 1 100); do [[ -S "$cell_sock" ]] && break; sleep 0.1; done
-[[ -S "$cell_sock" ]] || fail "rhp virtual-cell did not come up: $(cat "$scratch/virtual_cell.log")"
+for _ in $(seq 1 100); do [[ -S "$cell_sock" && -S "$camera_sock" ]] && break; sleep 0.1; done
+[[ -S "$cell_sock" && -S "$camera_sock" ]] ||
+  fail "rhp virtual-cell did not come up: $(cat "$scratch/virtual_cell.log")"
 "$rhpd" --config "$cell" --iface "$cell_bus" --socket "$sock" --rt-policy warn --scene-source virtual-cell \
-  --virtual-cell-socket "$cell_sock" >"$scratch/rhpd_cell.log" 2>&1 &
+  --virtual-cell-socket "$cell_sock" --camera-source socket --camera-socket "$camera_sock" \
+  >"$scratch/rhpd_cell.log" 2>&1 &
 daemon_pid=$!
 wait_for 30 "j['state'] == 'idle'" || fail "rhpd (virtual cell) not ready: $last"
-grep -q "scenes from the virtual cell at $cell_sock" "$scratch/rhpd_cell.log" ||
-  fail "rhpd does not say it reads the virtual cell"
+grep -q "scenes from the camera perception (socket:$camera_sock) of the virtual cell at $cell_sock" \
+  "$scratch/rhpd_cell.log" || fail "rhpd does not say it sees the virtual cell through its camera"
 "$rhp" cell start --socket "$sock" >/dev/null 2>&1 || fail "start refused (virtual cell)"
 wait_for 200 "j['tasks']['started'] == 1 and j['tasks']['current'] is None" ||
   fail "the virtual cell's task did not end: $last"
 outcome=$(field "$last" "j['tasks']['last']['outcome']")
 echo "virtual cell: task 0 $outcome after $(field "$last" "j['tasks']['last']['actions']") actions"
 case "$outcome" in success | dropped | timeout) ;; *) fail "virtual cell task ended '$outcome'" ;; esac
+[[ $(field "$last" "j['perception']['frames'] >= 10 and j['perception']['failure'] == ''") == "True" ]] ||
+  fail "the virtual cell's frames must have been perceived: $(field "$last" "j['perception']")"
 kill -TERM "$daemon_pid"
 expect_exit 30 0 "SIGTERM (virtual cell)"
 

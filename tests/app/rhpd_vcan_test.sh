@@ -35,9 +35,12 @@ sed -e 's/sync_period_us: [0-9]*/sync_period_us: 20000/' \
     -e 's/replan_budget_ms: [0-9]*/replan_budget_ms: 300/' \
     -e 's/allow_fault_injection: false/allow_fault_injection: true/' \
     -e "s|^  sessions_dir: .*|  sessions_dir: $scratch/sessions|" \
-    -e 's/^  dds: true/  dds: false/' "$shipped_cell" >"$cell"
+    -e 's/^  dds: true/  dds: false/' \
+    -e 's/^  observation: camera/  observation: ground-truth/' "$shipped_cell" >"$cell"
+# This test is about the bus: the objects come from the cell's own observer, not from rendering
+# and perceiving camera frames in an emulated guest (the host's e2e tests cover the camera).
 grep -q "sync_period_us: 20000" "$cell" && grep -q "lock_memory: false" "$cell" &&
-  grep -q "allow_fault_injection: true" "$cell" ||
+  grep -q "allow_fault_injection: true" "$cell" && grep -q "observation: ground-truth" "$cell" ||
   { echo "FAIL: could not derive the test cell"; exit 1; }
 control="rhpd-vcan-$$"
 sock="$scratch/control.sock"

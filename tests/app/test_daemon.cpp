@@ -70,22 +70,34 @@ TEST(DaemonConfig, TheShippedCellFileLoadsWithItsDocumentedDefaults) {
 }
 
 TEST(DaemonConfig, EveryKeyIsRead) {
-  const auto s = rhp::app::load_daemon_settings(
-      derived_cell("good", {{"socket: /run/rhpd/control.sock", "socket: /tmp/rhpd-test.sock"},
-                            {"log_level: info", "log_level: debug"},
-                            {"safe_stop_timeout_s: 10", "safe_stop_timeout_s: 3"},
-                            {"loop_stall_ms: 500", "loop_stall_ms: 200"},
-                            {"task_seed: 1", "task_seed: 7"},
-                            {"home_speed_fraction: 0.5", "home_speed_fraction: 0.25"},
-                            {"action_space: continuous", "action_space: discrete"},
-                            {"rollouts: 8", "rollouts: 16"},
-                            {"horizon: 4", "horizon: 3"},
-                            {"scene_source: simulated", "scene_source: virtual-cell"},
-                            {"virtual_cell_socket: /run/rhpd/virtual-cell.sock",
-                             "virtual_cell_socket: /tmp/cell-test.sock"},
-                            {"allow_fault_injection: false", "allow_fault_injection: true"},
-                            {"record: true", "record: false"},
-                            {"sessions_dir: /var/lib/rhpd/sessions", "sessions_dir: /tmp/s"}}));
+  const auto s = rhp::app::load_daemon_settings(derived_cell(
+      "good", {{"socket: /run/rhpd/control.sock", "socket: /tmp/rhpd-test.sock"},
+               {"log_level: info", "log_level: debug"},
+               {"safe_stop_timeout_s: 10", "safe_stop_timeout_s: 3"},
+               {"loop_stall_ms: 500", "loop_stall_ms: 200"},
+               {"task_seed: 1", "task_seed: 7"},
+               {"home_speed_fraction: 0.5", "home_speed_fraction: 0.25"},
+               {"action_space: continuous", "action_space: discrete"},
+               {"rollouts: 8", "rollouts: 16"},
+               {"horizon: 4", "horizon: 3"},
+               {"scene_source: simulated", "scene_source: virtual-cell"},
+               {"virtual_cell_socket: /run/rhpd/virtual-cell.sock",
+                "virtual_cell_socket: /tmp/cell-test.sock"},
+               {"allow_fault_injection: false", "allow_fault_injection: true"},
+               {"record: true", "record: false"},
+               {"sessions_dir: /var/lib/rhpd/sessions", "sessions_dir: /tmp/s"},
+               {"observation: camera", "observation: ground-truth"},
+               {"camera_source: virtual", "camera_source: socket"},
+               {"camera_socket: /run/rhpd/camera.sock", "camera_socket: /tmp/cam.sock"},
+               {"camera_device: /dev/video0", "camera_device: /dev/video2"},
+               {"camera_file: camera.yaml", "camera_file: /etc/rhp/camera.yaml"},
+               {"calibration_file: \"\"", "calibration_file: /etc/rhp/cal.yaml"}}));
+  EXPECT_EQ(s.daemon.observation, rhp::app::ObservationKind::kGroundTruth);
+  EXPECT_EQ(s.daemon.camera_source, rhp::app::CameraKind::kSocket);
+  EXPECT_EQ(s.daemon.camera_socket, "/tmp/cam.sock");
+  EXPECT_EQ(s.daemon.camera_device, "/dev/video2");
+  EXPECT_EQ(s.daemon.camera_file, "/etc/rhp/camera.yaml");
+  EXPECT_EQ(s.daemon.calibration_file, "/etc/rhp/cal.yaml");
   EXPECT_FALSE(s.daemon.record);
   EXPECT_EQ(s.daemon.sessions_dir, "/tmp/s");
   EXPECT_EQ(s.daemon.scene_source, rhp::app::SceneSourceKind::kVirtualCell);
@@ -120,6 +132,25 @@ TEST(DaemonConfig, AnOutOfRangeValueNamesItsKeyValueAndRange) {
   const std::string dir = message_of(
       derived_cell("sessions", {{"sessions_dir: /var/lib/rhpd/sessions", "sessions_dir: \"\""}}));
   EXPECT_NE(dir.find("daemon.sessions_dir"), std::string::npos) << dir;
+  const std::string observation =
+      message_of(derived_cell("observation", {{"observation: camera", "observation: eyes"}}));
+  EXPECT_NE(observation.find("daemon.observation"), std::string::npos) << observation;
+  EXPECT_NE(observation.find("ground-truth"), std::string::npos) << observation;
+  const std::string camera =
+      message_of(derived_cell("camera", {{"camera_source: virtual", "camera_source: usb"}}));
+  EXPECT_NE(camera.find("daemon.camera_source"), std::string::npos) << camera;
+  EXPECT_NE(camera.find("v4l2"), std::string::npos) << "names the choices: " << camera;
+  const std::string camera_socket = message_of(derived_cell(
+      "camera-socket", {{"camera_socket: /run/rhpd/camera.sock", "camera_socket: \"\""}}));
+  EXPECT_NE(camera_socket.find("daemon.camera_socket"), std::string::npos) << camera_socket;
+}
+
+TEST(DaemonConfig, TheShippedCellSeesThroughTheVirtualCamera) {
+  const auto s = rhp::app::load_daemon_settings(kShippedCell);
+  EXPECT_EQ(s.daemon.observation, rhp::app::ObservationKind::kCamera);
+  EXPECT_EQ(s.daemon.camera_source, rhp::app::CameraKind::kVirtual);
+  EXPECT_EQ(s.daemon.camera_file, "camera.yaml");
+  EXPECT_TRUE(s.daemon.calibration_file.empty()) << "calibrates from the empty table";
 }
 
 TEST(DaemonConfig, TheShippedCellRecordsIntoTheServicesStateDirectory) {

@@ -22,6 +22,7 @@
 #include "rhp/app/control_socket.h"
 #include "rhp/app/daemon_dds.h"
 #include "rhp/app/daemon_recording.h"
+#include "rhp/app/perceived_scene_source.h"
 #include "rhp/app/planner_decision_source.h"
 #include "rhp/app/service_notifier.h"
 #include "rhp/hal/arm/trajectory.h"
@@ -200,6 +201,12 @@ struct Daemon::Status {
   double idle_s = 0.0;  ///< between actions while a task runs (planning not overlapped)
 };
 
+struct Daemon::CameraSetup {
+  std::string camera_path;  ///< resolved daemon.camera_file
+  hal::camera::CameraConfig camera;
+  hal::perception::PerceptionConfig perception;
+};
+
 /// The cell thread's working set: built on that thread, used only there (the scene source's
 /// world thread reads `measured` through its joint reader).
 struct Daemon::Runner {
@@ -234,6 +241,9 @@ Daemon::Daemon(DaemonOptions options)
   }
   if (options_.no_record) settings_.daemon.record = false;
   if (options_.no_dds) settings_.daemon.dds = false;
+  if (options_.observation) settings_.daemon.observation = *options_.observation;
+  if (options_.camera_source) settings_.daemon.camera_source = *options_.camera_source;
+  if (!options_.camera_socket.empty()) settings_.daemon.camera_socket = options_.camera_socket;
   // Fail here, before any thread or bus exists, on a heuristic that cannot be built.
   sim::SimConfig sim;
   sim::apply_cell_gripper(sim, options_.config_path);
@@ -241,6 +251,34 @@ Daemon::Daemon(DaemonOptions options)
   table_size_y_ = sim.world.table_size_y;
   (void)make_heuristic(settings_.planner.heuristic, sim,
                        sim::parse_action_space_kind(settings_.planner.action_space));
+  if (settings_.daemon.observation == ObservationKind::kCamera) {
+    // The camera file, relative to the cell file; its table must be the simulated cell's.
+    auto setup = std::make_unique<CameraSetup>();
+    std::filesystem::path camera_path(settings_.daemon.camera_file);
+    if (camera_path.is_relative()) {
+      // Beside the cell file, else the shipped configuration's (a derived cell file elsewhere
+      // keeps the shipped camera).
+      const std::filesystem::path beside =
+          std::filesystem::path(options_.config_path).parent_path() / camera_path;
+      camera_path = std::filesystem::exists(beside)
+                        ? beside
+                        : std::filesystem::path(config::default_config_dir()) / camera_path;
+    }
+    setup->camera_path = camera_path.string();
+    setup->camera = hal::camera::load_camera_config(setup->camera_path);
+    setup->perception = hal::perception::load_perception_config(setup->camera_path);
+    const hal::camera::TableMarkerLayout& layout = setup->camera.table_markers;
+    constexpr double kTableToleranceM = 1e-3;
+    if (std::abs(layout.table_size_x_m - table_size_x_) > kTableToleranceM ||
+        std::abs(layout.table_size_y_m - table_size_y_) > kTableToleranceM) {
+      std::ostringstream why;
+      why << setup->camera_path << ": the camera's table is " << layout.table_size_x_m << " x "
+          << layout.table_size_y_m << " m, the cell's (" << options_.config_path << ") "
+          << table_size_x_ << " x " << table_size_y_ << " m";
+      throw config::ConfigError(why.str());
+    }
+    camera_setup_ = std::move(setup);
+  }
 }
 
 Daemon::~Daemon() {
@@ -308,6 +346,23 @@ nlohmann::json Daemon::handle(const nlohmann::json& request) {
               {{"moving_s", s.moving_s},
                {"idle_s", s.idle_s},
                {"idle_fraction", s.moving_s > 0.0 ? s.idle_s / s.moving_s : 0.0}}}};
+    }
+    {
+      std::lock_guard<std::mutex> lock(status_mutex_);
+      if (perceived_ != nullptr) {
+        const PerceptionStats p = perceived_->stats();
+        out["perception"] = {{"camera", p.camera},
+                             {"frames", p.frames},
+                             {"frames_dropped", p.frames_dropped},
+                             {"untrustworthy", p.untrustworthy},
+                             {"holding", p.holding},
+                             {"problems", p.problems},
+                             {"last_latency_ms", p.last_latency_ms},
+                             {"calibration_rms_px", p.calibration_rms_px},
+                             {"failure", p.failure}};
+      } else {
+        out["perception"] = nullptr;
+      }
     }
     const ProcessMemory m = process_memory();
     out["process"] = {{"rss_kib", m.rss_kib}, {"locked_kib", m.locked_kib}};
@@ -539,6 +594,59 @@ void Daemon::cell_main() {
                                           q = r.measured;
                                           return r.measured_known;
                                         });
+    }
+    if (camera_setup_) {
+      PerceivedSourceOptions camera_options;
+      camera_options.camera = settings_.daemon.camera_source;
+      camera_options.camera_socket = settings_.daemon.camera_socket;
+      camera_options.camera_device = settings_.daemon.camera_device;
+      camera_options.camera_config = camera_setup_->camera;
+      camera_options.perception = camera_setup_->perception;
+      camera_options.calibration_file = settings_.daemon.calibration_file;
+      camera_options.clock = &r.session->clock();
+      camera_options.seed = settings_.daemon.task_seed + 1;
+      camera_options.on_frame = [this](const hal::camera::Frame& frame) {
+        std::lock_guard<std::mutex> lock(recording_mutex_);
+        if (DaemonRecording* rec = recording_live_.load()) rec->camera_frame(frame);
+      };
+      camera_options.on_perceived = [this](const hal::perception::ObservedScene& seen,
+                                           std::int64_t done_ns) {
+        std::lock_guard<std::mutex> lock(recording_mutex_);
+        if (DaemonRecording* rec = recording_live_.load()) rec->perception(seen, done_ns);
+      };
+      camera_options.on_hold = [this, &r](const std::vector<std::string>& problems) {
+        std::string joined;
+        for (const std::string& p : problems) joined += (joined.empty() ? "" : "; ") + p;
+        if (problems.empty()) {
+          log(DaemonLogLevel::kInfo, "perception: the scene is trustworthy again");
+        } else {
+          log(DaemonLogLevel::kWarn, "hold: the perceived scene is not trustworthy: " + joined);
+        }
+        {
+          std::lock_guard<std::mutex> lock(recording_mutex_);
+          if (DaemonRecording* rec = recording_live_.load())
+            rec->event(problems.empty() ? "hold_end" : "hold",
+                       problems.empty() ? "perception trustworthy" : joined,
+                       {{"source", "perception"}, {"problems", problems}});
+        }
+        if (r.dds)
+          r.dds->health(
+              "perception",
+              problems.empty() ? hal::dds::HealthLevel::kOk : hal::dds::HealthLevel::kWarn,
+              problems.empty() ? std::string("trustworthy") : joined);
+      };
+      auto perceived =
+          std::make_unique<PerceivedCellSource>(std::move(r.scenes), std::move(camera_options));
+      {
+        std::lock_guard<std::mutex> lock(status_mutex_);
+        perceived_ = perceived.get();
+      }
+      log(DaemonLogLevel::kInfo, "perception: " + perceived->stats().camera + ", calibration rms " +
+                                     std::to_string(perceived->stats().calibration_rms_px) + " px" +
+                                     (settings_.daemon.calibration_file.empty()
+                                          ? std::string(" (from the empty table)")
+                                          : " (" + settings_.daemon.calibration_file + ")"));
+      r.scenes = std::move(perceived);
     }
     r.observed_scenes = std::make_unique<ObservedSceneTap>(
         *r.scenes,
@@ -982,6 +1090,10 @@ void Daemon::cell_main() {
     planner_ = nullptr;
   }
   r.executive.reset();
+  {
+    std::lock_guard<std::mutex> lock(status_mutex_);
+    perceived_ = nullptr;
+  }
   r.scenes.reset();
   r.planner.reset();
   cell_done_.store(true);

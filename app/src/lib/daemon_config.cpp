@@ -18,6 +18,31 @@ const char* to_string(DaemonLogLevel level) {
   return "?";
 }
 
+const char* to_string(ObservationKind kind) {
+  return kind == ObservationKind::kCamera ? "camera" : "ground-truth";
+}
+
+const char* to_string(CameraKind kind) {
+  switch (kind) {
+    case CameraKind::kVirtual:
+      return "virtual";
+    case CameraKind::kSocket:
+      return "socket";
+    case CameraKind::kV4l2:
+      return "v4l2";
+  }
+  return "?";
+}
+
+namespace {
+
+void check_socket_path(const config::Reader& d, const char* key, const std::string& path) {
+  if (path.empty() || path.size() > 100)
+    throw d.error(key, "'" + path + "' is not a usable Unix socket path (1..100 characters)");
+}
+
+}  // namespace
+
 DaemonSettings read_daemon_settings(const config::Reader& root) {
   // The cell file's sections and who reads them; anything else is a typo.
   root.reject_unknown_keys(
@@ -26,7 +51,9 @@ DaemonSettings read_daemon_settings(const config::Reader& root) {
   const config::Reader d = root.optional_section("daemon");
   d.reject_unknown_keys({"socket", "log_level", "safe_stop_timeout_s", "loop_stall_ms",
                          "scene_source", "virtual_cell_socket", "task_seed", "home_speed_fraction",
-                         "allow_fault_injection", "record", "sessions_dir", "dds"});
+                         "allow_fault_injection", "record", "sessions_dir", "dds", "observation",
+                         "camera_source", "camera_socket", "camera_device", "camera_file",
+                         "calibration_file"});
   s.daemon.socket_path = d.text("socket", s.daemon.socket_path);
   if (s.daemon.socket_path.empty() || s.daemon.socket_path.size() > 100) {
     throw d.error("socket", "'" + s.daemon.socket_path +
@@ -50,6 +77,22 @@ DaemonSettings read_daemon_settings(const config::Reader& root) {
                   "'" + s.daemon.virtual_cell_socket +
                       "' is not a usable Unix socket path (1..100 characters)");
   }
+  s.daemon.observation = d.choice("observation", "camera", {"camera", "ground-truth"}) == "camera"
+                             ? ObservationKind::kCamera
+                             : ObservationKind::kGroundTruth;
+  const std::string camera = d.choice("camera_source", "virtual", {"virtual", "socket", "v4l2"});
+  s.daemon.camera_source = camera == "socket" ? CameraKind::kSocket
+                           : camera == "v4l2" ? CameraKind::kV4l2
+                                              : CameraKind::kVirtual;
+  s.daemon.camera_socket = d.text("camera_socket", s.daemon.camera_socket);
+  check_socket_path(d, "camera_socket", s.daemon.camera_socket);
+  s.daemon.camera_device = d.text("camera_device", s.daemon.camera_device);
+  if (s.daemon.camera_device.empty())
+    throw d.error("camera_device", "'' is not a device path (e.g. /dev/video0)");
+  s.daemon.camera_file = d.text("camera_file", s.daemon.camera_file);
+  if (s.daemon.camera_file.empty())
+    throw d.error("camera_file", "'' is not a file path (e.g. camera.yaml)");
+  s.daemon.calibration_file = d.text("calibration_file", s.daemon.calibration_file);
   s.daemon.allow_fault_injection = d.boolean("allow_fault_injection", false);
   s.daemon.task_seed =
       static_cast<std::uint64_t>(d.integer("task_seed", 1, 0, std::numeric_limits<int>::max()));

@@ -6,6 +6,7 @@
 #include <ctime>
 #include <filesystem>
 #include <fstream>
+#include <opencv2/imgcodecs.hpp>
 #include <sstream>
 #include <stdexcept>
 
@@ -71,6 +72,9 @@ DaemonRecording::DaemonRecording(const DaemonRecordingOptions& options) {
   control_ = &recorder_->add_producer({"control", rt::kCycleTelemetryBytes, 4096});
   // Cell thread: scenes (a few kB) and decisions with their root scene.
   cell_ = &recorder_->add_producer({"cell", 64 * 1024, 256});
+  // Perception thread: JPEG frames of the noisy 640x480 image are 60..200 kB; 32 slots are a
+  // second at 30 Hz. Its perception records go through the same producer (one thread).
+  camera_ = &recorder_->add_producer({"camera", 512 * 1024, 32});
   shared_ = &recorder_->add_producer({"daemon", 16 * 1024, 256});
   telemetry_ = std::make_unique<rt::CycleTelemetryRecorder>(*control_);
 }
@@ -96,6 +100,44 @@ void DaemonRecording::scene(std::int64_t stamp_ns, const scene::SceneState& scen
 void DaemonRecording::decision(const nlohmann::json& decision) {
   if (stopped_) return;
   record_json(*cell_, recording::Stream::kDecision, recording::kDecisionType, decision);
+}
+
+void DaemonRecording::camera_frame(const hal::camera::Frame& frame) {
+  if (stopped_ || frame.image.empty()) return;
+  if (!cv::imencode(".jpg", frame.image, jpeg_, {cv::IMWRITE_JPEG_QUALITY, kCameraJpegQuality}))
+    return;
+  const recording::CameraFrameHeader header{frame.sequence, frame.capture_ns,
+                                            static_cast<std::uint32_t>(frame.image.cols),
+                                            static_cast<std::uint32_t>(frame.image.rows)};
+  (void)camera_->try_record_camera(
+      recording::kCameraJpegType, header,
+      std::string_view(reinterpret_cast<const char*>(jpeg_.data()), jpeg_.size()));
+}
+
+void DaemonRecording::perception(const hal::perception::ObservedScene& seen, std::int64_t done_ns) {
+  if (stopped_) return;
+  nlohmann::json objects = nlohmann::json::array();
+  for (std::size_t i = 0; i < seen.scene.objects.size(); ++i) {
+    const scene::SceneObject& o = seen.scene.objects[i];
+    objects.push_back({{"id", o.id},
+                       {"x", o.x},
+                       {"y", o.y},
+                       {"yaw", o.yaw},
+                       {"confidence", i < seen.confidence.size() ? seen.confidence[i] : 0.0}});
+  }
+  nlohmann::json problems = nlohmann::json::array();
+  for (const hal::perception::PerceptionProblem& p : seen.problems)
+    problems.push_back({{"kind", hal::perception::to_string(p.kind)},
+                        {"marker", p.marker_id},
+                        {"detail", p.detail}});
+  record_json(*camera_, recording::Stream::kScene, recording::kPerceptionType,
+              {{"frame", seen.sequence},
+               {"capture_ns", seen.capture_ns},
+               {"t_ns", done_ns},
+               {"trustworthy", seen.trustworthy()},
+               {"table_reprojection_px", seen.table_reprojection_px},
+               {"objects", std::move(objects)},
+               {"problems", std::move(problems)}});
 }
 
 void DaemonRecording::command(const std::string& origin, const nlohmann::json& request,

@@ -25,6 +25,9 @@
 // follows the arm's joints, in-process ("simulated") or the `rhp virtual-cell` process
 // ("virtual-cell"). The planner sees only its noisy observations plus the catalogue's priors;
 // tasks are counted by the executed world's judgement where the source has one.
+// Observation (daemon.observation, rhp/app/perceived_scene_source.h): by default the objects'
+// poses come from marker perception on the camera's frames; while the perceived scene is not
+// trustworthy the executive holds (logged and recorded as a hold).
 //
 // Fault injection (daemon.allow_fault_injection, tests only): `inject` holds the planner's
 // decisions or stalls the control thread for a while.
@@ -47,6 +50,7 @@ namespace rhp::app {
 
 class PlannerDecisionSource;
 class DaemonRecording;
+class PerceivedCellSource;
 
 struct DaemonOptions {
   std::string config_path;                      ///< the cell file
@@ -56,6 +60,9 @@ struct DaemonOptions {
   std::optional<int> task_seed;                 ///< overrides daemon.task_seed
   std::optional<SceneSourceKind> scene_source;  ///< overrides daemon.scene_source
   std::string virtual_cell_socket;              ///< overrides daemon.virtual_cell_socket
+  std::optional<ObservationKind> observation;   ///< overrides daemon.observation
+  std::optional<CameraKind> camera_source;      ///< overrides daemon.camera_source
+  std::string camera_socket;                    ///< overrides daemon.camera_socket
   /// Overrides daemon.sessions_dir and turns recording on when not empty.
   std::string sessions_dir;
   bool no_record = false;  ///< overrides daemon.record: no session is recorded
@@ -119,6 +126,12 @@ class Daemon {
   // Published by the cell thread.
   std::unique_ptr<Status> status_;
   std::mutex status_mutex_;
+  /// The cell thread's camera perception while it exists, for `status` (guarded by
+  /// status_mutex_).
+  PerceivedCellSource* perceived_ = nullptr;
+  /// The camera and perception files as loaded (and checked) at construction.
+  struct CameraSetup;
+  std::unique_ptr<CameraSetup> camera_setup_;
   std::atomic<bool> ready_{false};
   std::atomic<bool> cell_done_{false};
   std::atomic<int> cell_exit_{kExitOk};

@@ -26,6 +26,17 @@ enum class DaemonLogLevel : std::uint8_t { kDebug, kInfo, kWarn, kError };
 /// world perturbed from the planner's model. Camera perception joins behind the same choice.
 enum class SceneSourceKind : std::uint8_t { kSimulated, kVirtualCell };
 
+/// How the objects' poses are observed (rhp/app/perceived_scene_source.h): kCamera, marker
+/// perception on camera frames; kGroundTruth, the cell's own observer of its world (poses with
+/// the execution model's noise), for tests and comparisons that say so.
+enum class ObservationKind : std::uint8_t { kCamera, kGroundTruth };
+[[nodiscard]] const char* to_string(ObservationKind kind);
+
+/// The camera perception reads: kVirtual renders the simulated cell inside rhpd; kSocket reads
+/// the frames `rhp virtual-cell --camera-socket` serves; kV4l2 a V4L2 device.
+enum class CameraKind : std::uint8_t { kVirtual, kSocket, kV4l2 };
+[[nodiscard]] const char* to_string(CameraKind kind);
+
 struct DaemonConfig {
   /// Unix stream socket of the command interface (`rhp cell`, `rhp status`).
   std::string socket_path = "/run/rhpd/control.sock";
@@ -39,6 +50,15 @@ struct DaemonConfig {
   SceneSourceKind scene_source = SceneSourceKind::kSimulated;
   /// The scene socket of `rhp virtual-cell` (scene_source virtual-cell).
   std::string virtual_cell_socket = "/run/rhpd/virtual-cell.sock";
+  ObservationKind observation = ObservationKind::kCamera;
+  CameraKind camera_source = CameraKind::kVirtual;
+  std::string camera_socket = "/run/rhpd/camera.sock";  ///< camera_source socket
+  std::string camera_device = "/dev/video0";            ///< camera_source v4l2
+  /// The camera and perception file (config/camera.yaml's schema); a relative path is looked
+  /// for beside the cell file, then in the shipped configuration directory.
+  std::string camera_file = "camera.yaml";
+  /// `rhp calibrate`'s output; empty: calibrate at start from the empty table.
+  std::string calibration_file;
   /// The simulated cell's task seed: task k of a daemon run is TaskGenerator(seed, k) (the
   /// virtual cell process has its own, --task-seed).
   std::uint64_t task_seed = 1;

@@ -7,10 +7,12 @@
 //  - telemetry of every control cycle, from the control thread (rt::CycleTelemetryRecorder);
 //  - every scene the executive observed, every decision the planner delivered (with the request
 //    it answered: root scene, seed, actions taken, deadline), from the cell thread;
+//  - the camera's frames (JPEG) and each frame's perception, from the perception thread;
 //  - every command request with its reply (the control socket, DDS) and the daemon's events
 //    (task starts and ends, faults, holds, warnings), from any thread.
 //
-// Threads: scene() and decision() on the cell thread only (one producer); command() and event()
+// Threads: scene() and decision() on the cell thread only (one producer); camera_frame() and
+// perception() on the perception thread only (one producer); command() and event()
 // from any thread (serialised by a mutex: neither is on the real-time path). Nothing here blocks
 // on the disk: the recorder's writer thread does the I/O; a full ring drops the record, and the
 // session records how many were dropped.
@@ -22,6 +24,8 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "rhp/hal/camera/frame.h"
+#include "rhp/hal/perception/marker_perception.h"
 #include "rhp/recording/session_recorder.h"
 #include "rhp/rt/cycle_telemetry.h"
 #include "rhp/scene/scene.h"
@@ -58,6 +62,13 @@ class DaemonRecording {
   void scene(std::int64_t stamp_ns, const scene::SceneState& scene);
   /// Cell thread: one delivered decision (docs/session-format.md, decision stream).
   void decision(const nlohmann::json& decision);
+  /// Perception thread: one camera frame, JPEG-encoded (quality kCameraJpegQuality).
+  void camera_frame(const hal::camera::Frame& frame);
+  /// Perception thread: what perception made of one frame, finished at `done_ns` (runtime
+  /// clock): docs/session-format.md, scene stream, type 2.
+  void perception(const hal::perception::ObservedScene& seen, std::int64_t done_ns);
+  static constexpr int kCameraJpegQuality = 90;
+
   /// Any thread: a command request and the reply it got; `origin` e.g. "socket", "dds".
   void command(const std::string& origin, const nlohmann::json& request,
                const nlohmann::json& reply);
@@ -78,6 +89,8 @@ class DaemonRecording {
   std::unique_ptr<recording::SessionRecorder> recorder_;
   recording::SessionRecorder::Producer* control_ = nullptr;  ///< control thread
   recording::SessionRecorder::Producer* cell_ = nullptr;     ///< cell thread
+  recording::SessionRecorder::Producer* camera_ = nullptr;   ///< perception thread
+  std::vector<unsigned char> jpeg_;                          ///< camera_frame()'s buffer
   recording::SessionRecorder::Producer* shared_ = nullptr;   ///< any thread, under shared_mutex_
   std::mutex shared_mutex_;
   std::unique_ptr<rt::CycleTelemetryRecorder> telemetry_;

@@ -72,6 +72,7 @@ inline constexpr Stream kAllStreams[kStreamCount] = {Stream::kScene,     Stream:
 
 // Record types. A type names the payload's schema within its stream (docs/session-format.md).
 inline constexpr std::uint16_t kSceneStateType = 1;       ///< scene: one perceived scene
+inline constexpr std::uint16_t kPerceptionType = 2;       ///< scene: one camera frame's perception
 inline constexpr std::uint16_t kDecisionType = 1;         ///< decision: one decision
 inline constexpr std::uint16_t kTelemetryCycleType = 1;   ///< telemetry: one control cycle
 inline constexpr std::uint16_t kCommandType = 1;          ///< command: one command
