@@ -28,7 +28,7 @@ function(rhp_add_test name)
   endif()
 endfunction()
 
-foreach(sub scene config sim planner heuristic hal dds perception arm rt recording app bench)
+foreach(sub scene config sim planner heuristic hal dds perception arm rt recording interop app bench)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${sub}/CMakeLists.txt)
     add_subdirectory(${sub})
   endif()

@@ -3,6 +3,8 @@
 //   rhp session check DIR [--json]        verify a session; exit 0 if sound (a torn tail is)
 //   rhp session dump DIR STREAM           one line per record: offset, type, stamp, payload
 //   rhp session export-video DIR OUT.avi  the camera stream as a video (+ OUT.avi.frames.csv)
+//   rhp session export DIR --mcap FILE    every stream and the CAN log as an indexed MCAP file
+//                                         for Foxglove (rhp/recording/mcap_export.h)
 //
 // check exit codes: 0 sound, 1 damaged or unreadable (the errors name file and offset), 2 usage.
 #include <cstdint>
@@ -16,6 +18,7 @@
 #include <vector>
 
 #include "rhp/app/command.h"
+#include "rhp/recording/mcap_export.h"
 #include "rhp/recording/session_reader.h"
 
 namespace {
@@ -28,6 +31,8 @@ struct SessionOptions {
   std::string output;
   bool json = false;
   double fps = 0.0;
+  std::string mcap;
+  int jpeg_quality = 90;
 };
 
 int run_check(const SessionOptions& o) {
@@ -124,6 +129,16 @@ int run_export_video(const SessionOptions& o) {
   return written > 0 ? 0 : 1;
 }
 
+/// Writes the session as MCAP; torn tails are exported up to the loss and listed (exit 0),
+/// corruption is an error (exit 1, no file written).
+int run_export(const SessionOptions& o) {
+  McapExportOptions options;
+  options.jpeg_quality = o.jpeg_quality;
+  const McapExportReport report = export_mcap(o.directory, o.mcap, options);
+  std::cout << format_export_report(report);
+  return 0;
+}
+
 /// Runs a subcommand: its result is the exit code, an exception a message and exit code 1.
 void guarded(const std::function<int()>& run) {
   try {
@@ -157,6 +172,16 @@ void setup_session(CLI::App& sub) {
   video->add_option("--fps", o->fps, "frame rate of the video; default: the recorded mean rate")
       ->check(CLI::Range(0.0, 1000.0));
   video->callback([o] { guarded([o] { return run_export_video(*o); }); });
+
+  CLI::App* exporter = sub.add_subcommand(
+      "export", "Write the session (camera, CAN, every stream) as an indexed MCAP file");
+  exporter->add_option("dir", o->directory, "session directory")->required();
+  exporter->add_option("--mcap", o->mcap, "MCAP file to write (Foxglove opens it)")->required();
+  exporter
+      ->add_option("--jpeg-quality", o->jpeg_quality,
+                   "JPEG quality for frames recorded as PNG (JPEG frames are copied)")
+      ->check(CLI::Range(1, 100));
+  exporter->callback([o] { guarded([o] { return run_export(*o); }); });
 }
 
 const bool kRegistered = rhp::app::register_command(

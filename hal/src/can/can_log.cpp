@@ -12,21 +12,11 @@ namespace {
 constexpr std::uint32_t kErrFlag = 0x20000000U;
 constexpr char kHex[] = "0123456789ABCDEF";
 
-int hex_value(char c) {
-  if (c >= '0' && c <= '9') return c - '0';
-  if (c >= 'a' && c <= 'f') return c - 'a' + 10;
-  if (c >= 'A' && c <= 'F') return c - 'A' + 10;
-  return -1;
-}
-
 std::string strip_loop_prefix(const std::string& iface) {
   return iface.rfind("loop:", 0) == 0 ? iface.substr(5) : iface;
 }
 
 }  // namespace
-
-CanLogError::CanLogError(const std::string& source, std::size_t line, const std::string& what)
-    : std::runtime_error(source + ":" + std::to_string(line) + ": " + what), line_(line) {}
 
 std::size_t format_log_line(const CanFrame& frame, std::string_view iface, char* out) noexcept {
   std::size_t n = 0;
@@ -74,95 +64,16 @@ std::string format_log_line(const CanFrame& frame, std::string_view iface) {
 
 CanLogEntry parse_log_line(std::string_view line, std::size_t line_number,
                            const std::string& source) {
-  auto fail = [&](const std::string& why) -> CanLogError {
-    return CanLogError(source, line_number, why + " in '" + std::string(line.substr(0, 80)) + "'");
-  };
-  while (!line.empty() && (line.back() == '\r' || line.back() == ' ' || line.back() == '\t'))
-    line.remove_suffix(1);
+  const CanLogRecord record = parse_log_record(line, line_number, source);
   CanLogEntry entry;
-  std::size_t p = 0;
-  if (line.empty() || line[p] != '(') throw fail("expected '(' starting the timestamp");
-  ++p;
-  std::uint64_t sec = 0;
-  const std::size_t sec_start = p;
-  while (p < line.size() && line[p] >= '0' && line[p] <= '9') {
-    if (p - sec_start >= 12) throw fail("timestamp seconds too long");
-    sec = sec * 10 + static_cast<std::uint64_t>(line[p] - '0');
-    ++p;
+  if (record.kind == CanLogLineKind::kDropNote) {
+    throw CanLogError(source, line_number, "a DROPCOUNT note where a frame is expected");
   }
-  if (p == sec_start) throw fail("timestamp has no seconds");
-  if (p >= line.size() || line[p] != '.') throw fail("expected '.' in the timestamp");
-  ++p;
-  std::uint64_t usec = 0;
-  for (int i = 0; i < 6; ++i, ++p) {
-    if (p >= line.size() || line[p] < '0' || line[p] > '9')
-      throw fail("timestamp needs exactly 6 decimals");
-    usec = usec * 10 + static_cast<std::uint64_t>(line[p] - '0');
+  if (!to_classic_frame(record, entry.frame)) {
+    throw CanLogError(source, line_number, "CAN FD frame where a classic CAN frame is expected");
   }
-  if (p >= line.size() || line[p] != ')') throw fail("expected ')' closing the timestamp");
-  ++p;
-  if (p >= line.size() || line[p] != ' ') throw fail("expected one space after the timestamp");
-  ++p;
-  const std::size_t name_start = p;
-  while (p < line.size() && line[p] != ' ' && line[p] != '\t') ++p;
-  if (p == name_start) throw fail("missing interface name");
-  entry.iface = std::string(line.substr(name_start, p - name_start));
-  if (p >= line.size() || line[p] != ' ') throw fail("expected a space after the interface name");
-  ++p;
-  const std::size_t id_start = p;
-  std::uint32_t id = 0;
-  while (p < line.size() && line[p] != '#') {
-    const int v = hex_value(line[p]);
-    if (v < 0) throw fail("identifier is not hexadecimal");
-    id = (id << 4) | static_cast<std::uint32_t>(v);
-    ++p;
-  }
-  const std::size_t id_digits = p - id_start;
-  if (p >= line.size()) throw fail("missing '#' after the identifier");
-  if (id_digits == 3) {
-    if (id > 0x7FF) throw fail("standard identifier above 0x7FF");
-  } else if (id_digits == 8) {
-    if ((id & kErrFlag) != 0) {
-      entry.frame.error = true;
-      id &= ~kErrFlag;
-    } else {
-      entry.frame.extended = true;
-    }
-    if (id > 0x1FFFFFFF) throw fail("extended identifier above 0x1FFFFFFF");
-  } else {
-    throw fail("identifier must have 3 (standard) or 8 (extended) hex digits");
-  }
-  entry.frame.id = id;
-  ++p;  // '#'
-  if (p < line.size() && line[p] == '#') throw fail("CAN FD frames are not supported");
-  if (p < line.size() && (line[p] == 'R' || line[p] == 'r')) {
-    entry.frame.rtr = true;
-    ++p;
-    if (p < line.size()) {
-      if (line[p] < '0' || line[p] > '8' || p + 1 != line.size())
-        throw fail("bad remote frame length");
-      entry.frame.len = static_cast<std::uint8_t>(line[p] - '0');
-      ++p;
-    }
-  } else {
-    std::uint8_t len = 0;
-    while (p < line.size()) {
-      if (line[p] == '.') {  // cansend-style byte separator
-        ++p;
-        continue;
-      }
-      if (p + 1 >= line.size()) throw fail("odd number of data hex digits");
-      const int hi = hex_value(line[p]);
-      const int lo = hex_value(line[p + 1]);
-      if (hi < 0 || lo < 0) throw fail("data is not hexadecimal");
-      if (len == 8) throw fail("more than 8 data bytes");
-      entry.frame.data[len++] = static_cast<std::uint8_t>((hi << 4) | lo);
-      p += 2;
-    }
-    entry.frame.len = len;
-  }
-  entry.timestamp_ns = static_cast<std::int64_t>(sec * 1'000'000'000ULL + usec * 1000ULL);
-  entry.frame.timestamp_ns = entry.timestamp_ns;
+  entry.timestamp_ns = record.timestamp_ns;
+  entry.iface = record.iface;
   return entry;
 }
 

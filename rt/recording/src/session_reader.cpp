@@ -297,7 +297,10 @@ void check_can_log(const std::string& directory, const std::string& file, Sessio
     start = end + 1;
     if (line.empty()) continue;
     try {
-      const hal::can::CanLogEntry entry = hal::can::parse_log_line(line, line_number, path);
+      // Every line candump writes is accepted (CAN FD, -x marks, drop notes), so a log
+      // recorded beside the session by can-utils checks as well as the recorder's own.
+      const hal::can::CanLogRecord entry = hal::can::parse_log_record(line, line_number, path);
+      if (entry.kind != hal::can::CanLogLineKind::kFrame) continue;
       if (c.frames > 0 && entry.timestamp_ns < c.last_stamp_ns) {
         c.error = path + ":" + std::to_string(line_number) + ": stamp goes backwards";
         break;

@@ -9,6 +9,8 @@
 // in the identifier, as candump writes them). Data: 0..8 bytes as hex pairs; a remote frame is
 // "<id>#R" (optionally followed by its length digit). Frames of the loopback bus "loop:X" are
 // logged under interface name "X", so a log recorded on a host without CAN replays on a real X.
+// This writer's lines are a subset of what candump writes; can_log_record.h reads all of it
+// (CAN FD, `-x` direction marks, drop notes, several interfaces).
 //
 // Real-time contract: LoggedBus pushes every frame it sends or receives into its channel's
 // fixed-size SPSC queue (no allocation, no lock, no system call: a clock read and a few atomic
@@ -48,20 +50,11 @@
 #include <vector>
 
 #include "rhp/hal/can/bus.h"
+#include "rhp/hal/can/can_log_record.h"
 #include "rhp/lockfree/clock.h"
 #include "rhp/lockfree/spsc_queue.h"
 
 namespace rhp::hal::can {
-
-/// A log file line that is not in the can-utils format; what() starts with "<source>:<line>:".
-class CanLogError : public std::runtime_error {
- public:
-  CanLogError(const std::string& source, std::size_t line, const std::string& what);
-  [[nodiscard]] std::size_t line() const { return line_; }
-
- private:
-  std::size_t line_;
-};
 
 struct CanLogEntry {
   std::int64_t timestamp_ns = 0;  ///< as written in the log (wall-clock based), µs resolution
@@ -76,7 +69,9 @@ std::size_t format_log_line(const CanFrame& frame, std::string_view iface, char*
 /// Convenience for tests and tools.
 std::string format_log_line(const CanFrame& frame, std::string_view iface);
 
-/// Parses one line. Throws CanLogError(source, line_number, reason).
+/// Parses one line of a classic-CAN log (what the master replays and CanLogger writes). Throws
+/// CanLogError(source, line_number, reason), also for a CAN FD line or a drop note: read those
+/// with parse_log_record (can_log_record.h).
 CanLogEntry parse_log_line(std::string_view line, std::size_t line_number,
                            const std::string& source = "<log>");
 /// Reads a whole log; blank lines are skipped, any other malformed line throws with its number.
