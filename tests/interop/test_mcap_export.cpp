@@ -118,6 +118,7 @@ struct ReadMessage {
 };
 
 struct McapContents {
+  std::map<std::string, std::map<std::string, std::string>> metadata;  ///< by record name
   std::map<std::uint16_t, std::string> topics;
   std::map<std::string, std::uint64_t> messages_per_topic;
   std::vector<ReadMessage> messages;  ///< in file order
@@ -154,6 +155,7 @@ McapContents verify_mcap(const std::string& bytes) {
     std::size_t index_length = 0;
   };
   std::map<std::size_t, ChunkFacts> chunks;
+  std::map<std::size_t, std::pair<std::size_t, std::string>> metadata_records;  // length, name
   std::map<std::uint16_t, std::uint64_t> per_channel;
   std::size_t i = 1;
   bool data_end = false;
@@ -167,6 +169,18 @@ McapContents verify_mcap(const std::string& bytes) {
       }
       if (r.end != summary_start) throw Malformed("summary does not follow DataEnd");
       data_end = true;
+      continue;
+    }
+    if (r.opcode == 0x0C) {
+      const std::string name = c.string();
+      const std::uint64_t map_bytes = c.uint(4);
+      if (map_bytes != c.left()) throw Malformed("metadata map length");
+      auto& values = contents.metadata[name];
+      while (c.left() > 0) {
+        const std::string key = c.string();
+        values[key] = c.string();
+      }
+      metadata_records[r.offset] = {r.end - r.offset, name};
       continue;
     }
     if (r.opcode == 0x06) {
@@ -238,6 +252,7 @@ McapContents verify_mcap(const std::string& bytes) {
 
   // The summary: grouped by opcode, then the summary offsets, then the footer.
   std::size_t chunk_indexes = 0;
+  std::size_t metadata_indexes = 0;
   std::map<std::uint8_t, std::pair<std::size_t, std::size_t>> groups;  // opcode -> start, length
   bool statistics = false;
   std::map<std::uint16_t, std::string> summary_channels;
@@ -292,13 +307,22 @@ McapContents verify_mcap(const std::string& bytes) {
       if (c.uint(8) != facts.records_size || c.uint(8) != facts.records_size) {
         throw Malformed("chunk index sizes");
       }
+    } else if (r.opcode == 0x0D) {
+      const std::uint64_t offset = c.uint(8);
+      const std::uint64_t length = c.uint(8);
+      const auto it = metadata_records.find(offset);
+      if (it == metadata_records.end() || it->second.first != length ||
+          it->second.second != c.string()) {
+        throw Malformed("metadata index disagrees with its record");
+      }
+      ++metadata_indexes;
     } else if (r.opcode == 0x0B) {
       statistics = true;
       if (c.uint(8) != contents.messages.size()) throw Malformed("statistics message count");
       if (c.uint(2) != summary_schemas.size()) throw Malformed("statistics schema count");
       if (c.uint(4) != summary_channels.size()) throw Malformed("statistics channel count");
-      (void)c.uint(4);
-      (void)c.uint(4);
+      (void)c.uint(4);  // attachments
+      if (c.uint(4) != metadata_records.size()) throw Malformed("statistics metadata count");
       if (c.uint(4) != chunks.size()) throw Malformed("statistics chunk count");
       const std::uint64_t start = c.uint(8);
       const std::uint64_t end = c.uint(8);
@@ -321,6 +345,7 @@ McapContents verify_mcap(const std::string& bytes) {
   if (!groups.empty()) throw Malformed("a summary group has no summary offset");
   if (chunk_indexes != chunks.size()) throw Malformed("chunks without a chunk index");
   if (!statistics) throw Malformed("no statistics");
+  if (metadata_indexes != metadata_records.size()) throw Malformed("metadata without an index");
   for (const auto& [id, topic] : contents.topics) {
     if (summary_channels.count(id) == 0 || summary_channels[id] != topic) {
       throw Malformed("channel " + std::to_string(id) + " differs in the summary");
@@ -451,6 +476,9 @@ TEST(McapExport, AnIndependentReaderFindsEveryRecordedMessage) {
 
   // Times are wall-clock ns: the runtime stamp plus the manifest's offset.
   const Manifest manifest = read_manifest(dir.path());
+  EXPECT_EQ(contents.metadata["rhp.session"]["software_version"], "test");
+  EXPECT_EQ(contents.metadata["rhp.session"]["wall_minus_runtime_ns"],
+            std::to_string(manifest.wall_minus_runtime_ns));
   StreamReader telemetry(dir.file("telemetry.rec"));
   Record first;
   ASSERT_EQ(telemetry.next(first), ReadResult::kRecord);

@@ -1,6 +1,8 @@
 #include "rhp/recording/mcap_export.h"
 
+#include <cerrno>
 #include <cstdio>
+#include <cstring>
 #include <fstream>
 #include <functional>
 #include <map>
@@ -209,7 +211,7 @@ class CanSource {
   CanSource(const std::string& path, std::uint16_t channel, std::int64_t wall_offset_ns,
             McapExportReport& report)
       : path_(path), in_(path, std::ios::binary), channel_(channel), report_(report) {
-    if (!in_) throw SessionError(path + ": cannot open the CAN log");
+    if (!in_) throw SessionError(path + ": cannot open the CAN log: " + std::strerror(errno));
     const std::optional<std::int64_t> logger_offset = read_can_log_offset(path + ".time");
     if (logger_offset) {
       // log stamp = runtime + logger offset, so wall = log stamp - logger offset + manifest's.
@@ -306,6 +308,15 @@ McapExportReport write_session(const std::string& directory, const std::string& 
   McapExportReport report;
   report.output = output;
   McapWriter writer(temporary, "rhp session export", options.chunk_bytes);
+  // Where the session came from, for the reader of the file alone (Foxglove shows metadata).
+  writer.write_metadata("rhp.session",
+                        {{"format_version", std::to_string(manifest.format_version)},
+                         {"software_version", manifest.software_version},
+                         {"model_hash", manifest.model_hash},
+                         {"runtime_clock", manifest.runtime_clock},
+                         {"start_runtime_ns", std::to_string(manifest.start_runtime_ns)},
+                         {"wall_minus_runtime_ns", std::to_string(manifest.wall_minus_runtime_ns)},
+                         {"start_wall_utc", manifest.start_wall_utc}});
 
   // One source per stream; the merge below takes the earliest head each time.
   struct Head {

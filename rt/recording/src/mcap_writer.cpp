@@ -22,6 +22,8 @@ constexpr std::uint8_t kOpChunk = 0x06;
 constexpr std::uint8_t kOpMessageIndex = 0x07;
 constexpr std::uint8_t kOpChunkIndex = 0x08;
 constexpr std::uint8_t kOpStatistics = 0x0B;
+constexpr std::uint8_t kOpMetadata = 0x0C;
+constexpr std::uint8_t kOpMetadataIndex = 0x0D;
 constexpr std::uint8_t kOpSummaryOffset = 0x0E;
 constexpr std::uint8_t kOpDataEnd = 0x0F;
 
@@ -164,6 +166,27 @@ void McapWriter::append_to_chunk(std::uint8_t opcode, const std::string& content
   chunk_ += record_bytes(opcode, content);
 }
 
+void McapWriter::write_metadata(const std::string& name,
+                                const std::map<std::string, std::string>& values) {
+  if (closed_) throw SessionError(path_ + ": metadata after close");
+  flush_chunk();  // a Metadata record never goes inside a chunk
+  std::string content;
+  put_string(content, name);
+  std::string map;
+  for (const auto& [key, value] : values) {
+    put_string(map, key);
+    put_string(map, value);
+  }
+  put32(content, static_cast<std::uint32_t>(map.size()));
+  content += map;
+  MetadataIndex index;
+  index.offset = offset_;
+  index.name = name;
+  write_record(kOpMetadata, content);
+  index.length = offset_ - index.offset;
+  metadata_indexes_.push_back(std::move(index));
+}
+
 void McapWriter::write_message(std::uint16_t channel_id, std::uint32_t sequence,
                                std::uint64_t log_time, std::uint64_t publish_time,
                                std::string_view data) {
@@ -284,7 +307,7 @@ void McapWriter::close() {
   put16(stats, static_cast<std::uint16_t>(schemas_.size()));
   put32(stats, static_cast<std::uint32_t>(channels_.size()));
   put32(stats, 0);  // attachments
-  put32(stats, 0);  // metadata records
+  put32(stats, static_cast<std::uint32_t>(metadata_indexes_.size()));
   put32(stats, chunk_count_);
   put64(stats, message_count_ > 0 ? start_time_ : 0);
   put64(stats, message_count_ > 0 ? end_time_ : 0);
@@ -314,6 +337,14 @@ void McapWriter::close() {
     put64(record, index.records_size);  // compressed_size
     put64(record, index.records_size);  // uncompressed_size
     summary_record(kOpChunkIndex, record);
+  }
+
+  for (const MetadataIndex& index : metadata_indexes_) {
+    std::string record;
+    put64(record, index.offset);
+    put64(record, index.length);
+    put_string(record, index.name);
+    summary_record(kOpMetadataIndex, record);
   }
 
   const std::uint64_t summary_offset_start = offset_;

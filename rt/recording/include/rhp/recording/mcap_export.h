@@ -10,6 +10,9 @@
 //   /scene /decision /telemetry /command /events
 //               the record's JSON payload verbatim (rhp.Scene, rhp.Decision, ...)
 //
+// A Metadata record "rhp.session" carries the manifest's provenance (software version, model
+// hash, clock facts).
+//
 // Time. log_time is wall-clock ns since the Unix epoch, as Foxglove expects: the record's stamp
 // on the session's runtime (monotonic) clock plus the manifest's clock.wall_minus_runtime_ns.
 // The CAN log's stamps were shifted by the CAN logger's own offset (can.log.time): it is

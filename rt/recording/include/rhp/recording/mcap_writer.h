@@ -2,8 +2,8 @@
 // A writer of indexed MCAP files (https://mcap.dev/spec, major version 0), the container
 // Foxglove opens. The file it writes:
 //
-//   magic  Header  Chunk MessageIndex* ... Chunk MessageIndex*  DataEnd
-//   Schema* Channel* Statistics ChunkIndex*          (the summary, grouped by opcode)
+//   magic  Header  Metadata*  Chunk MessageIndex* ... Chunk MessageIndex*  DataEnd
+//   Schema* Channel* Statistics ChunkIndex* MetadataIndex*   (the summary, grouped by opcode)
 //   SummaryOffset*  Footer  magic
 //
 // Chunks are uncompressed (compression ""). A schema and a channel are written into the chunk of
@@ -54,6 +54,9 @@ class McapWriter {
   std::uint16_t add_channel(std::uint16_t schema_id, const std::string& topic,
                             const std::string& message_encoding,
                             const std::map<std::string, std::string>& metadata = {});
+  /// Writes a Metadata record (name and key/value pairs: provenance such as the software
+  /// version) into the data section, outside any chunk; the summary indexes it.
+  void write_metadata(const std::string& name, const std::map<std::string, std::string>& values);
   /// Appends one message. Times are ns since the Unix epoch (Foxglove's convention). Messages
   /// need not arrive in log_time order: the indexes record each chunk's range and sort entries.
   void write_message(std::uint16_t channel_id, std::uint32_t sequence, std::uint64_t log_time,
@@ -121,6 +124,12 @@ class McapWriter {
   std::uint64_t chunk_end_ = 0;
   std::uint64_t chunk_messages_ = 0;
   std::vector<ChunkIndex> chunk_indexes_;
+  struct MetadataIndex {
+    std::uint64_t offset = 0;
+    std::uint64_t length = 0;
+    std::string name;
+  };
+  std::vector<MetadataIndex> metadata_indexes_;
   std::uint64_t message_count_ = 0;
   std::uint32_t chunk_count_ = 0;
   std::uint64_t start_time_ = 0;
