@@ -1,7 +1,14 @@
 // The CAN log reader against logs as can-utils writes them. The fixtures under data/ follow
 // candump.c and lib.c (snprintf_canframe) byte for byte: "(%010llu.%06llu) " (9 decimals with
 // -N, "%03llu" seconds with -t z), the interface right-aligned to the longest name seen
-// ("%*s "), the frame, then " R"/" T" with -x; drop notes with -d.
+// ("%*s "), the frame, then " R"/" T" with -x; drop notes with -d. What wrote each:
+//
+//   candump_l_two_interfaces.log   candump -l -d can0 vcan10   (names padded to 6 from the start)
+//   candump_L_x_any.log            candump -L -x any           (the width grows as names appear)
+//   candump_l_nanoseconds.log      candump -l -N can0
+//   candump_l_relative.log         candump -l -t z can0
+//
+// The bad_*.log fixtures are such logs with one line damaged; torn_tail.log ends mid-line.
 #include <gtest/gtest.h>
 
 #include <string>

@@ -17,7 +17,8 @@
 // on the session's runtime (monotonic) clock plus the manifest's clock.wall_minus_runtime_ns.
 // The CAN log's stamps were shifted by the CAN logger's own offset (can.log.time): it is
 // subtracted to get back to the runtime clock, then the manifest's offset is added, so every
-// channel shares one time base. Messages are written in log_time order, merged across streams.
+// channel shares one time base. Messages are written in log_time order, merged across streams
+// (each stream's stamps never decrease; where they do, the indexes still locate every message).
 //
 // Torn tails (a partial last record, a CAN log's last line without its newline) are exported up
 // to the loss and reported; corruption (a damaged record, a malformed CAN line) throws
