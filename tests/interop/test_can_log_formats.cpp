@@ -12,6 +12,7 @@
 #include <gtest/gtest.h>
 
 #include <string>
+#include <vector>
 
 #include "rhp/hal/can/can_log.h"
 #include "rhp/hal/can/can_log_record.h"
@@ -133,6 +134,38 @@ TEST(CanLogRecord, ClassicPathStillReadsWhatTheLoggerWritesAndRefusesFd) {
   EXPECT_EQ(entry.frame.id, 0x181U);
   EXPECT_EQ(entry.frame.len, 3);
   EXPECT_THROW((void)parse_log_line("(1.000000) can0 123##100", 1), CanLogError);
+}
+
+TEST(CanLogRecord, AnyDamagedLineIsParsedOrRefusedNeverAnythingElse) {
+  const std::string lines[] = {
+      "(1700000000.000100)   can0 123#DEADBEEF",
+      "(1700000000.000350) vcan10 123##5112233445566778899AABBCC",
+      "(1700000000.001000) vcan10 12345678#R8_F T",
+      "DROPCOUNT: dropped 3 CAN frames on 'can0' socket (total drops 3)",
+  };
+  const char replacements[] = {'\0', ' ', '#', '_', '.', 'R', 'T', '(', ')', 'G', '9', '\''};
+  std::size_t refused = 0;
+  for (const std::string& line : lines) {
+    for (std::size_t at = 0; at <= line.size(); ++at) {
+      std::vector<std::string> variants = {line.substr(0, at)};
+      for (const char c : replacements) {
+        std::string damaged = line;
+        if (at < line.size()) damaged[at] = c;
+        variants.push_back(damaged);
+        variants.push_back(line.substr(0, at) + c + line.substr(at));
+      }
+      for (const std::string& variant : variants) {
+        try {
+          const CanLogRecord record = parse_log_record(variant, 3, "m.log");
+          EXPECT_LE(record.len, kCanFdMaxData);
+        } catch (const CanLogError& e) {
+          EXPECT_EQ(std::string(e.what()).rfind("m.log:3: ", 0), 0U) << e.what();
+          ++refused;
+        }
+      }
+    }
+  }
+  EXPECT_GT(refused, 0U);
 }
 
 TEST(CanLogCheck, TwoInterfacesOfCandumpL) {

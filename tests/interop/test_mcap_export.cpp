@@ -593,4 +593,33 @@ TEST(McapExport, CorruptionIsAnErrorNamingFileAndOffsetAndLeavesNoFile) {
   EXPECT_FALSE(std::filesystem::exists(output));
 }
 
+TEST(McapExport, AnyDamagedSessionByteExportsOrIsRefusedNeverAnythingElse) {
+  TempSessionDir dir;
+  ManualClock clock(kStartNs);
+  (void)record_session(dir, clock);
+  const std::string scratch = dir.path() + "/../scratch";
+  const std::string output = dir.path() + "/../damaged.mcap";
+  std::size_t refused = 0;
+  for (const std::string file : {"camera.rec", "events.rec", "telemetry.rec", "can.log"}) {
+    const std::string original = read_bytes(dir.file(file));
+    const std::size_t step = std::max<std::size_t>(1, original.size() / 23);
+    for (std::size_t at = 0; at < original.size(); at += step) {
+      std::filesystem::remove_all(scratch);
+      std::filesystem::copy(dir.path(), scratch);
+      std::string damaged = original;
+      damaged[at] = static_cast<char>(damaged[at] ^ 0x5A);
+      write_bytes(scratch + "/" + file, damaged);
+      try {
+        (void)export_mcap(scratch, output);
+        EXPECT_NO_THROW((void)verify_mcap(read_bytes(output))) << file << " byte " << at;
+      } catch (const SessionError& e) {
+        const std::string what = e.what();
+        EXPECT_NE(what.find(file), std::string::npos) << what;
+        ++refused;
+      }
+    }
+  }
+  EXPECT_GT(refused, 0U);
+}
+
 }  // namespace

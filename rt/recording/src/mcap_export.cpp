@@ -90,6 +90,10 @@ struct Pending {
   std::string data;
 };
 
+/// An MCAP timestamp from a stamp on the session's runtime (monotonic) clock: wall-clock ns since
+/// the Unix epoch, through the manifest's offset measured at the session's start (so the times
+/// never follow a wall-clock step made during the run). MCAP times are unsigned: a stamp before
+/// the epoch (a virtual-time session with a meaningless offset) becomes 0.
 std::uint64_t to_wall(std::int64_t runtime_ns, std::int64_t wall_minus_runtime_ns) {
   const std::int64_t wall = runtime_ns + wall_minus_runtime_ns;
   return wall < 0 ? 0 : static_cast<std::uint64_t>(wall);
