@@ -22,6 +22,8 @@ rhp_add_test(test_virtual_cell SOURCES test_virtual_cell.cpp DEPS rhp::app LABEL
 # under TSan).
 rhp_add_test(test_perceived_scene_source SOURCES test_perceived_scene_source.cpp DEPS rhp::app
              LABELS unit)
+# Where an executed action's latency goes, stage by stage.
+rhp_add_test(test_stage_timing SOURCES test_stage_timing.cpp DEPS rhp::app LABELS unit)
 
 # rhpd end to end on the loopback bus against `rhp virtual-arm` and `rhp virtual-cell`: ready, a
 # task through the whole stack, status, refusals, pause/stop, a held planner, a drive fault,

@@ -49,4 +49,32 @@ for stream in ("scene", "decision", "telemetry", "command", "events", "camera"):
 assert r["streams"]["scene"]["records"] > r["streams"]["decision"]["records"], r
 print("demo session:", {k: v["records"] for k, v in r["streams"].items()})
 PY
+# The stage timing of every executed action (decision stream type 2, frame capture to first
+# setpoint) and the session's histograms of them (type 3, once at the close).
+"$rhp" session dump "${sessions[0]}" decision >"$out/decision_dump.txt" ||
+  { echo "FAIL: rhp session dump refused the decision stream"; exit 1; }
+python3 - "$out/decision_dump.txt" "$out/summary.json" <<'PY' || exit 1
+import json, sys
+stages, summaries = [], []
+for line in open(sys.argv[1]):
+    offset, kind, stamp, payload = line.split(" ", 3)
+    if kind == "2":
+        stages.append(json.loads(payload))
+    elif kind == "3":
+        summaries.append(json.loads(payload))
+actions = json.load(open(sys.argv[2]))["planner_decisions"]
+assert stages, "no stage timing recorded"
+for st in stages:
+    t, d = st["stamps"], st["durations_ns"]
+    assert "capture_ns" in t and "perception" in d, ("seen through the camera", st)
+    assert t["capture_ns"] <= t["perceived_ns"] <= t["observed_ns"] <= t["requested_ns"], st
+    assert t["published_ns"] <= t["first_setpoint_ns"], st
+    assert d["end_to_end"] == t["first_setpoint_ns"] - t["capture_ns"], st
+assert len(summaries) == 1, f"one histogram record at the close, got {len(summaries)}"
+h = summaries[0]
+assert h["end_to_end"]["count"] == len(stages), (h["end_to_end"]["count"], len(stages))
+assert h["end_to_end"]["p50_ns"] <= h["end_to_end"]["p99_ns"] <= h["end_to_end"]["max_ns"], h
+print("stage timing:", len(stages), "actions; end-to-end p50 %.1f ms" % (h["end_to_end"]["p50_ns"] / 1e6),
+      "perception p50 %.1f ms" % (h["perception"]["p50_ns"] / 1e6))
+PY
 echo "demo end-to-end: passed"

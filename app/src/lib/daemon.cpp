@@ -25,6 +25,7 @@
 #include "rhp/app/perceived_scene_source.h"
 #include "rhp/app/planner_decision_source.h"
 #include "rhp/app/service_notifier.h"
+#include "rhp/app/stage_timing.h"
 #include "rhp/hal/arm/trajectory.h"
 #include "rhp/hal/dds/dds_config.h"
 #include "rhp/rt/executive.h"
@@ -129,27 +130,71 @@ bool same_observation(const scene::SceneState& a, const scene::SceneState& b) {
 /// The executive's scene source, handing each new observation it passes on (stamped when the
 /// executive took it, on the session's clock) to `on_new` (the recording, DDS). Without one: a
 /// pass-through.
+/// When the executive took an observation and the camera frame behind it (stage_timing.h).
+struct ObservationStamp {
+  std::int64_t observed_ns = 0;
+  std::optional<FrameStamp> frame;
+};
+
 class ObservedSceneTap final : public rt::SceneSource {
  public:
-  using OnNew = std::function<void(std::int64_t, const scene::SceneState&)>;
-  ObservedSceneTap(rt::SceneSource& inner, OnNew on_new, const lockfree::Clock& clock)
+  using OnNew =
+      std::function<void(std::int64_t, const scene::SceneState&, const std::optional<FrameStamp>&)>;
+  ObservedSceneTap(CellSceneSource& inner, OnNew on_new, const lockfree::Clock& clock)
       : inner_(inner), on_new_(std::move(on_new)), clock_(clock) {}
   [[nodiscard]] bool latest(scene::SceneState& out) override {
     if (!inner_.latest(out)) return false;
+    last_stamp_ = {clock_.now_ns(), inner_.last_returned_frame()};
     if (on_new_ && (!seen_any_ || !same_observation(out, last_))) {
-      on_new_(clock_.now_ns(), out);
+      on_new_(last_stamp_.observed_ns, out, last_stamp_.frame);
       last_ = out;
       seen_any_ = true;
     }
     return true;
   }
+  /// The observation latest() returned last (the executive's thread).
+  [[nodiscard]] const ObservationStamp& last_stamp() const { return last_stamp_; }
 
  private:
-  rt::SceneSource& inner_;
+  CellSceneSource& inner_;
   OnNew on_new_;
   const lockfree::Clock& clock_;
   scene::SceneState last_;
   bool seen_any_ = false;
+  ObservationStamp last_stamp_;
+};
+
+/// The executive's decision source: the planner, with each request stamped as it is made
+/// (when, and the observation the executive took just before: the one it planned from or
+/// re-rooted on), for the stage timing of the action it leads to.
+class StampingDecisionSource final : public rt::DecisionSource {
+ public:
+  struct Stamp {
+    ObservationStamp observation;
+    std::int64_t requested_ns = 0;
+  };
+  StampingDecisionSource(rt::DecisionSource& inner, const ObservedSceneTap& observations,
+                         const lockfree::Clock& clock)
+      : inner_(inner), observations_(observations), clock_(clock) {}
+  void request(const rt::DecisionRequest& request) override {
+    stamps_[request.id] = {observations_.last_stamp(), clock_.now_ns()};
+    // Requests are answered in order; keep the last few (a held planner may be asked again).
+    while (stamps_.size() > kKept) stamps_.erase(stamps_.begin());
+    inner_.request(request);
+  }
+  [[nodiscard]] bool poll(rt::Decision& out) override { return inner_.poll(out); }
+  [[nodiscard]] std::optional<Stamp> stamp_of(std::uint64_t request_id) const {
+    const auto it = stamps_.find(request_id);
+    if (it == stamps_.end()) return std::nullopt;
+    return it->second;
+  }
+
+ private:
+  static constexpr std::size_t kKept = 16;
+  rt::DecisionSource& inner_;
+  const ObservedSceneTap& observations_;
+  const lockfree::Clock& clock_;
+  std::map<std::uint64_t, Stamp> stamps_;
 };
 
 /// A delivered decision as the DecisionSample of the PlannerDecision topic.
@@ -215,9 +260,11 @@ struct Daemon::Runner {
   std::unique_ptr<ArmSession> session;
   std::unique_ptr<PlannerDecisionSource> planner;
   std::unique_ptr<CellSceneSource> scenes;
-  std::unique_ptr<ObservedSceneTap> observed_scenes;  ///< what the executive reads
-  std::unique_ptr<LiveLoopStats> loop_stats;          ///< the control thread's cycle observer
-  std::unique_ptr<DaemonDds> dds;                     ///< last: stops first (it calls handle())
+  std::unique_ptr<ObservedSceneTap> observed_scenes;          ///< what the executive reads
+  std::unique_ptr<StampingDecisionSource> stamped_decisions;  ///< what the executive asks
+  StageHistograms stages;  ///< every executed action's stage durations, for the session
+  std::unique_ptr<LiveLoopStats> loop_stats;  ///< the control thread's cycle observer
+  std::unique_ptr<DaemonDds> dds;             ///< last: stops first (it calls handle())
   std::unique_ptr<rt::Executive> executive;
   int task_index = 0;
   std::mutex measured_mutex;
@@ -651,18 +698,21 @@ void Daemon::cell_main() {
     r.observed_scenes = std::make_unique<ObservedSceneTap>(
         *r.scenes,
         (recording_ || r.dds)
-            ? ObservedSceneTap::OnNew([this, &r](std::int64_t t, const scene::SceneState& sc) {
-                if (recording_) recording_->scene(t, sc);
+            ? ObservedSceneTap::OnNew([this, &r](std::int64_t t, const scene::SceneState& sc,
+                                                 const std::optional<FrameStamp>& frame) {
+                if (recording_) recording_->scene(t, sc, frame);
                 if (r.dds) r.dds->scene(t, sc);
               })
             : ObservedSceneTap::OnNew(),
         r.session->clock());
+    r.stamped_decisions = std::make_unique<StampingDecisionSource>(*r.planner, *r.observed_scenes,
+                                                                   r.session->clock());
     rt::ExecutiveConfig ec = settings_.executive.executive;
     ec.rules.max_actions = r.sim.reward.max_actions;
     ec.cpus.clear();  // step() runs on this thread, already placed
     r.executive = std::make_unique<rt::Executive>(
-        ec, r.session->arm_config(), 1.0 / r.session->rate_hz(), *r.planner, *r.observed_scenes,
-        r.session->controller().motion(), r.session->clock());
+        ec, r.session->arm_config(), 1.0 / r.session->rate_hz(), *r.stamped_decisions,
+        *r.observed_scenes, r.session->controller().motion(), r.session->clock());
     log(DaemonLogLevel::kInfo, "scenes from the " + r.scenes->describe());
   } catch (const std::exception& e) {
     log(DaemonLogLevel::kError, std::string("the cell did not come up: ") + e.what());
@@ -861,6 +911,28 @@ void Daemon::cell_main() {
       }
       if (started != last_started) {
         last_started = started;
+        // The action now starting came from the decision delivered last (stage_timing.h).
+        const sim::PlanResult& d = r.planner->last_delivered();
+        if (const auto stamp = r.stamped_decisions->stamp_of(d.request_id);
+            stamp && r.planner->timing().delivered > 0) {
+          StageStamps st;
+          st.request_id = d.request_id;
+          if (stamp->observation.frame) {
+            st.frame = stamp->observation.frame->sequence;
+            st.capture_ns = stamp->observation.frame->capture_ns;
+            st.perceived_ns = stamp->observation.frame->perceived_ns;
+          }
+          st.observed_ns = stamp->observation.observed_ns;
+          st.requested_ns = stamp->requested_ns;
+          st.queue_ns = static_cast<std::int64_t>(d.queue_ms * 1e6);
+          st.search_ns = static_cast<std::int64_t>(d.search_ms * 1e6);
+          st.published_ns = d.published_ns;
+          // Sample 0 (due at last_start_ns) is the held start; sample 1, a period later, is the
+          // first setpoint that moves the arm.
+          st.first_setpoint_ns = motion.last_start_ns() + motion.period_ns();
+          r.stages.add(st);
+          if (recording_) recording_->stages(stage_json(st));
+        }
         if (video) {
           decision_at_start = r.planner->last_delivered();
           if (r.scenes->truth(truth, at_rest)) gripper_at_start = truth.gripper;
@@ -1060,6 +1132,7 @@ void Daemon::cell_main() {
   }
   const rt::LoopStats& stats = r.session->stop();
   if (recording_) {
+    recording_->stage_summary(r.stages.summary());
     {
       std::lock_guard<std::mutex> lock(recording_mutex_);
       recording_live_.store(nullptr);
@@ -1071,15 +1144,15 @@ void Daemon::cell_main() {
             std::to_string(recording_->records_dropped()) + " records dropped");
   }
   const auto us = [](std::int64_t ns) { return static_cast<double>(ns) / 1000.0; };
-  write_summary({{"cycles", stats.cycles},
-                 {"overruns", stats.overruns},
-                 {"periods_skipped", stats.periods_skipped},
-                 {"period_us", us(stats.period_ns)},
-                 {"wake_p50_us", us(stats.wake_latency.quantile_ns(0.5))},
-                 {"wake_p99_us", us(stats.wake_latency.quantile_ns(0.99))},
-                 {"wake_max_us", us(stats.wake_latency.max_ns())},
-                 {"compute_p99_us", us(stats.compute.quantile_ns(0.99))},
-                 {"rt", stats.rt_report.summary()}});
+  write_summary(r.stages.summary(), {{"cycles", stats.cycles},
+                                     {"overruns", stats.overruns},
+                                     {"periods_skipped", stats.periods_skipped},
+                                     {"period_us", us(stats.period_ns)},
+                                     {"wake_p50_us", us(stats.wake_latency.quantile_ns(0.5))},
+                                     {"wake_p99_us", us(stats.wake_latency.quantile_ns(0.99))},
+                                     {"wake_max_us", us(stats.wake_latency.max_ns())},
+                                     {"compute_p99_us", us(stats.compute.quantile_ns(0.99))},
+                                     {"rt", stats.rt_report.summary()}});
   std::ostringstream line;
   line << "control loop: " << stats.cycles << " cycles, " << stats.overruns
        << " overruns, wake-up p99 "
@@ -1099,11 +1172,12 @@ void Daemon::cell_main() {
   cell_done_.store(true);
 }
 
-void Daemon::write_summary(const nlohmann::json& loop) {
+void Daemon::write_summary(const nlohmann::json& stages, const nlohmann::json& loop) {
   if (options_.summary_path.empty()) return;
   nlohmann::json summary = handle({{"command", "status"}});
   summary.erase("ok");
   summary["loop"] = loop;
+  summary["stages"] = stages;
   const std::string part = options_.summary_path + ".part";
   {
     std::ofstream out(part);

@@ -90,11 +90,27 @@ void DaemonRecording::record_json(recording::SessionRecorder::Producer& producer
   (void)producer.try_record(stream, type, text);  // refused: counted, noted in the session
 }
 
-void DaemonRecording::scene(std::int64_t stamp_ns, const scene::SceneState& scene) {
+void DaemonRecording::scene(std::int64_t stamp_ns, const scene::SceneState& scene,
+                            const std::optional<FrameStamp>& frame) {
   if (stopped_) return;
   nlohmann::json j = scene;
   j["t_ns"] = stamp_ns;
+  if (frame) {
+    j["frame"] = frame->sequence;
+    j["capture_ns"] = frame->capture_ns;
+    j["perceived_ns"] = frame->perceived_ns;
+  }
   record_json(*cell_, recording::Stream::kScene, recording::kSceneStateType, j);
+}
+
+void DaemonRecording::stages(const nlohmann::json& stages) {
+  if (stopped_) return;
+  record_json(*cell_, recording::Stream::kDecision, recording::kStageTimingType, stages);
+}
+
+void DaemonRecording::stage_summary(const nlohmann::json& summary) {
+  if (stopped_) return;
+  record_json(*cell_, recording::Stream::kDecision, recording::kStageSummaryType, summary);
 }
 
 void DaemonRecording::decision(const nlohmann::json& decision) {

@@ -145,16 +145,19 @@ void PerceivedCellSource::clear() {
 
 bool PerceivedCellSource::latest(scene::SceneState& out) {
   scene::SceneState objects;
+  FrameStamp frame;
   {
     std::lock_guard<std::mutex> lock(mutex_);
     if (!laid_out_ || !have_scene_ || stats_.holding) return false;
     objects = newest_;
+    frame = newest_frame_;
   }
   // The tool, the region and the table from the cell (the arm's joints, the task); the objects
   // as the camera saw them.
   if (!cell_->latest(out)) return false;
   if (!scene::same_objects(out, objects)) return false;  // a lay-out in between
   out.objects = std::move(objects.objects);
+  last_returned_ = frame;
   return true;
 }
 
@@ -168,7 +171,8 @@ PerceptionStats PerceivedCellSource::stats() const {
 }
 
 bool PerceivedCellSource::judge(const hal::perception::ObservedScene& seen, scene::SceneState& out,
-                                std::vector<std::string>& blocking) {
+                                std::vector<std::string>& blocking,
+                                std::vector<std::string>& blocking_keys) {
   const double sx = options_.camera_config.table_markers.table_size_x_m;
   const double sy = options_.camera_config.table_markers.table_size_y_m;
   out = scene::SceneState{};
@@ -192,6 +196,8 @@ bool PerceivedCellSource::judge(const hal::perception::ObservedScene& seen, scen
       }
     }
     blocking.push_back(std::string(hal::perception::to_string(p.kind)) + ": " + p.detail);
+    blocking_keys.push_back(std::string(hal::perception::to_string(p.kind)) + "/" +
+                            std::to_string(p.marker_id));
   }
   for (const auto& [id, spec] : registry_) {
     scene::SceneObject o;
@@ -222,7 +228,9 @@ bool PerceivedCellSource::judge(const hal::perception::ObservedScene& seen, scen
 }
 
 void PerceivedCellSource::run() {
-  std::vector<std::string> reported;  // the blocking problems reported last through on_hold
+  // The kinds and markers of the blocking problems reported last through on_hold: a hold is
+  // reported again when they change, not when only their numbers do.
+  std::vector<std::string> reported;
   while (!stopping_.load()) {
     hal::camera::FrameResult r = camera_->next(kFrameTimeoutNs);
     if (r.status == hal::camera::FrameStatus::kTimeout) continue;
@@ -234,7 +242,6 @@ void PerceivedCellSource::run() {
       stats_.problems = {"camera: " + stats_.failure};
       break;
     }
-    if (options_.on_frame) options_.on_frame(r.frame);
     std::uint64_t generation = 0;
     {
       std::lock_guard<std::mutex> lock(mutex_);
@@ -244,33 +251,43 @@ void PerceivedCellSource::run() {
       }
       generation = layout_generation_;
       // Nothing laid out, or a frame of the table before the lay-out: nothing to perceive.
-      if (registry_.empty() || r.frame.capture_ns < layout_ns_) continue;
+      if (registry_.empty() || r.frame.capture_ns < layout_ns_) {
+        if (options_.on_frame) options_.on_frame(r.frame);
+        continue;
+      }
     }
     const hal::perception::ObservedScene seen = perception_->observe(r.frame);
     const std::int64_t done_ns = options_.clock->now_ns();
+    // Recorded after perception: encoding the frame must not delay the scene.
+    if (options_.on_frame) options_.on_frame(r.frame);
     if (options_.on_perceived) options_.on_perceived(seen, done_ns);
     std::vector<std::string> blocking;
+    std::vector<std::string> keys;
     bool changed = false;
     {
       std::lock_guard<std::mutex> lock(mutex_);
       if (generation != layout_generation_) continue;  // perceived against an old lay-out
       scene::SceneState judged;
-      const bool usable = judge(seen, judged, blocking);
+      const bool usable = judge(seen, judged, blocking, keys);
       ++stats_.frames;
       stats_.frames_dropped = r.frame.dropped;
       stats_.last_latency_ms = static_cast<double>(done_ns - r.frame.capture_ns) / 1e6;
       if (!usable) ++stats_.untrustworthy;
       if (usable) {
         newest_ = std::move(judged);
+        newest_frame_ = {r.frame.sequence, r.frame.capture_ns, done_ns};
         have_scene_ = true;
       }
       stats_.holding = !usable;
-      if (!usable && blocking.empty()) blocking.push_back("objects missing from the view");
+      if (!usable && blocking.empty()) {
+        blocking.push_back("objects missing from the view");
+        keys.push_back("missing");
+      }
       stats_.problems = blocking;
-      changed = blocking != reported;
+      changed = keys != reported;
     }
     if (changed) {
-      reported = blocking;
+      reported = keys;
       if (options_.on_hold) options_.on_hold(blocking);
     }
   }

@@ -36,6 +36,14 @@ struct RegionOverride {
   std::optional<double> radius;
 };
 
+/// The camera frame an observation came from: its sequence, capture stamp and the time its
+/// perception finished (runtime clock, ns).
+struct FrameStamp {
+  std::uint64_t sequence = 0;
+  std::int64_t capture_ns = 0;
+  std::int64_t perceived_ns = 0;
+};
+
 class CellSceneSource : public rt::SceneSource {
  public:
   /// Task `index` as the cell's catalogue describes it: object shapes with the priors of their
@@ -50,6 +58,10 @@ class CellSceneSource : public rt::SceneSource {
   /// `at_rest`: objects still and no jaw motion running.
   virtual bool truth(scene::SceneState& out, bool& at_rest) = 0;
   [[nodiscard]] virtual std::string describe() const = 0;
+  /// The frame behind the scene latest() returned last, where the source sees through a camera.
+  [[nodiscard]] virtual std::optional<FrameStamp> last_returned_frame() const {
+    return std::nullopt;
+  }
 };
 
 /// The in-process virtual cell; `joints` reads the master's measured joints (any thread).

@@ -108,7 +108,7 @@ class Daemon {
   struct Runner;
 
   void cell_main();
-  void write_summary(const nlohmann::json& loop);
+  void write_summary(const nlohmann::json& stages, const nlohmann::json& loop);
   void log(DaemonLogLevel level, const std::string& line);
 
   DaemonOptions options_;

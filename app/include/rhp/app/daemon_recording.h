@@ -24,6 +24,7 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "rhp/app/cell_scene_source.h"
 #include "rhp/hal/camera/frame.h"
 #include "rhp/hal/perception/marker_perception.h"
 #include "rhp/recording/session_recorder.h"
@@ -58,8 +59,14 @@ class DaemonRecording {
   /// For ArmController::set_cycle_observer, before the loop starts.
   [[nodiscard]] rt::CycleTelemetryRecorder& cycle_observer() noexcept { return *telemetry_; }
 
-  /// Cell thread: one observed scene, stamped `stamp_ns` on the session's clock.
-  void scene(std::int64_t stamp_ns, const scene::SceneState& scene);
+  /// Cell thread: one observed scene, stamped `stamp_ns` on the session's clock, with the
+  /// camera frame it was perceived in where there is one.
+  void scene(std::int64_t stamp_ns, const scene::SceneState& scene,
+             const std::optional<FrameStamp>& frame = std::nullopt);
+  /// Cell thread: one executed action's stage timing (stage_timing.h; decision stream, type 2).
+  void stages(const nlohmann::json& stages);
+  /// Cell thread, as the session closes: the stage histograms (decision stream, type 3).
+  void stage_summary(const nlohmann::json& summary);
   /// Cell thread: one delivered decision (docs/session-format.md, decision stream).
   void decision(const nlohmann::json& decision);
   /// Perception thread: one camera frame, JPEG-encoded (quality kCameraJpegQuality).

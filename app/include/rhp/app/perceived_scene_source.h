@@ -18,8 +18,8 @@
 // again on its next pass). Two problems are observations rather than doubts: an object seen
 // beyond the table edge, and an object lost from view whose last accepted pose was within
 // kDropEdgeMarginM of an edge — both are passed on as dropped (the task's judgement ends it).
-// Every change of the blocking problems is reported once through `on_hold` (a hold begins, or
-// ends with an empty list).
+// Every change of the blocking problems (their kinds and markers, not their numbers) is
+// reported once through `on_hold` (a hold begins or changes, or ends with an empty list).
 //
 // Threads: a perception thread of its own reads the camera and perceives every frame it gets;
 // the CellSceneSource calls (prepare, lay_out, clear, truth, latest) come from the daemon's cell
@@ -57,7 +57,7 @@ struct PerceivedSourceOptions {
   /// The runtime clock: frames are stamped on it (a virtual camera runs on it).
   lockfree::Clock* clock = nullptr;
   std::uint64_t seed = 1;  ///< the virtual camera's noise
-  /// Every frame the camera delivered, before perception (the recording).
+  /// Every frame the camera delivered (the recording), once perception is done with it.
   std::function<void(const hal::camera::Frame&)> on_frame;
   /// Every frame's perception with the runtime clock's time it finished (the recording).
   std::function<void(const hal::perception::ObservedScene&, std::int64_t done_ns)> on_perceived;
@@ -97,12 +97,18 @@ class PerceivedCellSource final : public CellSceneSource {
 
   [[nodiscard]] PerceptionStats stats() const;
 
+  /// The camera frame behind the scene latest() returned last (its sequence, capture stamp and
+  /// when perception finished, runtime clock); nullopt before the first. Cell thread.
+  [[nodiscard]] std::optional<FrameStamp> last_returned_frame() const override {
+    return last_returned_;
+  }
+
  private:
   void run();
   /// The perceived frame `seen` as the scene latest() passes on; false (and `blocking` filled)
   /// while it must not be acted on. Under mutex_.
   bool judge(const hal::perception::ObservedScene& seen, scene::SceneState& out,
-             std::vector<std::string>& blocking);
+             std::vector<std::string>& blocking, std::vector<std::string>& blocking_keys);
 
   std::unique_ptr<CellSceneSource> cell_;
   PerceivedSourceOptions options_;
@@ -121,6 +127,8 @@ class PerceivedCellSource final : public CellSceneSource {
   hal::perception::ObjectRegistry registry_;
   bool have_scene_ = false;
   scene::SceneState newest_;  ///< objects only (poses, dropped); the tool comes from the cell
+  FrameStamp newest_frame_;   ///< the frame behind newest_
+  std::optional<FrameStamp> last_returned_;          ///< cell thread only
   std::map<int, scene::SceneObject> last_accepted_;  ///< per id, for the drop judgement
   PerceptionStats stats_;
 
