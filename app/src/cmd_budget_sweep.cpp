@@ -20,6 +20,7 @@
 #include "rhp/app/cli_options.h"
 #include "rhp/app/command.h"
 #include "rhp/app/evaluation.h"
+#include "rhp/app/plot_panel.h"
 
 namespace rhp::app {
 namespace {
@@ -104,81 +105,6 @@ void write_csv(const std::string& path, const std::vector<Row>& rows, const Swee
   if (!out) throw std::runtime_error("error writing CSV file '" + path + "'");
 }
 
-struct Series {
-  std::string name;
-  cv::Scalar colour;
-  std::vector<double> values;
-  std::vector<double> errors;  ///< optional +- bars
-};
-
-/// One panel: categorical x (the budgets), linear y in [y_lo, y_hi], optional dashed reference.
-void draw_panel(cv::Mat& img, const cv::Rect& area, const std::string& title,
-                const std::string& y_label, const std::vector<std::string>& x_labels,
-                const std::vector<Series>& series, double y_lo, double y_hi,
-                const std::string& reference_name, double reference, bool legend_low = false) {
-  const cv::Scalar black(0, 0, 0);
-  const cv::Scalar grey(200, 200, 200);
-  const int left = area.x + 60;
-  const int right = area.x + area.width - 15;
-  const int top = area.y + 40;
-  const int bottom = area.y + area.height - 50;
-  cv::putText(img, title, {area.x + 10, area.y + 22}, cv::FONT_HERSHEY_SIMPLEX, 0.55, black, 1,
-              cv::LINE_AA);
-  auto ypix = [&](double v) {
-    const double f = (v - y_lo) / std::max(y_hi - y_lo, 1e-12);
-    return static_cast<int>(std::lround(bottom - std::clamp(f, 0.0, 1.0) * (bottom - top)));
-  };
-  const int n = static_cast<int>(x_labels.size());
-  auto xpix = [&](int i) {
-    return n <= 1 ? (left + right) / 2 : left + 15 + i * (right - left - 30) / (n - 1);
-  };
-  for (int k = 0; k <= 4; ++k) {
-    const double v = y_lo + (y_hi - y_lo) * k / 4.0;
-    const int y = ypix(v);
-    cv::line(img, {left, y}, {right, y}, grey, 1);
-    std::ostringstream t;
-    t << std::setprecision(3) << v;
-    cv::putText(img, t.str(), {area.x + 5, y + 4}, cv::FONT_HERSHEY_SIMPLEX, 0.38, black, 1,
-                cv::LINE_AA);
-  }
-  cv::rectangle(img, {left, top}, {right, bottom}, black, 1);
-  for (int i = 0; i < n; ++i) {
-    cv::putText(img, x_labels[static_cast<std::size_t>(i)], {xpix(i) - 18, bottom + 18},
-                cv::FONT_HERSHEY_SIMPLEX, 0.38, black, 1, cv::LINE_AA);
-  }
-  cv::putText(img, "time budget per decision", {left + 40, bottom + 40}, cv::FONT_HERSHEY_SIMPLEX,
-              0.42, black, 1, cv::LINE_AA);
-  cv::putText(img, y_label, {left + 5, top - 6}, cv::FONT_HERSHEY_SIMPLEX, 0.4, black, 1,
-              cv::LINE_AA);
-  const int entries = static_cast<int>(series.size()) + (reference_name.empty() ? 0 : 1);
-  int legend_y = legend_low ? bottom - 10 - 16 * (entries - 1) : top + 16;
-  if (!reference_name.empty()) {
-    const int y = ypix(reference);
-    for (int x = left; x < right; x += 12)
-      cv::line(img, {x, y}, {std::min(x + 6, right), y}, black, 1);
-    cv::putText(img, reference_name, {right - 150, legend_y}, cv::FONT_HERSHEY_SIMPLEX, 0.4, black,
-                1, cv::LINE_AA);
-    legend_y += 16;
-  }
-  for (const Series& s : series) {
-    for (int i = 0; i < n; ++i) {
-      const double v = s.values[static_cast<std::size_t>(i)];
-      const cv::Point p(xpix(i), ypix(v));
-      if (!s.errors.empty()) {
-        const double e = s.errors[static_cast<std::size_t>(i)];
-        cv::line(img, {p.x, ypix(v - e)}, {p.x, ypix(v + e)}, s.colour, 1);
-      }
-      cv::circle(img, p, 4, s.colour, cv::FILLED, cv::LINE_AA);
-      if (i > 0)
-        cv::line(img, {xpix(i - 1), ypix(s.values[static_cast<std::size_t>(i - 1)])}, p, s.colour,
-                 2, cv::LINE_AA);
-    }
-    cv::putText(img, s.name, {right - 150, legend_y}, cv::FONT_HERSHEY_SIMPLEX, 0.4, s.colour, 1,
-                cv::LINE_AA);
-    legend_y += 16;
-  }
-}
-
 void write_png(const std::string& path, const std::vector<Row>& rows, const SweepArgs& args) {
   std::vector<const Row*> rhp_rows;
   const Row* baseline = nullptr;
@@ -189,11 +115,11 @@ void write_png(const std::string& path, const std::vector<Row>& rows, const Swee
       rhp_rows.push_back(&r);
   }
   std::vector<std::string> labels;
-  Series success{"RHP", cv::Scalar(200, 80, 0), {}, {}};
-  Series efficiency{"RHP (mean +- std)", cv::Scalar(200, 80, 0), {}, {}};
-  Series p50{"p50", cv::Scalar(200, 80, 0), {}, {}};
-  Series p95{"p95", cv::Scalar(0, 0, 200), {}, {}};
-  Series budget{"budget (none: 0)", cv::Scalar(0, 150, 0), {}, {}};
+  PlotSeries success{"RHP", cv::Scalar(200, 80, 0), {}, {}};
+  PlotSeries efficiency{"RHP (mean +- std)", cv::Scalar(200, 80, 0), {}, {}};
+  PlotSeries p50{"p50", cv::Scalar(200, 80, 0), {}, {}};
+  PlotSeries p95{"p95", cv::Scalar(0, 0, 200), {}, {}};
+  PlotSeries budget{"budget (none: 0)", cv::Scalar(0, 150, 0), {}, {}};
   double max_ms = 1.0;
   double max_eff = 0.1;
   for (const Row* r : rhp_rows) {

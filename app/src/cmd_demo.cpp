@@ -19,9 +19,8 @@
 #include <thread>
 
 #include "rhp/app/agents.h"
-#include "rhp/app/child_process.h"
+#include "rhp/app/closed_loop.h"
 #include "rhp/app/command.h"
-#include "rhp/app/control_socket.h"
 #include "rhp/app/daemon_config.h"
 #include "rhp/app/evaluation.h"
 #include "rhp/config/reader.h"
@@ -40,132 +39,50 @@ struct DemoArgs {
   std::string observation = "camera";
 };
 
-std::string sibling(const std::string& name) {
-  return (std::filesystem::read_symlink("/proc/self/exe").parent_path() / name).string();
-}
-
 int run_demo(const DemoArgs& args) {
-  namespace fs = std::filesystem;
-  fs::create_directories(args.out);
   const DaemonSettings settings = load_daemon_settings(args.cell);
-  const std::string bus = "loop:demo-" + std::to_string(getpid());
-  const std::string control = "demo-" + std::to_string(getpid());
-  const std::string socket = fs::absolute(args.out + "/rhpd.sock").string();
-  const std::string rhp = fs::read_symlink("/proc/self/exe").string();
-
-  const std::string scene_socket = fs::absolute(args.out + "/virtual-cell.sock").string();
-  const std::string camera_socket = fs::absolute(args.out + "/camera.sock").string();
-  ChildProcess cell({rhp, "virtual-cell", "--iface", bus, "--config", args.cell, "--control",
-                     control, "--scene-socket", scene_socket, "--camera-socket", camera_socket,
-                     "--task-seed", std::to_string(args.seed), "--fifo-priority", "70"},
-                    {args.out + "/virtual_cell.log", true, 0});
-  for (int attempt = 0; !fs::exists(scene_socket) || !fs::exists(camera_socket); ++attempt) {
-    if (!cell.running() || attempt > 300) {
-      std::cerr << "demo: rhp virtual-cell did not come up; see " << args.out
-                << "/virtual_cell.log\n";
-      return 1;
-    }
-    std::this_thread::sleep_for(std::chrono::milliseconds(100));
-  }
-  ChildProcess daemon({sibling("rhpd"),
-                       "--config",
-                       args.cell,
-                       "--iface",
-                       bus,
-                       "--socket",
-                       socket,
-                       "--scene-source",
-                       "virtual-cell",
-                       "--virtual-cell-socket",
-                       scene_socket,
-                       "--observation",
-                       args.observation,
-                       "--camera-source",
-                       "socket",
-                       "--camera-socket",
-                       camera_socket,
-                       "--summary",
-                       args.out + "/rhpd_summary.json",
-                       "--video",
-                       args.out + "/videos",
-                       "--sessions-dir",
-                       args.out + "/sessions",
-                       "--task-seed",
-                       std::to_string(args.seed),
-                       "--rt-policy",
-                       "warn"},
-                      {args.out + "/rhpd.log", true, 0});
-  auto status = [&]() { return control_request(socket, {{"command", "status"}}, 10000); };
-  nlohmann::json s;
-  for (int attempt = 0;; ++attempt) {
-    if (!daemon.running()) {
-      std::cerr << "demo: rhpd exited before it was ready; see " << args.out << "/rhpd.log\n";
-      return 1;
-    }
-    try {
-      s = status();
-      if (s.value("state", "") == "idle") break;
-    } catch (const ControlSocketError&) {
-    }
-    if (attempt > 300) {
-      std::cerr << "demo: rhpd not ready within 30 s; see " << args.out << "/rhpd.log\n";
-      return 1;
-    }
-    std::this_thread::sleep_for(std::chrono::milliseconds(100));
-  }
-  std::cout << "demo: rhpd ready after " << s.value("ready_ms", -1.0) << " ms on " << bus << "; "
-            << args.tasks << " tasks (seed " << args.seed << ")\n";
-
+  ClosedLoopOptions o;
+  o.out_dir = args.out;
+  o.cell = args.cell;
+  o.tasks = args.tasks;
+  o.seed = args.seed;
+  o.observation = args.observation;
+  o.videos = true;
+  o.label = "demo";
   const auto demo_start = std::chrono::steady_clock::now();
   const bool tty = isatty(2) != 0;
-  for (int k = 0; k < args.tasks; ++k) {
-    const nlohmann::json reply = control_request(socket, {{"command", "start"}});
-    if (!reply.value("ok", false)) {
-      std::cerr << "demo: start refused: " << reply.value("error", std::string()) << "\n";
-      return 1;
+  int last_task = -1;
+  int last_printed = -1;
+  o.progress = [&](int k, int actions, const nlohmann::json& s) {
+    if (k != last_task) {  // a new task: a new progress line
+      if (last_task >= 0 && tty) std::cerr << "\n";
+      last_task = k;
+      last_printed = -1;
     }
-    int last_printed = -1;
-    for (;;) {
-      std::this_thread::sleep_for(std::chrono::milliseconds(250));
-      if (!daemon.running()) {
-        std::cerr << "demo: rhpd exited during task " << k << "; see " << args.out << "/rhpd.log\n";
-        return 1;
-      }
-      s = status();
-      const nlohmann::json& current = s["tasks"]["current"];
-      const double elapsed =
-          std::chrono::duration<double>(std::chrono::steady_clock::now() - demo_start).count();
-      const int done = s["tasks"].value("started", 0) - (current.is_null() ? 0 : 1);
-      const double eta = done > 0 ? elapsed / done * (args.tasks - done) : 0.0;
-      const int actions =
-          current.is_null() ? s["tasks"]["last"].value("actions", 0) : current.value("actions", 0);
-      if (actions != last_printed) {  // one progress line per action, overwritten on a terminal
-        last_printed = actions;
-        std::cerr << (tty ? "\r" : "") << "demo: task " << k + 1 << "/" << args.tasks << "  action "
-                  << actions << "  " << std::fixed << std::setprecision(0) << elapsed
-                  << " s elapsed"
-                  << (done > 0 ? ", ETA " + std::to_string(static_cast<int>(eta)) + " s" : "")
-                  << (tty ? "      " : "\n") << std::flush;
-      }
-      if (current.is_null() && s["tasks"].value("started", 0) == k + 1) break;
-    }
-    if (tty) std::cerr << "\n";
-    std::cout << "  task " << k << ": " << s["tasks"]["last"].value("outcome", "?") << " after "
-              << s["tasks"]["last"].value("actions", 0) << " actions\n";
-  }
-  const int daemon_exit = daemon.terminate(30.0);
-  cell.terminate(5.0);
+    if (actions == last_printed) return;  // one progress line per action, overwritten on a tty
+    last_printed = actions;
+    const double elapsed =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - demo_start).count();
+    const int done = s["tasks"].value("started", 0) - (s["tasks"]["current"].is_null() ? 0 : 1);
+    const double eta = done > 0 ? elapsed / done * (args.tasks - done) : 0.0;
+    std::cerr << (tty ? "\r" : "") << "demo: task " << k + 1 << "/" << args.tasks << "  action "
+              << actions << "  " << std::fixed << std::setprecision(0) << elapsed << " s elapsed"
+              << (done > 0 ? ", ETA " + std::to_string(static_cast<int>(eta)) + " s" : "")
+              << (tty ? "      " : "\n") << std::flush;
+  };
+  std::cout << "demo: rhpd against the virtual cell, " << args.tasks << " tasks (seed " << args.seed
+            << "), objects seen through the " << args.observation << "\n";
+  const ClosedLoopResult run = run_closed_loop(o);
+  if (tty) std::cerr << "\n";
+  for (std::size_t k = 0; k < run.tasks.size(); ++k)
+    std::cout << "  task " << k << ": " << run.tasks[k].value("outcome", "?") << " after "
+              << run.tasks[k].value("actions", 0) << " actions\n";
+  const int daemon_exit = run.rhpd_exit;
   if (daemon_exit != 0) {
     std::cerr << "demo: rhpd exited " << daemon_exit << " after SIGTERM; see " << args.out
               << "/rhpd.log\n";
   }
-  nlohmann::json daemon_summary;
-  try {
-    std::ifstream(args.out + "/rhpd_summary.json") >> daemon_summary;
-  } catch (const std::exception&) {
-    std::cerr << "demo: rhpd wrote no readable summary\n";
-    return 1;
-  }
+  const nlohmann::json& daemon_summary = run.summary;
 
   // The same tasks through `rhp eval` (perturbed execution, the cell's heuristic, N and H).
   EvalOptions eval;

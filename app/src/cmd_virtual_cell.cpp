@@ -11,6 +11,9 @@
 //   rhp virtual-cell --iface loop:demo --control arm1 --fifo-priority 70 --task-seed 11
 //   rhp virtual-cell --iface loop:demo --camera-socket /run/rhpd/camera.sock
 #include <poll.h>
+#include <sys/resource.h>
+#include <sys/syscall.h>
+#include <unistd.h>
 
 #include <atomic>
 #include <csignal>
@@ -121,6 +124,9 @@ int run_virtual_cell(const Options& o) {
     // Renders at the camera's rate on the monotonic clock (the runtime clock of rhpd reading
     // the frames); a frame no client takes in time is dropped by the server, not queued.
     camera_thread = std::thread([&] {
+      // Rendering is the heaviest work here and the least urgent: below the world's stepping
+      // (nice 10), so that the world and the drives' readers are not kept waiting for a core.
+      (void)setpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)), 10);
       while (!g_stop.load()) {
         const hal::camera::FrameResult r = camera->next(100'000'000);
         if (r.status == hal::camera::FrameStatus::kFrame) frames->publish(r.frame);

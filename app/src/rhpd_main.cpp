@@ -41,6 +41,13 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"virtual", "socket", "v4l2"}));
   app.add_option("--camera-socket", options.camera_socket,
                  "overrides daemon.camera_socket (the frames of rhp virtual-cell --camera-socket)");
+  double replan_budget_ms = -1.0;
+  app.add_option("--replan-budget-ms", replan_budget_ms,
+                 "overrides executive.replan_budget_ms (the first decision's budget)");
+  double lead_ms = -1.0;
+  app.add_option("--lead-ms", lead_ms,
+                 "overrides executive.lead_ms (ask-ahead: decisions due this long before the "
+                 "executing action ends)");
   app.add_option("--sessions-dir", options.sessions_dir,
                  "record the run as a session under this directory (overrides "
                  "daemon.sessions_dir and daemon.record)");
@@ -96,6 +103,8 @@ int main(int argc, char** argv) {
       options.camera_source = camera_source == "socket" ? rhp::app::CameraKind::kSocket
                               : camera_source == "v4l2" ? rhp::app::CameraKind::kV4l2
                                                         : rhp::app::CameraKind::kVirtual;
+    if (replan_budget_ms != -1.0) options.replan_budget_ms = replan_budget_ms;
+    if (lead_ms != -1.0) options.lead_ms = lead_ms;
     rhp::app::Daemon daemon(options);
     const int code = daemon.run(signal_fd);
     close(signal_fd);

@@ -40,6 +40,12 @@ add_test(NAME demo_end_to_end
                  ${CMAKE_CURRENT_BINARY_DIR}/demo)
 set_tests_properties(demo_end_to_end PROPERTIES LABELS "e2e" TIMEOUT 400 RUN_SERIAL TRUE)
 
+# `rhp tune-budget` on two candidates with one task each, through rhpd against the virtual cell.
+add_test(NAME tune_budget_end_to_end
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tune_budget_test.sh $<TARGET_FILE:rhp>
+                 ${CMAKE_CURRENT_BINARY_DIR}/tune_budget)
+set_tests_properties(tune_budget_end_to_end PROPERTIES LABELS "e2e" TIMEOUT 500 RUN_SERIAL TRUE)
+
 # rhpd on a real vcan0 inside the VM of tools/vcan_vm.sh (the host kernel has no CAN): the
 # drives configured and enabled over SocketCAN, a task acting, SIGTERM -> safe stop and exit 0,
 # SIGKILL -> the drives stop on their own. One boot; scratch space is the guest's /run/tmp.

@@ -75,6 +75,7 @@ TEST(StageTiming, HistogramsGiveNearestRankQuantilesAndPowerOfTwoBuckets) {
   const nlohmann::json j = h.summary();
   EXPECT_EQ(j["search"]["count"], 100);
   EXPECT_EQ(j["search"]["max_ns"], 100'000'000);
+  EXPECT_EQ(j["search"]["min_ns"], 1'000'000);
   std::uint64_t total = 0;
   for (const auto& b : j["search"]["buckets"]) {
     const std::uint64_t from = b["from_ns"];

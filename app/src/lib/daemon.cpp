@@ -291,6 +291,23 @@ Daemon::Daemon(DaemonOptions options)
   if (options_.observation) settings_.daemon.observation = *options_.observation;
   if (options_.camera_source) settings_.daemon.camera_source = *options_.camera_source;
   if (!options_.camera_socket.empty()) settings_.daemon.camera_socket = options_.camera_socket;
+  rt::ExecutiveConfig& timing = settings_.executive.executive;
+  if (options_.replan_budget_ms) {
+    // The cell file's ranges (rt/executive_config.h), and the minimum budget below it.
+    const double min_ms = static_cast<double>(timing.min_budget_ns) / 1e6;
+    if (!(*options_.replan_budget_ms >= std::max(1.0, min_ms) &&
+          *options_.replan_budget_ms <= 60000.0))
+      throw config::ConfigError("--replan-budget-ms " + std::to_string(*options_.replan_budget_ms) +
+                                " is outside [" + std::to_string(std::max(1.0, min_ms)) +
+                                ", 60000] (executive.min_budget_ms is the lower bound)");
+    timing.replan_budget_ns = static_cast<std::int64_t>(*options_.replan_budget_ms * 1e6);
+  }
+  if (options_.lead_ms) {
+    if (!(*options_.lead_ms >= 0.0 && *options_.lead_ms <= 10000.0))
+      throw config::ConfigError("--lead-ms " + std::to_string(*options_.lead_ms) +
+                                " is outside [0, 10000]");
+    timing.lead_ns = static_cast<std::int64_t>(*options_.lead_ms * 1e6);
+  }
   // Fail here, before any thread or bus exists, on a heuristic that cannot be built.
   sim::SimConfig sim;
   sim::apply_cell_gripper(sim, options_.config_path);

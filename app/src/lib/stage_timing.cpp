@@ -56,8 +56,10 @@ nlohmann::json StageHistograms::summary() const {
     nlohmann::json buckets = nlohmann::json::array();
     std::vector<std::uint64_t> counts;
     std::int64_t max = 0;
+    std::int64_t min = v.empty() ? 0 : v.front();
     for (const std::int64_t ns : v) {
       max = std::max(max, ns);
+      min = std::min(min, ns);
       // A negative duration (a clock step between processes) counts in bucket 0, as 0 does.
       const std::uint64_t u = ns > 0 ? static_cast<std::uint64_t>(ns) : 0;
       std::size_t bucket = 0;
@@ -70,6 +72,7 @@ nlohmann::json StageHistograms::summary() const {
         buckets.push_back({{"from_ns", k == 0 ? 0 : std::uint64_t{1} << k}, {"count", counts[k]}});
     }
     out[kStageNames[i]] = {{"count", v.size()},
+                           {"min_ns", min},
                            {"p50_ns", quantile_ns(i, 0.5)},
                            {"p90_ns", quantile_ns(i, 0.9)},
                            {"p99_ns", quantile_ns(i, 0.99)},

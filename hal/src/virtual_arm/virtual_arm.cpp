@@ -53,7 +53,10 @@ VirtualArm::VirtualArm(const CanCellConfig& config, std::unique_ptr<can::CanBus>
   for (const DriveConfig& d : config_.drives)
     drives_.push_back(std::make_unique<VirtualDrive>(d, now));
   gates_.resize(drives_.size());
-  for (const auto& d : drives_) positions_.push_back(d->position());
+  position_count_ = drives_.size();
+  positions_ = std::make_unique<std::atomic<double>[]>(position_count_);
+  for (std::size_t i = 0; i < position_count_; ++i)
+    positions_[i].store(drives_[i]->position(), std::memory_order_relaxed);
   bus_->set_filters({});  // a drive sees the whole bus (NMT, SYNC, its SDO and RPDOs)
   if (!control_name.empty()) {
     control_fd_ = socket(AF_UNIX, SOCK_DGRAM | SOCK_NONBLOCK | SOCK_CLOEXEC, 0);
@@ -73,8 +76,10 @@ VirtualArm::~VirtualArm() {
 }
 
 std::vector<double> VirtualArm::positions() const {
-  std::lock_guard<std::mutex> lock(positions_mutex_);
-  return positions_;
+  std::vector<double> out(position_count_);
+  for (std::size_t i = 0; i < position_count_; ++i)
+    out[i] = positions_[i].load(std::memory_order_relaxed);
+  return out;
 }
 
 void VirtualArm::schedule(int at_ms, const std::string& command) {
@@ -316,10 +321,8 @@ void VirtualArm::run(const std::atomic<bool>& stop) {
     }
     for (auto& d : drives_) d->tick(now, out);
     emit(out, now);
-    {
-      std::lock_guard<std::mutex> positions_lock(positions_mutex_);
-      for (std::size_t i = 0; i < drives_.size(); ++i) positions_[i] = drives_[i]->position();
-    }
+    for (std::size_t i = 0; i < position_count_; ++i)
+      positions_[i].store(drives_[i]->position(), std::memory_order_relaxed);
     while (!delayed_.empty() && delayed_.front().due_ns <= now) {
       if (!bus_silent_) (void)bus_->send(delayed_.front().frame);
       delayed_.pop_front();

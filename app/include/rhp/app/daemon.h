@@ -63,6 +63,8 @@ struct DaemonOptions {
   std::optional<ObservationKind> observation;   ///< overrides daemon.observation
   std::optional<CameraKind> camera_source;      ///< overrides daemon.camera_source
   std::string camera_socket;                    ///< overrides daemon.camera_socket
+  std::optional<double> replan_budget_ms;       ///< overrides executive.replan_budget_ms
+  std::optional<double> lead_ms;                ///< overrides executive.lead_ms
   /// Overrides daemon.sessions_dir and turns recording on when not empty.
   std::string sessions_dir;
   bool no_record = false;  ///< overrides daemon.record: no session is recorded

@@ -53,7 +53,7 @@ inline constexpr std::array<const char*, 7> kStageNames = {
 /// The stamps and the durations as one JSON object ("stamps" and "durations_ns").
 [[nodiscard]] nlohmann::json stage_json(const StageStamps& s);
 
-/// Durations of every stage over a session: count, p50, p90, p99, max (ns) and a histogram of
+/// Durations of every stage over a session: count, min, p50, p90, p99, max (ns) and a histogram of
 /// power-of-two buckets (bucket k > 0 counts durations in [2^k, 2^(k+1)) ns, bucket 0 those
 /// below 2 ns, a negative one included).
 class StageHistograms {

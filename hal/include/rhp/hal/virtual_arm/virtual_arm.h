@@ -59,7 +59,8 @@ class VirtualArm {
   /// replies). Returns the reply text.
   std::string execute(const std::string& command);
   /// Position actual of every drive (counts, in `drives:` order) as the run() thread last
-  /// updated it (after every bus event and tick); thread-safe. Before run(): the initial ones.
+  /// updated it (after every bus event and tick); thread-safe and wait-free, each drive's value
+  /// read on its own. Before run(): the initial ones.
   [[nodiscard]] std::vector<double> positions() const;
 
  private:
@@ -92,8 +93,12 @@ class VirtualArm {
   std::mutex exec_mutex_;
   std::deque<std::pair<std::string, std::shared_ptr<std::promise<std::string>>>> exec_queue_;
   std::atomic<bool> running_{false};
-  mutable std::mutex positions_mutex_;
-  std::vector<double> positions_;
+  /// One atomic per drive, written by the run() thread and read by any: a reader never makes
+  /// the drives' thread wait (a mutex here let a preempted normal-priority reader stall the
+  /// real-time drives until their bus buffer overflowed). A reader may see joints of two
+  /// neighbouring updates (1 ms apart).
+  std::unique_ptr<std::atomic<double>[]> positions_;
+  std::size_t position_count_ = 0;
   std::mutex apply_mutex_;  ///< serialises apply() when run() is not running
 };
 

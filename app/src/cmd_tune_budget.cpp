@@ -1,0 +1,334 @@
+// `rhp tune-budget --tasks N`: the latency budgets of rhpd tuned on the whole runtime. For each
+// candidate planner budget (executive.replan_budget_ms: the decisions planned from the observed
+// scene) and ask-ahead lead (executive.lead_ms: decisions due this long before the executing
+// action ends, so the lead decides how much of an action's time the next decision may search),
+// it runs the same N tasks through rhpd against the virtual cell (app/closed_loop.h) and
+// measures the success, the actions per success, planner misses (an action boundary with no
+// decision ready), late decisions, the arm's idle fraction, and the end-to-end latency from the
+// camera frame a decision was planned on to the first setpoint of its action (best, p50, p99,
+// worst, from the session's stage histograms, app/stage_timing.h). It writes
+//   <out>/tune_budget.csv    one row per candidate
+//   <out>/tune_budget.json   the candidates, the recommendation and why
+//   <out>/tune_budget.png    success, idle fraction and end-to-end p99 against the budget
+// and recommends the cheapest candidate whose success rate is within --tolerance of the best and
+// whose planner misses stay at most --max-miss-rate of its decisions: the knee of the quality
+// against budget curve. Cheapest: the smallest budget, then the largest lead (the least search).
+#include <algorithm>
+#include <chrono>
+#include <fstream>
+#include <iomanip>
+#include <iostream>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <sstream>
+
+#include "rhp/app/closed_loop.h"
+#include "rhp/app/command.h"
+#include "rhp/app/plot_panel.h"
+#include "rhp/config/reader.h"
+
+namespace rhp::app {
+namespace {
+
+struct TuneArgs {
+  std::string out = "out/tune_budget";
+  std::string cell = config::default_config_dir() + "/cell.yaml";
+  int tasks = 5;
+  int seed = 7;
+  std::vector<double> budgets_ms = {60, 150, 300};
+  std::vector<double> leads_ms = {50, 100, 200};
+  double tolerance = 0.1;
+  double max_miss_rate = 0.05;
+  std::string observation = "camera";
+};
+
+struct Candidate {
+  double budget_ms = 0.0;
+  double lead_ms = 0.0;
+  int tasks = 0;
+  int successes = 0;
+  double mean_actions = 0.0;  ///< per success
+  int dropped = 0;
+  int timed_out = 0;
+  int aborted = 0;
+  std::uint64_t decisions = 0;
+  std::uint64_t misses = 0;
+  std::uint64_t late = 0;
+  double idle_fraction = 0.0;
+  double mean_decision_ms = 0.0;
+  std::size_t latency_samples = 0;
+  double e2e_best_ms = 0.0;
+  double e2e_p50_ms = 0.0;
+  double e2e_p99_ms = 0.0;
+  double e2e_worst_ms = 0.0;
+  double wall_s = 0.0;
+
+  [[nodiscard]] double success_rate() const {
+    return tasks > 0 ? static_cast<double>(successes) / tasks : 0.0;
+  }
+  [[nodiscard]] double miss_rate() const {
+    return decisions > 0 ? static_cast<double>(misses) / static_cast<double>(decisions) : 0.0;
+  }
+};
+
+std::string number(double v) {
+  std::ostringstream s;
+  s << v;
+  return s.str();
+}
+
+Candidate measure(const TuneArgs& args, double budget_ms, double lead_ms, int index, int total,
+                  std::chrono::steady_clock::time_point start) {
+  ClosedLoopOptions o;
+  o.out_dir = args.out + "/budget_" + number(budget_ms) + "_lead_" + number(lead_ms);
+  o.cell = args.cell;
+  o.tasks = args.tasks;
+  o.seed = args.seed;
+  o.observation = args.observation;
+  o.rhpd_args = {"--replan-budget-ms", number(budget_ms), "--lead-ms", number(lead_ms)};
+  o.label = "tune-budget (budget " + number(budget_ms) + " ms, lead " + number(lead_ms) + " ms)";
+  int shown_task = -1;
+  o.progress = [&](int k, int, const nlohmann::json&) {
+    if (k == shown_task) return;
+    shown_task = k;
+    const double elapsed =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    const int done = index * args.tasks + k;
+    const int all = total * args.tasks;
+    std::cerr << "tune-budget: candidate " << index + 1 << "/" << total << " (budget " << budget_ms
+              << " ms, lead " << lead_ms << " ms) task " << k + 1 << "/" << args.tasks << ", "
+              << std::fixed << std::setprecision(0) << elapsed << " s elapsed";
+    if (done > 0) std::cerr << ", ETA " << elapsed / done * (all - done) << " s";
+    std::cerr << std::defaultfloat << "\n";
+  };
+  const ClosedLoopResult run = run_closed_loop(o);
+  Candidate c;
+  c.budget_ms = budget_ms;
+  c.lead_ms = lead_ms;
+  c.tasks = static_cast<int>(run.tasks.size());
+  int actions_of_successes = 0;
+  for (const nlohmann::json& t : run.tasks) {
+    const std::string outcome = t.value("outcome", "");
+    if (outcome == "success") {
+      ++c.successes;
+      actions_of_successes += t.value("actions", 0);
+    } else if (outcome == "dropped") {
+      ++c.dropped;
+    } else if (outcome == "timeout") {
+      ++c.timed_out;
+    } else {
+      ++c.aborted;
+    }
+  }
+  c.mean_actions = c.successes > 0 ? static_cast<double>(actions_of_successes) / c.successes : 0.0;
+  const nlohmann::json& planner = run.summary["planner"];
+  c.decisions = planner.value("decisions", std::uint64_t{0});
+  c.misses = planner.value("misses", std::uint64_t{0});
+  c.late = planner.value("late_decisions", std::uint64_t{0});
+  c.mean_decision_ms = planner.value("mean_decision_ms", 0.0);
+  c.idle_fraction = run.summary["motion"].value("idle_fraction", 0.0);
+  const nlohmann::json& e2e = run.summary["stages"]["end_to_end"];
+  c.latency_samples = e2e.value("count", std::size_t{0});
+  c.e2e_best_ms = e2e.value("min_ns", 0.0) / 1e6;
+  c.e2e_p50_ms = e2e.value("p50_ns", 0.0) / 1e6;
+  c.e2e_p99_ms = e2e.value("p99_ns", 0.0) / 1e6;
+  c.e2e_worst_ms = e2e.value("max_ns", 0.0) / 1e6;
+  c.wall_s = run.wall_s;
+  return c;
+}
+
+nlohmann::json to_json(const Candidate& c) {
+  return {{"budget_ms", c.budget_ms},
+          {"lead_ms", c.lead_ms},
+          {"tasks", c.tasks},
+          {"successes", c.successes},
+          {"success_rate", c.success_rate()},
+          {"mean_actions", c.mean_actions},
+          {"dropped", c.dropped},
+          {"timed_out", c.timed_out},
+          {"aborted", c.aborted},
+          {"decisions", c.decisions},
+          {"planner_misses", c.misses},
+          {"miss_rate", c.miss_rate()},
+          {"late_decisions", c.late},
+          {"idle_fraction", c.idle_fraction},
+          {"mean_decision_ms", c.mean_decision_ms},
+          {"latency_samples", c.latency_samples},
+          {"e2e_best_ms", c.e2e_best_ms},
+          {"e2e_p50_ms", c.e2e_p50_ms},
+          {"e2e_p99_ms", c.e2e_p99_ms},
+          {"e2e_worst_ms", c.e2e_worst_ms},
+          {"wall_s", c.wall_s}};
+}
+
+/// The recommendation: the cheapest candidate (smallest budget, then largest lead) within
+/// `tolerance` of the best success rate with a miss rate at most `max_miss_rate`; if none keeps
+/// the misses down, the cheapest within the tolerance. Returns its index and the reason.
+std::pair<std::size_t, std::string> recommend(const std::vector<Candidate>& all,
+                                              const TuneArgs& args) {
+  double best = 0.0;
+  std::size_t best_index = 0;
+  for (std::size_t i = 0; i < all.size(); ++i) {
+    if (all[i].success_rate() > best) {
+      best = all[i].success_rate();
+      best_index = i;
+    }
+  }
+  std::vector<std::size_t> order(all.size());
+  for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
+  std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
+    if (all[a].budget_ms != all[b].budget_ms) return all[a].budget_ms < all[b].budget_ms;
+    return all[a].lead_ms > all[b].lead_ms;
+  });
+  std::ostringstream why;
+  why << "best success rate " << best << " (budget " << all[best_index].budget_ms << " ms, lead "
+      << all[best_index].lead_ms << " ms); tolerance " << args.tolerance << ", so at least "
+      << best - args.tolerance << " qualifies; ";
+  for (const bool misses_matter : {true, false}) {
+    for (const std::size_t i : order) {
+      const Candidate& c = all[i];
+      if (c.success_rate() + 1e-12 < best - args.tolerance) continue;
+      if (misses_matter && c.miss_rate() > args.max_miss_rate) continue;
+      why << "the cheapest qualifying candidate is budget " << c.budget_ms << " ms with lead "
+          << c.lead_ms << " ms: success " << c.success_rate() << ", planner misses " << c.misses
+          << " of " << c.decisions << " decisions";
+      if (!misses_matter)
+        why << " (no candidate within the tolerance kept misses at or below " << args.max_miss_rate
+            << " of decisions)";
+      why << ", idle fraction " << c.idle_fraction << ", end-to-end latency p50 " << c.e2e_p50_ms
+          << " ms, p99 " << c.e2e_p99_ms << " ms";
+      return {i, why.str()};
+    }
+  }
+  return {best_index, why.str() + "the best candidate"};  // not reached: the best qualifies
+}
+
+void write_csv(const std::string& path, const std::vector<Candidate>& all) {
+  std::ofstream out(path);
+  out << "budget_ms,lead_ms,tasks,successes,success_rate,mean_actions,dropped,timed_out,aborted,"
+         "decisions,planner_misses,late_decisions,idle_fraction,mean_decision_ms,e2e_best_ms,"
+         "e2e_p50_ms,e2e_p99_ms,e2e_worst_ms,wall_s\n";
+  for (const Candidate& c : all) {
+    out << c.budget_ms << "," << c.lead_ms << "," << c.tasks << "," << c.successes << ","
+        << c.success_rate() << "," << c.mean_actions << "," << c.dropped << "," << c.timed_out
+        << "," << c.aborted << "," << c.decisions << "," << c.misses << "," << c.late << ","
+        << c.idle_fraction << "," << c.mean_decision_ms << "," << c.e2e_best_ms << ","
+        << c.e2e_p50_ms << "," << c.e2e_p99_ms << "," << c.e2e_worst_ms << "," << c.wall_s << "\n";
+  }
+  if (!out) throw std::runtime_error("error writing CSV file '" + path + "'");
+}
+
+void write_png(const std::string& path, const std::vector<Candidate>& all, const TuneArgs& args) {
+  const cv::Scalar colours[] = {
+      {200, 80, 0}, {0, 0, 200}, {0, 150, 0}, {150, 0, 150}, {0, 140, 200}};
+  std::vector<std::string> labels;
+  for (const double b : args.budgets_ms) labels.push_back(number(b) + " ms");
+  std::vector<PlotSeries> success, idle, latency;
+  double max_latency = 1.0;
+  double max_idle = 0.05;
+  for (std::size_t l = 0; l < args.leads_ms.size(); ++l) {
+    const std::string name = "lead " + number(args.leads_ms[l]) + " ms";
+    const cv::Scalar colour = colours[l % 5];
+    PlotSeries s{name, colour, {}, {}}, i{name, colour, {}, {}}, p{name, colour, {}, {}};
+    for (const double b : args.budgets_ms) {
+      for (const Candidate& c : all) {
+        if (c.budget_ms != b || c.lead_ms != args.leads_ms[l]) continue;
+        s.values.push_back(c.success_rate());
+        i.values.push_back(c.idle_fraction);
+        p.values.push_back(c.e2e_p99_ms);
+        max_latency = std::max(max_latency, c.e2e_p99_ms);
+        max_idle = std::max(max_idle, c.idle_fraction);
+      }
+    }
+    success.push_back(s);
+    idle.push_back(i);
+    latency.push_back(p);
+  }
+  const int w = 540;
+  const int h = 380;
+  cv::Mat img(h, 3 * w, CV_8UC3, cv::Scalar(255, 255, 255));
+  const std::string x_title = "planner budget (executive.replan_budget_ms)";
+  draw_panel(img, {0, 0, w, h}, "success rate over " + std::to_string(args.tasks) + " tasks",
+             "success", labels, success, 0.0, 1.0, "", 0.0, true, x_title);
+  draw_panel(img, {w, 0, w, h}, "arm idle between actions", "share of moving time", labels, idle,
+             0.0, max_idle * 1.15, "", 0.0, false, x_title);
+  draw_panel(img, {2 * w, 0, w, h}, "frame capture to first setpoint, p99", "ms", labels, latency,
+             0.0, max_latency * 1.15, "", 0.0, false, x_title);
+  if (!cv::imwrite(path, img)) throw std::runtime_error("cannot write PNG file '" + path + "'");
+}
+
+int run_tune_budget(const TuneArgs& args) {
+  std::filesystem::create_directories(args.out);
+  const auto start = std::chrono::steady_clock::now();
+  std::vector<Candidate> all;
+  const int total = static_cast<int>(args.budgets_ms.size() * args.leads_ms.size());
+  for (const double lead : args.leads_ms) {
+    for (const double budget : args.budgets_ms) {
+      all.push_back(measure(args, budget, lead, static_cast<int>(all.size()), total, start));
+      const Candidate& c = all.back();
+      std::cout << "budget " << budget << " ms, lead " << lead << " ms: " << c.successes << "/"
+                << c.tasks << " solved, " << c.misses << " misses of " << c.decisions
+                << " decisions, idle " << c.idle_fraction << ", end-to-end p50 " << c.e2e_p50_ms
+                << " ms p99 " << c.e2e_p99_ms << " ms\n";
+    }
+  }
+  const auto [chosen, why] = recommend(all, args);
+  nlohmann::json candidates = nlohmann::json::array();
+  for (const Candidate& c : all) candidates.push_back(to_json(c));
+  const nlohmann::json report = {{"tasks", args.tasks},
+                                 {"seed", args.seed},
+                                 {"observation", args.observation},
+                                 {"tolerance", args.tolerance},
+                                 {"max_miss_rate", args.max_miss_rate},
+                                 {"candidates", candidates},
+                                 {"recommended", to_json(all[chosen])},
+                                 {"why", why}};
+  std::ofstream(args.out + "/tune_budget.json") << report.dump(2) << "\n";
+  write_csv(args.out + "/tune_budget.csv", all);
+  write_png(args.out + "/tune_budget.png", all, args);
+  std::cout << "tune-budget: recommended executive.replan_budget_ms " << all[chosen].budget_ms
+            << ", executive.lead_ms " << all[chosen].lead_ms << "\n  why: " << why
+            << "\ntune-budget: " << args.out << "/tune_budget.{csv,json,png}\n";
+  return 0;
+}
+
+void setup_tune_budget(CLI::App& sub) {
+  auto args = std::make_shared<TuneArgs>();
+  sub.add_option("--tasks", args->tasks, "tasks per candidate (the same tasks for each)")
+      ->required()
+      ->check(CLI::Range(1, 200));
+  sub.add_option("--budgets", args->budgets_ms, "planner budgets to try (ms)")
+      ->delimiter(',')
+      ->check(CLI::Range(1.0, 60000.0));
+  sub.add_option("--leads", args->leads_ms, "ask-ahead leads to try (ms)")
+      ->delimiter(',')
+      ->check(CLI::Range(0.0, 10000.0));
+  sub.add_option("--tolerance", args->tolerance,
+                 "success-rate tolerance below the best that still qualifies")
+      ->check(CLI::Range(0.0, 1.0));
+  sub.add_option("--max-miss-rate", args->max_miss_rate,
+                 "planner misses per decision a qualifying candidate may have")
+      ->check(CLI::Range(0.0, 1.0));
+  sub.add_option("--seed", args->seed, "task seed")->check(CLI::Range(0, 1 << 30));
+  sub.add_option("--observation", args->observation, "camera or ground-truth")
+      ->check(CLI::IsMember({"camera", "ground-truth"}));
+  sub.add_option("--cell", args->cell, "cell file (default: the shipped config/cell.yaml)");
+  sub.add_option("--out", args->out, "output directory");
+  sub.callback([args]() {
+    try {
+      set_exit_code(run_tune_budget(*args));
+    } catch (const std::exception& e) {
+      std::cerr << "tune-budget: " << e.what() << "\n";
+      set_exit_code(1);
+    }
+  });
+}
+
+const bool kRegistered = register_command(
+    {"tune-budget",
+     "Tune rhpd's planner budget and ask-ahead lead on the whole runtime (rhpd against the "
+     "virtual cell): success, misses, idle fraction and end-to-end latency per candidate",
+     &setup_tune_budget});
+
+}  // namespace
+}  // namespace rhp::app
