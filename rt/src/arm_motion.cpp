@@ -22,6 +22,10 @@ void ArmMotion::reset_hold(const JointVector& q) noexcept {
     active_ = false;
     completed_.fetch_add(1, std::memory_order_acq_rel);
   }
+  // Queued trajectories were planned from the hold being replaced (a fault stopped the arm
+  // somewhere else): refused, as a start away from the held setpoint would be, before they can
+  // run into the new hold. current_ is free here and holds each while it is dropped.
+  while (queue_.try_pop(current_)) rejected_.fetch_add(1, std::memory_order_acq_rel);
   boundary_open_ = false;
   starving_ = false;
   setpoint_ = q;

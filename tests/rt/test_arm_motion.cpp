@@ -72,6 +72,44 @@ TEST(ArmMotion, RejectsATrajectoryThatDoesNotStartAtTheHeldSetpoint) {
   EXPECT_EQ(motion.started(), 0U);
 }
 
+TEST(ArmMotion, AResetHoldDropsTheQueuedTrajectoriesPlannedFromTheOldHold) {
+  // A fault stops the arm mid-action with the next action queued behind it; after the fault
+  // reset and enable the hold is the measured pose, and the queued action must not run into it.
+  const ArmConfig c = cfg();
+  const JointVector home = c.motion.home;
+  ArmMotion motion(c.model, home, 1e-3);
+  const PlanarPose pose = c.model.forward(home);
+  const Trajectory first =
+      plan_action(c.model, c.motion, home,
+                  scene::CellAction{{pose.x + 0.05, pose.y, pose.yaw}, JawCommand::kKeep}, 0.004);
+  const Trajectory second = plan_action(
+      c.model, c.motion, first.goal(),
+      scene::CellAction{{pose.x + 0.05, pose.y + 0.05, pose.yaw}, JawCommand::kKeep}, 0.004);
+  ASSERT_TRUE(motion.submit(first));
+  ASSERT_TRUE(motion.submit(second));
+  bool ok = false;
+  (void)motion.step(ctx(1), ok);
+  (void)motion.step(ctx(2), ok);
+  ASSERT_TRUE(motion.active());
+  JointVector stopped = motion.setpoint();  // where the quick stop left the arm
+  motion.reset_hold(stopped);
+  EXPECT_FALSE(motion.active());
+  EXPECT_EQ(motion.completed(), 1U) << "the active one ended";
+  EXPECT_EQ(motion.rejected(), 1U) << "the queued one was refused";
+  EXPECT_EQ(motion.completed() + motion.rejected(), motion.submitted()) << "nothing is pending";
+  for (std::uint64_t p = 3; p < 50; ++p) {
+    EXPECT_EQ(motion.step(ctx(p), ok), stopped) << "the arm holds at the new hold";
+  }
+  EXPECT_EQ(motion.started(), 1U) << "the queued trajectory never started";
+  // A trajectory planned from the new hold runs.
+  ASSERT_TRUE(motion.submit(
+      plan_action(c.model, c.motion, stopped,
+                  scene::CellAction{{pose.x, pose.y, pose.yaw}, JawCommand::kKeep}, 0.004)));
+  (void)motion.step(ctx(60), ok);
+  EXPECT_TRUE(motion.active());
+  EXPECT_EQ(motion.started(), 2U);
+}
+
 TEST(ArmMotion, QueueIsBoundedAndNeverBlocks) {
   const ArmConfig c = cfg();
   ArmMotion motion(c.model, c.motion.home);

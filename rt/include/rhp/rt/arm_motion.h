@@ -80,7 +80,8 @@ class ArmMotion {
   /// unvalidated trajectory; the previous setpoint is then held and the motion aborted.
   [[nodiscard]] const hal::arm::JointVector& step(const CycleContext& context, bool& ok) noexcept;
   /// Replaces the held setpoint (e.g. with the measured position after enable) and drops the
-  /// active trajectory. RT side only.
+  /// active trajectory (counted completed) and every queued one (counted rejected: planned from
+  /// the hold being replaced). RT side only.
   void reset_hold(const hal::arm::JointVector& q) noexcept;
   [[nodiscard]] const hal::arm::JointVector& setpoint() const noexcept { return setpoint_; }
   [[nodiscard]] bool active() const noexcept { return active_; }
