@@ -204,12 +204,19 @@ done
 wait_for 60 "j['tasks']['current'] is None and j['tasks']['started'] == $started_before" ||
   fail "the held-planner task did not stop: $last"
 
-# --- a drive fault mid-task: quick stop, the task ends with the reason, the next task recovers
+# --- a drive fault mid-task: quick stop, the task ends with the reason, the next task recovers.
+#     The planner is held first, so that the task cannot end on its own before the fault
+#     arrives (a short task on a loaded machine could); released once the fault is judged.
 aborted_before=$(field "$(status_json)" "j['tasks']['aborted']")
 faulted_task=$(($(field "$(status_json)" "j['tasks']['started']") + 1))
+reply=$(inject hold-planner 600000)
+[[ $(field "$reply" "j['ok']") == "True" ]] || fail "inject hold-planner refused: $reply"
 "$rhp" cell start --socket "$sock" >/dev/null 2>&1 || fail "third start refused"
-wait_for 60 "j['tasks']['current'] is not None and j['tasks']['current']['actions'] >= 1" ||
-  fail "task 2 did not start acting: $last"
+wait_for 60 "j['tasks']['current'] is not None and j['arm']['all_enabled']" ||
+  fail "task 2 did not start: $last"
+sleep 2  # the tool on its way to the start pose, or waiting for the held planner
+[[ $(field "$(status_json)" "j['tasks']['current'] is not None and j['tasks']['current']['actions'] == 0") == "True" ]] ||
+  fail "with the planner held the task must be running without an action: $last"
 "$rhp" virtual-arm --control "$control" --send "emcy 3 0x2310" >"$scratch/emcy.txt" 2>&1 ||
   fail "could not inject the drive fault: $(cat "$scratch/emcy.txt")"
 wait_for 30 "j['tasks']['current'] is None and j['tasks']['started'] == $faulted_task" ||
@@ -222,6 +229,8 @@ reason=$(field "$last" "j['tasks']['last']['outcome']")
 grep -q "402 operation enabled" "$scratch/arm_after_fault.txt" &&
   fail "a drive stayed enabled after the fault: $(cat "$scratch/arm_after_fault.txt")"
 grep -q "rhpd \[error\] .*master faulted" "$scratch/rhpd.log" || fail "the fault is not in the log"
+reply=$(inject hold-planner 0)
+[[ $(field "$reply" "j['ok']") == "True" ]] || fail "releasing the held planner refused: $reply"
 "$rhp" cell start --socket "$sock" >/dev/null 2>&1 || fail "start after the fault refused"
 wait_for 60 "j['tasks']['current'] is not None and j['tasks']['current']['actions'] >= 1" ||
   fail "no task could run after the fault (fault reset): $last"
