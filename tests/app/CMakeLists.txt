@@ -16,6 +16,10 @@ rhp_add_test(test_planner_service SOURCES test_planner_service.cpp DEPS rhp::app
 
 rhp_add_test(test_daemon SOURCES test_daemon.cpp DEPS rhp::app LABELS "unit")
 
+# `rhp replay`: a session recorded through rhpd's planner service and recording, replayed bit for
+# bit; changed searches, damaged records, the playback window and pace.
+rhp_add_test(test_session_replay SOURCES test_session_replay.cpp DEPS rhp::app LABELS unit)
+
 # The virtual cell's world (follows a joint reader), scene JSON, the scene service's replies.
 rhp_add_test(test_virtual_cell SOURCES test_virtual_cell.cpp DEPS rhp::app LABELS "unit;threads")
 # Camera perception as rhpd's scene source, on the virtual camera (OpenCV's own threads: not

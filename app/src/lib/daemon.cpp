@@ -72,44 +72,6 @@ cv::Mat decision_frame(const sim::Renderer& renderer, const sim::SceneState& aft
   return frame;
 }
 
-nlohmann::json tool_action_json(const scene::ToolAction& a) {
-  return {{"dx", a.dx}, {"dy", a.dy}, {"dyaw", a.dyaw}, {"jaw", scene::to_string(a.jaw)}};
-}
-
-/// One delivered decision for the session's decision stream (docs/session-format.md): the
-/// request as the runtime made it, the seed and priors the planner used, and what it found.
-nlohmann::json decision_json(const PlannerDecisionSource& planner) {
-  const rt::DecisionRequest& q = planner.last_delivered_request();
-  const sim::PlanResult& r = planner.last_delivered();
-  nlohmann::json priors = nlohmann::json::array();
-  for (const sim::ObjectPrior& p : planner.last_delivered_priors())
-    priors.push_back({{"mass_kg", p.mass_kg}, {"friction", p.friction}});
-  nlohmann::json j = {{"request_id", q.id},
-                      {"seed", planner.last_delivered_seed()},
-                      {"actions_taken", q.actions_taken},
-                      {"deadline_ns", q.deadline_ns},
-                      {"root", q.root},
-                      {"rerooted", q.has_observed_start},
-                      {"priors", priors},
-                      {"action", tool_action_json(r.action)},
-                      {"value", r.score},
-                      {"fallback", r.fallback},
-                      {"rollouts", r.rollouts_completed},
-                      {"rollouts_truncated", r.rollouts_truncated},
-                      {"waves", r.waves},
-                      {"stop", sim::to_string(r.stop)},
-                      {"queue_ns", static_cast<std::int64_t>(r.queue_ms * 1e6)},
-                      {"search_ns", static_cast<std::int64_t>(r.search_ms * 1e6)},
-                      {"published_ns", r.published_ns},
-                      {"late", r.deadline_missed}};
-  if (q.has_observed_start) {
-    j["observed_start"] = q.observed_start;
-    j["executing"] = tool_action_json(q.executing);
-  }
-  if (r.has_prediction) j["predicted"] = r.predicted;
-  return j;
-}
-
 /// True if `a` and `b` report the same poses (an unchanged observation is not recorded twice).
 bool same_observation(const scene::SceneState& a, const scene::SceneState& b) {
   if (a.objects.size() != b.objects.size()) return false;
@@ -507,9 +469,9 @@ void Daemon::cell_main() {
   };
   auto shutdown = [&] { return static_cast<Shutdown>(shutdown_.load()); };
   try {
-    r.sim = sim::SimConfig{};
-    sim::apply_cell_gripper(r.sim, options_.config_path);
-    r.space = sim::parse_action_space_kind(settings_.planner.action_space);
+    const PlannerServiceOptions po = cell_planner_options(settings_, options_.config_path);
+    r.sim = po.sim;
+    r.space = po.space;
     // The cell thread and what it starts (the planner thread and its workers, the master's
     // service threads, the scene source's world) run on planner.cpus, off the control thread's
     // CPU; the control thread pins itself to arm.rt.cpu.
@@ -517,14 +479,6 @@ void Daemon::cell_main() {
       const rt::RtStepResult placed = rt::set_thread_cpus(settings_.executive.planner.cpus);
       if (!placed.ok) log(DaemonLogLevel::kWarn, "planner CPUs: " + placed.message);
     }
-    PlannerServiceOptions po;
-    po.sim = r.sim;
-    po.space = r.space;
-    po.planner.rollouts = settings_.planner.rollouts;
-    po.planner.horizon = settings_.planner.horizon;
-    po.planner.threads = settings_.executive.planner.threads;
-    po.seed = settings_.daemon.task_seed;
-    po.max_candidates = settings_.executive.executive.max_candidates;
     r.planner = std::make_unique<PlannerDecisionSource>(
         make_heuristic(settings_.planner.heuristic, r.sim, r.space), po);
 
@@ -886,7 +840,7 @@ void Daemon::cell_main() {
         book_decisions();
         if (r.planner->timing().delivered != decisions_recorded) {
           decisions_recorded = r.planner->timing().delivered;
-          if (recording_) recording_->decision(decision_json(*r.planner));
+          if (recording_) recording_->decision(decision_record_json(*r.planner));
           if (r.dds) {
             r.dds->decision(decision_sample(*r.planner, r.session->clock().now_ns()));
             r.dds->health("planner", hal::dds::HealthLevel::kOk,

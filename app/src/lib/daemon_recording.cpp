@@ -2,6 +2,7 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <ctime>
 #include <filesystem>
@@ -34,7 +35,77 @@ std::string session_name() {
   return std::string(stamp) + "-" + std::to_string(static_cast<long>(getpid()));
 }
 
+nlohmann::json tool_action_json(const scene::ToolAction& a) {
+  return {{"dx", a.dx}, {"dy", a.dy}, {"dyaw", a.dyaw}, {"jaw", scene::to_string(a.jaw)}};
+}
+
+/// The roll-outs behind a result. Every wave but the last one ran all of its roll-outs to
+/// their ends (the planner stops only in its last wave), so they are `full_waves` * N roll-outs
+/// 0 ..; a last wave the stop cut short kept only the roll-outs that had ended by then and the
+/// ones it truncated, which no count says: `last_wave` lists them (index, actions simulated,
+/// truncated). Absent when the last wave ran to its end. null when the result's summaries (the
+/// first PlannerThreadOptions::max_summaries by index) do not reach the last wave.
+void add_rollout_set(nlohmann::json& j, const sim::PlanResult& r, int lanes, int max_rollouts) {
+  if (r.waves < 1) {
+    j["full_waves"] = 0;
+    return;
+  }
+  const int earlier = (r.waves - 1) * lanes;  // roll-outs of the waves before the last one
+  const int started_last = std::min(lanes, max_rollouts - earlier);
+  const bool last_ran_out =
+      r.rollouts_truncated == 0 && r.rollouts_completed == earlier + started_last;
+  if (last_ran_out) {
+    j["full_waves"] = r.waves;
+    return;
+  }
+  j["full_waves"] = r.waves - 1;
+  const int kept = r.rollouts_completed + r.rollouts_truncated;
+  if (static_cast<int>(r.rollouts.size()) < kept) {
+    j["last_wave"] = nullptr;
+    return;
+  }
+  nlohmann::json last = nlohmann::json::array();
+  for (const sim::RolloutSummary& s : r.rollouts)
+    if (s.index >= earlier)
+      last.push_back({{"index", s.index}, {"actions", s.length}, {"truncated", s.truncated}});
+  j["last_wave"] = std::move(last);
+}
+
 }  // namespace
+
+nlohmann::json decision_record_json(const PlannerDecisionSource& planner) {
+  const rt::DecisionRequest& q = planner.last_delivered_request();
+  const sim::PlanResult& r = planner.last_delivered();
+  nlohmann::json priors = nlohmann::json::array();
+  for (const sim::ObjectPrior& p : planner.last_delivered_priors())
+    priors.push_back({{"mass_kg", p.mass_kg}, {"friction", p.friction}});
+  nlohmann::json j = {{"request_id", q.id},
+                      {"seed", planner.last_delivered_seed()},
+                      {"actions_taken", q.actions_taken},
+                      {"deadline_ns", q.deadline_ns},
+                      {"root", q.root},
+                      {"rerooted", q.has_observed_start},
+                      {"priors", priors},
+                      {"action", tool_action_json(r.action)},
+                      {"value", r.score},
+                      {"fallback", r.fallback},
+                      {"rollouts", r.rollouts_completed},
+                      {"rollouts_truncated", r.rollouts_truncated},
+                      {"waves", r.waves},
+                      {"stop", sim::to_string(r.stop)},
+                      {"queue_ns", static_cast<std::int64_t>(r.queue_ms * 1e6)},
+                      {"search_ns", static_cast<std::int64_t>(r.search_ms * 1e6)},
+                      {"published_ns", r.published_ns},
+                      {"late", r.deadline_missed}};
+  const sim::PlannerOptions& po = planner.options().planner;
+  add_rollout_set(j, r, po.rollouts, po.max_rollouts);
+  if (q.has_observed_start) {
+    j["observed_start"] = q.observed_start;
+    j["executing"] = tool_action_json(q.executing);
+  }
+  if (r.has_prediction) j["predicted"] = r.predicted;
+  return j;
+}
 
 std::string hash_file(const std::string& path) {
   std::ifstream in(path, std::ios::binary);

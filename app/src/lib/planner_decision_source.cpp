@@ -41,6 +41,20 @@ std::unique_ptr<sim::PlannerThread> start_planner(std::unique_ptr<sim::Heuristic
 
 }  // namespace
 
+PlannerServiceOptions cell_planner_options(const DaemonSettings& settings,
+                                           const std::string& cell_path) {
+  PlannerServiceOptions po;
+  po.sim = sim::SimConfig{};
+  sim::apply_cell_gripper(po.sim, cell_path);
+  po.space = sim::parse_action_space_kind(settings.planner.action_space);
+  po.planner.rollouts = settings.planner.rollouts;
+  po.planner.horizon = settings.planner.horizon;
+  po.planner.threads = settings.executive.planner.threads;
+  po.seed = settings.daemon.task_seed;
+  po.max_candidates = settings.executive.executive.max_candidates;
+  return po;
+}
+
 std::vector<rt::Candidate> rank_candidates(const sim::PlanResult& result, int max_candidates) {
   std::vector<rt::Candidate> ranked;
   if (max_candidates < 1) return ranked;

@@ -24,6 +24,7 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "rhp/app/planner_decision_source.h"
 #include "rhp/hal/camera/frame.h"
 #include "rhp/hal/perception/marker_perception.h"
 #include "rhp/recording/session_recorder.h"
@@ -42,6 +43,12 @@ struct DaemonRecordingOptions {
 /// FNV-1a 64-bit hash of a file's bytes as "fnv1a64:<16 hex digits>". Throws
 /// std::runtime_error naming the file if it cannot be read.
 [[nodiscard]] std::string hash_file(const std::string& path);
+
+/// The last decision `planner` delivered, as a decision record (docs/session-format.md,
+/// decision stream, type 1): the request as the runtime made it, the seed and priors the
+/// planner used, what it found, and the exact set of roll-outs behind it (`full_waves`, and
+/// `last_wave` when the stop cut the last wave short), which a replay re-runs.
+[[nodiscard]] nlohmann::json decision_record_json(const PlannerDecisionSource& planner);
 
 class DaemonRecording {
  public:

@@ -20,8 +20,10 @@
 #include <cstdint>
 #include <map>
 #include <memory>
+#include <string>
 #include <vector>
 
+#include "rhp/app/daemon_config.h"
 #include "rhp/lockfree/clock.h"
 #include "rhp/rt/decision_source.h"
 #include "rhp/sim/planner_thread.h"
@@ -43,6 +45,13 @@ struct PlannerServiceOptions {
   const lockfree::Clock* clock = nullptr;
   int max_candidates = 16;
 };
+
+/// The planner service rhpd runs for the cell file at `cell_path` (its `settings`): the cell's
+/// gripper in the planner's model, the action space, N, H, threads, the task seed and the
+/// candidate count. Shared with `rhp replay`, which rebuilds the planner from a session's
+/// recorded cell file. Throws config::ConfigError for a bad gripper section.
+[[nodiscard]] PlannerServiceOptions cell_planner_options(const DaemonSettings& settings,
+                                                         const std::string& cell_path);
 
 /// Ranked candidates of a planner result: one per distinct first action, in order of the best
 /// score among the roll-outs that start with it (ties: lower roll-out index first), at most
@@ -93,6 +102,8 @@ class PlannerDecisionSource final : public rt::DecisionSource {
   }
   /// Ask-ahead requests re-rooted on the observation at the executing action's start.
   [[nodiscard]] std::uint64_t rerooted() const noexcept { return rerooted_; }
+  /// The options it was built with (the planner's N, for the recording's roll-out set).
+  [[nodiscard]] const PlannerServiceOptions& options() const noexcept { return options_; }
 
  private:
   [[nodiscard]] const lockfree::Clock& clock() const;

@@ -1,0 +1,216 @@
+#pragma once
+// Playing a recorded rhpd session (docs/session-format.md) back through the same code
+// (`rhp replay`):
+//
+//  - SessionPlayback reads the chosen streams of a session merged in stamp order and moves a
+//    lockfree::ManualClock to each record's stamp, so whatever consumes the records runs on the
+//    recorded time base. Paced at `rate` times real time, or as fast as possible (the consumer
+//    is called synchronously: back-pressure, nothing is dropped).
+//  - DecisionReplayer rebuilds the planner from the manifest's configuration (the cell file
+//    text verbatim, the model hash) and re-runs each recorded decision's search: the recorded
+//    root (re-rooted on the recorded observation and executing action as rhpd did), priors,
+//    seed, and exactly the recorded completed roll-out set. An anytime search under a time
+//    budget does not do the same work twice; a replay runs exactly the recorded work, as a
+//    count-limited search (planner.h: bit-identical for any thread count and batch mode).
+//    The decision's recorded result fields are compared with, never used as, inputs.
+//
+// Errors: a session that cannot be read (a damaged record, a decision record without the
+// fields a replay needs) throws recording::SessionError naming the file and byte offset; a bad
+// option value throws ReplayOptionError naming the option, the value and what is allowed.
+
+#include <cstdint>
+#include <limits>
+#include <memory>
+#include <optional>
+#include <set>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "rhp/lockfree/clock.h"
+#include "rhp/recording/session_reader.h"
+#include "rhp/sim/action.h"
+#include "rhp/sim/planner.h"
+#include "rhp/sim/real_to_sim.h"
+
+namespace rhp::app {
+
+/// A bad option value or combination (`rhp replay` exits 2).
+class ReplayOptionError : public std::invalid_argument {
+ public:
+  using std::invalid_argument::invalid_argument;
+};
+
+/// What a replay changes in each decision's search; empty: the recorded search.
+struct ReplaySearchChange {
+  /// A count-limited search of exactly this many roll-outs (0: the fallback sample).
+  std::optional<int> rollouts;
+  /// An anytime search of this many ms on the monotonic clock (not reproducible).
+  std::optional<double> budget_ms;
+  /// "scripted", or a model file whose hash must be the manifest's model_hash; empty: the
+  /// heuristic the recorded cell file names.
+  std::string heuristic;
+  /// A model file used whatever its hash (an explicit override of the recorded model).
+  std::string model;
+};
+
+/// A roll-out of a last wave the stop cut short (the recording's `last_wave`).
+struct KeptRollout {
+  int index = 0;
+  int actions = 0;  ///< actions simulated (a truncated roll-out's depth)
+  bool truncated = false;
+};
+
+/// One decision record's replay inputs and recorded outcome (docs/session-format.md).
+struct RecordedDecision {
+  std::string file;          ///< the decision stream's file, for messages
+  std::uint64_t offset = 0;  ///< the record's byte offset in it
+  std::int64_t stamp_ns = 0;
+  std::uint64_t request_id = 0;
+  std::uint64_t seed = 0;
+  int actions_taken = 0;
+  sim::SceneState root;  ///< the request's root scene
+  bool rerooted = false;
+  sim::SceneState observed_start;  ///< rerooted: the observation at the executing action's start
+  sim::Action executing;           ///< rerooted: the action simulated from observed_start
+  std::vector<sim::ObjectPrior> priors;
+  /// The roll-out set: waves run to their end, then the kept roll-outs of a last wave cut
+  /// short. No full_waves (a recording without the set): the completed count is all there is.
+  std::optional<int> full_waves;
+  bool last_wave_cut = false;    ///< the stop cut the last wave short
+  bool last_wave_known = false;  ///< ... and the recording lists what it kept
+  std::vector<KeptRollout> last_wave;
+  // The recorded result: compared with, never an input.
+  sim::Action action;
+  double value = 0.0;
+  bool fallback = false;
+  int rollouts = 0;  ///< completed roll-outs: the work a replay re-runs
+  int rollouts_truncated = 0;
+  int waves = 0;
+  std::string stop;
+};
+
+/// Parses a decision record's payload. Throws recording::SessionError "<file>: offset N: ..."
+/// naming the missing or malformed field.
+[[nodiscard]] RecordedDecision parse_decision_record(const std::string& payload,
+                                                     const std::string& file, std::uint64_t offset,
+                                                     std::int64_t stamp_ns);
+
+/// One replayed decision against its record.
+struct DecisionVerdict {
+  std::uint64_t request_id = 0;
+  std::int64_t stamp_ns = 0;
+  bool identical = false;  ///< the same action and value, bit for bit
+  sim::Action recorded_action;
+  sim::Action replayed_action;
+  double recorded_value = 0.0;
+  double replayed_value = 0.0;
+  int recorded_rollouts = 0;
+  int replayed_rollouts = 0;
+  bool replayed_fallback = false;
+  /// The recorded roll-out set was re-run exactly (false: the search was changed, or the
+  /// recording does not say which roll-outs a cut-short last wave kept).
+  bool exact_work = false;
+  double search_ms = 0.0;  ///< the replay's search, wall time
+};
+
+/// Replayed minus recorded action: translation (m), turn (rad, wrapped to [-pi, pi]), and
+/// whether the jaw command differs.
+struct ActionDifference {
+  double translation_m = 0.0;
+  double yaw_rad = 0.0;
+  bool jaw = false;
+};
+[[nodiscard]] ActionDifference action_difference(const sim::Action& recorded,
+                                                 const sim::Action& replayed);
+
+class DecisionReplayer {
+ public:
+  /// Builds the planner as the manifest's cell file configures it, with `change` applied.
+  /// Throws ReplayOptionError for a change it cannot apply (a model file whose hash is not
+  /// the recorded one without `model`, a missing file, a bad value) and recording::SessionError
+  /// for a manifest whose configuration cannot be used (naming the manifest).
+  DecisionReplayer(const std::string& session_dir, const recording::Manifest& manifest,
+                   const ReplaySearchChange& change);
+  ~DecisionReplayer();
+  DecisionReplayer(const DecisionReplayer&) = delete;
+  DecisionReplayer& operator=(const DecisionReplayer&) = delete;
+
+  /// Re-runs one decision's search. Decisions must come in recorded order: re-rooting runs in
+  /// one World kept while the model is unchanged, as rhpd's planner service does. Throws
+  /// recording::SessionError naming the record for a root the planner cannot model.
+  [[nodiscard]] DecisionVerdict replay(const RecordedDecision& decision);
+
+  /// What decides, for the report: "scripted" or the model file and its hash.
+  [[nodiscard]] const std::string& heuristic_description() const noexcept {
+    return heuristic_description_;
+  }
+  /// Whether the search differs from the recorded one (a changed count, budget or heuristic).
+  [[nodiscard]] bool search_changed() const noexcept { return search_changed_; }
+
+ private:
+  struct State;
+  std::unique_ptr<State> state_;
+  std::string heuristic_description_;
+  bool search_changed_ = false;
+};
+
+/// Which records to play, and how fast.
+struct PlaybackOptions {
+  std::set<recording::Stream> streams;  ///< empty: every stream
+  double start_s = 0.0;                 ///< seconds after the manifest's start
+  double end_s = std::numeric_limits<double>::infinity();
+  /// Multiple of real time (1: recorded pace); 0: as fast as possible.
+  double rate = 0.0;
+};
+
+/// Parses "scene,decision,camera" (stream names of format.h). Throws ReplayOptionError naming
+/// an unknown name and the known ones.
+[[nodiscard]] std::set<recording::Stream> parse_stream_list(const std::string& text);
+
+struct PlaybackRecord {
+  recording::Stream stream = recording::Stream::kScene;
+  recording::Record record;
+  std::string file;  ///< the stream's file
+};
+
+/// The session's chosen streams, merged by stamp (ties: format.h's stream order), one record at
+/// a time (one read ahead per stream: a long camera stream is never held in memory).
+class SessionPlayback {
+ public:
+  /// Opens the streams; throws recording::SessionError naming a file that cannot be opened.
+  /// `clock` is set to each played record's stamp and must outlive this object.
+  SessionPlayback(const std::string& session_dir, const recording::Manifest& manifest,
+                  const PlaybackOptions& options, lockfree::ManualClock& clock);
+  ~SessionPlayback();
+  SessionPlayback(const SessionPlayback&) = delete;
+  SessionPlayback& operator=(const SessionPlayback&) = delete;
+
+  /// The next record within [start, end] of the chosen streams: sets the clock to its stamp
+  /// and, when paced, waits until its time has come at `rate`. False at the end. Throws
+  /// recording::SessionError (file and offset) on a damaged record; a torn tail ends its
+  /// stream and is listed in torn_tails().
+  [[nodiscard]] bool next(PlaybackRecord& out);
+
+  /// Stamps of the first and last records played (runtime clock, ns); 0 before any.
+  [[nodiscard]] std::int64_t first_stamp_ns() const noexcept { return first_stamp_ns_; }
+  [[nodiscard]] std::int64_t last_stamp_ns() const noexcept { return last_stamp_ns_; }
+  [[nodiscard]] const std::vector<std::string>& torn_tails() const noexcept { return torn_; }
+
+ private:
+  struct Source;
+  bool refill(Source& source);
+
+  std::vector<std::unique_ptr<Source>> sources_;
+  PlaybackOptions options_;
+  lockfree::ManualClock& clock_;
+  std::int64_t window_start_ns_ = 0;
+  std::int64_t window_end_ns_ = 0;
+  std::int64_t first_stamp_ns_ = 0;
+  std::int64_t last_stamp_ns_ = 0;
+  bool started_ = false;
+  std::int64_t wall_start_ns_ = 0;
+  std::vector<std::string> torn_;
+};
+
+}  // namespace rhp::app

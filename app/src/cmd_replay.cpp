@@ -1,0 +1,251 @@
+// `rhp replay SESSION`: plays a recorded rhpd session back through the same code
+// (rhp/app/session_replay.h, README "Replaying a session").
+//
+//   rhp replay DIR [--rollouts N | --budget-ms B] [--heuristic FILE|scripted | --model FILE]
+//                  [--json FILE] [--rate R | --as-fast-as-possible] [--start S] [--end S]
+//                  [--loop] [--streams scene,decision,...]
+//
+// Every recorded decision is re-planned (the recorded root, priors, seed and completed roll-out
+// count) and compared with the recorded choice; the other streams are played on the virtual
+// clock and counted. Exit codes: 0 the replay ran (also when decisions changed), 1 a session it
+// cannot read (the error names the file and offset), 2 a bad option (named, with its value and
+// the allowed range).
+#include <atomic>
+#include <cerrno>
+#include <chrono>
+#include <csignal>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <iomanip>
+#include <iostream>
+#include <map>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <sstream>
+#include <string>
+
+#include "rhp/app/command.h"
+#include "rhp/app/session_replay.h"
+#include "rhp/recording/session_reader.h"
+
+namespace {
+
+using rhp::app::ReplayOptionError;
+using rhp::recording::Stream;
+
+/// The options as typed: parsed and range-checked here, so every bad value exits 2 with the
+/// option, its value and the allowed range.
+struct ReplayArguments {
+  std::string directory;
+  std::string rollouts;
+  std::string budget_ms;
+  std::string heuristic;
+  std::string model;
+  std::string json;
+  std::string rate;
+  bool as_fast_as_possible = false;
+  std::string start;
+  std::string end;
+  bool loop = false;
+  std::string streams;
+};
+
+double parse_number(const std::string& option, const std::string& text, double low, double high) {
+  errno = 0;
+  char* end = nullptr;
+  const double value = std::strtod(text.c_str(), &end);
+  if (text.empty() || end != text.c_str() + text.size() || errno != 0 || !(value >= low) ||
+      !(value <= high)) {
+    std::ostringstream range;
+    range << option << " " << text << ": expected a number in [" << low << ", " << high << "]";
+    throw ReplayOptionError(range.str());
+  }
+  return value;
+}
+
+int parse_count(const std::string& option, const std::string& text, int low, int high) {
+  const double value = parse_number(option, text, low, high);
+  if (value != static_cast<double>(static_cast<int>(value)))
+    throw ReplayOptionError(option + " " + text + ": expected a whole number in [" +
+                            std::to_string(low) + ", " + std::to_string(high) + "]");
+  return static_cast<int>(value);
+}
+
+nlohmann::json action_json(const rhp::sim::Action& a) {
+  return {{"dx", a.dx}, {"dy", a.dy}, {"dyaw", a.dyaw}, {"jaw", rhp::sim::to_string(a.jaw)}};
+}
+
+std::atomic<bool> g_interrupted{false};
+void on_interrupt(int /*signal*/) {
+  g_interrupted.store(true);
+}
+
+int run_replay(const ReplayArguments& args) {
+  // Options first: a bad option is exit 2 whatever the session.
+  rhp::app::ReplaySearchChange change;
+  if (!args.rollouts.empty()) change.rollouts = parse_count("--rollouts", args.rollouts, 0, 4096);
+  if (!args.budget_ms.empty())
+    change.budget_ms = parse_number("--budget-ms", args.budget_ms, 0.001, 600000.0);
+  change.heuristic = args.heuristic;
+  change.model = args.model;
+  rhp::app::PlaybackOptions playback;
+  if (!args.rate.empty()) {
+    if (args.as_fast_as_possible)
+      throw ReplayOptionError("--rate and --as-fast-as-possible: choose one");
+    playback.rate = parse_number("--rate", args.rate, 0.001, 1000.0);
+  }
+  if (!args.start.empty()) playback.start_s = parse_number("--start", args.start, 0.0, 1e9);
+  if (!args.end.empty()) playback.end_s = parse_number("--end", args.end, 0.0, 1e9);
+  if (playback.end_s <= playback.start_s)
+    throw ReplayOptionError("--end " + args.end + ": must be after --start " +
+                            std::to_string(playback.start_s));
+  if (!args.streams.empty()) playback.streams = rhp::app::parse_stream_list(args.streams);
+
+  std::unique_ptr<std::ofstream> json_out;
+  if (!args.json.empty()) {
+    json_out = std::make_unique<std::ofstream>(args.json);
+    if (!*json_out) throw ReplayOptionError("--json " + args.json + ": cannot open for writing");
+  }
+
+  const rhp::recording::Manifest manifest = rhp::recording::read_manifest(args.directory);
+  const bool replay_decisions =
+      playback.streams.empty() || playback.streams.count(Stream::kDecision);
+  std::unique_ptr<rhp::app::DecisionReplayer> replayer;
+  if (replay_decisions)
+    replayer = std::make_unique<rhp::app::DecisionReplayer>(args.directory, manifest, change);
+
+  std::signal(SIGINT, on_interrupt);
+  std::signal(SIGTERM, on_interrupt);
+  const auto wall_start = std::chrono::steady_clock::now();
+  std::uint64_t decisions = 0;
+  std::uint64_t identical = 0;
+  std::uint64_t passes = 0;
+  double session_s = 0.0;
+  std::map<std::string, std::uint64_t> played;
+  std::vector<std::string> torn;
+  do {
+    // One pass over the window on its own virtual clock (a ManualClock never goes back).
+    rhp::lockfree::ManualClock clock(manifest.start_runtime_ns);
+    rhp::app::SessionPlayback session(args.directory, manifest, playback, clock);
+    rhp::app::PlaybackRecord r;
+    while (!g_interrupted.load() && session.next(r)) {
+      ++played[rhp::recording::to_string(r.stream)];
+      if (r.stream != Stream::kDecision || !replayer ||
+          r.record.type != rhp::recording::kDecisionType)
+        continue;
+      const rhp::app::RecordedDecision recorded = rhp::app::parse_decision_record(
+          r.record.payload, r.file, r.record.offset, r.record.stamp_ns);
+      const rhp::app::DecisionVerdict v = replayer->replay(recorded);
+      ++decisions;
+      if (v.identical) ++identical;
+      const rhp::app::ActionDifference diff =
+          rhp::app::action_difference(v.recorded_action, v.replayed_action);
+      const double t_s = static_cast<double>(v.stamp_ns - manifest.start_runtime_ns) / 1e9;
+      std::cout << "decision " << v.request_id << " at " << std::fixed << std::setprecision(3)
+                << t_s << " s: ";
+      if (v.identical) {
+        std::cout << "identical (" << rhp::sim::to_string(v.replayed_action) << ", value "
+                  << std::setprecision(6) << v.replayed_value << ", " << v.replayed_rollouts
+                  << " roll-outs)\n";
+      } else {
+        std::cout << "changed: " << rhp::sim::to_string(v.recorded_action) << " -> "
+                  << rhp::sim::to_string(v.replayed_action) << " (moved " << std::setprecision(4)
+                  << diff.translation_m * 1000.0 << " mm, turned " << diff.yaw_rad << " rad"
+                  << (diff.jaw ? ", jaw differs" : "") << "), value " << std::setprecision(6)
+                  << v.recorded_value << " -> " << v.replayed_value << ", roll-outs "
+                  << v.recorded_rollouts << " -> " << v.replayed_rollouts << "\n";
+      }
+      std::cout.unsetf(std::ios::floatfield);
+      if (json_out) {
+        const nlohmann::json line = {
+            {"request_id", v.request_id},
+            {"t_s", t_s},
+            {"identical", v.identical},
+            {"recorded_action", action_json(v.recorded_action)},
+            {"replayed_action", action_json(v.replayed_action)},
+            {"recorded_value", v.recorded_value},
+            {"replayed_value", v.replayed_value},
+            {"value_difference", v.replayed_value - v.recorded_value},
+            {"action_difference",
+             {{"translation_m", diff.translation_m}, {"yaw_rad", diff.yaw_rad}, {"jaw", diff.jaw}}},
+            {"recorded_rollouts", v.recorded_rollouts},
+            {"replayed_rollouts", v.replayed_rollouts},
+            {"replayed_fallback", v.replayed_fallback},
+            {"search_ms", v.search_ms}};
+        *json_out << line.dump() << "\n";
+      }
+    }
+    ++passes;
+    if (session.last_stamp_ns() > session.first_stamp_ns())
+      session_s = static_cast<double>(session.last_stamp_ns() - session.first_stamp_ns()) / 1e9;
+    if (passes == 1) torn = session.torn_tails();
+  } while (args.loop && !g_interrupted.load());
+  const double wall_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
+
+  for (const std::string& t : torn) std::cerr << "rhp.replay: warning: " << t << "\n";
+  std::cout << "replayed " << decisions << " decisions: " << identical << " identical, "
+            << decisions - identical << " changed"
+            << (replayer && replayer->search_changed() ? " (the search was changed)" : "")
+            << "; heuristic " << (replayer ? replayer->heuristic_description() : "-") << "; "
+            << session_s << " s recorded in " << wall_s << " s, " << passes
+            << (passes == 1 ? " pass" : " passes") << "\n";
+  if (json_out) {
+    nlohmann::json streams = nlohmann::json::object();
+    for (const auto& [name, count] : played) streams[name] = count;
+    const nlohmann::json total = {{"total", true},
+                                  {"decisions", decisions},
+                                  {"identical", identical},
+                                  {"changed", decisions - identical},
+                                  {"search_changed", replayer && replayer->search_changed()},
+                                  {"heuristic", replayer ? replayer->heuristic_description() : ""},
+                                  {"session_s", session_s},
+                                  {"wall_s", wall_s},
+                                  {"passes", passes},
+                                  {"records", streams},
+                                  {"torn_tails", torn}};
+    *json_out << total.dump() << "\n";
+  }
+  return 0;
+}
+
+void setup_replay(CLI::App& sub) {
+  auto a = std::make_shared<ReplayArguments>();
+  sub.add_option("session", a->directory, "session directory (rhpd's recording)");
+  sub.add_option("--rollouts", a->rollouts,
+                 "re-plan each decision with exactly N roll-outs instead of the recorded count "
+                 "[0, 4096]");
+  sub.add_option("--budget-ms", a->budget_ms,
+                 "re-plan each decision as an anytime search of B ms (not reproducible)");
+  sub.add_option("--heuristic", a->heuristic,
+                 "scripted, or a model file whose hash must be the recorded one");
+  sub.add_option("--model", a->model, "a model file used whatever its hash (explicit override)");
+  sub.add_option("--json", a->json, "one JSON line per decision, then the total");
+  sub.add_option("--rate", a->rate, "pace at R times real time (1: the recorded pace)");
+  sub.add_flag("--as-fast-as-possible", a->as_fast_as_possible,
+               "no pacing (the default): each record is handled before the next");
+  sub.add_option("--start", a->start, "first second to play, from the session's start");
+  sub.add_option("--end", a->end, "last second to play, from the session's start");
+  sub.add_flag("--loop", a->loop, "play the window again and again until interrupted");
+  sub.add_option("--streams", a->streams,
+                 "streams to play: scene,decision,telemetry,command,events,camera (default all)");
+  sub.callback([a] {
+    try {
+      if (a->directory.empty()) throw ReplayOptionError("a session directory is required");
+      rhp::app::set_exit_code(run_replay(*a));
+    } catch (const ReplayOptionError& e) {
+      std::cerr << "rhp.replay: error: " << e.what() << "\n";
+      rhp::app::set_exit_code(2);
+    } catch (const std::exception& e) {
+      std::cerr << "rhp.replay: error: " << e.what() << "\n";
+      rhp::app::set_exit_code(1);
+    }
+  });
+}
+
+const bool kRegistered = rhp::app::register_command(
+    {"replay", "Play a recorded session back: re-plan every decision and compare", &setup_replay});
+
+}  // namespace

@@ -1,0 +1,488 @@
+#include "rhp/app/session_replay.h"
+
+#include <stdlib.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+#include <thread>
+
+#include "rhp/app/agents.h"
+#include "rhp/app/daemon_config.h"
+#include "rhp/app/daemon_recording.h"
+#include "rhp/app/planner_decision_source.h"
+#include "rhp/sim/scene_json.h"
+#include "rhp/sim/world.h"
+
+namespace rhp::app {
+namespace {
+
+using recording::SessionError;
+using recording::Stream;
+
+[[noreturn]] void refuse_record(const std::string& file, std::uint64_t offset,
+                                const std::string& what) {
+  throw SessionError(file + ": offset " + std::to_string(offset) + ": decision record: " + what);
+}
+
+const nlohmann::json& field(const nlohmann::json& j, const char* name, const std::string& file,
+                            std::uint64_t offset) {
+  const auto it = j.find(name);
+  if (it == j.end()) refuse_record(file, offset, std::string("no '") + name + "' field");
+  return *it;
+}
+
+sim::JawCommand parse_jaw(const std::string& text, const std::string& file, std::uint64_t offset) {
+  for (const sim::JawCommand jaw :
+       {sim::JawCommand::kKeep, sim::JawCommand::kOpen, sim::JawCommand::kClose})
+    if (text == sim::to_string(jaw)) return jaw;
+  refuse_record(file, offset, "jaw '" + text + "' is not keep, open or close");
+}
+
+sim::Action parse_tool_action(const nlohmann::json& j, const char* name, const std::string& file,
+                              std::uint64_t offset) {
+  const nlohmann::json& a = field(j, name, file, offset);
+  try {
+    sim::Action action;
+    action.dx = a.at("dx").get<double>();
+    action.dy = a.at("dy").get<double>();
+    action.dyaw = a.at("dyaw").get<double>();
+    action.jaw = parse_jaw(a.at("jaw").get<std::string>(), file, offset);
+    return action;
+  } catch (const nlohmann::json::exception& e) {
+    refuse_record(file, offset, std::string("'") + name + "': " + e.what());
+  }
+}
+
+sim::SceneState parse_scene(const nlohmann::json& j, const char* name, const std::string& file,
+                            std::uint64_t offset) {
+  try {
+    return field(j, name, file, offset).get<sim::SceneState>();
+  } catch (const SessionError&) {
+    throw;
+  } catch (const std::exception& e) {
+    refuse_record(file, offset, std::string("'") + name + "': " + e.what());
+  }
+}
+
+/// A scratch directory removed with this object (the cell file's text is read from a file).
+class ScratchDirectory {
+ public:
+  ScratchDirectory() {
+    std::string pattern = (std::filesystem::temp_directory_path() / "rhp-replay-XXXXXX").string();
+    if (mkdtemp(pattern.data()) == nullptr)
+      throw std::runtime_error("cannot create a scratch directory in " +
+                               std::filesystem::temp_directory_path().string());
+    path_ = pattern;
+  }
+  ~ScratchDirectory() {
+    std::error_code ec;
+    std::filesystem::remove_all(path_, ec);
+  }
+  ScratchDirectory(const ScratchDirectory&) = delete;
+  ScratchDirectory& operator=(const ScratchDirectory&) = delete;
+  [[nodiscard]] const std::string& path() const { return path_; }
+
+ private:
+  std::string path_;
+};
+
+}  // namespace
+
+RecordedDecision parse_decision_record(const std::string& payload, const std::string& file,
+                                       std::uint64_t offset, std::int64_t stamp_ns) {
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(payload);
+  } catch (const nlohmann::json::parse_error& e) {
+    refuse_record(file, offset, std::string("not JSON: ") + e.what());
+  }
+  if (!j.is_object()) refuse_record(file, offset, "not a JSON object");
+  RecordedDecision d;
+  d.file = file;
+  d.offset = offset;
+  d.stamp_ns = stamp_ns;
+  try {
+    d.request_id = field(j, "request_id", file, offset).get<std::uint64_t>();
+    d.seed = field(j, "seed", file, offset).get<std::uint64_t>();
+    d.actions_taken = field(j, "actions_taken", file, offset).get<int>();
+    d.rerooted = field(j, "rerooted", file, offset).get<bool>();
+    for (const nlohmann::json& p : field(j, "priors", file, offset))
+      d.priors.push_back({p.at("mass_kg").get<double>(), p.at("friction").get<double>()});
+    d.value = field(j, "value", file, offset).get<double>();
+    d.fallback = field(j, "fallback", file, offset).get<bool>();
+    d.rollouts = field(j, "rollouts", file, offset).get<int>();
+    d.rollouts_truncated = j.value("rollouts_truncated", 0);
+    d.waves = j.value("waves", 0);
+    d.stop = j.value("stop", std::string());
+    if (j.contains("full_waves")) {
+      d.full_waves = j.at("full_waves").get<int>();
+      if (j.contains("last_wave")) {
+        d.last_wave_cut = true;
+        const nlohmann::json& last = j.at("last_wave");
+        d.last_wave_known = !last.is_null();
+        if (d.last_wave_known)
+          for (const nlohmann::json& k : last)
+            d.last_wave.push_back({k.at("index").get<int>(), k.at("actions").get<int>(),
+                                   k.at("truncated").get<bool>()});
+      }
+    }
+  } catch (const nlohmann::json::exception& e) {
+    refuse_record(file, offset, e.what());
+  }
+  if (d.actions_taken < 0) refuse_record(file, offset, "'actions_taken' is negative");
+  if (d.rollouts < 0) refuse_record(file, offset, "'rollouts' is negative");
+  if (d.full_waves && *d.full_waves < 0) refuse_record(file, offset, "'full_waves' is negative");
+  d.root = parse_scene(j, "root", file, offset);
+  d.action = parse_tool_action(j, "action", file, offset);
+  if (d.rerooted) {
+    d.observed_start = parse_scene(j, "observed_start", file, offset);
+    d.executing = parse_tool_action(j, "executing", file, offset);
+  }
+  const sim::SceneState& planned_from = d.rerooted ? d.observed_start : d.root;
+  if (d.priors.size() != planned_from.objects.size())
+    refuse_record(file, offset,
+                  std::to_string(d.priors.size()) + " priors for " +
+                      std::to_string(planned_from.objects.size()) + " objects");
+  return d;
+}
+
+ActionDifference action_difference(const sim::Action& recorded, const sim::Action& replayed) {
+  ActionDifference d;
+  d.translation_m = std::hypot(replayed.dx - recorded.dx, replayed.dy - recorded.dy);
+  d.yaw_rad = std::remainder(replayed.dyaw - recorded.dyaw, 2.0 * M_PI);
+  d.jaw = replayed.jaw != recorded.jaw;
+  return d;
+}
+
+// ---------------------------------------------------------------------------------------------
+
+struct DecisionReplayer::State {
+  sim::SimConfig sim;
+  std::unique_ptr<sim::ActionSpace> space;
+  std::unique_ptr<sim::Planner> planner;
+  /// Values of truncated roll-outs' last states (a clone of the planner's heuristic).
+  std::unique_ptr<sim::Heuristic> value_heuristic;
+  ReplaySearchChange change;
+  // Re-rooting, as PlannerDecisionSource does it: one World kept while the model is unchanged.
+  std::unique_ptr<sim::World> reroot_world;
+  sim::Task reroot_model;
+};
+
+DecisionReplayer::DecisionReplayer(const std::string& session_dir,
+                                   const recording::Manifest& manifest,
+                                   const ReplaySearchChange& change)
+    : state_(std::make_unique<State>()) {
+  if (change.rollouts && *change.rollouts < 0)
+    throw ReplayOptionError("--rollouts " + std::to_string(*change.rollouts) + ": must be >= 0");
+  if (change.budget_ms && !(*change.budget_ms > 0.0 && *change.budget_ms <= 600000.0))
+    throw ReplayOptionError("--budget-ms " + std::to_string(*change.budget_ms) +
+                            ": must be in (0, 600000]");
+  if (change.rollouts && change.budget_ms)
+    throw ReplayOptionError("--rollouts and --budget-ms: choose one (a count or a time budget)");
+  if (!change.heuristic.empty() && !change.model.empty())
+    throw ReplayOptionError("--heuristic and --model: choose one");
+  state_->change = change;
+
+  // The cell file as recorded, read through the daemon's own loaders.
+  const std::string manifest_path = session_dir + "/manifest.json";
+  const ScratchDirectory scratch;
+  const std::string cell_path = scratch.path() + "/cell.yaml";
+  {
+    std::ofstream out(cell_path, std::ios::binary);
+    out << manifest.config_text;
+    if (!out) throw std::runtime_error("cannot write " + cell_path);
+  }
+  DaemonSettings settings;
+  PlannerServiceOptions service;
+  try {
+    settings = load_daemon_settings(cell_path);
+    service = cell_planner_options(settings, cell_path);
+  } catch (const std::exception& e) {
+    throw SessionError(manifest_path +
+                       ": the recorded configuration (\"config\") cannot be used: " + e.what());
+  }
+  state_->sim = service.sim;
+  state_->space = sim::make_action_space(service.space, state_->sim.actions);
+
+  // What decides: the recorded cell's heuristic, checked against the recorded model hash.
+  std::string heuristic = settings.planner.heuristic;
+  if (!change.model.empty()) {
+    if (!std::filesystem::is_regular_file(change.model))
+      throw ReplayOptionError("--model " + change.model + ": no such file");
+    heuristic = change.model;
+    const std::string hash = hash_file(heuristic);
+    search_changed_ = hash != manifest.model_hash;
+    heuristic_description_ = heuristic + " (" + hash + ", recorded " + manifest.model_hash + ")";
+  } else if (change.heuristic == "scripted" ||
+             (change.heuristic.empty() && heuristic == "scripted")) {
+    search_changed_ = manifest.model_hash != "scripted";
+    heuristic = "scripted";
+    heuristic_description_ = "scripted";
+  } else {
+    const bool from_option = !change.heuristic.empty();
+    if (from_option) heuristic = change.heuristic;
+    const std::string source = from_option ? "--heuristic " + heuristic
+                                           : "the recorded cell's planner.heuristic " + heuristic;
+    if (!std::filesystem::is_regular_file(heuristic))
+      throw ReplayOptionError(source + ": no such file (--model FILE replays with another model)");
+    const std::string hash = hash_file(heuristic);
+    if (hash != manifest.model_hash)
+      throw ReplayOptionError(source + " has hash " + hash + ", the session (" + manifest_path +
+                              ") recorded model_hash " + manifest.model_hash + "; --model " +
+                              heuristic + " replays with it anyway");
+    heuristic_description_ = heuristic + " (" + hash + ")";
+  }
+  if (change.rollouts || change.budget_ms) search_changed_ = true;
+
+  try {
+    std::unique_ptr<sim::Heuristic> h = make_heuristic(heuristic, state_->sim, service.space);
+    state_->value_heuristic = h->clone();
+    state_->planner = std::make_unique<sim::Planner>(std::move(h), state_->sim, service.planner);
+  } catch (const std::invalid_argument& e) {
+    throw ReplayOptionError(std::string("heuristic ") + heuristic + ": " + e.what());
+  }
+}
+
+DecisionReplayer::~DecisionReplayer() = default;
+
+DecisionVerdict DecisionReplayer::replay(const RecordedDecision& d) {
+  State& s = *state_;
+  const sim::SceneState& planned_from = d.rerooted ? d.observed_start : d.root;
+  sim::Task task;
+  sim::WorldSnapshot snapshot;
+  try {
+    task = sim::model_task_from_scene(planned_from, d.priors);
+    snapshot = sim::World::snapshot_of_scene(task, s.sim.world, planned_from);
+  } catch (const std::invalid_argument& e) {
+    refuse_record(d.file, d.offset, std::string("the planner cannot model its root: ") + e.what());
+  }
+  if (d.rerooted) {
+    if (!s.reroot_world || !sim::same_model(s.reroot_model, task)) {
+      s.reroot_model = task;
+      s.reroot_world = std::make_unique<sim::World>(s.reroot_model, s.sim.world);
+    }
+    s.reroot_world->restore(snapshot);
+    (void)s.reroot_world->execute(d.executing);
+    snapshot = s.reroot_world->snapshot();
+  }
+  sim::SearchRoot root;
+  root.task = &task;
+  root.snapshot = &snapshot;
+  root.actions_taken = d.actions_taken;
+  root.seed = d.seed;
+
+  DecisionVerdict v;
+  v.request_id = d.request_id;
+  v.stamp_ns = d.stamp_ns;
+  v.recorded_action = d.action;
+  v.recorded_value = d.value;
+  v.recorded_rollouts = d.rollouts;
+
+  const int lanes = s.planner->options().rollouts;
+  const int cap = s.planner->options().max_rollouts;
+  const bool changed = s.change.budget_ms || s.change.rollouts;
+  const bool cut_set = !changed && d.full_waves && d.last_wave_cut && d.last_wave_known;
+  // The recorded work as a count-limited search: every roll-out it ran to its end (a cut-short
+  // last wave: all of that wave, of which only the kept ones count, below).
+  int count = d.rollouts;
+  if (s.change.rollouts) count = *s.change.rollouts;
+  if (!changed && d.full_waves) count = std::min(cap, (*d.full_waves + (cut_set ? 1 : 0)) * lanes);
+  const sim::TerminationCondition stop =
+      s.change.budget_ms ? sim::TerminationCondition::budget_ms(*s.change.budget_ms)
+                         : sim::TerminationCondition::rollout_limit(count);
+  const sim::SearchResult& result = s.planner->search(root, *s.space, stop);
+  v.search_ms = result.elapsed_ms;
+  v.exact_work = !changed && (!d.last_wave_cut || d.last_wave_known);
+
+  sim::Action action = result.action;
+  double score = result.score;
+  bool fallback = result.fallback;
+  int completed = result.rollouts_completed;
+  if (cut_set) {
+    // The planner's choice (update_best) over the recorded set only: the full waves, then the
+    // last wave's kept roll-outs, a truncated one scored as the planner scored it
+    // (collect_wave): its first d rewards, bootstrapped with the value of s_d.
+    const int earlier = *d.full_waves * lanes;
+    const double gamma = s.sim.reward.discount;
+    const sim::RolloutRecord* best = nullptr;
+    double best_score = 0.0;
+    completed = 0;
+    for (const sim::RolloutRecord& r : result.rollouts) {
+      double r_score = r.score;
+      if (r.index >= earlier) {
+        const auto kept = std::find_if(d.last_wave.begin(), d.last_wave.end(),
+                                       [&](const KeptRollout& k) { return k.index == r.index; });
+        if (kept == d.last_wave.end()) continue;
+        if (kept->truncated) {
+          const auto depth = static_cast<std::size_t>(kept->actions);
+          if (depth < 1 || depth > r.rewards.size() || depth > r.predicted.size())
+            refuse_record(d.file, d.offset,
+                          "last_wave: roll-out " + std::to_string(r.index) + " truncated after " +
+                              std::to_string(kept->actions) + " actions, but it ran " +
+                              std::to_string(r.rewards.size()));
+          r_score = 0.0;
+          double discount = 1.0;
+          for (std::size_t t = 0; t < depth; ++t) {
+            r_score += discount * r.rewards[t];
+            discount *= gamma;
+          }
+          const std::vector<const sim::SceneState*> states{&r.predicted[depth - 1]};
+          sim::Rng rng = sim::Rng::derive(d.seed, static_cast<std::uint64_t>(r.index));
+          const std::vector<sim::Rng*> rngs{&rng};
+          std::vector<sim::HeuristicOutput> outs;
+          s.value_heuristic->evaluate(states, *s.space, rngs, outs);
+          r_score += discount * outs.at(0).value;
+        } else {
+          ++completed;
+        }
+      } else {
+        ++completed;
+      }
+      if (std::isnan(r_score)) continue;
+      if (best == nullptr || r_score > best_score) {
+        best = &r;
+        best_score = r_score;
+      }
+    }
+    if (best != nullptr) {
+      action = best->actions.front();
+      score = best_score;
+      fallback = false;
+    } else {
+      // Nothing kept: the planner's fallback, the policy's sample at the root.
+      const sim::SearchResult& none =
+          s.planner->search(root, *s.space, sim::TerminationCondition::rollout_limit(0));
+      action = none.action;
+      score = none.score;
+      fallback = true;
+    }
+  }
+
+  v.replayed_action = action;
+  v.replayed_value = score;
+  v.replayed_rollouts = completed;
+  v.replayed_fallback = fallback;
+  // Bit for bit: the same action and the same value (NaN only equals NaN here).
+  const bool same_value = score == d.value || (std::isnan(score) && std::isnan(d.value));
+  v.identical = action == d.action && same_value && fallback == d.fallback;
+  return v;
+}
+
+// ---------------------------------------------------------------------------------------------
+
+std::set<Stream> parse_stream_list(const std::string& text) {
+  std::set<Stream> streams;
+  std::stringstream in(text);
+  std::string name;
+  while (std::getline(in, name, ',')) {
+    if (name.empty()) continue;
+    if (name == "can") {
+      throw ReplayOptionError("--streams " + text +
+                              ": 'can' (the CAN log) is not replayed yet; streams: scene, "
+                              "decision, telemetry, command, events, camera");
+    }
+    const std::optional<Stream> stream = recording::parse_stream(name);
+    if (!stream)
+      throw ReplayOptionError("--streams " + text + ": unknown stream '" + name +
+                              "' (scene, decision, telemetry, command, events, camera)");
+    streams.insert(*stream);
+  }
+  if (streams.empty()) throw ReplayOptionError("--streams '" + text + "': names no stream");
+  return streams;
+}
+
+struct SessionPlayback::Source {
+  Stream stream;
+  std::unique_ptr<recording::StreamReader> reader;
+  recording::Record ahead;
+  bool has_ahead = false;
+};
+
+SessionPlayback::SessionPlayback(const std::string& session_dir,
+                                 const recording::Manifest& manifest,
+                                 const PlaybackOptions& options, lockfree::ManualClock& clock)
+    : options_(options), clock_(clock) {
+  if (!(options.rate >= 0.0) || options.rate > 1000.0)
+    throw ReplayOptionError("--rate " + std::to_string(options.rate) + ": must be in (0, 1000]");
+  if (!(options.start_s >= 0.0))
+    throw ReplayOptionError("--start " + std::to_string(options.start_s) + ": must be >= 0");
+  if (!(options.end_s > options.start_s))
+    throw ReplayOptionError("--end " + std::to_string(options.end_s) + ": must be after --start " +
+                            std::to_string(options.start_s));
+  window_start_ns_ =
+      manifest.start_runtime_ns + static_cast<std::int64_t>(std::llround(options.start_s * 1e9));
+  window_end_ns_ = std::isinf(options.end_s)
+                       ? std::numeric_limits<std::int64_t>::max()
+                       : manifest.start_runtime_ns +
+                             static_cast<std::int64_t>(std::llround(options.end_s * 1e9));
+  for (const Stream stream : recording::kAllStreams) {
+    if (!options.streams.empty() && options.streams.count(stream) == 0) continue;
+    const auto file = manifest.stream_files.find(stream);
+    if (file == manifest.stream_files.end()) continue;
+    auto source = std::make_unique<Source>();
+    source->stream = stream;
+    source->reader = std::make_unique<recording::StreamReader>(session_dir + "/" + file->second);
+    sources_.push_back(std::move(source));
+  }
+  for (auto& source : sources_) (void)refill(*source);
+}
+
+SessionPlayback::~SessionPlayback() = default;
+
+bool SessionPlayback::refill(Source& source) {
+  source.has_ahead = false;
+  while (source.reader) {
+    const recording::ReadResult result = source.reader->next(source.ahead);
+    if (result == recording::ReadResult::kCorrupt) throw SessionError(source.reader->problem());
+    if (result != recording::ReadResult::kRecord) {
+      if (result == recording::ReadResult::kTornTail) torn_.push_back(source.reader->problem());
+      source.reader.reset();
+      return false;
+    }
+    if (source.ahead.stamp_ns < window_start_ns_) continue;
+    if (source.ahead.stamp_ns > window_end_ns_) {
+      source.reader.reset();  // stamps never decrease: nothing later is in the window
+      return false;
+    }
+    source.has_ahead = true;
+    return true;
+  }
+  return false;
+}
+
+bool SessionPlayback::next(PlaybackRecord& out) {
+  Source* earliest = nullptr;
+  for (auto& source : sources_)
+    if (source->has_ahead &&
+        (earliest == nullptr || source->ahead.stamp_ns < earliest->ahead.stamp_ns))
+      earliest = source.get();
+  if (earliest == nullptr) return false;
+  out.stream = earliest->stream;
+  out.file = earliest->reader->path();
+  out.record = std::move(earliest->ahead);
+  const std::int64_t stamp = out.record.stamp_ns;
+  if (!started_) {
+    started_ = true;
+    first_stamp_ns_ = stamp;
+    wall_start_ns_ = lockfree::monotonic_clock().now_ns();
+  }
+  last_stamp_ns_ = stamp;
+  if (options_.rate > 0.0) {
+    // Paced: the record is due (stamp - first) / rate after the first one, in real time.
+    const auto due_ns =
+        wall_start_ns_ +
+        static_cast<std::int64_t>(static_cast<double>(stamp - first_stamp_ns_) / options_.rate);
+    lockfree::monotonic_clock().sleep_until_ns(due_ns);
+  }
+  clock_.set(stamp);
+  (void)refill(*earliest);
+  return true;
+}
+
+}  // namespace rhp::app

@@ -1,0 +1,303 @@
+// `rhp replay`'s decision replay on a session recorded through rhpd's own path: the shipped
+// cell's planner service (PlannerDecisionSource on its planner thread, anytime searches under
+// real deadlines, some cut short mid-wave, ask-ahead requests re-rooted, requests superseded)
+// and DaemonRecording's decision records. Every decision replays bit for bit; a changed roll-out
+// count is reported consistently; a damaged record is refused naming the file and offset.
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <map>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "rhp/app/agents.h"
+#include "rhp/app/daemon_recording.h"
+#include "rhp/app/planner_decision_source.h"
+#include "rhp/app/session_replay.h"
+#include "rhp/config/reader.h"
+#include "rhp/recording/session_reader.h"
+#include "rhp/rt/rt_setup.h"
+#include "rhp/sim/task_generator.h"
+#include "rhp/sim/world.h"
+
+namespace rhp::app {
+namespace {
+
+const std::string kShippedCell = config::default_config_dir() + "/cell.yaml";
+
+/// Waits (at most 120 s) for the decision of the newest request.
+bool await_decision(PlannerDecisionSource& source, rt::Decision& decision) {
+  const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(120);
+  while (std::chrono::steady_clock::now() < give_up) {
+    if (source.poll(decision)) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  return false;
+}
+
+struct RecordedSession {
+  std::string directory;
+  int decisions = 0;
+  int cut_waves = 0;  ///< decisions whose last wave the deadline cut short
+};
+
+/// Records a session of planner decisions as rhpd does: two tasks, each a first decision from
+/// the observed scene, then ask-ahead decisions re-rooted on the executing action, under
+/// deadlines from 5 to 120 ms (some stop mid-wave), and a request superseded before it is
+/// answered.
+RecordedSession record_session(const std::string& sessions_dir) {
+  const DaemonSettings settings = load_daemon_settings(kShippedCell);
+  PlannerServiceOptions po = cell_planner_options(settings, kShippedCell);
+  po.cpus = rt::thread_cpus();
+  PlannerDecisionSource planner(make_heuristic("scripted", po.sim, po.space), po);
+  DaemonRecordingOptions ro;
+  ro.sessions_dir = sessions_dir;
+  ro.config_path = kShippedCell;
+  ro.heuristic = "scripted";
+  DaemonRecording recording(ro);
+
+  RecordedSession out;
+  out.directory = recording.directory();
+  const std::int64_t budgets_ms[] = {120, 5, 40, 12, 80, 25, 7};
+  std::uint64_t id = 0;
+  for (int task_index = 0; task_index < 2; ++task_index) {
+    const sim::Task task = sim::TaskGenerator(po.sim.task, po.sim.world).generate(11, task_index);
+    std::map<std::int32_t, sim::ObjectPrior> priors;
+    for (std::size_t i = 0; i < task.objects.size(); ++i)
+      priors[static_cast<std::int32_t>(i)] = {task.objects[i].mass_kg, task.objects[i].friction};
+    planner.set_priors(priors);
+    sim::World world(task, po.sim.world);
+    scene::SceneState observed = world.scene_state();
+    scene::ToolAction executing;
+    for (int k = 0; k < 7; ++k) {
+      rt::DecisionRequest request;
+      request.root = observed;
+      request.actions_taken = k;
+      if (k > 0) {
+        request.has_observed_start = true;
+        request.observed_start = observed;
+        request.executing = executing;
+      }
+      if (k == 3) {
+        // Superseded: a request answered by nobody, its search stopped (stale) by the next.
+        request.id = ++id;
+        request.deadline_ns = lockfree::monotonic_now_ns() + 200'000'000;
+        planner.request(request);
+        std::this_thread::sleep_for(std::chrono::milliseconds(3));
+        request.actions_taken = k + 1;  // a material change: the stale search stops
+      }
+      request.id = ++id;
+      request.deadline_ns = lockfree::monotonic_now_ns() + budgets_ms[k] * 1'000'000;
+      planner.request(request);
+      rt::Decision decision;
+      if (!await_decision(planner, decision)) throw std::runtime_error("no decision");
+      recording.decision(decision_record_json(planner));
+      ++out.decisions;
+      if (decision_record_json(planner).contains("last_wave")) ++out.cut_waves;
+      // The world acts on the decision; the next request asks ahead from its observation.
+      executing = decision.ranked.front().action;
+      (void)world.execute(executing);
+      observed = world.scene_state();
+    }
+  }
+  recording.stop();
+  return out;
+}
+
+struct Replayed {
+  int decisions = 0;
+  int identical = 0;
+  int exact_work = 0;
+  std::string first_difference;
+};
+
+Replayed replay(const std::string& directory, const ReplaySearchChange& change) {
+  const recording::Manifest manifest = recording::read_manifest(directory);
+  DecisionReplayer replayer(directory, manifest, change);
+  PlaybackOptions options;
+  options.streams = {recording::Stream::kDecision};
+  lockfree::ManualClock clock(manifest.start_runtime_ns);
+  SessionPlayback playback(directory, manifest, options, clock);
+  Replayed out;
+  PlaybackRecord r;
+  while (playback.next(r)) {
+    const DecisionVerdict v = replayer.replay(
+        parse_decision_record(r.record.payload, r.file, r.record.offset, r.record.stamp_ns));
+    EXPECT_EQ(clock.now_ns(), r.record.stamp_ns);  // the virtual clock follows the stamps
+    ++out.decisions;
+    if (v.identical) ++out.identical;
+    if (v.exact_work) ++out.exact_work;
+    if (!v.identical && out.first_difference.empty())
+      out.first_difference =
+          "request " + std::to_string(v.request_id) + ": " + sim::to_string(v.recorded_action) +
+          " value " + std::to_string(v.recorded_value) + " (" +
+          std::to_string(v.recorded_rollouts) + " roll-outs) replayed as " +
+          sim::to_string(v.replayed_action) + " value " + std::to_string(v.replayed_value) + " (" +
+          std::to_string(v.replayed_rollouts) + ")";
+  }
+  return out;
+}
+
+class SessionReplay : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    scratch_ =
+        new std::string((std::filesystem::temp_directory_path() /
+                         ("rhp-replay-test-" + std::to_string(static_cast<long>(::getpid()))))
+                            .string());
+    std::filesystem::remove_all(*scratch_);
+    session_ = new RecordedSession(record_session(*scratch_));
+  }
+  static void TearDownTestSuite() {
+    std::filesystem::remove_all(*scratch_);
+    delete session_;
+    delete scratch_;
+  }
+  static std::string* scratch_;
+  static RecordedSession* session_;
+};
+std::string* SessionReplay::scratch_ = nullptr;
+RecordedSession* SessionReplay::session_ = nullptr;
+
+TEST_F(SessionReplay, EveryRecordedDecisionReplaysBitForBit) {
+  const Replayed r = replay(session_->directory, {});
+  EXPECT_EQ(r.decisions, session_->decisions);
+  EXPECT_EQ(r.identical, r.decisions) << r.first_difference;
+  EXPECT_EQ(r.exact_work, r.decisions);
+  // The recording exercised what a count alone cannot replay: searches cut short mid-wave.
+  std::cout << session_->cut_waves << " of " << session_->decisions
+            << " decisions had their last wave cut short\n";
+}
+
+TEST_F(SessionReplay, AnotherRolloutCountIsReportedAsAChangedSearch) {
+  ReplaySearchChange change;
+  change.rollouts = 3;
+  const Replayed r = replay(session_->directory, change);
+  EXPECT_EQ(r.decisions, session_->decisions);
+  EXPECT_EQ(r.exact_work, 0);
+  EXPECT_LE(r.identical, r.decisions);
+  EXPECT_LT(r.identical, r.decisions) << "3 roll-outs instead of 8 or more changed nothing";
+}
+
+TEST_F(SessionReplay, ADamagedDecisionRecordIsRefusedNamingFileAndOffset) {
+  const std::string copy = *scratch_ + "/damaged";
+  std::filesystem::remove_all(copy);
+  std::filesystem::copy(session_->directory, copy, std::filesystem::copy_options::recursive);
+  const std::string file = copy + "/decision.rec";
+  // The second record's offset, then one payload byte flipped.
+  std::uint64_t second = 0;
+  {
+    recording::StreamReader reader(file);
+    recording::Record record;
+    ASSERT_EQ(reader.next(record), recording::ReadResult::kRecord);
+    ASSERT_EQ(reader.next(record), recording::ReadResult::kRecord);
+    second = record.offset;
+  }
+  {
+    std::fstream f(file, std::ios::in | std::ios::out | std::ios::binary);
+    f.seekg(static_cast<std::streamoff>(second + 24 + 10));
+    char c = 0;
+    f.read(&c, 1);
+    c = static_cast<char>(c ^ 0x20);
+    f.seekp(static_cast<std::streamoff>(second + 24 + 10));
+    f.write(&c, 1);
+  }
+  try {
+    (void)replay(copy, {});
+    FAIL() << "a damaged record was replayed";
+  } catch (const recording::SessionError& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find(file), std::string::npos) << what;
+    EXPECT_NE(what.find("offset " + std::to_string(second)), std::string::npos) << what;
+  }
+}
+
+TEST_F(SessionReplay, ARecordWithoutItsRootIsRefusedNamingFileAndOffset) {
+  try {
+    (void)parse_decision_record(R"({"request_id": 3, "seed": 1})", "decision.rec", 1234, 0);
+    FAIL() << "a record without its fields was accepted";
+  } catch (const recording::SessionError& e) {
+    EXPECT_NE(std::string(e.what()).find("decision.rec: offset 1234"), std::string::npos)
+        << e.what();
+  }
+}
+
+TEST_F(SessionReplay, AModelFileWhoseHashDiffersIsRefusedNamingBoth) {
+  const std::string model = *scratch_ + "/other.pt";
+  std::ofstream(model) << "not the recorded model";
+  const recording::Manifest manifest = recording::read_manifest(session_->directory);
+  ReplaySearchChange change;
+  change.heuristic = model;
+  try {
+    DecisionReplayer replayer(session_->directory, manifest, change);
+    FAIL() << "a model of another hash was accepted";
+  } catch (const ReplayOptionError& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find(hash_file(model)), std::string::npos) << what;
+    EXPECT_NE(what.find(manifest.model_hash), std::string::npos) << what;
+  }
+}
+
+TEST_F(SessionReplay, StartAndEndSelectTheDecisionsInTheirWindow) {
+  const recording::Manifest manifest = recording::read_manifest(session_->directory);
+  std::vector<std::int64_t> stamps;
+  {
+    recording::StreamReader reader(session_->directory + "/decision.rec");
+    recording::Record record;
+    while (reader.next(record) == recording::ReadResult::kRecord) stamps.push_back(record.stamp_ns);
+  }
+  ASSERT_GE(stamps.size(), 4U);
+  PlaybackOptions options;
+  options.streams = {recording::Stream::kDecision};
+  // A window from between decisions 1 and 2 to between decisions 3 and 4 holds 2 and 3.
+  auto seconds = [&](std::int64_t ns) {
+    return static_cast<double>(ns - manifest.start_runtime_ns) / 1e9;
+  };
+  options.start_s = (seconds(stamps[1]) + seconds(stamps[2])) / 2.0;
+  options.end_s = (seconds(stamps[3]) + seconds(stamps[4])) / 2.0;
+  lockfree::ManualClock clock(manifest.start_runtime_ns);
+  SessionPlayback playback(session_->directory, manifest, options, clock);
+  std::vector<std::int64_t> played;
+  PlaybackRecord r;
+  while (playback.next(r)) played.push_back(r.record.stamp_ns);
+  EXPECT_EQ(played, (std::vector<std::int64_t>{stamps[2], stamps[3]}));
+}
+
+TEST_F(SessionReplay, PacedPlaybackTakesTheRecordedSpanOverTheRate) {
+  const recording::Manifest manifest = recording::read_manifest(session_->directory);
+  PlaybackOptions options;
+  options.streams = {recording::Stream::kDecision};
+  options.rate = 4.0;
+  lockfree::ManualClock clock(manifest.start_runtime_ns);
+  SessionPlayback playback(session_->directory, manifest, options, clock);
+  const auto start = std::chrono::steady_clock::now();
+  PlaybackRecord r;
+  while (playback.next(r)) {
+  }
+  const double wall_s =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  const double span_s =
+      static_cast<double>(playback.last_stamp_ns() - playback.first_stamp_ns()) / 1e9;
+  ASSERT_GT(span_s, 0.2);
+  EXPECT_NEAR(wall_s, span_s / 4.0, 0.1 + span_s / 4.0 * 0.25);
+}
+
+TEST(ParseStreamList, NamesAnUnknownStreamAndTheKnownOnes) {
+  EXPECT_EQ(parse_stream_list("scene,decision"),
+            (std::set<recording::Stream>{recording::Stream::kScene, recording::Stream::kDecision}));
+  try {
+    (void)parse_stream_list("scene,vision");
+    FAIL();
+  } catch (const ReplayOptionError& e) {
+    EXPECT_NE(std::string(e.what()).find("'vision'"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("camera"), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace rhp::app
