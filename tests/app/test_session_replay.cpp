@@ -83,8 +83,9 @@ RecordedSession record_session(const std::string& sessions_dir) {
         request.observed_start = observed;
         request.executing = executing;
       }
-      if (k == 3) {
-        // Superseded: a request answered by nobody, its search stopped (stale) by the next.
+      if ((task_index == 0 && k == 3) || (task_index == 1 && k == 0)) {
+        // Superseded: a request answered by nobody, its search stopped (stale) by the next; the
+        // second task's first one is the first search of its model.
         request.id = ++id;
         request.deadline_ns = lockfree::monotonic_now_ns() + 200'000'000;
         planner.request(request);
@@ -116,11 +117,13 @@ struct Replayed {
   std::string first_difference;
 };
 
-Replayed replay(const std::string& directory, const ReplaySearchChange& change) {
+Replayed replay(const std::string& directory, const ReplaySearchChange& change,
+                double start_s = 0.0) {
   const recording::Manifest manifest = recording::read_manifest(directory);
   DecisionReplayer replayer(directory, manifest, change);
   PlaybackOptions options;
   options.streams = {recording::Stream::kDecision};
+  options.start_s = start_s;
   lockfree::ManualClock clock(manifest.start_runtime_ns);
   SessionPlayback playback(directory, manifest, options, clock);
   Replayed out;
@@ -172,6 +175,23 @@ TEST_F(SessionReplay, EveryRecordedDecisionReplaysBitForBit) {
   // The recording exercised what a count alone cannot replay: searches cut short mid-wave.
   std::cout << session_->cut_waves << " of " << session_->decisions
             << " decisions had their last wave cut short\n";
+}
+
+TEST_F(SessionReplay, ADecisionReplaysAloneWithoutTheDecisionsBeforeIt) {
+  // From the middle of the first task: the planner's Worlds are built for a later request than
+  // rhpd's were, and re-rooting starts from no earlier request.
+  const recording::Manifest manifest = recording::read_manifest(session_->directory);
+  std::vector<std::int64_t> stamps;
+  {
+    recording::StreamReader reader(session_->directory + "/decision.rec");
+    recording::Record record;
+    while (reader.next(record) == recording::ReadResult::kRecord) stamps.push_back(record.stamp_ns);
+  }
+  ASSERT_GE(stamps.size(), 4U);
+  const double start_s = static_cast<double>(stamps[2] - manifest.start_runtime_ns) / 1e9 - 1e-6;
+  const Replayed r = replay(session_->directory, {}, start_s);
+  EXPECT_EQ(r.decisions, session_->decisions - 2);
+  EXPECT_EQ(r.identical, r.decisions) << r.first_difference;
 }
 
 TEST_F(SessionReplay, AnotherRolloutCountIsReportedAsAChangedSearch) {

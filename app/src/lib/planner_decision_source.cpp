@@ -55,6 +55,14 @@ PlannerServiceOptions cell_planner_options(const DaemonSettings& settings,
   return po;
 }
 
+sim::Task planner_model_task(const sim::SceneState& root,
+                             const std::vector<sim::ObjectPrior>& priors) {
+  sim::Task task = sim::model_task_from_scene(root, priors);
+  for (sim::ObjectSpec& o : task.objects) o.x = o.y = o.yaw = 0.0;
+  task.gripper_x = task.gripper_y = task.gripper_yaw = 0.0;
+  return task;
+}
+
 std::vector<rt::Candidate> rank_candidates(const sim::PlanResult& result, int max_candidates) {
   std::vector<rt::Candidate> ranked;
   if (max_candidates < 1) return ranked;
@@ -122,7 +130,7 @@ void PlannerDecisionSource::request(const rt::DecisionRequest& request) {
     priors_.push_back(it != options_.priors_by_id.end() ? it->second : options_.default_prior);
   }
   scratch_.id = request.id;
-  scratch_.task = sim::model_task_from_scene(root, priors_);
+  scratch_.task = planner_model_task(root, priors_);
   scratch_.snapshot = sim::World::snapshot_of_scene(scratch_.task, options_.sim.world, root);
   if (reroot) {
     // The executing action from the observation at its start, in the planner's model: the

@@ -257,7 +257,7 @@ DecisionVerdict DecisionReplayer::replay(const RecordedDecision& d) {
   sim::Task task;
   sim::WorldSnapshot snapshot;
   try {
-    task = sim::model_task_from_scene(planned_from, d.priors);
+    task = planner_model_task(planned_from, d.priors);
     snapshot = sim::World::snapshot_of_scene(task, s.sim.world, planned_from);
   } catch (const std::invalid_argument& e) {
     refuse_record(d.file, d.offset, std::string("the planner cannot model its root: ") + e.what());

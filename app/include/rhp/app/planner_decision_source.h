@@ -3,9 +3,9 @@
 // links neither sim nor the heuristic) ask the RHP planner for decisions.
 //
 //  - request(): the planner's root is the request's scene plus priors (sim/real_to_sim.h): the
-//    model task holds the observed shapes with prior masses and frictions, the root state is that
-//    model at the observed poses, at rest. The request's deadline becomes the search's deadline
-//    (same clock); the seed of request id k is derived from (seed, k).
+//    model task holds the observed shapes with prior masses and frictions (planner_model_task),
+//    the root state is that model at the observed poses, at rest. The request's deadline becomes
+//    the search's deadline (same clock); the seed of request id k is derived from (seed, k).
 //  - poll(): the final result of the newest request only (best-so-far results and results of
 //    superseded requests are not decisions), once. Candidates are the roll-outs' distinct first
 //    actions, ranked by the best score of a roll-out starting with each, each with the scene the
@@ -52,6 +52,19 @@ struct PlannerServiceOptions {
 /// recorded cell file. Throws config::ConfigError for a bad gripper section.
 [[nodiscard]] PlannerServiceOptions cell_planner_options(const DaemonSettings& settings,
                                                          const std::string& cell_path);
+
+/// The planner's model of an observed scene as the planner service builds it:
+/// model_task_from_scene, with the poses a model's Worlds are built at (every object's and the
+/// tool's) at the table's origin. A root places everything anyway (World::snapshot_of_scene),
+/// but ODE keeps the rounding of the build poses (the fingers' slider joints hold their frames
+/// relative to the palm as built), and the planner keeps its Worlds while the model is
+/// unchanged (same_model, poses aside): built at the observed poses of whichever request came
+/// first, a search would depend in its last bits on requests before it (also unrecorded,
+/// superseded ones). At one build pose a decision is a function of its own request, which is
+/// what lets `rhp replay` reproduce any recorded decision alone. Throws as
+/// model_task_from_scene.
+[[nodiscard]] sim::Task planner_model_task(const sim::SceneState& root,
+                                           const std::vector<sim::ObjectPrior>& priors);
 
 /// Ranked candidates of a planner result: one per distinct first action, in order of the best
 /// score among the roll-outs that start with it (ties: lower roll-out index first), at most
