@@ -10,9 +10,11 @@
 // clock and counted. Exit codes: 0 the replay ran (also when decisions changed), 1 a session it
 // cannot read (the error names the file and offset), 2 a bad option (named, with its value and
 // the allowed range).
+#include <algorithm>
 #include <atomic>
 #include <cerrno>
 #include <chrono>
+#include <cmath>
 #include <csignal>
 #include <cstdio>
 #include <cstdlib>
@@ -27,6 +29,7 @@
 #include <string>
 
 #include "rhp/app/command.h"
+#include "rhp/app/evaluation.h"
 #include "rhp/app/session_replay.h"
 #include "rhp/recording/session_reader.h"
 
@@ -116,6 +119,16 @@ int run_replay(const ReplayArguments& args) {
   if (replay_decisions)
     replayer = std::make_unique<rhp::app::DecisionReplayer>(args.directory, manifest, change);
 
+  auto playing = [&](Stream stream) {
+    return playback.streams.empty() || playback.streams.count(stream) > 0;
+  };
+  std::unique_ptr<rhp::app::PerceptionReplayer> perception;
+  std::string perception_off;
+  if (playing(Stream::kCamera) && playing(Stream::kScene) && playing(Stream::kEvents))
+    perception = std::make_unique<rhp::app::PerceptionReplayer>(args.directory, manifest);
+  else
+    perception_off = "--streams leaves out camera, scene or events";
+
   std::signal(SIGINT, on_interrupt);
   std::signal(SIGTERM, on_interrupt);
   const auto wall_start = std::chrono::steady_clock::now();
@@ -132,6 +145,7 @@ int run_replay(const ReplayArguments& args) {
     rhp::app::PlaybackRecord r;
     while (!g_interrupted.load() && session.next(r)) {
       ++played[rhp::recording::to_string(r.stream)];
+      if (perception) perception->play(r);
       if (r.stream != Stream::kDecision || !replayer ||
           r.record.type != rhp::recording::kDecisionType)
         continue;
@@ -192,20 +206,50 @@ int run_replay(const ReplayArguments& args) {
             << "; heuristic " << (replayer ? replayer->heuristic_description() : "-") << "; "
             << session_s << " s recorded in " << wall_s << " s, " << passes
             << (passes == 1 ? " pass" : " passes") << "\n";
+  // Camera frames through perception again (README: rhpd perceived the raw frame, the replay
+  // perceives the recorded JPEG).
+  rhp::app::PerceptionReplayTotals seen;
+  if (perception) seen = perception->totals();
+  if (!seen.enabled && perception_off.empty()) perception_off = seen.disabled_reason;
+  const double p50_mm = rhp::app::percentile(seen.position_diff_mm, 50.0);
+  const double p95_mm = rhp::app::percentile(seen.position_diff_mm, 95.0);
+  const double p50_rad = rhp::app::percentile(seen.yaw_diff_rad, 50.0);
+  const double p95_rad = rhp::app::percentile(seen.yaw_diff_rad, 95.0);
+  if (seen.enabled) {
+    std::cout << "perceived " << seen.frames << " recorded frames again (from their JPEG): pose "
+              << "difference p50 " << p50_mm << " mm / " << p50_rad << " rad, p95 " << p95_mm
+              << " mm / " << p95_rad << " rad; " << seen.trust_mismatches
+              << " frames differ in trustworthiness, " << seen.object_mismatches
+              << " objects accepted on one side only; calibration rms " << seen.calibration_rms_px
+              << " px (rhpd " << seen.recorded_calibration_rms_px << " px)\n";
+  } else {
+    std::cout << "camera frames not perceived again: " << perception_off << "\n";
+  }
   if (json_out) {
     nlohmann::json streams = nlohmann::json::object();
     for (const auto& [name, count] : played) streams[name] = count;
-    const nlohmann::json total = {{"total", true},
-                                  {"decisions", decisions},
-                                  {"identical", identical},
-                                  {"changed", decisions - identical},
-                                  {"search_changed", replayer && replayer->search_changed()},
-                                  {"heuristic", replayer ? replayer->heuristic_description() : ""},
-                                  {"session_s", session_s},
-                                  {"wall_s", wall_s},
-                                  {"passes", passes},
-                                  {"records", streams},
-                                  {"torn_tails", torn}};
+    const nlohmann::json total = {
+        {"total", true},
+        {"decisions", decisions},
+        {"identical", identical},
+        {"changed", decisions - identical},
+        {"search_changed", replayer && replayer->search_changed()},
+        {"heuristic", replayer ? replayer->heuristic_description() : ""},
+        {"session_s", session_s},
+        {"wall_s", wall_s},
+        {"passes", passes},
+        {"records", streams},
+        {"frames", seen.frames},
+        {"frame_pose_diff_p50_mm", p50_mm},
+        {"frame_pose_diff_p95_mm", p95_mm},
+        {"frame_yaw_diff_p50_rad", p50_rad},
+        {"frame_yaw_diff_p95_rad", p95_rad},
+        {"trust_mismatches", seen.trust_mismatches},
+        {"object_mismatches", seen.object_mismatches},
+        {"calibration_rms_px", seen.calibration_rms_px},
+        {"recorded_calibration_rms_px", seen.recorded_calibration_rms_px},
+        {"perception", seen.enabled ? std::string("replayed") : perception_off},
+        {"torn_tails", torn}};
     *json_out << total.dump() << "\n";
   }
   return 0;

@@ -72,6 +72,24 @@ cv::Mat decision_frame(const sim::Renderer& renderer, const sim::SceneState& aft
   return frame;
 }
 
+/// The task's objects as the cell lays them out (the perception registry: marker id = index),
+/// for the task_start event: what a replay's perception needs.
+nlohmann::json catalogue_json(const sim::Task& task) {
+  nlohmann::json objects = nlohmann::json::array();
+  for (std::size_t i = 0; i < task.objects.size(); ++i) {
+    const sim::ObjectSpec& o = task.objects[i];
+    objects.push_back({{"id", i},
+                       {"shape", scene::to_string(o.shape)},
+                       {"size_x", o.size_x},
+                       {"size_y", o.size_y},
+                       {"height", o.height},
+                       {"mass_kg", o.mass_kg},
+                       {"friction", o.friction},
+                       {"target", static_cast<int>(i) == sim::Task::kTargetIndex}});
+  }
+  return objects;
+}
+
 /// True if `a` and `b` report the same poses (an unchanged observation is not recorded twice).
 bool same_observation(const scene::SceneState& a, const scene::SceneState& b) {
   if (a.objects.size() != b.objects.size()) return false;
@@ -600,6 +618,20 @@ void Daemon::cell_main() {
                                      (settings_.daemon.calibration_file.empty()
                                           ? std::string(" (from the empty table)")
                                           : " (" + settings_.daemon.calibration_file + ")"));
+      if (recording_) {
+        // What a replay needs to perceive the recorded frames as rhpd did: the camera file
+        // verbatim (the manifest holds only the cell file), and how perception was calibrated
+        // (from the first `calibration_frames` recorded frames, or the file).
+        std::ifstream camera_file(camera_setup_->camera_path, std::ios::binary);
+        std::ostringstream camera_text;
+        camera_text << camera_file.rdbuf();
+        recording_->event("perception_start", "perception: " + perceived->stats().camera,
+                          {{"camera_file", camera_setup_->camera_path},
+                           {"camera_config", camera_text.str()},
+                           {"calibration_file", settings_.daemon.calibration_file},
+                           {"calibration_frames", PerceivedSourceOptions{}.calibration_frames},
+                           {"calibration_rms_px", perceived->stats().calibration_rms_px}});
+      }
       r.scenes = std::move(perceived);
     }
     r.observed_scenes = std::make_unique<ObservedSceneTap>(
@@ -685,6 +717,7 @@ void Daemon::cell_main() {
           "task_start", "task " + std::to_string(index),
           {{"index", index},
            {"objects", task.objects.size()},
+           {"catalogue", catalogue_json(task)},
            {"region",
             {{"x", task.region_x}, {"y", task.region_y}, {"radius", task.region_radius}}}});
 

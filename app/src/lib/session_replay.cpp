@@ -8,7 +8,9 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
 #include <sstream>
 #include <thread>
 
@@ -16,6 +18,8 @@
 #include "rhp/app/daemon_config.h"
 #include "rhp/app/daemon_recording.h"
 #include "rhp/app/planner_decision_source.h"
+#include "rhp/hal/camera/camera_config.h"
+#include "rhp/hal/perception/calibration.h"
 #include "rhp/sim/scene_json.h"
 #include "rhp/sim/world.h"
 
@@ -372,6 +376,201 @@ DecisionVerdict DecisionReplayer::replay(const RecordedDecision& d) {
   const bool same_value = score == d.value || (std::isnan(score) && std::isnan(d.value));
   v.identical = action == d.action && same_value && fallback == d.fallback;
   return v;
+}
+
+// ---------------------------------------------------------------------------------------------
+
+namespace {
+
+[[noreturn]] void refuse_at(const PlaybackRecord& r, const std::string& what) {
+  throw SessionError(r.file + ": offset " + std::to_string(r.record.offset) + ": " + what);
+}
+
+/// The JPEG or PNG frame of a camera record, decoded as perception would see it.
+bool decode_frame(const recording::Record& record, hal::camera::Frame& out) {
+  recording::CameraFrameHeader header;
+  if (!recording::decode_camera_header(record.payload, header)) return false;
+  const std::vector<unsigned char> encoded(record.payload.begin() + recording::kCameraHeaderBytes,
+                                           record.payload.end());
+  out.image = cv::imdecode(encoded, cv::IMREAD_COLOR);
+  out.capture_ns = header.capture_ns;
+  out.sequence = header.sequence;
+  return !out.image.empty();
+}
+
+hal::perception::ObjectRegistry registry_from_catalogue(const nlohmann::json& catalogue) {
+  hal::perception::ObjectRegistry registry;
+  for (const nlohmann::json& o : catalogue) {
+    hal::perception::ObjectSpec spec;
+    const std::string shape = o.at("shape").get<std::string>();
+    spec.shape = shape == scene::to_string(scene::ShapeKind::kCylinder)
+                     ? scene::ShapeKind::kCylinder
+                     : scene::ShapeKind::kBox;
+    spec.size_x = o.at("size_x").get<double>();
+    spec.size_y = o.at("size_y").get<double>();
+    spec.height = o.at("height").get<double>();
+    spec.is_target = o.at("target").get<bool>();
+    registry[o.at("id").get<int>()] = spec;
+  }
+  return registry;
+}
+
+}  // namespace
+
+struct PerceptionReplayer::State {
+  std::unique_ptr<hal::perception::MarkerPerception> perception;
+  std::map<std::uint64_t, hal::camera::Frame> pending;  ///< decoded frames by sequence
+  bool have_registry = false;
+};
+
+PerceptionReplayer::PerceptionReplayer(const std::string& session_dir,
+                                       const recording::Manifest& manifest)
+    : state_(std::make_unique<State>()) {
+  // How rhpd perceived: its perception_start event.
+  const auto events_file = manifest.stream_files.find(Stream::kEvents);
+  const auto camera_file = manifest.stream_files.find(Stream::kCamera);
+  if (events_file == manifest.stream_files.end() || camera_file == manifest.stream_files.end()) {
+    totals_.disabled_reason = "the session has no events or camera stream";
+    return;
+  }
+  nlohmann::json start;
+  {
+    recording::StreamReader events(session_dir + "/" + events_file->second);
+    recording::Record record;
+    recording::ReadResult result;
+    while ((result = events.next(record)) == recording::ReadResult::kRecord) {
+      if (record.type != recording::kEventType) continue;
+      const nlohmann::json j = nlohmann::json::parse(record.payload, nullptr, false);
+      if (j.is_object() && j.value("kind", std::string()) == "perception_start") {
+        start = j;
+        break;
+      }
+    }
+    if (result == recording::ReadResult::kCorrupt) throw SessionError(events.problem());
+  }
+  if (start.is_null()) {
+    totals_.disabled_reason =
+        "the session has no perception_start event (rhpd observed without the camera, or "
+        "recorded before the event existed)";
+    return;
+  }
+  const std::string source = session_dir + "/" + events_file->second + ": perception_start";
+  hal::camera::CameraConfig camera;
+  hal::perception::PerceptionConfig perception_config;
+  int calibration_frames = 10;
+  std::string calibration_file;
+  try {
+    const ScratchDirectory scratch;
+    const std::string camera_path = scratch.path() + "/camera.yaml";
+    std::ofstream(camera_path, std::ios::binary) << start.at("camera_config").get<std::string>();
+    camera = hal::camera::load_camera_config(camera_path);
+    perception_config = hal::perception::load_perception_config(camera_path);
+    calibration_frames = start.at("calibration_frames").get<int>();
+    calibration_file = start.at("calibration_file").get<std::string>();
+    totals_.recorded_calibration_rms_px = start.at("calibration_rms_px").get<double>();
+  } catch (const std::exception& e) {
+    throw SessionError(source + ": " + e.what());
+  }
+  hal::perception::CameraCalibration calibration;
+  if (!calibration_file.empty()) {
+    if (!std::filesystem::is_regular_file(calibration_file)) {
+      totals_.disabled_reason = "rhpd's calibration file " + calibration_file + " is not here";
+      return;
+    }
+    calibration = hal::perception::load_calibration(calibration_file);
+  } else {
+    // rhpd calibrated from the camera's first frames of the empty table; they are recorded.
+    recording::StreamReader frames(session_dir + "/" + camera_file->second);
+    std::vector<cv::Mat> images;
+    recording::Record record;
+    recording::ReadResult result = recording::ReadResult::kEnd;
+    while (static_cast<int>(images.size()) < calibration_frames &&
+           (result = frames.next(record)) == recording::ReadResult::kRecord) {
+      hal::camera::Frame frame;
+      if (decode_frame(record, frame)) images.push_back(frame.image);
+    }
+    if (static_cast<int>(images.size()) < calibration_frames) {
+      if (result == recording::ReadResult::kCorrupt) throw SessionError(frames.problem());
+      totals_.disabled_reason = "fewer than " + std::to_string(calibration_frames) +
+                                " decodable camera frames to calibrate from";
+      return;
+    }
+    try {
+      calibration =
+          hal::perception::calibrate_from_frames(images, camera.intrinsics, camera.table_markers);
+    } catch (const std::exception& e) {
+      totals_.disabled_reason = std::string("calibration from the recorded frames: ") + e.what();
+      return;
+    }
+  }
+  totals_.calibration_rms_px = calibration.rms_reprojection_px;
+  state_->perception = std::make_unique<hal::perception::MarkerPerception>(
+      perception_config, camera.table_markers, calibration, hal::perception::ObjectRegistry{});
+  totals_.enabled = true;
+}
+
+PerceptionReplayer::~PerceptionReplayer() = default;
+
+void PerceptionReplayer::play(const PlaybackRecord& r) {
+  if (!totals_.enabled) return;
+  State& s = *state_;
+  if (r.stream == Stream::kEvents && r.record.type == recording::kEventType) {
+    const nlohmann::json j = nlohmann::json::parse(r.record.payload, nullptr, false);
+    if (!j.is_object() || j.value("kind", std::string()) != "task_start") return;
+    if (!j.contains("catalogue")) {
+      totals_.enabled = false;
+      totals_.disabled_reason = "the task_start event has no catalogue (recorded before it did)";
+      return;
+    }
+    try {
+      s.perception->set_registry(registry_from_catalogue(j.at("catalogue")));
+    } catch (const std::exception& e) {
+      refuse_at(r, std::string("task_start: catalogue: ") + e.what());
+    }
+    s.have_registry = true;
+    s.pending.clear();
+    return;
+  }
+  if (r.stream == Stream::kCamera) {
+    hal::camera::Frame frame;
+    if (!decode_frame(r.record, frame)) return;  // counted by nobody: perception never saw it
+    s.pending[frame.sequence] = std::move(frame);
+    while (s.pending.size() > 64) s.pending.erase(s.pending.begin());
+    return;
+  }
+  if (r.stream != Stream::kScene || r.record.type != recording::kPerceptionType || !s.have_registry)
+    return;
+  const nlohmann::json recorded = nlohmann::json::parse(r.record.payload, nullptr, false);
+  if (!recorded.is_object() || !recorded.contains("frame"))
+    refuse_at(r, "perception record: not a JSON object with a 'frame'");
+  const auto sequence = recorded.at("frame").get<std::uint64_t>();
+  const auto it = s.pending.find(sequence);
+  if (it == s.pending.end()) return;  // its frame is outside the played window
+  const hal::perception::ObservedScene seen = s.perception->observe(it->second);
+  s.pending.erase(s.pending.begin(), std::next(it));
+  ++totals_.frames;
+  if (seen.trustworthy() != recorded.value("trustworthy", false)) ++totals_.trust_mismatches;
+  std::map<int, const scene::SceneObject*> replayed;
+  for (const scene::SceneObject& o : seen.scene.objects) replayed[o.id] = &o;
+  std::size_t matched = 0;
+  try {
+    for (const nlohmann::json& o : recorded.at("objects")) {
+      const auto found = replayed.find(o.at("id").get<int>());
+      if (found == replayed.end()) {
+        ++totals_.object_mismatches;
+        continue;
+      }
+      ++matched;
+      const scene::SceneObject& p = *found->second;
+      totals_.position_diff_mm.push_back(
+          1000.0 * std::hypot(p.x - o.at("x").get<double>(), p.y - o.at("y").get<double>()));
+      totals_.yaw_diff_rad.push_back(
+          std::abs(std::remainder(p.yaw - o.at("yaw").get<double>(), 2.0 * M_PI)));
+    }
+  } catch (const nlohmann::json::exception& e) {
+    refuse_at(r, std::string("perception record: ") + e.what());
+  }
+  totals_.object_mismatches += replayed.size() - matched;
 }
 
 // ---------------------------------------------------------------------------------------------

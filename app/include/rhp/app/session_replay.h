@@ -27,6 +27,7 @@
 #include <string>
 #include <vector>
 
+#include "rhp/hal/perception/marker_perception.h"
 #include "rhp/lockfree/clock.h"
 #include "rhp/recording/session_reader.h"
 #include "rhp/sim/action.h"
@@ -34,6 +35,12 @@
 #include "rhp/sim/real_to_sim.h"
 
 namespace rhp::app {
+
+struct PlaybackRecord {
+  recording::Stream stream = recording::Stream::kScene;
+  recording::Record record;
+  std::string file;  ///< the stream's file
+};
 
 /// A bad option value or combination (`rhp replay` exits 2).
 class ReplayOptionError : public std::invalid_argument {
@@ -155,6 +162,45 @@ class DecisionReplayer {
   bool search_changed_ = false;
 };
 
+/// Recorded camera frames through marker perception again, against the recorded perception.
+/// rhpd perceived the raw frame and recorded it as JPEG; a replay perceives the JPEG, so
+/// poses differ by what the encoding lost (and the calibration, which the replay measures
+/// from the recorded JPEG frames of the empty table as rhpd did from the raw ones).
+struct PerceptionReplayTotals {
+  bool enabled = false;
+  std::string disabled_reason;  ///< why frames are not re-perceived (e.g. no camera recorded)
+  std::uint64_t frames = 0;     ///< frames perceived again and compared
+  std::uint64_t trust_mismatches = 0;    ///< frames whose trustworthiness differs
+  std::uint64_t object_mismatches = 0;   ///< objects accepted on one side only
+  std::vector<double> position_diff_mm;  ///< per object seen on both sides
+  std::vector<double> yaw_diff_rad;
+  double calibration_rms_px = -1.0;           ///< the replay's calibration
+  double recorded_calibration_rms_px = -1.0;  ///< rhpd's
+};
+
+class PerceptionReplayer {
+ public:
+  /// Reads how rhpd perceived (its perception_start event: the camera file verbatim, the
+  /// calibration) and calibrates from the session's first frames as rhpd did. A session
+  /// recorded without camera perception leaves it disabled, with the reason. Throws
+  /// recording::SessionError for a damaged events or camera stream.
+  PerceptionReplayer(const std::string& session_dir, const recording::Manifest& manifest);
+  ~PerceptionReplayer();
+  PerceptionReplayer(const PerceptionReplayer&) = delete;
+  PerceptionReplayer& operator=(const PerceptionReplayer&) = delete;
+
+  /// Every played record in order: task_start events set the registry, camera frames wait for
+  /// their perception record (scene type 2), which is compared with the frame perceived again.
+  /// Throws recording::SessionError naming the record for a payload it cannot use.
+  void play(const PlaybackRecord& record);
+  [[nodiscard]] const PerceptionReplayTotals& totals() const noexcept { return totals_; }
+
+ private:
+  struct State;
+  std::unique_ptr<State> state_;
+  PerceptionReplayTotals totals_;
+};
+
 /// Which records to play, and how fast.
 struct PlaybackOptions {
   std::set<recording::Stream> streams;  ///< empty: every stream
@@ -167,12 +213,6 @@ struct PlaybackOptions {
 /// Parses "scene,decision,camera" (stream names of format.h). Throws ReplayOptionError naming
 /// an unknown name and the known ones.
 [[nodiscard]] std::set<recording::Stream> parse_stream_list(const std::string& text);
-
-struct PlaybackRecord {
-  recording::Stream stream = recording::Stream::kScene;
-  recording::Record record;
-  std::string file;  ///< the stream's file
-};
 
 /// The session's chosen streams, merged by stamp (ties: format.h's stream order), one record at
 /// a time (one read ahead per stream: a long camera stream is never held in memory).
