@@ -42,6 +42,13 @@ add_test(NAME demo_end_to_end
                  ${CMAKE_CURRENT_BINARY_DIR}/demo)
 set_tests_properties(demo_end_to_end PROPERTIES LABELS "e2e" TIMEOUT 400 RUN_SERIAL TRUE)
 
+# `rhp replay` on the session `rhp demo` records: every decision identical, the frames perceived
+# again, a changed roll-out count, a window, pacing, --loop, a damaged record and bad options.
+add_test(NAME replay_end_to_end
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/replay_test.sh $<TARGET_FILE:rhp>
+                 ${CMAKE_CURRENT_BINARY_DIR}/replay)
+set_tests_properties(replay_end_to_end PROPERTIES LABELS "e2e" TIMEOUT 300 RUN_SERIAL TRUE)
+
 # rhpd on a real vcan0 inside the VM of tools/vcan_vm.sh (the host kernel has no CAN): the
 # drives configured and enabled over SocketCAN, a task acting, SIGTERM -> safe stop and exit 0,
 # SIGKILL -> the drives stop on their own. One boot; scratch space is the guest's /run/tmp.

@@ -1,0 +1,126 @@
+#!/usr/bin/env bash
+# `rhp replay` on a real session: `rhp demo` with one task records one through rhpd (camera
+# perception, the virtual cell), which must replay with every decision identical and every
+# frame perceived again; a changed roll-out count must be reported consistently; --start/--end
+# must select the decisions stamped in the window; --rate 4 must take about a quarter of the
+# recorded span; --loop must repeat until interrupted; a damaged decision record must be
+# refused naming the file and offset (exit 1) and bad options named (exit 2).
+#   replay_test.sh <rhp binary> <scratch dir>
+set -u
+rhp=$1
+out=$2
+rm -rf "$out"
+mkdir -p "$out"
+fail() {
+  echo "FAIL: $*"
+  exit 1
+}
+timeout 300 "$rhp" demo --tasks 1 --seed 3 --out "$out/demo" >"$out/demo.log" 2>&1 ||
+  { tail -20 "$out/demo.log"; fail "rhp demo exited $?"; }
+sessions=("$out"/demo/sessions/*/)
+[[ ${#sessions[@]} -eq 1 ]] || fail "expected one session under $out/demo/sessions"
+session=${sessions[0]%/}
+
+# 1. The recorded search, decision by decision, and the frames through perception.
+"$rhp" replay "$session" --json "$out/same.json" >"$out/same.log" 2>&1 ||
+  { cat "$out/same.log"; fail "replay exited $?"; }
+python3 - "$out/same.json" <<'PY' || exit 1
+import json, sys
+lines = [json.loads(l) for l in open(sys.argv[1])]
+total = lines[-1]
+decisions = [l for l in lines[:-1]]
+assert total["total"] and total["decisions"] == len(decisions) >= 1, total
+assert total["identical"] == total["decisions"] and total["changed"] == 0, total
+assert all(d["identical"] and d["value_difference"] == 0.0 for d in decisions), decisions
+assert total["session_s"] > 1.0 and total["wall_s"] > 0.0, total
+assert total["perception"] == "replayed" and total["frames"] >= 10, total
+assert 0 <= total["trust_mismatches"] <= total["frames"], total
+assert total["frame_pose_diff_p95_mm"] < 5.0, total
+print("replay:", {k: total[k] for k in ("decisions", "identical", "frames",
+      "frame_pose_diff_p50_mm", "frame_pose_diff_p95_mm", "trust_mismatches", "session_s",
+      "wall_s")})
+PY
+
+# 2. Another roll-out count: a changed search, reported consistently.
+"$rhp" replay "$session" --rollouts 2 --streams decision --json "$out/two.json" >"$out/two.log" 2>&1 ||
+  { cat "$out/two.log"; fail "replay --rollouts 2 exited $?"; }
+python3 - "$out/two.json" <<'PY' || exit 1
+import json, sys
+lines = [json.loads(l) for l in open(sys.argv[1])]
+total = lines[-1]
+assert total["search_changed"], total
+assert total["changed"] + total["identical"] == total["decisions"] == len(lines) - 1, total
+assert total["changed"] == sum(1 for l in lines[:-1] if not l["identical"]), total
+assert all(l["replayed_rollouts"] == 2 for l in lines[:-1] if not l["replayed_fallback"]), lines
+PY
+
+# 3. A window: the decisions stamped in it, and only those.
+"$rhp" session dump "$session" decision >"$out/decisions.txt" || fail "session dump"
+start=$(python3 -c "import json;print(json.load(open('$session/manifest.json'))['clock']['start_runtime_ns'])")
+window=$(python3 - "$out/decisions.txt" "$start" <<'PY'
+import sys
+start = int(sys.argv[2])
+stamps = [int(l.split(" ", 3)[2]) for l in open(sys.argv[1])]
+s = [(t - start) / 1e9 for t in stamps]
+a, b = (s[0] + s[1]) / 2, (s[-2] + s[-1]) / 2 if len(s) > 2 else s[-1] + 1
+print(a, b, sum(1 for t in s if a <= t <= b))
+PY
+)
+read -r from to expected <<<"$window"
+"$rhp" replay "$session" --start "$from" --end "$to" --streams decision --json "$out/window.json" \
+  >"$out/window.log" 2>&1 || { cat "$out/window.log"; fail "replay --start --end exited $?"; }
+python3 - "$out/window.json" "$expected" <<'PY' || exit 1
+import json, sys
+total = json.loads(open(sys.argv[1]).read().splitlines()[-1])
+assert total["decisions"] == int(sys.argv[2]), (total, sys.argv[2])
+assert total["identical"] == total["decisions"], total  # a decision replays alone
+PY
+
+# 4. Paced at 4x real time: about a quarter of the recorded span.
+"$rhp" replay "$session" --rate 4 --end 8 --streams telemetry,events --json "$out/rate.json" >/dev/null 2>&1 ||
+  fail "replay --rate 4 exited $?"
+python3 - "$out/rate.json" <<'PY' || exit 1
+import json, sys
+total = json.loads(open(sys.argv[1]).read().splitlines()[-1])
+quarter = total["session_s"] / 4
+assert 0.8 * quarter <= total["wall_s"] <= 1.3 * quarter + 0.3, total
+print(f"--rate 4: {total['session_s']:.2f} s recorded in {total['wall_s']:.2f} s")
+PY
+
+# 5. --loop repeats the window until interrupted, then reports.
+timeout --preserve-status -s INT 2 "$rhp" replay "$session" --loop --streams events --json "$out/loop.json" >/dev/null 2>&1
+code=$?
+[[ $code -eq 0 ]] || fail "replay --loop interrupted exited $code"
+python3 -c "
+import json; t = json.loads(open('$out/loop.json').read().splitlines()[-1])
+assert t['passes'] >= 2, t" || exit 1
+
+# 6. A damaged decision record: refused, naming the file and the record's offset.
+cp -r "$session" "$out/damaged"
+second=$(sed -n 2p "$out/decisions.txt" | cut -d' ' -f1)
+python3 - "$out/damaged/decision.rec" "$second" <<'PY'
+import sys
+path, offset = sys.argv[1], int(sys.argv[2]) + 24 + 10
+data = bytearray(open(path, "rb").read())
+data[offset] ^= 0x20
+open(path, "wb").write(bytes(data))
+PY
+"$rhp" replay "$out/damaged" --streams decision >"$out/damaged.log" 2>&1
+code=$?
+[[ $code -eq 1 ]] || fail "a damaged session: exit $code, expected 1"
+grep -q "$out/damaged/decision.rec: offset $second" "$out/damaged.log" ||
+  { cat "$out/damaged.log"; fail "the error does not name the file and offset"; }
+
+# 7. Bad options: exit 2, naming the option and value.
+for bad in "--rollouts -1" "--rate 0" "--streams scene,vision" "--end 1 --start 2" "--budget-ms x"; do
+  # shellcheck disable=SC2086
+  "$rhp" replay "$session" $bad >"$out/bad.log" 2>&1
+  code=$?
+  [[ $code -eq 2 ]] || { cat "$out/bad.log"; fail "'$bad': exit $code, expected 2"; }
+  grep -q -- "${bad%% *}" "$out/bad.log" || { cat "$out/bad.log"; fail "'$bad' not named"; }
+done
+echo "not a model" >"$out/other.pt"
+"$rhp" replay "$session" --heuristic "$out/other.pt" >"$out/bad.log" 2>&1
+[[ $? -eq 2 ]] && grep -q "recorded model_hash" "$out/bad.log" ||
+  { cat "$out/bad.log"; fail "a model of another hash was not refused naming both"; }
+echo "replay end-to-end: passed"
