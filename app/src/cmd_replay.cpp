@@ -3,13 +3,15 @@
 //
 //   rhp replay DIR [--rollouts N | --budget-ms B] [--heuristic FILE|scripted | --model FILE]
 //                  [--json FILE] [--rate R | --as-fast-as-possible] [--start S] [--end S]
-//                  [--loop] [--streams scene,decision,...]
+//                  [--loop] [--streams scene,decision,...,can] [--can-out IFACE [--map REC=OUT]]
+//                  [--can-ids 0x181,0x700-0x77f]
 //
 // Every recorded decision is re-planned (the recorded root, priors, seed and completed roll-out
-// count) and compared with the recorded choice; the other streams are played on the virtual
-// clock and counted. Exit codes: 0 the replay ran (also when decisions changed), 1 a session it
-// cannot read (the error names the file and offset), 2 a bad option (named, with its value and
-// the allowed range).
+// set) and compared with the recorded choice; camera frames are perceived again and compared
+// with the recorded perception; CAN frames are decoded as the master decodes them (and put back
+// on a bus with --can-out); every stream is played on the virtual clock. Exit codes: 0 the replay
+// ran (also when decisions changed), 1 a session it cannot read (the error names the file and
+// offset), 2 a bad option (named, with its value and the allowed range).
 #include <algorithm>
 #include <atomic>
 #include <cerrno>
@@ -31,6 +33,7 @@
 #include "rhp/app/command.h"
 #include "rhp/app/evaluation.h"
 #include "rhp/app/session_replay.h"
+#include "rhp/hal/canopen/cia402.h"
 #include "rhp/recording/session_reader.h"
 
 namespace {
@@ -53,6 +56,9 @@ struct ReplayArguments {
   std::string end;
   bool loop = false;
   std::string streams;
+  std::string can_out;
+  std::string map;
+  std::string can_ids;
 };
 
 double parse_number(const std::string& option, const std::string& text, double low, double high) {
@@ -104,7 +110,15 @@ int run_replay(const ReplayArguments& args) {
   if (playback.end_s <= playback.start_s)
     throw ReplayOptionError("--end " + args.end + ": must be after --start " +
                             std::to_string(playback.start_s));
-  if (!args.streams.empty()) playback.streams = rhp::app::parse_stream_list(args.streams);
+  if (!args.streams.empty()) rhp::app::parse_stream_list(args.streams, playback);
+  if (!args.can_ids.empty()) playback.can_ids = rhp::app::parse_can_ids(args.can_ids);
+  const std::map<std::string, std::string> interface_map =
+      args.map.empty() ? std::map<std::string, std::string>{}
+                       : rhp::app::parse_interface_map(args.map);
+  if (!args.map.empty() && args.can_out.empty())
+    throw ReplayOptionError("--map " + args.map + ": needs --can-out (the buses to map onto)");
+  // Frames go back on a bus with their recorded timing: real time unless told otherwise.
+  if (!args.can_out.empty() && args.rate.empty() && !args.as_fast_as_possible) playback.rate = 1.0;
 
   std::unique_ptr<std::ofstream> json_out;
   if (!args.json.empty()) {
@@ -113,15 +127,16 @@ int run_replay(const ReplayArguments& args) {
   }
 
   const rhp::recording::Manifest manifest = rhp::recording::read_manifest(args.directory);
-  const bool replay_decisions =
-      playback.streams.empty() || playback.streams.count(Stream::kDecision);
+  const bool replay_decisions = playback.plays(Stream::kDecision);
   std::unique_ptr<rhp::app::DecisionReplayer> replayer;
   if (replay_decisions)
     replayer = std::make_unique<rhp::app::DecisionReplayer>(args.directory, manifest, change);
 
-  auto playing = [&](Stream stream) {
-    return playback.streams.empty() || playback.streams.count(stream) > 0;
-  };
+  auto playing = [&](Stream stream) { return playback.plays(stream); };
+  std::unique_ptr<rhp::app::CanOutput> can_out;
+  if (!args.can_out.empty())
+    can_out = std::make_unique<rhp::app::CanOutput>(args.can_out, interface_map);
+  rhp::app::CanopenReplay drives;
   std::unique_ptr<rhp::app::PerceptionReplayer> perception;
   std::string perception_off;
   if (playing(Stream::kCamera) && playing(Stream::kScene) && playing(Stream::kEvents))
@@ -144,8 +159,15 @@ int run_replay(const ReplayArguments& args) {
     rhp::app::SessionPlayback session(args.directory, manifest, playback, clock);
     rhp::app::PlaybackRecord r;
     while (!g_interrupted.load() && session.next(r)) {
+      if (r.is_can) {
+        ++played["can"];
+        if (can_out) can_out->send(r.can);
+        if (passes == 0) drives.frame(r.can, r.record.stamp_ns);
+        continue;
+      }
       ++played[rhp::recording::to_string(r.stream)];
-      if (perception) perception->play(r);
+      if (perception && passes == 0) perception->play(r);
+      if (r.stream == Stream::kTelemetry && passes == 0) drives.telemetry(r.record.payload);
       if (r.stream != Stream::kDecision || !replayer ||
           r.record.type != rhp::recording::kDecisionType)
         continue;
@@ -225,6 +247,32 @@ int run_replay(const ReplayArguments& args) {
   } else {
     std::cout << "camera frames not perceived again: " << perception_off << "\n";
   }
+  // The CAN frames through the master's decoding.
+  nlohmann::json drive_json = nlohmann::json::array();
+  for (const auto& [node, d] : drives.drives()) {
+    std::cout << "drive " << node << ": " << d.tpdos << " TPDOs, " << d.heartbeats
+              << " heartbeats (NMT " << d.nmt << "), " << d.emcys << " EMCY, "
+              << d.transitions.size() << " CiA 402 states, last "
+              << rhp::hal::canopen::to_string(d.state) << "\n";
+    nlohmann::json transitions = nlohmann::json::array();
+    for (const auto& [t, state] : d.transitions)
+      transitions.push_back({{"t_s", static_cast<double>(t - manifest.start_runtime_ns) / 1e9},
+                             {"state", rhp::hal::canopen::to_string(state)}});
+    drive_json.push_back({{"node", node},
+                          {"tpdos", d.tpdos},
+                          {"heartbeats", d.heartbeats},
+                          {"emcys", d.emcys},
+                          {"nmt", d.nmt},
+                          {"state", rhp::hal::canopen::to_string(d.state)},
+                          {"states", transitions}});
+  }
+  if (drives.telemetry_compared() > 0)
+    std::cout << "telemetry: all_enabled agrees with the decoded drive states in "
+              << drives.telemetry_agreed() << " of " << drives.telemetry_compared()
+              << " control cycles\n";
+  if (can_out)
+    std::cout << "CAN out: " << can_out->sent() << " frames sent, " << can_out->failed()
+              << " not sent\n";
   if (json_out) {
     nlohmann::json streams = nlohmann::json::object();
     for (const auto& [name, count] : played) streams[name] = count;
@@ -239,6 +287,12 @@ int run_replay(const ReplayArguments& args) {
         {"wall_s", wall_s},
         {"passes", passes},
         {"records", streams},
+        {"can_frames", drives.frames()},
+        {"can_sent", can_out ? can_out->sent() : 0},
+        {"can_not_sent", can_out ? can_out->failed() : 0},
+        {"drives", drive_json},
+        {"telemetry_compared", drives.telemetry_compared()},
+        {"telemetry_all_enabled_agreed", drives.telemetry_agreed()},
         {"frames", seen.frames},
         {"frame_pose_diff_p50_mm", p50_mm},
         {"frame_pose_diff_p95_mm", p95_mm},
@@ -274,7 +328,13 @@ void setup_replay(CLI::App& sub) {
   sub.add_option("--end", a->end, "last second to play, from the session's start");
   sub.add_flag("--loop", a->loop, "play the window again and again until interrupted");
   sub.add_option("--streams", a->streams,
-                 "streams to play: scene,decision,telemetry,command,events,camera (default all)");
+                 "streams to play: scene,decision,telemetry,command,events,camera,can (default "
+                 "all)");
+  sub.add_option("--can-out", a->can_out,
+                 "put the recorded CAN frames back on this bus (loop:NAME, vcan0, can0) with "
+                 "their recorded timing (--rate 1 unless --rate or --as-fast-as-possible)");
+  sub.add_option("--map", a->map, "recorded interface onto output interface: vcan0=can0,...");
+  sub.add_option("--can-ids", a->can_ids, "CAN identifiers to play: 0x181,0x700-0x77f");
   sub.callback([a] {
     try {
       if (a->directory.empty()) throw ReplayOptionError("a session directory is required");

@@ -20,6 +20,8 @@
 #include "rhp/app/planner_decision_source.h"
 #include "rhp/app/session_replay.h"
 #include "rhp/config/reader.h"
+#include "rhp/hal/can/loopback.h"
+#include "rhp/hal/canopen/codec.h"
 #include "rhp/recording/session_reader.h"
 #include "rhp/rt/rt_setup.h"
 #include "rhp/sim/task_generator.h"
@@ -308,15 +310,90 @@ TEST_F(SessionReplay, PacedPlaybackTakesTheRecordedSpanOverTheRate) {
 }
 
 TEST(ParseStreamList, NamesAnUnknownStreamAndTheKnownOnes) {
-  EXPECT_EQ(parse_stream_list("scene,decision"),
+  PlaybackOptions o;
+  parse_stream_list("scene,decision", o);
+  EXPECT_EQ(o.streams,
             (std::set<recording::Stream>{recording::Stream::kScene, recording::Stream::kDecision}));
+  EXPECT_FALSE(o.can);
+  parse_stream_list("can", o);
+  EXPECT_TRUE(o.can);
+  EXPECT_FALSE(o.plays(recording::Stream::kScene));
   try {
-    (void)parse_stream_list("scene,vision");
+    parse_stream_list("scene,vision", o);
     FAIL();
   } catch (const ReplayOptionError& e) {
     EXPECT_NE(std::string(e.what()).find("'vision'"), std::string::npos) << e.what();
     EXPECT_NE(std::string(e.what()).find("camera"), std::string::npos) << e.what();
   }
+}
+
+TEST(ParseCanIds, IdentifiersAndInclusiveRanges) {
+  const CanIdFilter f = parse_can_ids("0x181,0x700-0x77f,42");
+  EXPECT_TRUE(f.accepts(0x181));
+  EXPECT_FALSE(f.accepts(0x182));
+  EXPECT_TRUE(f.accepts(0x700));
+  EXPECT_TRUE(f.accepts(0x77f));
+  EXPECT_FALSE(f.accepts(0x780));
+  EXPECT_TRUE(f.accepts(42));
+  for (const char* bad : {"0x181,zz", "0x200-0x100", "0x40000000", ""}) {
+    try {
+      (void)parse_can_ids(bad);
+      FAIL() << bad;
+    } catch (const ReplayOptionError& e) {
+      EXPECT_NE(std::string(e.what()).find("--can-ids"), std::string::npos) << e.what();
+    }
+  }
+  EXPECT_EQ(parse_interface_map("vcan0=can0,demo=loop:bench"),
+            (std::map<std::string, std::string>{{"vcan0", "can0"}, {"demo", "loop:bench"}}));
+  EXPECT_THROW((void)parse_interface_map("vcan0"), ReplayOptionError);
+}
+
+TEST(CanOutput, PutsRecordedFramesOnTheMappedLoopbackBus) {
+  const std::string bus = "replay-test-" + std::to_string(static_cast<long>(::getpid()));
+  hal::can::LoopbackBus listener(bus);
+  CanOutput out("loop:unused-" + bus, {{"recorded0", "loop:" + bus}});
+  hal::can::CanLogEntry entry;
+  entry.iface = "recorded0";
+  entry.frame.id = 0x181;
+  entry.frame.len = 2;
+  entry.frame.data = {0x27, 0x06};
+  out.send(entry);
+  EXPECT_EQ(out.sent(), 1U);
+  // A new peer's connection is accepted on a wait, which then returns: poll until the frame.
+  hal::can::CanFrame got;
+  bool received = false;
+  for (int i = 0; i < 100 && !received; ++i) {
+    (void)listener.wait_readable(10);
+    received = listener.receive(got);
+  }
+  ASSERT_TRUE(received);
+  EXPECT_EQ(got.id, 0x181U);
+  EXPECT_EQ(got.len, 2);
+  EXPECT_EQ(got.data[0], 0x27);
+}
+
+TEST(CanopenReplay, DecodesDriveStatesAsTheMasterDoes) {
+  CanopenReplay drives;
+  hal::can::CanLogEntry e;
+  e.frame = hal::canopen::encode_tpdo1(
+      3, {hal::canopen::encode_statusword(hal::canopen::Cia402State::kSwitchOnDisabled), 0});
+  drives.frame(e, 1);
+  e.frame = hal::canopen::encode_tpdo1(
+      3, {hal::canopen::encode_statusword(hal::canopen::Cia402State::kOperationEnabled), 10});
+  drives.frame(e, 2);
+  drives.frame(e, 3);
+  e.frame = hal::canopen::encode_heartbeat(3, hal::canopen::NmtState::kOperational);
+  drives.frame(e, 4);
+  ASSERT_EQ(drives.drives().count(3), 1U);
+  const DriveReplay& d = drives.drives().at(3);
+  EXPECT_EQ(d.tpdos, 3U);
+  EXPECT_EQ(d.heartbeats, 1U);
+  ASSERT_EQ(d.transitions.size(), 2U);
+  EXPECT_EQ(d.state, hal::canopen::Cia402State::kOperationEnabled);
+  drives.telemetry(R"({"all_enabled": true})");
+  drives.telemetry(R"({"all_enabled": false})");
+  EXPECT_EQ(drives.telemetry_compared(), 2U);
+  EXPECT_EQ(drives.telemetry_agreed(), 1U);
 }
 
 }  // namespace

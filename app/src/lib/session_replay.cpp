@@ -4,6 +4,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
@@ -19,6 +20,7 @@
 #include "rhp/app/daemon_recording.h"
 #include "rhp/app/planner_decision_source.h"
 #include "rhp/hal/camera/camera_config.h"
+#include "rhp/hal/canopen/codec.h"
 #include "rhp/hal/perception/calibration.h"
 #include "rhp/sim/scene_json.h"
 #include "rhp/sim/world.h"
@@ -575,25 +577,82 @@ void PerceptionReplayer::play(const PlaybackRecord& r) {
 
 // ---------------------------------------------------------------------------------------------
 
-std::set<Stream> parse_stream_list(const std::string& text) {
+void parse_stream_list(const std::string& text, PlaybackOptions& options) {
   std::set<Stream> streams;
+  bool can = false;
   std::stringstream in(text);
   std::string name;
   while (std::getline(in, name, ',')) {
     if (name.empty()) continue;
     if (name == "can") {
-      throw ReplayOptionError("--streams " + text +
-                              ": 'can' (the CAN log) is not replayed yet; streams: scene, "
-                              "decision, telemetry, command, events, camera");
+      can = true;
+      continue;
     }
     const std::optional<Stream> stream = recording::parse_stream(name);
     if (!stream)
       throw ReplayOptionError("--streams " + text + ": unknown stream '" + name +
-                              "' (scene, decision, telemetry, command, events, camera)");
+                              "' (scene, decision, telemetry, command, events, camera, can)");
     streams.insert(*stream);
   }
-  if (streams.empty()) throw ReplayOptionError("--streams '" + text + "': names no stream");
-  return streams;
+  if (streams.empty() && !can) throw ReplayOptionError("--streams '" + text + "': names no stream");
+  options.streams = streams;
+  options.can = can;
+  options.can_only = streams.empty();
+}
+
+namespace {
+
+std::uint32_t parse_can_id(const std::string& item, const std::string& text) {
+  errno = 0;
+  char* end = nullptr;
+  const unsigned long value = std::strtoul(item.c_str(), &end, 0);
+  if (item.empty() || end != item.c_str() + item.size() || errno != 0 || value > 0x1FFFFFFFUL)
+    throw ReplayOptionError("--can-ids " + text + ": '" + item +
+                            "' is not a CAN identifier (0x0 .. 0x1FFFFFFF)");
+  return static_cast<std::uint32_t>(value);
+}
+
+}  // namespace
+
+bool CanIdFilter::accepts(std::uint32_t id) const noexcept {
+  if (ranges.empty()) return true;
+  for (const auto& [low, high] : ranges)
+    if (id >= low && id <= high) return true;
+  return false;
+}
+
+CanIdFilter parse_can_ids(const std::string& text) {
+  CanIdFilter filter;
+  std::stringstream in(text);
+  std::string item;
+  while (std::getline(in, item, ',')) {
+    if (item.empty()) continue;
+    const std::size_t dash = item.find('-');
+    const std::uint32_t low = parse_can_id(item.substr(0, dash), text);
+    const std::uint32_t high =
+        dash == std::string::npos ? low : parse_can_id(item.substr(dash + 1), text);
+    if (high < low)
+      throw ReplayOptionError("--can-ids " + text + ": range '" + item + "' ends before it starts");
+    filter.ranges.emplace_back(low, high);
+  }
+  if (filter.ranges.empty())
+    throw ReplayOptionError("--can-ids '" + text + "': names no identifier");
+  return filter;
+}
+
+std::map<std::string, std::string> parse_interface_map(const std::string& text) {
+  std::map<std::string, std::string> map;
+  std::stringstream in(text);
+  std::string item;
+  while (std::getline(in, item, ',')) {
+    if (item.empty()) continue;
+    const std::size_t eq = item.find('=');
+    if (eq == std::string::npos || eq == 0 || eq + 1 == item.size())
+      throw ReplayOptionError("--map " + text + ": '" + item +
+                              "' is not RECORDED=OUTPUT (e.g. vcan0=can0)");
+    map[item.substr(0, eq)] = item.substr(eq + 1);
+  }
+  return map;
 }
 
 struct SessionPlayback::Source {
@@ -621,7 +680,7 @@ SessionPlayback::SessionPlayback(const std::string& session_dir,
                        : manifest.start_runtime_ns +
                              static_cast<std::int64_t>(std::llround(options.end_s * 1e9));
   for (const Stream stream : recording::kAllStreams) {
-    if (!options.streams.empty() && options.streams.count(stream) == 0) continue;
+    if (!options.plays(stream)) continue;
     const auto file = manifest.stream_files.find(stream);
     if (file == manifest.stream_files.end()) continue;
     auto source = std::make_unique<Source>();
@@ -630,6 +689,45 @@ SessionPlayback::SessionPlayback(const std::string& session_dir,
     sources_.push_back(std::move(source));
   }
   for (auto& source : sources_) (void)refill(*source);
+  if (options.can && manifest.can_log) load_can_log(session_dir + "/" + *manifest.can_log);
+}
+
+void SessionPlayback::load_can_log(const std::string& path) {
+  std::error_code ec;
+  if (!std::filesystem::exists(path, ec) || std::filesystem::file_size(path, ec) == 0)
+    return;  // no frame was logged (no arm in this run)
+  // The log's stamps are wall time: its own clock plus the offset in "<log>.time" (can_log.h).
+  std::int64_t wall_minus_clock_ns = 0;
+  {
+    std::ifstream time_file(path + ".time");
+    std::string line;
+    bool found = false;
+    while (std::getline(time_file, line)) {
+      const std::string key = "wall_minus_monotonic_ns:";
+      if (line.rfind(key, 0) != 0) continue;
+      try {
+        wall_minus_clock_ns = std::stoll(line.substr(key.size()));
+        found = true;
+      } catch (const std::exception&) {
+        throw SessionError(path + ".time: '" + line + "' holds no offset in ns");
+      }
+    }
+    if (!found) throw SessionError(path + ".time: no wall_minus_monotonic_ns line");
+  }
+  std::vector<hal::can::CanLogEntry> entries;
+  try {
+    entries = hal::can::read_log_file(path);
+  } catch (const std::exception& e) {
+    // A last line cut short by a killed logger is a torn tail, as in the record streams.
+    throw SessionError(e.what());
+  }
+  can_file_ = path;
+  for (hal::can::CanLogEntry& e : entries) {
+    e.timestamp_ns -= wall_minus_clock_ns;
+    if (e.timestamp_ns < window_start_ns_ || e.timestamp_ns > window_end_ns_) continue;
+    if (!options_.can_ids.accepts(e.frame.id)) continue;
+    can_.push_back(std::move(e));
+  }
 }
 
 SessionPlayback::~SessionPlayback() = default;
@@ -661,10 +759,22 @@ bool SessionPlayback::next(PlaybackRecord& out) {
     if (source->has_ahead &&
         (earliest == nullptr || source->ahead.stamp_ns < earliest->ahead.stamp_ns))
       earliest = source.get();
-  if (earliest == nullptr) return false;
-  out.stream = earliest->stream;
-  out.file = earliest->reader->path();
-  out.record = std::move(earliest->ahead);
+  const bool can_first =
+      can_next_ < can_.size() &&
+      (earliest == nullptr || can_[can_next_].timestamp_ns < earliest->ahead.stamp_ns);
+  if (earliest == nullptr && !can_first) return false;
+  if (can_first) {
+    out.is_can = true;
+    out.can = can_[can_next_++];
+    out.file = can_file_;
+    out.record = recording::Record{};
+    out.record.stamp_ns = out.can.timestamp_ns;
+  } else {
+    out.is_can = false;
+    out.stream = earliest->stream;
+    out.file = earliest->reader->path();
+    out.record = std::move(earliest->ahead);
+  }
   const std::int64_t stamp = out.record.stamp_ns;
   if (!started_) {
     started_ = true;
@@ -680,8 +790,75 @@ bool SessionPlayback::next(PlaybackRecord& out) {
     lockfree::monotonic_clock().sleep_until_ns(due_ns);
   }
   clock_.set(stamp);
-  (void)refill(*earliest);
+  if (!can_first) (void)refill(*earliest);
   return true;
+}
+
+CanOutput::CanOutput(std::string default_iface, std::map<std::string, std::string> map)
+    : default_iface_(std::move(default_iface)), map_(std::move(map)) {}
+
+CanOutput::~CanOutput() = default;
+
+void CanOutput::send(const hal::can::CanLogEntry& entry) {
+  auto bus = buses_.find(entry.iface);
+  if (bus == buses_.end()) {
+    const auto mapped = map_.find(entry.iface);
+    const std::string& target = mapped != map_.end() ? mapped->second : default_iface_;
+    bus = buses_.emplace(entry.iface, hal::can::open_bus(target)).first;
+  }
+  hal::can::CanFrame frame = entry.frame;
+  frame.timestamp_ns = 0;  // a frame built for sending
+  if (bus->second->send(frame) == hal::can::SendStatus::kOk)
+    ++sent_;
+  else
+    ++failed_;
+}
+
+void CanopenReplay::frame(const hal::can::CanLogEntry& entry, std::int64_t runtime_ns) {
+  ++frames_;
+  const hal::can::CanFrame& f = entry.frame;
+  if (f.extended || f.rtr || f.error) return;
+  namespace co = hal::canopen;
+  const std::uint32_t function = co::function_of(f.id);
+  const int node = co::node_of(f.id);
+  if (node == 0) return;  // NMT, SYNC: the master's own
+  if (function == co::kCobTpdo1) {
+    const std::optional<co::TpdoFeedback> fb = co::decode_tpdo1(f);
+    if (!fb) return;
+    DriveReplay& d = drives_[node];
+    d.node = node;
+    ++d.tpdos;
+    const co::Cia402State state = co::decode_statusword(fb->statusword);
+    if (d.transitions.empty() || state != d.state) d.transitions.emplace_back(runtime_ns, state);
+    d.state = state;
+  } else if (const std::optional<co::Heartbeat> hb = co::decode_heartbeat(f)) {
+    DriveReplay& d = drives_[node];
+    d.node = node;
+    ++d.heartbeats;
+    d.nmt = co::to_string(hb->state);
+  } else if (function == co::kCobEmcy && co::decode_emcy(f)) {
+    DriveReplay& d = drives_[node];
+    d.node = node;
+    ++d.emcys;
+  }
+}
+
+void CanopenReplay::telemetry(const std::string& payload) {
+  if (drives_.empty()) return;
+  const nlohmann::json j = nlohmann::json::parse(payload, nullptr, false);
+  if (!j.is_object() || !j.contains("all_enabled")) return;
+  // The drives are the nodes that send TPDOs (the master heartbeats as a node too).
+  bool decoded_all_enabled = true;
+  bool any_drive = false;
+  for (const auto& [node, d] : drives_) {
+    if (d.tpdos == 0) continue;
+    any_drive = true;
+    decoded_all_enabled =
+        decoded_all_enabled && d.state == hal::canopen::Cia402State::kOperationEnabled;
+  }
+  if (!any_drive) return;
+  ++compared_;
+  if (j.at("all_enabled").get<bool>() == decoded_all_enabled) ++agreed_;
 }
 
 }  // namespace rhp::app

@@ -20,6 +20,7 @@
 
 #include <cstdint>
 #include <limits>
+#include <map>
 #include <memory>
 #include <optional>
 #include <set>
@@ -27,6 +28,9 @@
 #include <string>
 #include <vector>
 
+#include "rhp/hal/can/bus.h"
+#include "rhp/hal/can/can_log.h"
+#include "rhp/hal/canopen/cia402.h"
 #include "rhp/hal/perception/marker_perception.h"
 #include "rhp/lockfree/clock.h"
 #include "rhp/recording/session_reader.h"
@@ -38,9 +42,22 @@ namespace rhp::app {
 
 struct PlaybackRecord {
   recording::Stream stream = recording::Stream::kScene;
-  recording::Record record;
-  std::string file;  ///< the stream's file
+  recording::Record record;  ///< stamp_ns on the runtime clock, also for a CAN frame
+  std::string file;          ///< the stream's file, or the CAN log's
+  bool is_can = false;       ///< a CAN log line: `can` holds it (record has only its stamp)
+  hal::can::CanLogEntry can;
 };
+
+/// CAN identifiers to play: "0x181,0x700-0x77f" (hex with 0x, or decimal; ranges inclusive).
+struct CanIdFilter {
+  std::vector<std::pair<std::uint32_t, std::uint32_t>> ranges;  ///< empty: every identifier
+  [[nodiscard]] bool accepts(std::uint32_t id) const noexcept;
+};
+/// Throws ReplayOptionError naming the item that is not an identifier or range.
+[[nodiscard]] CanIdFilter parse_can_ids(const std::string& text);
+/// "vcan0=can0,demo=loop:bench": recorded interface -> output interface. Throws
+/// ReplayOptionError naming a malformed item.
+[[nodiscard]] std::map<std::string, std::string> parse_interface_map(const std::string& text);
 
 /// A bad option value or combination (`rhp replay` exits 2).
 class ReplayOptionError : public std::invalid_argument {
@@ -203,16 +220,23 @@ class PerceptionReplayer {
 
 /// Which records to play, and how fast.
 struct PlaybackOptions {
-  std::set<recording::Stream> streams;  ///< empty: every stream
-  double start_s = 0.0;                 ///< seconds after the manifest's start
+  std::set<recording::Stream> streams;  ///< empty: every stream (unless can_only)
+  bool can_only = false;                ///< no record stream, only the CAN log
+  bool can = true;                      ///< the CAN log's frames (the manifest's can_log)
+  CanIdFilter can_ids;
+  [[nodiscard]] bool plays(recording::Stream stream) const {
+    return !can_only && (streams.empty() || streams.count(stream) > 0);
+  }
+  double start_s = 0.0;  ///< seconds after the manifest's start
   double end_s = std::numeric_limits<double>::infinity();
   /// Multiple of real time (1: recorded pace); 0: as fast as possible.
   double rate = 0.0;
 };
 
-/// Parses "scene,decision,camera" (stream names of format.h). Throws ReplayOptionError naming
-/// an unknown name and the known ones.
-[[nodiscard]] std::set<recording::Stream> parse_stream_list(const std::string& text);
+/// Parses "scene,decision,camera,can" (stream names of format.h; "can" the CAN log) into
+/// `options` (streams and can). Throws ReplayOptionError naming an unknown name and the known
+/// ones.
+void parse_stream_list(const std::string& text, PlaybackOptions& options);
 
 /// The session's chosen streams, merged by stamp (ties: format.h's stream order), one record at
 /// a time (one read ahead per stream: a long camera stream is never held in memory).
@@ -240,6 +264,7 @@ class SessionPlayback {
  private:
   struct Source;
   bool refill(Source& source);
+  void load_can_log(const std::string& path);
 
   std::vector<std::unique_ptr<Source>> sources_;
   PlaybackOptions options_;
@@ -251,6 +276,59 @@ class SessionPlayback {
   bool started_ = false;
   std::int64_t wall_start_ns_ = 0;
   std::vector<std::string> torn_;
+  std::vector<hal::can::CanLogEntry> can_;  ///< the CAN log, stamps on the runtime clock
+  std::size_t can_next_ = 0;
+  std::string can_file_;
+};
+
+/// Recorded CAN frames back onto buses (`--can-out`): each recorded interface onto the mapped
+/// one, or onto `default_iface`; buses open on first use (hal::can::open_bus: "loop:<name>" is
+/// the in-process loopback, anything else SocketCAN).
+class CanOutput {
+ public:
+  CanOutput(std::string default_iface, std::map<std::string, std::string> map);
+  ~CanOutput();
+  /// Sends one frame; a bus that cannot be opened throws hal::can::CanError naming it.
+  void send(const hal::can::CanLogEntry& entry);
+  [[nodiscard]] std::uint64_t sent() const noexcept { return sent_; }
+  [[nodiscard]] std::uint64_t failed() const noexcept { return failed_; }
+
+ private:
+  std::string default_iface_;
+  std::map<std::string, std::string> map_;
+  std::map<std::string, std::unique_ptr<hal::can::CanBus>> buses_;  ///< by recorded name
+  std::uint64_t sent_ = 0;
+  std::uint64_t failed_ = 0;
+};
+
+/// The drives as the master decodes them from the recorded frames (TPDO1 statusword: CiA 402
+/// state; heartbeats: NMT state; EMCY), compared with the recorded telemetry's all_enabled.
+struct DriveReplay {
+  int node = 0;
+  std::uint64_t tpdos = 0;
+  std::uint64_t heartbeats = 0;
+  std::uint64_t emcys = 0;
+  hal::canopen::Cia402State state = hal::canopen::Cia402State::kUnknown;
+  std::string nmt = "unknown";
+  /// Each change of the CiA 402 state: runtime ns, state.
+  std::vector<std::pair<std::int64_t, hal::canopen::Cia402State>> transitions;
+};
+
+class CanopenReplay {
+ public:
+  void frame(const hal::can::CanLogEntry& entry, std::int64_t runtime_ns);
+  /// One telemetry record: its all_enabled against every decoded drive in operation enabled.
+  void telemetry(const std::string& payload);
+  [[nodiscard]] const std::map<int, DriveReplay>& drives() const noexcept { return drives_; }
+  [[nodiscard]] std::uint64_t frames() const noexcept { return frames_; }
+  [[nodiscard]] std::uint64_t telemetry_compared() const noexcept { return compared_; }
+  [[nodiscard]] std::uint64_t telemetry_agreed() const noexcept { return agreed_; }
+
+ private:
+  std::map<int, DriveReplay> drives_;
+  std::uint64_t frames_ = 0;
+  std::uint64_t compared_ = 0;
+  std::uint64_t agreed_ = 0;
 };
 
 }  // namespace rhp::app
