@@ -3,7 +3,8 @@
 # perception, the virtual cell), which must replay with every decision identical and every
 # frame perceived again; a changed roll-out count must be reported consistently; --start/--end
 # must select the decisions stamped in the window; --rate 4 must take about a quarter of the
-# recorded span; --loop must repeat until interrupted; a damaged decision record must be
+# recorded span; --loop must repeat until interrupted; the CAN log's frames must go out on a bus
+# and decode to the drives' states; a damaged decision record must be
 # refused naming the file and offset (exit 1) and bad options named (exit 2).
 #   replay_test.sh <rhp binary> <scratch dir>
 set -u
@@ -95,7 +96,25 @@ python3 -c "
 import json; t = json.loads(open('$out/loop.json').read().splitlines()[-1])
 assert t['passes'] >= 2, t" || exit 1
 
-# 6. A damaged decision record: refused, naming the file and the record's offset.
+# 6. The CAN log: the chosen identifiers back on a loopback bus, through the master's decoding.
+"$rhp" replay "$session" --streams can,telemetry --can-ids 0x181-0x185,0x700-0x77f \
+  --can-out "loop:replay-$$" --as-fast-as-possible --json "$out/can.json" >"$out/can.log" 2>&1 ||
+  { cat "$out/can.log"; fail "replay --can-out exited $?"; }
+python3 - "$out/can.json" "$session/can.log" <<'PY' || exit 1
+import json, sys
+total = json.loads(open(sys.argv[1]).read().splitlines()[-1])
+ids = [int(l.split()[2].split("#")[0], 16) for l in open(sys.argv[2]) if l.strip()]
+chosen = sum(1 for i in ids if 0x181 <= i <= 0x185 or 0x700 <= i <= 0x77f)
+assert total["can_frames"] == chosen == total["can_sent"] > 0, (total["can_frames"], chosen)
+drives = [d for d in total["drives"] if d["tpdos"] > 0]
+assert len(drives) == 5, total["drives"]
+assert all(any(s["state"] == "operation enabled" for s in d["states"]) for d in drives), drives
+agreed = total["telemetry_all_enabled_agreed"] / total["telemetry_compared"]
+assert agreed > 0.95, total
+print(f"CAN: {chosen} frames out, all_enabled agrees in {agreed:.4f} of the cycles")
+PY
+
+# 7. A damaged decision record: refused, naming the file and the record's offset.
 cp -r "$session" "$out/damaged"
 second=$(sed -n 2p "$out/decisions.txt" | cut -d' ' -f1)
 python3 - "$out/damaged/decision.rec" "$second" <<'PY'
@@ -111,8 +130,9 @@ code=$?
 grep -q "$out/damaged/decision.rec: offset $second" "$out/damaged.log" ||
   { cat "$out/damaged.log"; fail "the error does not name the file and offset"; }
 
-# 7. Bad options: exit 2, naming the option and value.
-for bad in "--rollouts -1" "--rate 0" "--streams scene,vision" "--end 1 --start 2" "--budget-ms x"; do
+# 8. Bad options: exit 2, naming the option and value.
+for bad in "--rollouts -1" "--rate 0" "--streams scene,vision" "--end 1 --start 2" "--budget-ms x" \
+  "--can-ids 0x181,zz" "--map vcan0=can0"; do
   # shellcheck disable=SC2086
   "$rhp" replay "$session" $bad >"$out/bad.log" 2>&1
   code=$?
