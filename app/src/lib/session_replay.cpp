@@ -419,9 +419,17 @@ hal::perception::ObjectRegistry registry_from_catalogue(const nlohmann::json& ca
 
 }  // namespace
 
+struct PendingPerception {
+  nlohmann::json json;
+  std::string where;  ///< "<file>: offset N", for errors
+};
+
 struct PerceptionReplayer::State {
   std::unique_ptr<hal::perception::MarkerPerception> perception;
-  std::map<std::uint64_t, hal::camera::Frame> pending;  ///< decoded frames by sequence
+  /// Frames waiting for their perception record, and records waiting for their frame, by
+  /// sequence (at most 64 of each: an unpaired one is outside the played window).
+  std::map<std::uint64_t, hal::camera::Frame> waiting_frames;
+  std::map<std::uint64_t, PendingPerception> waiting_records;
   bool have_registry = false;
 };
 
@@ -530,26 +538,47 @@ void PerceptionReplayer::play(const PlaybackRecord& r) {
       refuse_at(r, std::string("task_start: catalogue: ") + e.what());
     }
     s.have_registry = true;
-    s.pending.clear();
+    s.waiting_frames.clear();
+    s.waiting_records.clear();
     return;
   }
+  // A frame and its perception record pair up by sequence in whichever order they were recorded.
   if (r.stream == Stream::kCamera) {
     hal::camera::Frame frame;
-    if (!decode_frame(r.record, frame)) return;  // counted by nobody: perception never saw it
-    s.pending[frame.sequence] = std::move(frame);
-    while (s.pending.size() > 64) s.pending.erase(s.pending.begin());
+    if (!decode_frame(r.record, frame)) return;  // perception never saw it either
+    const auto waiting = s.waiting_records.find(frame.sequence);
+    if (waiting != s.waiting_records.end()) {
+      const PendingPerception recorded = std::move(waiting->second);
+      s.waiting_records.erase(s.waiting_records.begin(), std::next(waiting));
+      compare(frame, recorded.json, recorded.where);
+      return;
+    }
+    s.waiting_frames[frame.sequence] = std::move(frame);
+    while (s.waiting_frames.size() > 64) s.waiting_frames.erase(s.waiting_frames.begin());
     return;
   }
   if (r.stream != Stream::kScene || r.record.type != recording::kPerceptionType || !s.have_registry)
     return;
-  const nlohmann::json recorded = nlohmann::json::parse(r.record.payload, nullptr, false);
-  if (!recorded.is_object() || !recorded.contains("frame"))
-    refuse_at(r, "perception record: not a JSON object with a 'frame'");
+  nlohmann::json recorded = nlohmann::json::parse(r.record.payload, nullptr, false);
+  if (!recorded.is_object() || !recorded.contains("frame") ||
+      !recorded.at("frame").is_number_unsigned())
+    refuse_at(r, "perception record: not a JSON object with a 'frame' sequence");
   const auto sequence = recorded.at("frame").get<std::uint64_t>();
-  const auto it = s.pending.find(sequence);
-  if (it == s.pending.end()) return;  // its frame is outside the played window
-  const hal::perception::ObservedScene seen = s.perception->observe(it->second);
-  s.pending.erase(s.pending.begin(), std::next(it));
+  const std::string where = r.file + ": offset " + std::to_string(r.record.offset);
+  const auto frame = s.waiting_frames.find(sequence);
+  if (frame == s.waiting_frames.end()) {
+    s.waiting_records[sequence] = {std::move(recorded), where};
+    while (s.waiting_records.size() > 64) s.waiting_records.erase(s.waiting_records.begin());
+    return;
+  }
+  const hal::camera::Frame image = std::move(frame->second);
+  s.waiting_frames.erase(s.waiting_frames.begin(), std::next(frame));
+  compare(image, recorded, where);
+}
+
+void PerceptionReplayer::compare(const hal::camera::Frame& frame, const nlohmann::json& recorded,
+                                 const std::string& where) {
+  const hal::perception::ObservedScene seen = state_->perception->observe(frame);
   ++totals_.frames;
   if (seen.trustworthy() != recorded.value("trustworthy", false)) ++totals_.trust_mismatches;
   std::map<int, const scene::SceneObject*> replayed;
@@ -570,7 +599,7 @@ void PerceptionReplayer::play(const PlaybackRecord& r) {
           std::abs(std::remainder(p.yaw - o.at("yaw").get<double>(), 2.0 * M_PI)));
     }
   } catch (const nlohmann::json::exception& e) {
-    refuse_at(r, std::string("perception record: ") + e.what());
+    throw SessionError(where + ": perception record: " + e.what());
   }
   totals_.object_mismatches += replayed.size() - matched;
 }

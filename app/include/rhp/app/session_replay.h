@@ -22,6 +22,7 @@
 #include <limits>
 #include <map>
 #include <memory>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <set>
 #include <stdexcept>
@@ -213,6 +214,8 @@ class PerceptionReplayer {
   [[nodiscard]] const PerceptionReplayTotals& totals() const noexcept { return totals_; }
 
  private:
+  void compare(const hal::camera::Frame& frame, const nlohmann::json& recorded,
+               const std::string& where);
   struct State;
   std::unique_ptr<State> state_;
   PerceptionReplayTotals totals_;
