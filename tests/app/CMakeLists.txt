@@ -26,6 +26,8 @@ rhp_add_test(test_virtual_cell SOURCES test_virtual_cell.cpp DEPS rhp::app LABEL
 # under TSan).
 rhp_add_test(test_perceived_scene_source SOURCES test_perceived_scene_source.cpp DEPS rhp::app
              LABELS unit)
+# Where an executed action's latency goes, stage by stage.
+rhp_add_test(test_stage_timing SOURCES test_stage_timing.cpp DEPS rhp::app LABELS unit)
 
 # rhpd end to end on the loopback bus against `rhp virtual-arm` and `rhp virtual-cell`: ready, a
 # task through the whole stack, status, refusals, pause/stop, a held planner, a drive fault,
@@ -48,6 +50,12 @@ add_test(NAME replay_end_to_end
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/replay_test.sh $<TARGET_FILE:rhp>
                  ${CMAKE_CURRENT_BINARY_DIR}/replay)
 set_tests_properties(replay_end_to_end PROPERTIES LABELS "e2e" TIMEOUT 300 RUN_SERIAL TRUE)
+
+# `rhp tune-budget` on two candidates with one task each, through rhpd against the virtual cell.
+add_test(NAME tune_budget_end_to_end
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tune_budget_test.sh $<TARGET_FILE:rhp>
+                 ${CMAKE_CURRENT_BINARY_DIR}/tune_budget)
+set_tests_properties(tune_budget_end_to_end PROPERTIES LABELS "e2e" TIMEOUT 500 RUN_SERIAL TRUE)
 
 # rhpd on a real vcan0 inside the VM of tools/vcan_vm.sh (the host kernel has no CAN): the
 # drives configured and enabled over SocketCAN, a task acting, SIGTERM -> safe stop and exit 0,

@@ -61,7 +61,8 @@ start=$(python3 -c "import json;print(json.load(open('$session/manifest.json'))[
 window=$(python3 - "$out/decisions.txt" "$start" <<'PY'
 import sys
 start = int(sys.argv[2])
-stamps = [int(l.split(" ", 3)[2]) for l in open(sys.argv[1])]
+# Type 1 records are decisions (the stream also holds other record types).
+stamps = [int(l.split(" ", 3)[2]) for l in open(sys.argv[1]) if l.split(" ", 3)[1] == "1"]
 s = [(t - start) / 1e9 for t in stamps]
 a, b = (s[0] + s[1]) / 2, (s[-2] + s[-1]) / 2 if len(s) > 2 else s[-1] + 1
 print(a, b, sum(1 for t in s if a <= t <= b))
