@@ -12,7 +12,12 @@
 //    seed, and exactly the recorded completed roll-out set. An anytime search under a time
 //    budget does not do the same work twice; a replay runs exactly the recorded work, as a
 //    count-limited search (planner.h: bit-identical for any thread count and batch mode).
-//    The decision's recorded result fields are compared with, never used as, inputs.
+//    The decision's recorded result fields are compared with, never used as, inputs. The model
+//    is planner_model_task's (planner_decision_source.h), as rhpd's: Worlds built at one pose,
+//    so a decision replays alone, without the requests before it.
+//  - PerceptionReplayer perceives the recorded camera frames again and compares them with the
+//    recorded perception; CanopenReplay decodes the CAN log as the master does; CanOutput puts
+//    its frames back on a bus.
 //
 // Errors: a session that cannot be read (a damaged record, a decision record without the
 // fields a replay needs) throws recording::SessionError naming the file and byte offset; a bad
