@@ -64,7 +64,9 @@ start = int(sys.argv[2])
 # Type 1 records are decisions (the stream also holds other record types).
 stamps = [int(l.split(" ", 3)[2]) for l in open(sys.argv[1]) if l.split(" ", 3)[1] == "1"]
 s = [(t - start) / 1e9 for t in stamps]
-a, b = (s[0] + s[1]) / 2, (s[-2] + s[-1]) / 2 if len(s) > 2 else s[-1] + 1
+# From between decisions 1 and 2 to between 3 and 4 (or the end): decisions 2 and 3.
+a = (s[1] + s[2]) / 2 if len(s) > 2 else s[0] / 2
+b = (s[3] + s[4]) / 2 if len(s) > 4 else s[-1] + 1
 print(a, b, sum(1 for t in s if a <= t <= b))
 PY
 )
