@@ -209,6 +209,9 @@ int run_replay(const ReplayArguments& args) {
             {"recorded_rollouts", v.recorded_rollouts},
             {"replayed_rollouts", v.replayed_rollouts},
             {"replayed_fallback", v.replayed_fallback},
+            // False when the search was changed, or the recording does not list what a
+            // cut-short last wave kept (its summaries did not reach it).
+            {"exact_work", v.exact_work},
             {"search_ms", v.search_ms}};
         *json_out << line.dump() << "\n";
       }
