@@ -16,6 +16,10 @@ rhp_add_test(test_planner_service SOURCES test_planner_service.cpp DEPS rhp::app
 
 rhp_add_test(test_daemon SOURCES test_daemon.cpp DEPS rhp::app LABELS "unit")
 
+# `rhp replay`: a session recorded through rhpd's planner service and recording, replayed bit for
+# bit; changed searches, damaged records, the playback window and pace.
+rhp_add_test(test_session_replay SOURCES test_session_replay.cpp DEPS rhp::app LABELS unit)
+
 # The virtual cell's world (follows a joint reader), scene JSON, the scene service's replies.
 rhp_add_test(test_virtual_cell SOURCES test_virtual_cell.cpp DEPS rhp::app LABELS "unit;threads")
 # Camera perception as rhpd's scene source, on the virtual camera (OpenCV's own threads: not
@@ -39,6 +43,13 @@ add_test(NAME demo_end_to_end
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/demo_test.sh $<TARGET_FILE:rhp>
                  ${CMAKE_CURRENT_BINARY_DIR}/demo)
 set_tests_properties(demo_end_to_end PROPERTIES LABELS "e2e" TIMEOUT 400 RUN_SERIAL TRUE)
+
+# `rhp replay` on the session `rhp demo` records: every decision identical, the frames perceived
+# again, a changed roll-out count, a window, pacing, --loop, a damaged record and bad options.
+add_test(NAME replay_end_to_end
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/replay_test.sh $<TARGET_FILE:rhp>
+                 ${CMAKE_CURRENT_BINARY_DIR}/replay)
+set_tests_properties(replay_end_to_end PROPERTIES LABELS "e2e" TIMEOUT 300 RUN_SERIAL TRUE)
 
 # `rhp tune-budget` on two candidates with one task each, through rhpd against the virtual cell.
 add_test(NAME tune_budget_end_to_end

@@ -73,42 +73,22 @@ cv::Mat decision_frame(const sim::Renderer& renderer, const sim::SceneState& aft
   return frame;
 }
 
-nlohmann::json tool_action_json(const scene::ToolAction& a) {
-  return {{"dx", a.dx}, {"dy", a.dy}, {"dyaw", a.dyaw}, {"jaw", scene::to_string(a.jaw)}};
-}
-
-/// One delivered decision for the session's decision stream (docs/session-format.md): the
-/// request as the runtime made it, the seed and priors the planner used, and what it found.
-nlohmann::json decision_json(const PlannerDecisionSource& planner) {
-  const rt::DecisionRequest& q = planner.last_delivered_request();
-  const sim::PlanResult& r = planner.last_delivered();
-  nlohmann::json priors = nlohmann::json::array();
-  for (const sim::ObjectPrior& p : planner.last_delivered_priors())
-    priors.push_back({{"mass_kg", p.mass_kg}, {"friction", p.friction}});
-  nlohmann::json j = {{"request_id", q.id},
-                      {"seed", planner.last_delivered_seed()},
-                      {"actions_taken", q.actions_taken},
-                      {"deadline_ns", q.deadline_ns},
-                      {"root", q.root},
-                      {"rerooted", q.has_observed_start},
-                      {"priors", priors},
-                      {"action", tool_action_json(r.action)},
-                      {"value", r.score},
-                      {"fallback", r.fallback},
-                      {"rollouts", r.rollouts_completed},
-                      {"rollouts_truncated", r.rollouts_truncated},
-                      {"waves", r.waves},
-                      {"stop", sim::to_string(r.stop)},
-                      {"queue_ns", static_cast<std::int64_t>(r.queue_ms * 1e6)},
-                      {"search_ns", static_cast<std::int64_t>(r.search_ms * 1e6)},
-                      {"published_ns", r.published_ns},
-                      {"late", r.deadline_missed}};
-  if (q.has_observed_start) {
-    j["observed_start"] = q.observed_start;
-    j["executing"] = tool_action_json(q.executing);
+/// The task's objects as the cell lays them out (the perception registry: marker id = index),
+/// for the task_start event: what a replay's perception needs.
+nlohmann::json catalogue_json(const sim::Task& task) {
+  nlohmann::json objects = nlohmann::json::array();
+  for (std::size_t i = 0; i < task.objects.size(); ++i) {
+    const sim::ObjectSpec& o = task.objects[i];
+    objects.push_back({{"id", i},
+                       {"shape", scene::to_string(o.shape)},
+                       {"size_x", o.size_x},
+                       {"size_y", o.size_y},
+                       {"height", o.height},
+                       {"mass_kg", o.mass_kg},
+                       {"friction", o.friction},
+                       {"target", static_cast<int>(i) == sim::Task::kTargetIndex}});
   }
-  if (r.has_prediction) j["predicted"] = r.predicted;
-  return j;
+  return objects;
 }
 
 /// True if `a` and `b` report the same poses (an unchanged observation is not recorded twice).
@@ -571,9 +551,9 @@ void Daemon::cell_main() {
   };
   auto shutdown = [&] { return static_cast<Shutdown>(shutdown_.load()); };
   try {
-    r.sim = sim::SimConfig{};
-    sim::apply_cell_gripper(r.sim, options_.config_path);
-    r.space = sim::parse_action_space_kind(settings_.planner.action_space);
+    const PlannerServiceOptions po = cell_planner_options(settings_, options_.config_path);
+    r.sim = po.sim;
+    r.space = po.space;
     // The cell thread and what it starts (the planner thread and its workers, the master's
     // service threads, the scene source's world) run on planner.cpus, off the control thread's
     // CPU; the control thread pins itself to arm.rt.cpu.
@@ -581,14 +561,6 @@ void Daemon::cell_main() {
       const rt::RtStepResult placed = rt::set_thread_cpus(settings_.executive.planner.cpus);
       if (!placed.ok) log(DaemonLogLevel::kWarn, "planner CPUs: " + placed.message);
     }
-    PlannerServiceOptions po;
-    po.sim = r.sim;
-    po.space = r.space;
-    po.planner.rollouts = settings_.planner.rollouts;
-    po.planner.horizon = settings_.planner.horizon;
-    po.planner.threads = settings_.executive.planner.threads;
-    po.seed = settings_.daemon.task_seed;
-    po.max_candidates = settings_.executive.executive.max_candidates;
     r.planner = std::make_unique<PlannerDecisionSource>(
         make_heuristic(settings_.planner.heuristic, r.sim, r.space), po);
 
@@ -710,6 +682,20 @@ void Daemon::cell_main() {
                                      (settings_.daemon.calibration_file.empty()
                                           ? std::string(" (from the empty table)")
                                           : " (" + settings_.daemon.calibration_file + ")"));
+      if (recording_) {
+        // What a replay needs to perceive the recorded frames as rhpd did: the camera file
+        // verbatim (the manifest holds only the cell file), and how perception was calibrated
+        // (from the first `calibration_frames` recorded frames, or the file).
+        std::ifstream camera_file(camera_setup_->camera_path, std::ios::binary);
+        std::ostringstream camera_text;
+        camera_text << camera_file.rdbuf();
+        recording_->event("perception_start", "perception: " + perceived->stats().camera,
+                          {{"camera_file", camera_setup_->camera_path},
+                           {"camera_config", camera_text.str()},
+                           {"calibration_file", settings_.daemon.calibration_file},
+                           {"calibration_frames", PerceivedSourceOptions{}.calibration_frames},
+                           {"calibration_rms_px", perceived->stats().calibration_rms_px}});
+      }
       r.scenes = std::move(perceived);
     }
     r.observed_scenes = std::make_unique<ObservedSceneTap>(
@@ -798,6 +784,7 @@ void Daemon::cell_main() {
           "task_start", "task " + std::to_string(index),
           {{"index", index},
            {"objects", task.objects.size()},
+           {"catalogue", catalogue_json(task)},
            {"region",
             {{"x", task.region_x}, {"y", task.region_y}, {"radius", task.region_radius}}}});
 
@@ -975,7 +962,7 @@ void Daemon::cell_main() {
         book_decisions();
         if (r.planner->timing().delivered != decisions_recorded) {
           decisions_recorded = r.planner->timing().delivered;
-          if (recording_) recording_->decision(decision_json(*r.planner));
+          if (recording_) recording_->decision(decision_record_json(*r.planner));
           if (r.dds) {
             r.dds->decision(decision_sample(*r.planner, r.session->clock().now_ns()));
             r.dds->health("planner", hal::dds::HealthLevel::kOk,

@@ -3,9 +3,9 @@
 // links neither sim nor the heuristic) ask the RHP planner for decisions.
 //
 //  - request(): the planner's root is the request's scene plus priors (sim/real_to_sim.h): the
-//    model task holds the observed shapes with prior masses and frictions, the root state is that
-//    model at the observed poses, at rest. The request's deadline becomes the search's deadline
-//    (same clock); the seed of request id k is derived from (seed, k).
+//    model task holds the observed shapes with prior masses and frictions (planner_model_task),
+//    the root state is that model at the observed poses, at rest. The request's deadline becomes
+//    the search's deadline (same clock); the seed of request id k is derived from (seed, k).
 //  - poll(): the final result of the newest request only (best-so-far results and results of
 //    superseded requests are not decisions), once. Candidates are the roll-outs' distinct first
 //    actions, ranked by the best score of a roll-out starting with each, each with the scene the
@@ -20,8 +20,10 @@
 #include <cstdint>
 #include <map>
 #include <memory>
+#include <string>
 #include <vector>
 
+#include "rhp/app/daemon_config.h"
 #include "rhp/lockfree/clock.h"
 #include "rhp/rt/decision_source.h"
 #include "rhp/sim/planner_thread.h"
@@ -43,6 +45,26 @@ struct PlannerServiceOptions {
   const lockfree::Clock* clock = nullptr;
   int max_candidates = 16;
 };
+
+/// The planner service rhpd runs for the cell file at `cell_path` (its `settings`): the cell's
+/// gripper in the planner's model, the action space, N, H, threads, the task seed and the
+/// candidate count. Shared with `rhp replay`, which rebuilds the planner from a session's
+/// recorded cell file. Throws config::ConfigError for a bad gripper section.
+[[nodiscard]] PlannerServiceOptions cell_planner_options(const DaemonSettings& settings,
+                                                         const std::string& cell_path);
+
+/// The planner's model of an observed scene as the planner service builds it:
+/// model_task_from_scene, with the poses a model's Worlds are built at (every object's and the
+/// tool's) at the table's origin. A root places everything anyway (World::snapshot_of_scene),
+/// but ODE keeps the rounding of the build poses (the fingers' slider joints hold their frames
+/// relative to the palm as built), and the planner keeps its Worlds while the model is
+/// unchanged (same_model, poses aside): built at the observed poses of whichever request came
+/// first, a search would depend in its last bits on requests before it (also unrecorded,
+/// superseded ones). At one build pose a decision is a function of its own request, which is
+/// what lets `rhp replay` reproduce any recorded decision alone. Throws as
+/// model_task_from_scene.
+[[nodiscard]] sim::Task planner_model_task(const sim::SceneState& root,
+                                           const std::vector<sim::ObjectPrior>& priors);
 
 /// Ranked candidates of a planner result: one per distinct first action, in order of the best
 /// score among the roll-outs that start with it (ties: lower roll-out index first), at most
@@ -93,6 +115,8 @@ class PlannerDecisionSource final : public rt::DecisionSource {
   }
   /// Ask-ahead requests re-rooted on the observation at the executing action's start.
   [[nodiscard]] std::uint64_t rerooted() const noexcept { return rerooted_; }
+  /// The options it was built with (the planner's N, for the recording's roll-out set).
+  [[nodiscard]] const PlannerServiceOptions& options() const noexcept { return options_; }
 
  private:
   [[nodiscard]] const lockfree::Clock& clock() const;
