@@ -28,10 +28,10 @@ if(RHP_SANITIZE)
   else()
     message(FATAL_ERROR "RHP_SANITIZE='${RHP_SANITIZE}' is not one of '', 'address,undefined', 'thread'")
   endif()
-  # -O1 -g1 (after the build type's flags, so they win): the optimisation level the sanitizers
-  # recommend and line tables for their stack traces. Full debug info and -O2 cost build time, and
-  # both sanitizer builds are part of every test run.
-  target_compile_options(rhp_options INTERFACE ${_rhp_san_flags} -fno-omit-frame-pointer -O1 -g1)
+  # -g1 (after the build type's -g, so it wins): line tables for the sanitizers' stack traces.
+  # Full debug info costs build time and 2.6x the object size, and both sanitizer builds are part
+  # of every test run.
+  target_compile_options(rhp_options INTERFACE ${_rhp_san_flags} -fno-omit-frame-pointer -g1)
   target_link_options(rhp_options INTERFACE ${_rhp_san_flags})
   target_compile_definitions(rhp_options INTERFACE RHP_SANITIZED=1)
 endif()

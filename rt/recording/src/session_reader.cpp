@@ -224,7 +224,7 @@ void check_stream(const std::string& directory, Stream stream, const std::string
                 s.name + "'";
     }
     Record record;
-    ReadResult result;
+    ReadResult result = ReadResult::kEnd;  // stays so when the stream is refused before reading
     while (s.error.empty() && (result = reader.next(record)) == ReadResult::kRecord) {
       const std::string where = path + ": " + offset_text(record.offset) + ": ";
       if (record.stamp_ns < manifest.start_runtime_ns) {
