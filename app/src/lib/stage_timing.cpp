@@ -40,26 +40,33 @@ void StageHistograms::add(const StageStamps& s) {
   }
 }
 
+namespace {
+
+/// Nearest rank of sorted samples: the smallest value with at least q of them at or below it.
+std::int64_t nearest_rank(const std::vector<std::int64_t>& sorted, double q) {
+  if (sorted.empty()) return 0;
+  const auto rank = static_cast<std::size_t>(std::ceil(q * static_cast<double>(sorted.size())));
+  return sorted[std::clamp<std::size_t>(rank, 1, sorted.size()) - 1];
+}
+
+}  // namespace
+
 std::int64_t StageHistograms::quantile_ns(std::size_t stage, double q) const {
   std::vector<std::int64_t> v = samples_[stage];
-  if (v.empty()) return 0;
   std::sort(v.begin(), v.end());
-  // Nearest rank: the smallest value with at least q of the samples at or below it.
-  const auto rank = static_cast<std::size_t>(std::ceil(q * static_cast<double>(v.size())));
-  return v[std::clamp<std::size_t>(rank, 1, v.size()) - 1];
+  return nearest_rank(v, q);
 }
 
 nlohmann::json StageHistograms::summary() const {
   nlohmann::json out = nlohmann::json::object();
   for (std::size_t i = 0; i < kStageNames.size(); ++i) {
-    const std::vector<std::int64_t>& v = samples_[i];
+    std::vector<std::int64_t> v = samples_[i];  // sorted once for every quantile below
+    std::sort(v.begin(), v.end());
     nlohmann::json buckets = nlohmann::json::array();
     std::vector<std::uint64_t> counts;
-    std::int64_t max = 0;
-    std::int64_t min = v.empty() ? 0 : v.front();
+    const std::int64_t min = v.empty() ? 0 : v.front();
+    const std::int64_t max = v.empty() ? 0 : std::max<std::int64_t>(v.back(), 0);
     for (const std::int64_t ns : v) {
-      max = std::max(max, ns);
-      min = std::min(min, ns);
       // A negative duration (a clock step between processes) counts in bucket 0, as 0 does.
       const std::uint64_t u = ns > 0 ? static_cast<std::uint64_t>(ns) : 0;
       std::size_t bucket = 0;
@@ -73,9 +80,9 @@ nlohmann::json StageHistograms::summary() const {
     }
     out[kStageNames[i]] = {{"count", v.size()},
                            {"min_ns", min},
-                           {"p50_ns", quantile_ns(i, 0.5)},
-                           {"p90_ns", quantile_ns(i, 0.9)},
-                           {"p99_ns", quantile_ns(i, 0.99)},
+                           {"p50_ns", nearest_rank(v, 0.5)},
+                           {"p90_ns", nearest_rank(v, 0.9)},
+                           {"p99_ns", nearest_rank(v, 0.99)},
                            {"max_ns", max},
                            {"buckets", buckets}};
   }
