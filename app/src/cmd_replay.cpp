@@ -4,7 +4,11 @@
 //   rhp replay DIR [--rollouts N | --budget-ms B] [--heuristic FILE|scripted | --model FILE]
 //                  [--json FILE] [--rate R | --as-fast-as-possible] [--start S] [--end S]
 //                  [--loop] [--streams scene,decision,...,can] [--can-out IFACE [--map REC=OUT]]
-//                  [--can-ids 0x181,0x700-0x77f]
+//                  [--can-ids 0x181,0x700-0x77f] [--pause]
+//
+// --pause starts paused and takes commands on standard input (rhp/app/playback_control.h): on
+// a terminal the keys space (pause/resume), s (step one record) and q (quit), always available
+// there; otherwise lines `pause`, `resume`, `toggle`, `step [N]`, `quit`.
 //
 // Every recorded decision is re-planned (the recorded root, priors, seed and completed roll-out
 // set) and compared with the recorded choice; camera frames are perceived again and compared
@@ -29,6 +33,7 @@
 #include <optional>
 #include <sstream>
 #include <string>
+#include <unistd.h>
 
 #include "rhp/app/command.h"
 #include "rhp/app/evaluation.h"
@@ -55,6 +60,7 @@ struct ReplayArguments {
   std::string start;
   std::string end;
   bool loop = false;
+  bool pause = false;
   std::string streams;
   std::string can_out;
   std::string map;
@@ -92,6 +98,9 @@ void on_interrupt(int /*signal*/) {
 }
 
 int run_replay(const ReplayArguments& args) {
+  // Handlers before anything slow: an interrupt during loading still ends with a report.
+  std::signal(SIGINT, on_interrupt);
+  std::signal(SIGTERM, on_interrupt);
   // Options first: a bad option is exit 2 whatever the session.
   rhp::app::ReplaySearchChange change;
   if (!args.rollouts.empty()) change.rollouts = parse_count("--rollouts", args.rollouts, 0, 4096);
@@ -144,8 +153,21 @@ int run_replay(const ReplayArguments& args) {
   else
     perception_off = "--streams leaves out camera, scene or events";
 
-  std::signal(SIGINT, on_interrupt);
-  std::signal(SIGTERM, on_interrupt);
+  // Pause and step: asked for, or a person at a terminal who may want them.
+  std::unique_ptr<rhp::app::PlaybackControl> control;
+  if (args.pause || isatty(STDIN_FILENO) == 1) {
+    control = std::make_unique<rhp::app::PlaybackControl>();
+    if (args.pause) {
+      control->pause();
+      std::cerr << "rhp.replay: paused (" << (isatty(STDIN_FILENO) == 1
+                                                  ? "space resumes, s steps, q quits"
+                                                  : "commands: resume, step [N], pause, quit")
+                << ")" << std::endl;
+    }
+    control->start_reading(STDIN_FILENO, [](const std::string& message) {
+      std::cerr << "rhp.replay: " << message << std::endl;
+    });
+  }
   const auto wall_start = std::chrono::steady_clock::now();
   std::uint64_t decisions = 0;
   std::uint64_t identical = 0;
@@ -157,8 +179,17 @@ int run_replay(const ReplayArguments& args) {
     // One pass over the window on its own virtual clock (a ManualClock never goes back).
     rhp::lockfree::ManualClock clock(manifest.start_runtime_ns);
     rhp::app::SessionPlayback session(args.directory, manifest, playback, clock);
+    session.set_control(control.get());
     rhp::app::PlaybackRecord r;
     while (!g_interrupted.load() && session.next(r)) {
+      if (control && control->paused()) {
+        // Stepping: say what each step played.
+        std::cerr << "rhp.replay: step: "
+                  << (r.is_can ? std::string("can") : rhp::recording::to_string(r.stream))
+                  << " record at " << std::fixed << std::setprecision(6)
+                  << static_cast<double>(r.record.stamp_ns - manifest.start_runtime_ns) / 1e9
+                  << " s" << std::defaultfloat << std::endl;
+      }
       if (r.is_can) {
         ++played["can"];
         if (can_out) can_out->send(r.can);
@@ -220,7 +251,10 @@ int run_replay(const ReplayArguments& args) {
     if (session.last_stamp_ns() > session.first_stamp_ns())
       session_s = static_cast<double>(session.last_stamp_ns() - session.first_stamp_ns()) / 1e9;
     if (passes == 1) torn = session.torn_tails();
-  } while (args.loop && !g_interrupted.load());
+    if (args.loop && !g_interrupted.load() && !(control && control->quit_requested()))
+      std::cerr << "rhp.replay: pass " << passes << " done" << std::endl;
+  } while (args.loop && !g_interrupted.load() && !(control && control->quit_requested()));
+  if (control) control->stop_reading();
   const double wall_s =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
 
@@ -330,6 +364,9 @@ void setup_replay(CLI::App& sub) {
   sub.add_option("--start", a->start, "first second to play, from the session's start");
   sub.add_option("--end", a->end, "last second to play, from the session's start");
   sub.add_flag("--loop", a->loop, "play the window again and again until interrupted");
+  sub.add_flag("--pause", a->pause,
+               "start paused; standard input resumes, steps and quits (on a terminal: space, "
+               "s, q; otherwise lines: resume, pause, toggle, step [N], quit)");
   sub.add_option("--streams", a->streams,
                  "streams to play: scene,decision,telemetry,command,events,camera,can (default "
                  "all)");

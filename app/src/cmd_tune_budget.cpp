@@ -13,8 +13,13 @@
 // and recommends the cheapest candidate whose success rate is within --tolerance of the best and
 // whose planner misses stay at most --max-miss-rate of its decisions: the knee of the quality
 // against budget curve. Cheapest: the smallest budget, then the largest lead (the least search).
+// --confirm-tasks M then runs the recommendation live on M tasks it was not tuned on and says
+// whether the prediction held: success within --tolerance of the tuned rate and end-to-end p50
+// latency within --latency-tolerance (10%) of the tuned p50; the JSON's `confirmation` says
+// which, and the exit code is 3 when it did not hold.
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <fstream>
 #include <iomanip>
 #include <iostream>
@@ -40,6 +45,9 @@ struct TuneArgs {
   double tolerance = 0.1;
   double max_miss_rate = 0.05;
   std::string observation = "camera";
+  int confirm_tasks = 0;  ///< a live run of the recommendation on this many fresh tasks
+  int confirm_seed = -1;  ///< their seed (-1: seed + 1000, tasks the tuning never saw)
+  double latency_tolerance = 0.1;  ///< the confirmation's end-to-end p50 within this share
 };
 
 struct Candidate {
@@ -287,9 +295,49 @@ int run_tune_budget(const TuneArgs& args) {
   write_csv(args.out + "/tune_budget.csv", all);
   write_png(args.out + "/tune_budget.png", all, args);
   std::cout << "tune-budget: recommended executive.replan_budget_ms " << all[chosen].budget_ms
-            << ", executive.lead_ms " << all[chosen].lead_ms << "\n  why: " << why
-            << "\ntune-budget: " << args.out << "/tune_budget.{csv,json,png}\n";
-  return 0;
+            << ", executive.lead_ms " << all[chosen].lead_ms << "\n  why: " << why << "\n";
+  int exit_code = 0;
+  nlohmann::json full = report;
+  if (args.confirm_tasks > 0) {
+    const Candidate& predicted = all[chosen];
+    TuneArgs live = args;
+    live.tasks = args.confirm_tasks;
+    live.seed = args.confirm_seed >= 0 ? args.confirm_seed : args.seed + 1000;
+    live.out = args.out + "/confirm";
+    const Candidate c = measure(live, predicted.budget_ms, predicted.lead_ms, 0, 1, start);
+    const bool quality_held = c.success_rate() + 1e-12 >= predicted.success_rate() - args.tolerance;
+    const double latency_error =
+        predicted.e2e_p50_ms > 0.0 ? (c.e2e_p50_ms - predicted.e2e_p50_ms) / predicted.e2e_p50_ms
+                                   : 0.0;
+    const bool latency_held =
+        predicted.e2e_p50_ms > 0.0 && std::abs(latency_error) <= args.latency_tolerance;
+    full["confirmation"] = {{"seed", live.seed},
+                            {"run", to_json(c)},
+                            {"quality_held", quality_held},
+                            {"success_rate_predicted", predicted.success_rate()},
+                            {"success_rate_live", c.success_rate()},
+                            {"latency_held", latency_held},
+                            {"e2e_p50_predicted_ms", predicted.e2e_p50_ms},
+                            {"e2e_p50_live_ms", c.e2e_p50_ms},
+                            {"e2e_p50_error", latency_error},
+                            {"e2e_p99_predicted_ms", predicted.e2e_p99_ms},
+                            {"e2e_p99_live_ms", c.e2e_p99_ms},
+                            {"latency_tolerance", args.latency_tolerance},
+                            {"held", quality_held && latency_held}};
+    std::cout << "tune-budget: confirmed live on " << c.tasks << " new tasks (seed " << live.seed
+              << "): success " << c.success_rate() << " against " << predicted.success_rate()
+              << " tuned (" << (quality_held ? "within" : "NOT within") << " the tolerance "
+              << args.tolerance << "); end-to-end p50 " << c.e2e_p50_ms << " ms against "
+              << predicted.e2e_p50_ms << " ms predicted (" << std::showpos
+              << latency_error * 100.0 << std::noshowpos << "%, "
+              << (latency_held ? "within" : "NOT within") << " "
+              << args.latency_tolerance * 100.0 << "%); p99 " << c.e2e_p99_ms << " ms against "
+              << predicted.e2e_p99_ms << " ms\n";
+    if (!(quality_held && latency_held)) exit_code = 3;
+    std::ofstream(args.out + "/tune_budget.json") << full.dump(2) << "\n";
+  }
+  std::cout << "tune-budget: " << args.out << "/tune_budget.{csv,json,png}\n";
+  return exit_code;
 }
 
 void setup_tune_budget(CLI::App& sub) {
@@ -312,6 +360,15 @@ void setup_tune_budget(CLI::App& sub) {
   sub.add_option("--seed", args->seed, "task seed")->check(CLI::Range(0, 1 << 30));
   sub.add_option("--observation", args->observation, "camera or ground-truth")
       ->check(CLI::IsMember({"camera", "ground-truth"}));
+  sub.add_option("--confirm-tasks", args->confirm_tasks,
+                 "then run the recommendation live on this many new tasks and check it held")
+      ->check(CLI::Range(0, 200));
+  sub.add_option("--confirm-seed", args->confirm_seed,
+                 "seed of the confirmation's tasks (default: --seed + 1000)")
+      ->check(CLI::Range(0, 1 << 30));
+  sub.add_option("--latency-tolerance", args->latency_tolerance,
+                 "the confirmation's end-to-end p50 may differ from the tuned one by this share")
+      ->check(CLI::Range(0.0, 10.0));
   sub.add_option("--cell", args->cell, "cell file (default: the shipped config/cell.yaml)");
   sub.add_option("--out", args->out, "output directory");
   sub.callback([args]() {

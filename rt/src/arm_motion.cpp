@@ -66,7 +66,11 @@ const JointVector& ArmMotion::step(const CycleContext& context, bool& ok) noexce
       // This cycle executes sample 1 (sample 0 is the start, i.e. the held setpoint).
       start_period_index_ = context.period_index - 1;
       period_s_ = static_cast<double>(context.period_ns) * 1e-9;
-      last_start_ns_.store(context.deadline_ns - context.period_ns, std::memory_order_release);
+      const std::int64_t start_ns = context.deadline_ns - context.period_ns;
+      last_end_ns_.store(start_ns + static_cast<std::int64_t>(current_.cycle_count(period_s_)) *
+                                        context.period_ns,
+                         std::memory_order_release);
+      last_start_ns_.store(start_ns, std::memory_order_release);
       period_ns_.store(context.period_ns, std::memory_order_release);
       started_.fetch_add(1, std::memory_order_acq_rel);
     } else {

@@ -270,7 +270,7 @@ void Planner::step_lanes(Worker& worker, int t) {
     if (!lane->running) continue;
     if (stop_requested(worker)) return;
     const auto start = Clock::now();
-    Action action = lane->out.sample.action;
+    Action action = t == 0 && first_action_ != nullptr ? *first_action_ : lane->out.sample.action;
     space_->clip(action);
     lane->world->execute(action);
     const Outcome outcome = judge(*lane->world, actions_taken_ + t + 1, reward);
@@ -394,6 +394,7 @@ const SearchResult& Planner::search(const SearchRoot& root, const ActionSpace& s
   stop_ = &stop;
   actions_taken_ = root.actions_taken;
   seed_ = root.seed;
+  first_action_ = root.first_action;
   index_limit_ = std::min(stop.max_rollouts(), options_.max_rollouts);
   abort_.store(false);
   completed_.store(0);
@@ -510,6 +511,7 @@ const SearchResult& Planner::search(const SearchRoot& root, const ActionSpace& s
   }
   result_.elapsed_ms = ms_since(start);
   root_snapshot_ = nullptr;
+  first_action_ = nullptr;
   space_ = nullptr;
   stop_ = nullptr;
   return result_;

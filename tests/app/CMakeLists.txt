@@ -19,6 +19,9 @@ rhp_add_test(test_daemon SOURCES test_daemon.cpp DEPS rhp::app LABELS "unit")
 # `rhp replay`: a session recorded through rhpd's planner service and recording, replayed bit for
 # bit; changed searches, damaged records, the playback window and pace.
 rhp_add_test(test_session_replay SOURCES test_session_replay.cpp DEPS rhp::app LABELS unit)
+# `rhp replay --pause`: pause, step and quit from a terminal or a script.
+rhp_add_test(test_playback_control SOURCES test_playback_control.cpp DEPS rhp::app
+             LABELS "unit;threads")
 
 # The virtual cell's world (follows a joint reader), scene JSON, the scene service's replies.
 rhp_add_test(test_virtual_cell SOURCES test_virtual_cell.cpp DEPS rhp::app LABELS "unit;threads")
@@ -55,7 +58,7 @@ set_tests_properties(replay_end_to_end PROPERTIES LABELS "e2e" TIMEOUT 300 RUN_S
 add_test(NAME tune_budget_end_to_end
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tune_budget_test.sh $<TARGET_FILE:rhp>
                  ${CMAKE_CURRENT_BINARY_DIR}/tune_budget)
-set_tests_properties(tune_budget_end_to_end PROPERTIES LABELS "e2e" TIMEOUT 500 RUN_SERIAL TRUE)
+set_tests_properties(tune_budget_end_to_end PROPERTIES LABELS "e2e" TIMEOUT 700 RUN_SERIAL TRUE)
 
 # rhpd on a real vcan0 inside the VM of tools/vcan_vm.sh (the host kernel has no CAN): the
 # drives configured and enabled over SocketCAN, a task acting, SIGTERM -> safe stop and exit 0,

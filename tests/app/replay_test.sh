@@ -92,12 +92,37 @@ print(f"--rate 4: {total['session_s']:.2f} s recorded in {total['wall_s']:.2f} s
 PY
 
 # 5. --loop repeats the window until interrupted, then reports.
-timeout --preserve-status -s INT 2 "$rhp" replay "$session" --loop --streams events --json "$out/loop.json" >/dev/null 2>&1
+# The interrupt is sent once two passes are reported, however slow the machine.
+"$rhp" replay "$session" --loop --streams events --json "$out/loop.json" >/dev/null 2>"$out/loop.err" &
+loop_pid=$!
+for _ in $(seq 1 600); do
+  grep -q "pass 2 done" "$out/loop.err" 2>/dev/null && break
+  kill -0 "$loop_pid" 2>/dev/null || break
+  sleep 0.1
+done
+kill -INT "$loop_pid" 2>/dev/null
+wait "$loop_pid"
 code=$?
 [[ $code -eq 0 ]] || fail "replay --loop interrupted exited $code"
 python3 -c "
 import json; t = json.loads(open('$out/loop.json').read().splitlines()[-1])
 assert t['passes'] >= 2, t" || exit 1
+
+# 5b. --pause: scripted steps play exactly their records, then quit; "resume" plays them all.
+printf 'step 3\nstep 2\nquit\n' | "$rhp" replay "$session" --pause --streams events \
+  --json "$out/step.json" >/dev/null 2>"$out/step.err" || fail "replay --pause (steps) exited $?"
+printf 'resume\n' | "$rhp" replay "$session" --pause --streams events --json "$out/resume.json" \
+  >/dev/null 2>&1 || fail "replay --pause (resume) exited $?"
+python3 - "$out/step.json" "$out/resume.json" "$out/step.err" <<'PY' || exit 1
+import json, sys
+stepped = json.loads(open(sys.argv[1]).read().splitlines()[-1])
+resumed = json.loads(open(sys.argv[2]).read().splitlines()[-1])
+assert sum(stepped["records"].values()) == 5, stepped
+assert sum(resumed["records"].values()) > 5, resumed
+steps = [l for l in open(sys.argv[3]) if "step: events record at" in l]
+assert len(steps) == 5, steps
+print(f"--pause: 5 steps played 5 records; resume played {sum(resumed['records'].values())}")
+PY
 
 # 6. The CAN log: the chosen identifiers back on a loopback bus, through the master's decoding.
 "$rhp" replay "$session" --streams can,telemetry --can-ids 0x181-0x185,0x700-0x77f \

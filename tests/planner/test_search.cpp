@@ -4,6 +4,7 @@
 
 #include <atomic>
 #include <cmath>
+#include <set>
 
 #include "planner_fixture.h"
 
@@ -48,6 +49,41 @@ TEST_F(SearchTest, ScoreOfHorizonRolloutIsDiscountedRewardsPlusBootstrap) {
   }
   EXPECT_FALSE(r.fallback);
   EXPECT_EQ(r.stop, StopReason::kRolloutLimit);
+}
+
+TEST_F(SearchTest, ForcedFirstActionStartsEveryRolloutAndTheRestIsSampled) {
+  // Evaluation of one action: each roll-out's first action is the forced one (clipped), the
+  // later ones are the policy's samples (here: random turns, so they differ between roll-outs).
+  Planner planner(std::make_unique<RandomTurnHeuristic>(), sim_, options(4, 3));
+  const Task task = generated_task(sim_, 0);
+  World world(task, sim_.world);
+  const WorldSnapshot snapshot = world.snapshot();
+  const Action forced{0.0, 0.0, 5.0, JawCommand::kKeep};  // beyond the turn limit: clipped
+  Action clipped = forced;
+  space_->clip(clipped);
+  ASSERT_NE(clipped.dyaw, forced.dyaw) << "the test needs an action the space clips";
+  SearchRoot root;
+  root.task = &task;
+  root.snapshot = &snapshot;
+  root.seed = 11;
+  root.first_action = &forced;
+  const SearchResult& r = planner.search(root, *space_, TerminationCondition::rollout_limit(8));
+  ASSERT_EQ(r.rollouts_completed, 8);
+  std::set<double> second_turns;
+  for (const RolloutRecord& rec : r.rollouts) {
+    ASSERT_EQ(rec.actions.size(), 3u);
+    EXPECT_EQ(rec.actions[0].dyaw, clipped.dyaw);
+    second_turns.insert(rec.actions[1].dyaw);
+  }
+  EXPECT_GT(second_turns.size(), 1u) << "the actions after the first are sampled";
+  EXPECT_EQ(r.action.dyaw, clipped.dyaw);
+  // The next search without it samples its first actions again.
+  root.first_action = nullptr;
+  const SearchResult& free = planner.search(root, *space_, TerminationCondition::rollout_limit(8));
+  std::set<double> first_turns;
+  for (const RolloutRecord& rec : free.rollouts) first_turns.insert(rec.actions[0].dyaw);
+  EXPECT_GT(first_turns.size(), 1u);
+  EXPECT_EQ(first_turns.count(clipped.dyaw), 0u);
 }
 
 TEST_F(SearchTest, SuccessEndsRolloutWithoutBootstrap) {

@@ -934,6 +934,7 @@ void Daemon::cell_main() {
           // Sample 0 (due at last_start_ns) is the held start; sample 1, a period later, is the
           // first setpoint that moves the arm.
           st.first_setpoint_ns = motion.last_start_ns() + motion.period_ns();
+          st.action_end_ns = motion.last_end_ns();
           r.stages.add(st);
           if (recording_) recording_->stages(stage_json(st));
         }

@@ -257,11 +257,10 @@ DecisionReplayer::DecisionReplayer(const std::string& session_dir,
 
 DecisionReplayer::~DecisionReplayer() = default;
 
-DecisionVerdict DecisionReplayer::replay(const RecordedDecision& d) {
+void DecisionReplayer::model_root(const RecordedDecision& d, sim::Task& task,
+                                  sim::WorldSnapshot& snapshot) {
   State& s = *state_;
   const sim::SceneState& planned_from = d.rerooted ? d.observed_start : d.root;
-  sim::Task task;
-  sim::WorldSnapshot snapshot;
   try {
     task = planner_model_task(planned_from, d.priors);
     snapshot = sim::World::snapshot_of_scene(task, s.sim.world, planned_from);
@@ -277,6 +276,48 @@ DecisionVerdict DecisionReplayer::replay(const RecordedDecision& d) {
     (void)s.reroot_world->execute(d.executing);
     snapshot = s.reroot_world->snapshot();
   }
+}
+
+ActionValue DecisionReplayer::evaluate_action(const RecordedDecision& d, const sim::Action& action,
+                                              int rollouts, std::uint64_t seed) {
+  State& s = *state_;
+  if (rollouts < 1 || rollouts > s.planner->options().max_rollouts)
+    throw ReplayOptionError("evaluation roll-outs " + std::to_string(rollouts) +
+                            ": must be in [1, " +
+                            std::to_string(s.planner->options().max_rollouts) + "]");
+  sim::Task task;
+  sim::WorldSnapshot snapshot;
+  model_root(d, task, snapshot);
+  sim::SearchRoot root;
+  root.task = &task;
+  root.snapshot = &snapshot;
+  root.actions_taken = d.actions_taken;
+  root.seed = seed;
+  root.first_action = &action;
+  const sim::SearchResult& result =
+      s.planner->search(root, *s.space, sim::TerminationCondition::rollout_limit(rollouts));
+  ActionValue v;
+  double sum = 0.0;
+  double sum_sq = 0.0;
+  for (const sim::RolloutRecord& r : result.rollouts) {
+    if (r.truncated || std::isnan(r.score)) continue;
+    sum += r.score;
+    sum_sq += r.score * r.score;
+    ++v.rollouts;
+  }
+  if (v.rollouts == 0) return v;
+  const double n = v.rollouts;
+  v.mean = sum / n;
+  const double variance = v.rollouts > 1 ? std::max(0.0, (sum_sq - n * v.mean * v.mean) / (n - 1)) : 0.0;
+  v.standard_error = std::sqrt(variance / n);
+  return v;
+}
+
+DecisionVerdict DecisionReplayer::replay(const RecordedDecision& d) {
+  State& s = *state_;
+  sim::Task task;
+  sim::WorldSnapshot snapshot;
+  model_root(d, task, snapshot);
   sim::SearchRoot root;
   root.task = &task;
   root.snapshot = &snapshot;
@@ -792,6 +833,12 @@ bool SessionPlayback::next(PlaybackRecord& out) {
       can_next_ < can_.size() &&
       (earliest == nullptr || can_[can_next_].timestamp_ns < earliest->ahead.stamp_ns);
   if (earliest == nullptr && !can_first) return false;
+  PlaybackControl::Turn turn;
+  if (control_ != nullptr) {
+    turn = control_->wait_turn();
+    if (turn.quit) return false;
+    wall_start_ns_ += turn.waited_ns;  // paused time is not playing time
+  }
   if (can_first) {
     out.is_can = true;
     out.can = can_[can_next_++];
@@ -813,10 +860,14 @@ bool SessionPlayback::next(PlaybackRecord& out) {
   last_stamp_ns_ = stamp;
   if (options_.rate > 0.0) {
     // Paced: the record is due (stamp - first) / rate after the first one, in real time.
-    const auto due_ns =
-        wall_start_ns_ +
+    const auto offset_ns =
         static_cast<std::int64_t>(static_cast<double>(stamp - first_stamp_ns_) / options_.rate);
-    lockfree::monotonic_clock().sleep_until_ns(due_ns);
+    if (turn.stepped) {
+      // A step plays now; the pacing after it counts from here.
+      wall_start_ns_ = lockfree::monotonic_clock().now_ns() - offset_ns;
+    } else {
+      lockfree::monotonic_clock().sleep_until_ns(wall_start_ns_ + offset_ns);
+    }
   }
   clock_.set(stamp);
   if (!can_first) (void)refill(*earliest);

@@ -25,6 +25,7 @@ nlohmann::json stage_json(const StageStamps& s) {
   if (s.frame) stamps["frame"] = *s.frame;
   if (s.capture_ns) stamps["capture_ns"] = *s.capture_ns;
   if (s.perceived_ns) stamps["perceived_ns"] = *s.perceived_ns;
+  if (s.action_end_ns != 0) stamps["action_end_ns"] = s.action_end_ns;
   nlohmann::json durations = nlohmann::json::object();
   const auto d = stage_durations(s);
   for (std::size_t i = 0; i < kStageNames.size(); ++i) {

@@ -34,6 +34,7 @@
 #include <string>
 #include <vector>
 
+#include "rhp/app/playback_control.h"
 #include "rhp/hal/can/bus.h"
 #include "rhp/hal/can/can_log.h"
 #include "rhp/hal/canopen/cia402.h"
@@ -154,6 +155,13 @@ struct ActionDifference {
 [[nodiscard]] ActionDifference action_difference(const sim::Action& recorded,
                                                  const sim::Action& replayed);
 
+/// An action's value at a decision's root, estimated by roll-outs that start with it.
+struct ActionValue {
+  double mean = 0.0;            ///< mean roll-out score (the planner's discounted return)
+  double standard_error = 0.0;  ///< of the mean
+  int rollouts = 0;             ///< roll-outs that ran to their end (0: no estimate)
+};
+
 class DecisionReplayer {
  public:
   /// Builds the planner as the manifest's cell file configures it, with `change` applied.
@@ -171,6 +179,17 @@ class DecisionReplayer {
   /// recording::SessionError naming the record for a root the planner cannot model.
   [[nodiscard]] DecisionVerdict replay(const RecordedDecision& decision);
 
+  /// The value of taking `action` at `decision`'s root (re-rooted as replay() does): the mean
+  /// score of `rollouts` count-limited roll-outs that start with it and follow the heuristic's
+  /// policy, seeded `seed` (sim::SearchRoot::first_action). A search's best score is biased up
+  /// by the selection, more so the more roll-outs it ran; this estimate is not, so it compares
+  /// the actions different budgets chose. The same seed for two actions gives both the same
+  /// random numbers (a paired comparison). Throws ReplayOptionError for a count outside
+  /// [1, planner max_rollouts], recording::SessionError as replay() does. Same order rule.
+  [[nodiscard]] ActionValue evaluate_action(const RecordedDecision& decision,
+                                            const sim::Action& action, int rollouts,
+                                            std::uint64_t seed);
+
   /// What decides, for the report: "scripted" or the model file and its hash.
   [[nodiscard]] const std::string& heuristic_description() const noexcept {
     return heuristic_description_;
@@ -179,6 +198,7 @@ class DecisionReplayer {
   [[nodiscard]] bool search_changed() const noexcept { return search_changed_; }
 
  private:
+  void model_root(const RecordedDecision& d, sim::Task& task, sim::WorldSnapshot& snapshot);
   struct State;
   std::unique_ptr<State> state_;
   std::string heuristic_description_;
@@ -269,6 +289,10 @@ class SessionPlayback {
   [[nodiscard]] std::int64_t last_stamp_ns() const noexcept { return last_stamp_ns_; }
   [[nodiscard]] const std::vector<std::string>& torn_tails() const noexcept { return torn_; }
 
+  /// Pause, step and quit (`--pause`): next() asks `control` before each record; a quit ends
+  /// the playback as its end would. Null: no control. `control` must outlive this object.
+  void set_control(PlaybackControl* control) noexcept { control_ = control; }
+
  private:
   struct Source;
   bool refill(Source& source);
@@ -284,6 +308,7 @@ class SessionPlayback {
   bool started_ = false;
   std::int64_t wall_start_ns_ = 0;
   std::vector<std::string> torn_;
+  PlaybackControl* control_ = nullptr;
   std::vector<hal::can::CanLogEntry> can_;  ///< the CAN log, stamps on the runtime clock
   std::size_t can_next_ = 0;
   std::string can_file_;

@@ -37,6 +37,9 @@ struct StageStamps {
   std::int64_t search_ns = 0;  ///< duration
   std::int64_t published_ns = 0;
   std::int64_t first_setpoint_ns = 0;
+  /// When the action's final setpoint was due (its planned end; 0: not known). Not a stage:
+  /// what `rhp tune-budget SESSION` needs to move the recorded timeline to another budget.
+  std::int64_t action_end_ns = 0;
 };
 
 /// The stages in chain order, as named in the JSON and the histograms.

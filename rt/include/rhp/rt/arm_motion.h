@@ -70,6 +70,11 @@ class ArmMotion {
   [[nodiscard]] std::int64_t last_start_ns() const noexcept {
     return last_start_ns_.load(std::memory_order_acquire);
   }
+  /// When the last started trajectory's final setpoint is due (ns, the loop's clock: its start
+  /// plus its cycle count in periods), valid once started() > 0; published with last_start_ns().
+  [[nodiscard]] std::int64_t last_end_ns() const noexcept {
+    return last_end_ns_.load(std::memory_order_acquire);
+  }
   /// The control period the last started trajectory runs on (ns), valid once started() > 0.
   [[nodiscard]] std::int64_t period_ns() const noexcept {
     return period_ns_.load(std::memory_order_acquire);
@@ -108,6 +113,7 @@ class ArmMotion {
   std::atomic<std::uint64_t> planner_misses_{0};
   std::atomic<std::uint64_t> held_cycles_{0};
   std::atomic<std::int64_t> last_start_ns_{0};
+  std::atomic<std::int64_t> last_end_ns_{0};
   std::atomic<std::int64_t> period_ns_{0};
 };
 

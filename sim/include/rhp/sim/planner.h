@@ -119,6 +119,11 @@ struct SearchRoot {
   const WorldSnapshot* snapshot = nullptr;
   int actions_taken = 0;
   std::uint64_t seed = 0;
+  /// Evaluation instead of search: every roll-out starts with this action (clipped as a sampled
+  /// one would be) and samples the rest from the policy, so the mean of the roll-outs' scores
+  /// estimates the action's value with no selection bias (rhp tune-budget's decision quality).
+  /// Null: a search, every action sampled.
+  const Action* first_action = nullptr;
 };
 
 class Planner {
@@ -177,6 +182,7 @@ class Planner {
   const TerminationCondition* stop_ = nullptr;
   int actions_taken_ = 0;
   std::uint64_t seed_ = 0;
+  const Action* first_action_ = nullptr;
   int wave_ = 0;
   int index_limit_ = 0;
   std::atomic<bool> abort_{false};
