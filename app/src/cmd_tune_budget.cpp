@@ -1,3 +1,8 @@
+// `rhp tune-budget SESSION`: tuned on a recorded session instead, without the arm: every executed
+// decision planned again with the work each candidate would have left it, its action scored by
+// roll-outs, the recorded timeline moved to the candidate's search times (app/session_tuning.h);
+// the same three files, with decision quality in place of the success rate.
+//
 // `rhp tune-budget --tasks N`: the latency budgets of rhpd tuned on the whole runtime. For each
 // candidate planner budget (executive.replan_budget_ms: the decisions planned from the observed
 // scene) and ask-ahead lead (executive.lead_ms: decisions due this long before the executing
@@ -30,6 +35,7 @@
 #include "rhp/app/closed_loop.h"
 #include "rhp/app/command.h"
 #include "rhp/app/plot_panel.h"
+#include "rhp/app/session_tuning.h"
 #include "rhp/config/reader.h"
 
 namespace rhp::app {
@@ -38,11 +44,13 @@ namespace {
 struct TuneArgs {
   std::string out = "out/tune_budget";
   std::string cell = config::default_config_dir() + "/cell.yaml";
-  int tasks = 5;
+  std::string session;  ///< tune on this recorded session instead of live tasks
+  int eval_rollouts = 32;
+  int tasks = 0;
   int seed = 7;
   std::vector<double> budgets_ms = {60, 150, 300};
   std::vector<double> leads_ms = {50, 100, 200};
-  double tolerance = 0.1;
+  double tolerance = -1.0;  ///< -1: the mode's default (0.1 success rate; 0.05 value)
   double max_miss_rate = 0.05;
   std::string observation = "camera";
   int confirm_tasks = 0;  ///< a live run of the recommendation on this many fresh tasks
@@ -265,7 +273,140 @@ void write_png(const std::string& path, const std::vector<Candidate>& all, const
   if (!cv::imwrite(path, img)) throw std::runtime_error("cannot write PNG file '" + path + "'");
 }
 
-int run_tune_budget(const TuneArgs& args) {
+void write_session_png(const std::string& path, const SessionTuning& t, const TuneArgs& args) {
+  const cv::Scalar colours[] = {
+      {200, 80, 0}, {0, 0, 200}, {0, 150, 0}, {150, 0, 150}, {0, 140, 200}};
+  std::vector<std::string> labels;
+  for (const double b : args.budgets_ms) labels.push_back(number(b) + " ms");
+  std::vector<PlotSeries> quality, idle, latency;
+  double low = 0.0;
+  double high = 0.0;
+  double max_latency = 1.0;
+  double max_idle = 0.05;
+  bool first = true;
+  for (std::size_t l = 0; l < args.leads_ms.size(); ++l) {
+    const std::string name = "lead " + number(args.leads_ms[l]) + " ms";
+    const cv::Scalar colour = colours[l % 5];
+    PlotSeries q{name, colour, {}, {}}, i{name, colour, {}, {}}, p{name, colour, {}, {}};
+    for (const double b : args.budgets_ms) {
+      for (const SessionCandidate& c : t.candidates) {
+        if (c.budget_ms != b || c.lead_ms != args.leads_ms[l]) continue;
+        q.values.push_back(c.quality);
+        i.values.push_back(c.idle_fraction());
+        p.values.push_back(c.e2e_p99_ms);
+        low = first ? c.quality : std::min(low, c.quality);
+        high = first ? c.quality : std::max(high, c.quality);
+        first = false;
+        max_latency = std::max(max_latency, c.e2e_p99_ms);
+        max_idle = std::max(max_idle, c.idle_fraction());
+      }
+    }
+    quality.push_back(q);
+    idle.push_back(i);
+    latency.push_back(p);
+  }
+  const double margin = std::max(0.02, (high - low) * 0.2);
+  const int w = 540;
+  const int h = 380;
+  cv::Mat img(h, 3 * w, CV_8UC3, cv::Scalar(255, 255, 255));
+  const std::string x_title = "planner budget (executive.replan_budget_ms)";
+  draw_panel(img, {0, 0, w, h},
+             "decision quality (" + std::to_string(t.candidates.front().decisions) +
+                 " decisions)",
+             "mean value of the chosen actions", labels, quality, low - margin, high + margin, "",
+             0.0, false, x_title);
+  draw_panel(img, {w, 0, w, h}, "arm idle between actions (predicted)", "share of moving time",
+             labels, idle, 0.0, max_idle * 1.15, "", 0.0, false, x_title);
+  draw_panel(img, {2 * w, 0, w, h}, "frame capture to first setpoint, p99 (predicted)", "ms",
+             labels, latency, 0.0, max_latency * 1.15, "", 0.0, false, x_title);
+  if (!cv::imwrite(path, img)) throw std::runtime_error("cannot write PNG file '" + path + "'");
+}
+
+int run_tune_on_session(const TuneArgs& args) {
+  SessionTuningOptions o;
+  o.budgets_ms = args.budgets_ms;
+  o.leads_ms = args.leads_ms;
+  o.eval_rollouts = args.eval_rollouts;
+  o.tolerance = args.tolerance;
+  o.max_miss_rate = args.max_miss_rate;
+  const auto start = std::chrono::steady_clock::now();
+  o.progress = [&](int done, int total, int decisions) {
+    const double elapsed =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    std::cerr << "tune-budget: candidate " << done << "/" << total << " (" << decisions
+              << " decisions), " << std::fixed << std::setprecision(0) << elapsed
+              << " s elapsed, ETA " << elapsed / done * (total - done) << " s"
+              << std::defaultfloat << "\n";
+  };
+  std::filesystem::create_directories(args.out);
+  const SessionTuning t = tune_on_session(args.session, o);
+  nlohmann::json candidates = nlohmann::json::array();
+  for (const SessionCandidate& c : t.candidates) candidates.push_back(to_json(c));
+  const SessionCandidate& rec = t.candidates[t.recommended];
+  const nlohmann::json report = {
+      {"session", args.session},
+      {"session_s", t.session_s},
+      {"decisions", rec.decisions},
+      {"ask_ahead_decisions", t.ask_ahead_decisions},
+      {"actual_decisions", t.actual_decisions},
+      {"eval_rollouts", args.eval_rollouts},
+      {"tolerance", args.tolerance},
+      {"max_miss_rate", args.max_miss_rate},
+      {"recorded",
+       {{"budget_ms", t.recorded_budget_ms},
+        {"lead_ms", t.recorded_lead_ms},
+        {"quality", t.recorded_quality},
+        {"e2e_p50_ms", t.recorded_e2e_p50_ms},
+        {"e2e_p99_ms", t.recorded_e2e_p99_ms},
+        {"planner_misses", t.recorded_misses},
+        {"idle_fraction", t.recorded_idle_fraction}}},
+      {"candidates", candidates},
+      {"recommended", to_json(rec)},
+      {"why", t.why},
+      {"wall_s", t.wall_s}};
+  std::ofstream(args.out + "/tune_budget.json") << report.dump(2) << "\n";
+  {
+    std::ofstream csv(args.out + "/tune_budget.csv");
+    csv << "budget_ms,lead_ms,decisions,quality,quality_se,changed,fallbacks,mean_rollouts,"
+           "planner_misses,idle_fraction,e2e_best_ms,e2e_p50_ms,e2e_p99_ms,e2e_worst_ms\n";
+    for (const SessionCandidate& c : t.candidates)
+      csv << c.budget_ms << "," << c.lead_ms << "," << c.decisions << "," << c.quality << ","
+          << c.quality_se << "," << c.changed << "," << c.fallbacks << "," << c.mean_rollouts
+          << "," << c.misses << "," << c.idle_fraction() << "," << c.e2e_best_ms << ","
+          << c.e2e_p50_ms << "," << c.e2e_p99_ms << "," << c.e2e_worst_ms << "\n";
+    if (!csv) throw std::runtime_error("error writing CSV file '" + args.out + "/tune_budget.csv'");
+  }
+  write_session_png(args.out + "/tune_budget.png", t, args);
+  for (const SessionCandidate& c : t.candidates)
+    std::cout << "budget " << c.budget_ms << " ms, lead " << c.lead_ms << " ms: quality "
+              << c.quality << " (+-" << c.quality_se << "), " << c.changed << "/" << c.decisions
+              << " decisions changed, " << c.misses << " predicted misses, idle "
+              << c.idle_fraction() << ", end-to-end p50 " << c.e2e_p50_ms << " ms p99 "
+              << c.e2e_p99_ms << " ms" << (c.recorded ? "  (as recorded)" : "") << "\n";
+  std::cout << "recorded: budget " << t.recorded_budget_ms << " ms, lead " << t.recorded_lead_ms
+            << " ms: quality " << t.recorded_quality << ", end-to-end p50 "
+            << t.recorded_e2e_p50_ms << " ms p99 " << t.recorded_e2e_p99_ms << " ms, "
+            << t.recorded_misses << " misses, idle " << t.recorded_idle_fraction << "\n";
+  std::cout << "tune-budget: recommended executive.replan_budget_ms " << rec.budget_ms
+            << ", executive.lead_ms " << rec.lead_ms << "\n  why: " << t.why
+            << "\ntune-budget: " << args.out << "/tune_budget.{csv,json,png} (" << std::fixed
+            << std::setprecision(1) << t.wall_s << " s)" << std::defaultfloat << "\n";
+  return 0;
+}
+
+int run_tune_budget(TuneArgs args) {
+  if (args.session.empty() == (args.tasks == 0))
+    throw std::invalid_argument("give either a SESSION directory or --tasks N (not both)");
+  if (!args.session.empty()) {
+    if (args.confirm_tasks > 0)
+      throw std::invalid_argument(
+          "--confirm-tasks: a live confirmation runs with --tasks N (the session form predicts "
+          "from the recording; confirm its recommendation with --tasks N --budgets B --leads L "
+          "--confirm-tasks M)");
+    if (args.tolerance < 0.0) args.tolerance = 0.05;
+    return run_tune_on_session(args);
+  }
+  if (args.tolerance < 0.0) args.tolerance = 0.1;
   std::filesystem::create_directories(args.out);
   const auto start = std::chrono::steady_clock::now();
   std::vector<Candidate> all;
@@ -342,9 +483,13 @@ int run_tune_budget(const TuneArgs& args) {
 
 void setup_tune_budget(CLI::App& sub) {
   auto args = std::make_shared<TuneArgs>();
+  sub.add_option("session", args->session,
+                 "a recorded session to tune on (instead of --tasks N live tasks)");
   sub.add_option("--tasks", args->tasks, "tasks per candidate (the same tasks for each)")
-      ->required()
       ->check(CLI::Range(1, 200));
+  sub.add_option("--eval-rollouts", args->eval_rollouts,
+                 "SESSION: roll-outs scoring each chosen action")
+      ->check(CLI::Range(1, 4096));
   sub.add_option("--budgets", args->budgets_ms, "planner budgets to try (ms)")
       ->delimiter(',')
       ->check(CLI::Range(1.0, 60000.0));
@@ -352,8 +497,9 @@ void setup_tune_budget(CLI::App& sub) {
       ->delimiter(',')
       ->check(CLI::Range(0.0, 10000.0));
   sub.add_option("--tolerance", args->tolerance,
-                 "success-rate tolerance below the best that still qualifies")
-      ->check(CLI::Range(0.0, 1.0));
+                 "quality below the best that still qualifies: success rate with --tasks "
+                 "(default 0.1), decision value with SESSION (default 0.05)")
+      ->check(CLI::Range(0.0, 2.0));
   sub.add_option("--max-miss-rate", args->max_miss_rate,
                  "planner misses per decision a qualifying candidate may have")
       ->check(CLI::Range(0.0, 1.0));
@@ -374,6 +520,9 @@ void setup_tune_budget(CLI::App& sub) {
   sub.callback([args]() {
     try {
       set_exit_code(run_tune_budget(*args));
+    } catch (const std::invalid_argument& e) {  // a bad option (ReplayOptionError too)
+      std::cerr << "tune-budget: " << e.what() << "\n";
+      set_exit_code(2);
     } catch (const std::exception& e) {
       std::cerr << "tune-budget: " << e.what() << "\n";
       set_exit_code(1);
@@ -383,8 +532,9 @@ void setup_tune_budget(CLI::App& sub) {
 
 const bool kRegistered = register_command(
     {"tune-budget",
-     "Tune rhpd's planner budget and ask-ahead lead on the whole runtime (rhpd against the "
-     "virtual cell): success, misses, idle fraction and end-to-end latency per candidate",
+     "Tune rhpd's planner budget and ask-ahead lead on a recorded session (SESSION) or on the "
+     "whole runtime (--tasks N: rhpd against the virtual cell): quality, misses, idle fraction "
+     "and end-to-end latency per candidate",
      &setup_tune_budget});
 
 }  // namespace

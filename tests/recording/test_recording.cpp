@@ -353,6 +353,9 @@ TEST(SessionManifest, GoodFixtureParses) {
   EXPECT_EQ(m.stream_files.at(Stream::kCamera), "camera.rec");
   EXPECT_EQ(m.can_log, std::optional<std::string>("can.log"));
   EXPECT_EQ(m.flush_period_ms, 20);
+  EXPECT_EQ(m.overrides.at("executive.lead_ms"), "150");
+  EXPECT_EQ(m.overrides.at("executive.replan_budget_ms"), "60");
+  EXPECT_EQ(m.overrides.size(), 2u);
 }
 
 struct BadManifest {
@@ -382,6 +385,8 @@ INSTANTIATE_TEST_SUITE_P(
                       BadManifest{"manifest_wrong_type.json",
                                   "'wall_minus_runtime_ns' must be an integer"},
                       BadManifest{"manifest_unknown_stream.json", "unknown stream 'lidar'"},
+                      BadManifest{"manifest_bad_override.json",
+                                  "'overrides.executive.lead_ms' must be a string, is 150"},
                       BadManifest{"manifest_stream_path.json", "'streams.scene'"},
                       BadManifest{"manifest_bad_can_log.json", "'can_log'"},
                       BadManifest{"manifest_truncated.json", "not valid JSON"}));

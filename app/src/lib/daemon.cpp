@@ -10,7 +10,9 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <iomanip>
 #include <iostream>
+#include <map>
 #include <opencv2/imgproc.hpp>
 #include <sstream>
 #include <utility>
@@ -39,6 +41,25 @@
 namespace rhp::app {
 
 namespace {
+
+/// The command-line settings that override the cell file, as a session's manifest records them
+/// (recording::SessionInfo::overrides: the file's dotted key, the value in its units).
+std::map<std::string, std::string> overrides_of(const DaemonOptions& o) {
+  auto text = [](double v) {
+    std::ostringstream s;
+    s << std::setprecision(17) << v;
+    return s.str();
+  };
+  std::map<std::string, std::string> out;
+  if (o.replan_budget_ms) out["executive.replan_budget_ms"] = text(*o.replan_budget_ms);
+  if (o.lead_ms) out["executive.lead_ms"] = text(*o.lead_ms);
+  if (o.task_seed) out["daemon.task_seed"] = std::to_string(*o.task_seed);
+  if (o.observation) out["daemon.observation"] = to_string(*o.observation);
+  if (o.camera_source) out["daemon.camera_source"] = to_string(*o.camera_source);
+  if (!o.camera_socket.empty()) out["daemon.camera_socket"] = o.camera_socket;
+  if (!o.iface.empty()) out["can.interface"] = o.iface;
+  return out;
+}
 
 /// The target region radii a `start` may ask for (m): the control socket's and DDS's.
 constexpr double kMinRegionRadiusM = 0.01;
@@ -569,6 +590,7 @@ void Daemon::cell_main() {
       ro.sessions_dir = settings_.daemon.sessions_dir;
       ro.config_path = options_.config_path;
       ro.heuristic = settings_.planner.heuristic;
+      ro.overrides = overrides_of(options_);
       recording_ = std::make_unique<DaemonRecording>(ro);
       {
         std::lock_guard<std::mutex> lock(recording_mutex_);

@@ -133,6 +133,7 @@ DaemonRecording::DaemonRecording(const DaemonRecordingOptions& options) {
   recording::RecorderOptions ro;
   ro.directory = (std::filesystem::path(options.sessions_dir) / session_name()).string();
   ro.info.config_text = read_text(options.config_path);
+  ro.info.overrides = options.overrides;
   ro.info.model_hash =
       options.heuristic == "scripted" ? std::string("scripted") : hash_file(options.heuristic);
   ro.info.software_version = heuristic::source_revision();

@@ -7,6 +7,7 @@
 #include <cerrno>
 #include <chrono>
 #include <cmath>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -215,6 +216,25 @@ DecisionReplayer::DecisionReplayer(const std::string& session_dir,
   }
   state_->sim = service.sim;
   state_->space = sim::make_action_space(service.space, state_->sim.actions);
+  // The command-line overrides the session ran with (manifest "overrides").
+  for (const auto& [key, value] : manifest.overrides) {
+    if (key != "executive.replan_budget_ms" && key != "executive.lead_ms") continue;
+    char* end = nullptr;
+    const double ms = std::strtod(value.c_str(), &end);
+    if (value.empty() || end != value.c_str() + value.size() || !(ms >= 0.0))
+      throw SessionError(manifest_path + ": overrides." + key + " is '" + value +
+                         "', not a duration in ms");
+    const auto ns = static_cast<std::int64_t>(ms * 1e6);
+    if (key == "executive.lead_ms")
+      settings.executive.executive.lead_ns = ns;
+    else
+      settings.executive.executive.replan_budget_ns = ns;
+  }
+  timing_.lead_ns = settings.executive.executive.lead_ns;
+  timing_.replan_budget_ns = settings.executive.executive.replan_budget_ns;
+  timing_.min_budget_ns = settings.executive.executive.min_budget_ns;
+  timing_.lanes = service.planner.rollouts;
+  timing_.max_rollouts = service.planner.max_rollouts;
 
   // What decides: the recorded cell's heuristic, checked against the recorded model hash.
   std::string heuristic = settings.planner.heuristic;
@@ -311,6 +331,21 @@ ActionValue DecisionReplayer::evaluate_action(const RecordedDecision& d, const s
   const double variance = v.rollouts > 1 ? std::max(0.0, (sum_sq - n * v.mean * v.mean) / (n - 1)) : 0.0;
   v.standard_error = std::sqrt(variance / n);
   return v;
+}
+
+DecisionVerdict DecisionReplayer::replay_count(const RecordedDecision& d, int rollouts) {
+  State& s = *state_;
+  const ReplaySearchChange saved = s.change;
+  s.change.budget_ms.reset();
+  s.change.rollouts = rollouts;
+  try {
+    DecisionVerdict v = replay(d);
+    s.change = saved;
+    return v;
+  } catch (...) {
+    s.change = saved;
+    throw;
+  }
 }
 
 DecisionVerdict DecisionReplayer::replay(const RecordedDecision& d) {

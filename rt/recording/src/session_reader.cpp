@@ -65,6 +65,16 @@ Manifest parse_manifest(const std::string& text, const std::string& source) {
       require(root, "model_hash", json::value_t::string, "a string", source).get<std::string>();
   m.config_text =
       require(root, "config", json::value_t::string, "a string", source).get<std::string>();
+  if (const auto it = root.find("overrides"); it != root.end() && !it->is_null()) {
+    if (!it->is_object())
+      throw SessionError(source + ": field 'overrides' must be an object of strings");
+    for (const auto& [key, value] : it->items()) {
+      if (!value.is_string())
+        throw SessionError(source + ": field 'overrides." + key + "' must be a string, is " +
+                           value.dump());
+      m.overrides[key] = value.get<std::string>();
+    }
+  }
   const json& clock = require(root, "clock", json::value_t::object, "an object", source);
   const std::string clock_source = source + ": clock";
   m.runtime_clock = require(clock, "runtime_clock", json::value_t::string, "a string", clock_source)

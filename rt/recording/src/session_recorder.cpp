@@ -193,6 +193,7 @@ void SessionRecorder::write_manifest(const RecorderOptions& options) {
   manifest["software_version"] = options.info.software_version;
   manifest["model_hash"] = options.info.model_hash;
   manifest["config"] = options.info.config_text;
+  manifest["overrides"] = nlohmann::json(options.info.overrides);
   manifest["clock"] = {
       {"runtime_clock",
        dynamic_cast<const lockfree::MonotonicClock*>(&clock_) != nullptr ? "monotonic" : "other"},

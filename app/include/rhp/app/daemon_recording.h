@@ -22,6 +22,7 @@
 #include <memory>
 #include <mutex>
 #include <nlohmann/json.hpp>
+#include <map>
 #include <string>
 
 #include "rhp/app/cell_scene_source.h"
@@ -38,6 +39,8 @@ struct DaemonRecordingOptions {
   std::string sessions_dir;  ///< parent of the session directories (created if missing)
   std::string config_path;   ///< the cell file, recorded verbatim
   std::string heuristic;     ///< "scripted" or a model file (hashed into the manifest)
+  /// Command-line overrides of the cell file (recording::SessionInfo::overrides).
+  std::map<std::string, std::string> overrides;
   const lockfree::Clock* clock = nullptr;  ///< the session's time base; nullptr: monotonic
 };
 

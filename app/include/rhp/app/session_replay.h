@@ -190,6 +190,21 @@ class DecisionReplayer {
                                             const sim::Action& action, int rollouts,
                                             std::uint64_t seed);
 
+  /// replay() as a count-limited search of exactly `rollouts` roll-outs (0: the fallback
+  /// sample), whatever this replayer's change says: what a search of another length would have
+  /// chosen (rhp tune-budget SESSION). Same order rule and errors as replay().
+  [[nodiscard]] DecisionVerdict replay_count(const RecordedDecision& decision, int rollouts);
+
+  /// The recorded executive's timing and the planner's wave size, from the recorded cell file.
+  struct RecordedTiming {
+    std::int64_t lead_ns = 0;           ///< executive.lead_ms
+    std::int64_t replan_budget_ns = 0;  ///< executive.replan_budget_ms
+    std::int64_t min_budget_ns = 0;     ///< executive.min_budget_ms
+    int lanes = 0;                      ///< roll-outs per wave
+    int max_rollouts = 0;               ///< the planner's storage cap
+  };
+  [[nodiscard]] const RecordedTiming& recorded_timing() const noexcept { return timing_; }
+
   /// What decides, for the report: "scripted" or the model file and its hash.
   [[nodiscard]] const std::string& heuristic_description() const noexcept {
     return heuristic_description_;
@@ -203,6 +218,7 @@ class DecisionReplayer {
   std::unique_ptr<State> state_;
   std::string heuristic_description_;
   bool search_changed_ = false;
+  RecordedTiming timing_;
 };
 
 /// Recorded camera frames through marker perception again, against the recorded perception.

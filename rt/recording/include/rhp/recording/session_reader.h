@@ -30,6 +30,9 @@ struct Manifest {
   std::string software_version;
   std::string model_hash;
   std::string config_text;
+  /// Command-line settings over config_text (dotted key -> value as text); empty when the
+  /// session ran the file as it is (or was written before overrides were recorded).
+  std::map<std::string, std::string> overrides;
   std::string runtime_clock;  ///< "monotonic" or "other"
   std::int64_t start_runtime_ns = 0;
   std::int64_t wall_minus_runtime_ns = 0;

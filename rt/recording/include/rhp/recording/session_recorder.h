@@ -38,6 +38,7 @@
 #include <deque>
 #include <memory>
 #include <mutex>
+#include <map>
 #include <string>
 #include <string_view>
 #include <thread>
@@ -54,6 +55,10 @@ struct SessionInfo {
   std::string config_text;       ///< the configuration the run used, verbatim (e.g. cell.yaml)
   std::string model_hash;        ///< the heuristic model's hash; empty if none
   std::string software_version;  ///< e.g. `git describe` of the build
+  /// Settings given on the command line that override `config_text`: the file's dotted key
+  /// (e.g. "executive.lead_ms") -> the value in the file's units, as text. A replay applies them
+  /// after reading the file, so it runs what the session ran.
+  std::map<std::string, std::string> overrides;
   /// True if the caller logs CAN traffic into can_log_path() (hal::can::CanLogger): the manifest
   /// then names the log and the checker requires it.
   bool can_log = false;
