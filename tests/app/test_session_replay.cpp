@@ -7,6 +7,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
@@ -204,6 +205,43 @@ TEST_F(SessionReplay, AnotherRolloutCountIsReportedAsAChangedSearch) {
   EXPECT_EQ(r.exact_work, 0);
   EXPECT_LE(r.identical, r.decisions);
   EXPECT_LT(r.identical, r.decisions) << "3 roll-outs instead of 8 or more changed nothing";
+}
+
+TEST_F(SessionReplay, AnActionIsScoredByRolloutsThatStartWithItAndTheSameSeedPairs) {
+  const recording::Manifest manifest = recording::read_manifest(session_->directory);
+  DecisionReplayer replayer(session_->directory, manifest, {});
+  std::vector<RecordedDecision> decisions;
+  {
+    recording::StreamReader reader(session_->directory + "/decision.rec");
+    recording::Record record;
+    while (reader.next(record) == recording::ReadResult::kRecord)
+      if (record.type == recording::kDecisionType)
+        decisions.push_back(parse_decision_record(record.payload, reader.path(), record.offset,
+                                                  record.stamp_ns));
+  }
+  ASSERT_GE(decisions.size(), 2U);
+  const RecordedDecision& d = decisions[1];
+  const ActionValue a = replayer.evaluate_action(d, d.action, 16, 99);
+  const ActionValue again = replayer.evaluate_action(d, d.action, 16, 99);
+  EXPECT_EQ(a.rollouts, 16);
+  EXPECT_EQ(a.mean, again.mean) << "the same action and seed: the same estimate";
+  EXPECT_GT(a.standard_error, 0.0) << "perturbed worlds and a stochastic policy differ";
+  EXPECT_LE(std::abs(a.mean), 1.0 + 1e-9) << "a discounted return within the rewards' bounds";
+  // Another seed gives another estimate of the same value, within a few standard errors.
+  const ActionValue other = replayer.evaluate_action(d, d.action, 16, 100);
+  EXPECT_NE(other.mean, a.mean);
+  EXPECT_LT(std::abs(other.mean - a.mean), 6.0 * (a.standard_error + other.standard_error) + 1e-3);
+  // Another first action is another estimate.
+  sim::Action turned = d.action;
+  turned.dyaw = -turned.dyaw + 0.3;
+  const ActionValue t = replayer.evaluate_action(d, turned, 16, 99);
+  EXPECT_NE(t.mean, a.mean);
+  EXPECT_THROW((void)replayer.evaluate_action(d, d.action, 0, 1), ReplayOptionError);
+  // A count-limited re-plan of another length is what replay_count runs, and it leaves the
+  // replayer's own search (the recorded one) unchanged.
+  const DecisionVerdict shorter = replayer.replay_count(d, 0);
+  EXPECT_TRUE(shorter.replayed_fallback);
+  EXPECT_TRUE(replayer.replay(d).identical);
 }
 
 TEST_F(SessionReplay, ADamagedDecisionRecordIsRefusedNamingFileAndOffset) {
