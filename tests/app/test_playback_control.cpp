@@ -1,7 +1,5 @@
 // Pausing and stepping a replay: the commands a person or a script types, the player's view of
 // them (wait_turn), and the reader thread on a pipe as `rhp replay --pause` reads stdin.
-#include "rhp/app/playback_control.h"
-
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -9,6 +7,8 @@
 #include <chrono>
 #include <string>
 #include <thread>
+
+#include "rhp/app/playback_control.h"
 
 namespace rhp::app {
 namespace {

@@ -123,9 +123,9 @@ PlaybackControl::Turn PlaybackControl::wait_turn() {
     --step_credit_;
     turn.stepped = true;
   }
-  turn.waited_ns = std::chrono::duration_cast<std::chrono::nanoseconds>(
-                       std::chrono::steady_clock::now() - start)
-                       .count();
+  turn.waited_ns =
+      std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now() - start)
+          .count();
   lock.unlock();
   changed_.notify_all();  // a reader may wait for its steps to be taken
   return turn;
@@ -154,7 +154,9 @@ void PlaybackControl::stop_reading() {
   if (reader_.joinable()) reader_.join();
 }
 
-PlaybackControl::~PlaybackControl() { stop_reading(); }
+PlaybackControl::~PlaybackControl() {
+  stop_reading();
+}
 
 void PlaybackControl::wait_steps_taken() {
   std::unique_lock<std::mutex> lock(mutex_);

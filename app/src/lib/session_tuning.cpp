@@ -130,8 +130,8 @@ std::vector<ExecutedAction> read_executed_actions(const std::string& dir,
     ExecutedAction& a = actions[k];
     if (k > 0) a.previous_end_ns = actions[k - 1].action_end_ns;
     a.ask_ahead = k > 0 && a.requested_ns < a.previous_end_ns;
-    const bool task_started_between = std::any_of(
-        task_starts.begin(), task_starts.end(), [&](std::int64_t t) {
+    const bool task_started_between =
+        std::any_of(task_starts.begin(), task_starts.end(), [&](std::int64_t t) {
           return t > (k > 0 ? actions[k - 1].first_setpoint_ns : 0) && t <= a.requested_ns;
         });
     a.first_of_task = k == 0 || (!a.ask_ahead && task_started_between);
@@ -163,8 +163,7 @@ struct CandidateSearch {
 };
 
 CandidateSearch search_for(const ExecutedAction& a, bool ask_ahead, std::int64_t budget_ns,
-                           std::int64_t lead_ns,
-                           const DecisionReplayer::RecordedTiming& timing) {
+                           std::int64_t lead_ns, const DecisionReplayer::RecordedTiming& timing) {
   const std::int64_t window =
       ask_ahead ? std::max(a.previous_end_ns - lead_ns - a.requested_ns, timing.min_budget_ns)
                 : budget_ns;
@@ -229,7 +228,8 @@ SessionTuning tune_on_session(const std::string& dir, const SessionTuningOptions
 
   SessionTuning out;
   const std::vector<ExecutedAction> actions = read_executed_actions(dir, manifest, out.session_s);
-  for (const ExecutedAction& a : actions) (a.ask_ahead ? out.ask_ahead_decisions : out.actual_decisions)++;
+  for (const ExecutedAction& a : actions)
+    (a.ask_ahead ? out.ask_ahead_decisions : out.actual_decisions)++;
   out.recorded_budget_ms = static_cast<double>(timing.replan_budget_ns) / 1e6;
   out.recorded_lead_ms = static_cast<double>(timing.lead_ns) / 1e6;
 
@@ -266,7 +266,9 @@ SessionTuning tune_on_session(const std::string& dir, const SessionTuningOptions
       e2e.push_back(static_cast<double>(a.e2e_ns) / 1e6);
       if (a.ask_ahead && a.published_ns > a.previous_end_ns) ++out.recorded_misses;
       if (!a.first_of_task)
-        idle += static_cast<double>(std::max<std::int64_t>(0, a.first_setpoint_ns - a.previous_end_ns)) / 1e9;
+        idle += static_cast<double>(
+                    std::max<std::int64_t>(0, a.first_setpoint_ns - a.previous_end_ns)) /
+                1e9;
       moving += static_cast<double>(a.action_end_ns - a.first_setpoint_ns) / 1e9;
     }
     out.recorded_quality = quality / static_cast<double>(actions.size());
@@ -294,8 +296,7 @@ SessionTuning tune_on_session(const std::string& dir, const SessionTuningOptions
         const ExecutedAction& a = actions[k];
         CandidateSearch s = search_for(a, a.ask_ahead, budget_ns, lead_ns, timing);
         std::int64_t start = 0;
-        const std::int64_t published =
-            a.published_ns + delay + (s.search_ns - a.search_ns);
+        const std::int64_t published = a.published_ns + delay + (s.search_ns - a.search_ns);
         if (a.ask_ahead) {
           const std::int64_t boundary = a.previous_end_ns + delay;
           if (published > boundary) {
@@ -320,8 +321,9 @@ SessionTuning tune_on_session(const std::string& dir, const SessionTuningOptions
         const std::int64_t new_delay = start - a.first_setpoint_ns;
         e2e.push_back(static_cast<double>(a.e2e_ns + new_delay - delay) / 1e6);
         if (!a.first_of_task)
-          c.idle_s += static_cast<double>(std::max<std::int64_t>(
-                          0, start - (a.previous_end_ns + delay))) / 1e9;
+          c.idle_s +=
+              static_cast<double>(std::max<std::int64_t>(0, start - (a.previous_end_ns + delay))) /
+              1e9;
         c.moving_s += static_cast<double>(a.action_end_ns - a.first_setpoint_ns) / 1e9;
         delay = new_delay;
       }
@@ -355,12 +357,12 @@ SessionTuning tune_on_session(const std::string& dir, const SessionTuningOptions
     return a.lead_ms > b.lead_ms;
   });
   std::ostringstream why;
-  why << "best decision quality " << best_quality << " (budget "
-      << out.candidates[best].budget_ms << " ms, lead " << out.candidates[best].lead_ms
+  why << "best decision quality " << best_quality << " (budget " << out.candidates[best].budget_ms
+      << " ms, lead " << out.candidates[best].lead_ms
       << " ms; the mean value of the chosen actions over " << actions.size()
-      << " decisions, each scored by " << options.eval_rollouts
-      << " roll-outs); tolerance " << options.tolerance << ", so at least "
-      << best_quality - options.tolerance << " qualifies; ";
+      << " decisions, each scored by " << options.eval_rollouts << " roll-outs); tolerance "
+      << options.tolerance << ", so at least " << best_quality - options.tolerance
+      << " qualifies; ";
   for (const bool misses_matter : {true, false}) {
     for (const std::size_t i : order) {
       const SessionCandidate& c = out.candidates[i];
@@ -373,8 +375,8 @@ SessionTuning tune_on_session(const std::string& dir, const SessionTuningOptions
       if (!misses_matter)
         why << " (no candidate within the tolerance kept predicted misses at or below "
             << options.max_miss_rate << " of decisions)";
-      why << ", idle fraction " << c.idle_fraction() << ", end-to-end latency p50 "
-          << c.e2e_p50_ms << " ms, p99 " << c.e2e_p99_ms << " ms";
+      why << ", idle fraction " << c.idle_fraction() << ", end-to-end latency p50 " << c.e2e_p50_ms
+          << " ms, p99 " << c.e2e_p99_ms << " ms";
       out.recommended = i;
       out.why = why.str();
       out.wall_s =

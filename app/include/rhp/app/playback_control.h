@@ -39,8 +39,8 @@ class PlaybackControl {
   void input_ended();
 
   struct Turn {
-    bool quit = false;     ///< stop playing
-    bool stepped = false;  ///< this record is a step: play it now, not at its paced time
+    bool quit = false;           ///< stop playing
+    bool stepped = false;        ///< this record is a step: play it now, not at its paced time
     std::int64_t waited_ns = 0;  ///< time spent paused (the pacing moves by it)
   };
   /// Called by the player before each record: returns at once when playing; while paused,

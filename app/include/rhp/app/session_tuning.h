@@ -54,12 +54,12 @@ struct SessionTuningOptions {
 struct SessionCandidate {
   double budget_ms = 0.0;
   double lead_ms = 0.0;
-  bool recorded = false;  ///< the session's own budget and lead
-  int decisions = 0;      ///< executed decisions planned again
-  double quality = 0.0;   ///< mean evaluated value of the chosen actions
+  bool recorded = false;    ///< the session's own budget and lead
+  int decisions = 0;        ///< executed decisions planned again
+  double quality = 0.0;     ///< mean evaluated value of the chosen actions
   double quality_se = 0.0;  ///< standard error of that mean (over the decisions' estimates)
-  int changed = 0;        ///< decisions whose chosen action differs from the recorded one
-  int fallbacks = 0;      ///< windows too short for one wave: the policy's sample
+  int changed = 0;          ///< decisions whose chosen action differs from the recorded one
+  int fallbacks = 0;        ///< windows too short for one wave: the policy's sample
   double mean_rollouts = 0.0;
   int misses = 0;  ///< ask-ahead decisions predicted to arrive after their action's end
   double idle_s = 0.0;
