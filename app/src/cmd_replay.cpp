@@ -16,6 +16,8 @@
 // on a bus with --can-out); every stream is played on the virtual clock. Exit codes: 0 the replay
 // ran (also when decisions changed), 1 a session it cannot read (the error names the file and
 // offset), 2 a bad option (named, with its value and the allowed range).
+#include <unistd.h>
+
 #include <algorithm>
 #include <atomic>
 #include <cerrno>
@@ -33,7 +35,6 @@
 #include <optional>
 #include <sstream>
 #include <string>
-#include <unistd.h>
 
 #include "rhp/app/command.h"
 #include "rhp/app/evaluation.h"
@@ -159,9 +160,9 @@ int run_replay(const ReplayArguments& args) {
     control = std::make_unique<rhp::app::PlaybackControl>();
     if (args.pause) {
       control->pause();
-      std::cerr << "rhp.replay: paused (" << (isatty(STDIN_FILENO) == 1
-                                                  ? "space resumes, s steps, q quits"
-                                                  : "commands: resume, step [N], pause, quit")
+      std::cerr << "rhp.replay: paused ("
+                << (isatty(STDIN_FILENO) == 1 ? "space resumes, s steps, q quits"
+                                              : "commands: resume, step [N], pause, quit")
                 << ")" << std::endl;
     }
     control->start_reading(STDIN_FILENO, [](const std::string& message) {

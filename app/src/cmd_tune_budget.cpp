@@ -53,8 +53,8 @@ struct TuneArgs {
   double tolerance = -1.0;  ///< -1: the mode's default (0.1 success rate; 0.05 value)
   double max_miss_rate = 0.05;
   std::string observation = "camera";
-  int confirm_tasks = 0;  ///< a live run of the recommendation on this many fresh tasks
-  int confirm_seed = -1;  ///< their seed (-1: seed + 1000, tasks the tuning never saw)
+  int confirm_tasks = 0;           ///< a live run of the recommendation on this many fresh tasks
+  int confirm_seed = -1;           ///< their seed (-1: seed + 1000, tasks the tuning never saw)
   double latency_tolerance = 0.1;  ///< the confirmation's end-to-end p50 within this share
 };
 
@@ -311,8 +311,7 @@ void write_session_png(const std::string& path, const SessionTuning& t, const Tu
   cv::Mat img(h, 3 * w, CV_8UC3, cv::Scalar(255, 255, 255));
   const std::string x_title = "planner budget (executive.replan_budget_ms)";
   draw_panel(img, {0, 0, w, h},
-             "decision quality (" + std::to_string(t.candidates.front().decisions) +
-                 " decisions)",
+             "decision quality (" + std::to_string(t.candidates.front().decisions) + " decisions)",
              "mean value of the chosen actions", labels, quality, low - margin, high + margin, "",
              0.0, false, x_title);
   draw_panel(img, {w, 0, w, h}, "arm idle between actions (predicted)", "share of moving time",
@@ -335,35 +334,34 @@ int run_tune_on_session(const TuneArgs& args) {
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     std::cerr << "tune-budget: candidate " << done << "/" << total << " (" << decisions
               << " decisions), " << std::fixed << std::setprecision(0) << elapsed
-              << " s elapsed, ETA " << elapsed / done * (total - done) << " s"
-              << std::defaultfloat << "\n";
+              << " s elapsed, ETA " << elapsed / done * (total - done) << " s" << std::defaultfloat
+              << "\n";
   };
   std::filesystem::create_directories(args.out);
   const SessionTuning t = tune_on_session(args.session, o);
   nlohmann::json candidates = nlohmann::json::array();
   for (const SessionCandidate& c : t.candidates) candidates.push_back(to_json(c));
   const SessionCandidate& rec = t.candidates[t.recommended];
-  const nlohmann::json report = {
-      {"session", args.session},
-      {"session_s", t.session_s},
-      {"decisions", rec.decisions},
-      {"ask_ahead_decisions", t.ask_ahead_decisions},
-      {"actual_decisions", t.actual_decisions},
-      {"eval_rollouts", args.eval_rollouts},
-      {"tolerance", args.tolerance},
-      {"max_miss_rate", args.max_miss_rate},
-      {"recorded",
-       {{"budget_ms", t.recorded_budget_ms},
-        {"lead_ms", t.recorded_lead_ms},
-        {"quality", t.recorded_quality},
-        {"e2e_p50_ms", t.recorded_e2e_p50_ms},
-        {"e2e_p99_ms", t.recorded_e2e_p99_ms},
-        {"planner_misses", t.recorded_misses},
-        {"idle_fraction", t.recorded_idle_fraction}}},
-      {"candidates", candidates},
-      {"recommended", to_json(rec)},
-      {"why", t.why},
-      {"wall_s", t.wall_s}};
+  const nlohmann::json report = {{"session", args.session},
+                                 {"session_s", t.session_s},
+                                 {"decisions", rec.decisions},
+                                 {"ask_ahead_decisions", t.ask_ahead_decisions},
+                                 {"actual_decisions", t.actual_decisions},
+                                 {"eval_rollouts", args.eval_rollouts},
+                                 {"tolerance", args.tolerance},
+                                 {"max_miss_rate", args.max_miss_rate},
+                                 {"recorded",
+                                  {{"budget_ms", t.recorded_budget_ms},
+                                   {"lead_ms", t.recorded_lead_ms},
+                                   {"quality", t.recorded_quality},
+                                   {"e2e_p50_ms", t.recorded_e2e_p50_ms},
+                                   {"e2e_p99_ms", t.recorded_e2e_p99_ms},
+                                   {"planner_misses", t.recorded_misses},
+                                   {"idle_fraction", t.recorded_idle_fraction}}},
+                                 {"candidates", candidates},
+                                 {"recommended", to_json(rec)},
+                                 {"why", t.why},
+                                 {"wall_s", t.wall_s}};
   std::ofstream(args.out + "/tune_budget.json") << report.dump(2) << "\n";
   {
     std::ofstream csv(args.out + "/tune_budget.csv");
@@ -371,9 +369,9 @@ int run_tune_on_session(const TuneArgs& args) {
            "planner_misses,idle_fraction,e2e_best_ms,e2e_p50_ms,e2e_p99_ms,e2e_worst_ms\n";
     for (const SessionCandidate& c : t.candidates)
       csv << c.budget_ms << "," << c.lead_ms << "," << c.decisions << "," << c.quality << ","
-          << c.quality_se << "," << c.changed << "," << c.fallbacks << "," << c.mean_rollouts
-          << "," << c.misses << "," << c.idle_fraction() << "," << c.e2e_best_ms << ","
-          << c.e2e_p50_ms << "," << c.e2e_p99_ms << "," << c.e2e_worst_ms << "\n";
+          << c.quality_se << "," << c.changed << "," << c.fallbacks << "," << c.mean_rollouts << ","
+          << c.misses << "," << c.idle_fraction() << "," << c.e2e_best_ms << "," << c.e2e_p50_ms
+          << "," << c.e2e_p99_ms << "," << c.e2e_worst_ms << "\n";
     if (!csv) throw std::runtime_error("error writing CSV file '" + args.out + "/tune_budget.csv'");
   }
   write_session_png(args.out + "/tune_budget.png", t, args);
@@ -384,9 +382,9 @@ int run_tune_on_session(const TuneArgs& args) {
               << c.idle_fraction() << ", end-to-end p50 " << c.e2e_p50_ms << " ms p99 "
               << c.e2e_p99_ms << " ms" << (c.recorded ? "  (as recorded)" : "") << "\n";
   std::cout << "recorded: budget " << t.recorded_budget_ms << " ms, lead " << t.recorded_lead_ms
-            << " ms: quality " << t.recorded_quality << ", end-to-end p50 "
-            << t.recorded_e2e_p50_ms << " ms p99 " << t.recorded_e2e_p99_ms << " ms, "
-            << t.recorded_misses << " misses, idle " << t.recorded_idle_fraction << "\n";
+            << " ms: quality " << t.recorded_quality << ", end-to-end p50 " << t.recorded_e2e_p50_ms
+            << " ms p99 " << t.recorded_e2e_p99_ms << " ms, " << t.recorded_misses
+            << " misses, idle " << t.recorded_idle_fraction << "\n";
   std::cout << "tune-budget: recommended executive.replan_budget_ms " << rec.budget_ms
             << ", executive.lead_ms " << rec.lead_ms << "\n  why: " << t.why
             << "\ntune-budget: " << args.out << "/tune_budget.{csv,json,png} (" << std::fixed
@@ -447,9 +445,9 @@ int run_tune_budget(TuneArgs args) {
     live.out = args.out + "/confirm";
     const Candidate c = measure(live, predicted.budget_ms, predicted.lead_ms, 0, 1, start);
     const bool quality_held = c.success_rate() + 1e-12 >= predicted.success_rate() - args.tolerance;
-    const double latency_error =
-        predicted.e2e_p50_ms > 0.0 ? (c.e2e_p50_ms - predicted.e2e_p50_ms) / predicted.e2e_p50_ms
-                                   : 0.0;
+    const double latency_error = predicted.e2e_p50_ms > 0.0
+                                     ? (c.e2e_p50_ms - predicted.e2e_p50_ms) / predicted.e2e_p50_ms
+                                     : 0.0;
     const bool latency_held =
         predicted.e2e_p50_ms > 0.0 && std::abs(latency_error) <= args.latency_tolerance;
     full["confirmation"] = {{"seed", live.seed},
@@ -469,9 +467,8 @@ int run_tune_budget(TuneArgs args) {
               << "): success " << c.success_rate() << " against " << predicted.success_rate()
               << " tuned (" << (quality_held ? "within" : "NOT within") << " the tolerance "
               << args.tolerance << "); end-to-end p50 " << c.e2e_p50_ms << " ms against "
-              << predicted.e2e_p50_ms << " ms predicted (" << std::showpos
-              << latency_error * 100.0 << std::noshowpos << "%, "
-              << (latency_held ? "within" : "NOT within") << " "
+              << predicted.e2e_p50_ms << " ms predicted (" << std::showpos << latency_error * 100.0
+              << std::noshowpos << "%, " << (latency_held ? "within" : "NOT within") << " "
               << args.latency_tolerance * 100.0 << "%); p99 " << c.e2e_p99_ms << " ms against "
               << predicted.e2e_p99_ms << " ms\n";
     if (!(quality_held && latency_held)) exit_code = 3;

@@ -67,9 +67,9 @@ const JointVector& ArmMotion::step(const CycleContext& context, bool& ok) noexce
       start_period_index_ = context.period_index - 1;
       period_s_ = static_cast<double>(context.period_ns) * 1e-9;
       const std::int64_t start_ns = context.deadline_ns - context.period_ns;
-      last_end_ns_.store(start_ns + static_cast<std::int64_t>(current_.cycle_count(period_s_)) *
-                                        context.period_ns,
-                         std::memory_order_release);
+      last_end_ns_.store(
+          start_ns + static_cast<std::int64_t>(current_.cycle_count(period_s_)) * context.period_ns,
+          std::memory_order_release);
       last_start_ns_.store(start_ns, std::memory_order_release);
       period_ns_.store(context.period_ns, std::memory_order_release);
       started_.fetch_add(1, std::memory_order_acq_rel);

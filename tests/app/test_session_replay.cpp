@@ -216,8 +216,8 @@ TEST_F(SessionReplay, AnActionIsScoredByRolloutsThatStartWithItAndTheSameSeedPai
     recording::Record record;
     while (reader.next(record) == recording::ReadResult::kRecord)
       if (record.type == recording::kDecisionType)
-        decisions.push_back(parse_decision_record(record.payload, reader.path(), record.offset,
-                                                  record.stamp_ns));
+        decisions.push_back(
+            parse_decision_record(record.payload, reader.path(), record.offset, record.stamp_ns));
   }
   ASSERT_GE(decisions.size(), 2U);
   const RecordedDecision& d = decisions[1];

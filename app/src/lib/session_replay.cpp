@@ -328,7 +328,8 @@ ActionValue DecisionReplayer::evaluate_action(const RecordedDecision& d, const s
   if (v.rollouts == 0) return v;
   const double n = v.rollouts;
   v.mean = sum / n;
-  const double variance = v.rollouts > 1 ? std::max(0.0, (sum_sq - n * v.mean * v.mean) / (n - 1)) : 0.0;
+  const double variance =
+      v.rollouts > 1 ? std::max(0.0, (sum_sq - n * v.mean * v.mean) / (n - 1)) : 0.0;
   v.standard_error = std::sqrt(variance / n);
   return v;
 }

@@ -19,10 +19,10 @@
 
 #include <atomic>
 #include <cstdint>
+#include <map>
 #include <memory>
 #include <mutex>
 #include <nlohmann/json.hpp>
-#include <map>
 #include <string>
 
 #include "rhp/app/cell_scene_source.h"
