@@ -20,6 +20,7 @@ function(rhp_add_test name)
     PROPERTIES TIMEOUT ${ARG_TIMEOUT} RUN_SERIAL ${serial})
   # Labels are set by an include file that runs after discovery: gtest_discover_tests' PROPERTIES
   # cannot carry a list value such as "unit;threads".
+  set_property(GLOBAL APPEND PROPERTY RHP_ALL_TEST_TARGETS ${name})
   if("threads" IN_LIST ARG_LABELS)
     set_property(GLOBAL APPEND PROPERTY RHP_THREADS_TEST_TARGETS ${name})
   endif()
@@ -42,6 +43,11 @@ endforeach()
 get_property(rhp_threads_test_targets GLOBAL PROPERTY RHP_THREADS_TEST_TARGETS)
 add_custom_target(threads_tests)
 add_dependencies(threads_tests ${rhp_threads_test_targets})
+# sanitizer_tests: what `ctest -LE "vcan|lint"` runs (every gtest binary and the programs the
+# end-to-end scripts start), without the benchmarks: the ASan/UBSan build compiles only this.
+get_property(rhp_all_test_targets GLOBAL PROPERTY RHP_ALL_TEST_TARGETS)
+add_custom_target(sanitizer_tests)
+add_dependencies(sanitizer_tests ${rhp_all_test_targets} rhp rhpd rhp-virtual-arm)
 
 # Every C++ source follows the root .clang-format.
 add_test(NAME format_check COMMAND ${PROJECT_SOURCE_DIR}/tools/check_format.sh)

@@ -45,10 +45,12 @@ run_tests() {
   echo "== ctest: Release"
   ctest --test-dir build --no-tests=error --output-on-failure --parallel "$jobs" --timeout 600
   if [[ "${RHP_SANITIZERS:-1}" != "0" ]]; then
-    echo "== ctest: ASan+UBSan (all tests but the VM-hosted vcan ones)"
-    configure_and_build build-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DRHP_SANITIZE=address,undefined
+    # The VM-hosted tests need the VM's kernel, not a sanitizer; the lint checks the sources,
+    # which the Release pass did already.
+    echo "== ctest: ASan+UBSan (all tests but the VM-hosted and lint ones)"
+    configure_and_build build-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DRHP_SANITIZE=address,undefined -- sanitizer_tests
     ASAN_OPTIONS=detect_leaks=0:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
-      ctest --test-dir build-asan --no-tests=error --output-on-failure --parallel "$jobs" --timeout 900 -LE vcan
+      ctest --test-dir build-asan --no-tests=error --output-on-failure --parallel "$jobs" --timeout 900 -LE "vcan|lint"
     echo "== ctest: TSan (threaded tests)"
     configure_and_build build-tsan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DRHP_SANITIZE=thread -- threads_tests
     TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1:suppressions=$root/tools/tsan.supp" OMP_NUM_THREADS=1 \

@@ -4,7 +4,7 @@
 //   rhp replay DIR [--rollouts N | --budget-ms B] [--heuristic FILE|scripted | --model FILE]
 //                  [--json FILE] [--rate R | --as-fast-as-possible] [--start S] [--end S]
 //                  [--loop] [--streams scene,decision,...,can] [--can-out IFACE [--map REC=OUT]]
-//                  [--can-ids 0x181,0x700-0x77f] [--pause]
+//                  [--can-ids 0x181,0x700-0x77f] [--pause] [--frames all|acted]
 //
 // --pause starts paused and takes commands on standard input (rhp/app/playback_control.h): on
 // a terminal the keys space (pause/resume), s (step one record) and q (quit), always available
@@ -62,6 +62,7 @@ struct ReplayArguments {
   std::string end;
   bool loop = false;
   bool pause = false;
+  std::string frames = "all";
   std::string streams;
   std::string can_out;
   std::string map;
@@ -149,9 +150,11 @@ int run_replay(const ReplayArguments& args) {
   rhp::app::CanopenReplay drives;
   std::unique_ptr<rhp::app::PerceptionReplayer> perception;
   std::string perception_off;
-  if (playing(Stream::kCamera) && playing(Stream::kScene) && playing(Stream::kEvents))
+  if (playing(Stream::kCamera) && playing(Stream::kScene) && playing(Stream::kEvents)) {
     perception = std::make_unique<rhp::app::PerceptionReplayer>(args.directory, manifest);
-  else
+    if (args.frames == "acted")
+      perception->set_only_frames(rhp::app::acted_frames(args.directory, manifest));
+  } else
     perception_off = "--streams leaves out camera, scene or events";
 
   // Pause and step: asked for, or a person at a terminal who may want them.
@@ -183,7 +186,7 @@ int run_replay(const ReplayArguments& args) {
     session.set_control(control.get());
     rhp::app::PlaybackRecord r;
     while (!g_interrupted.load() && session.next(r)) {
-      if (control && control->paused()) {
+      if (session.last_was_step()) {
         // Stepping: say what each step played.
         std::cerr << "rhp.replay: step: "
                   << (r.is_can ? std::string("can") : rhp::recording::to_string(r.stream))
@@ -365,6 +368,10 @@ void setup_replay(CLI::App& sub) {
   sub.add_option("--start", a->start, "first second to play, from the session's start");
   sub.add_option("--end", a->end, "last second to play, from the session's start");
   sub.add_flag("--loop", a->loop, "play the window again and again until interrupted");
+  sub.add_option("--frames", a->frames,
+                 "camera frames to perceive again: all (default), or acted (only those the "
+                 "daemon's executed actions were planned on)")
+      ->check(CLI::IsMember({"all", "acted"}));
   sub.add_flag("--pause", a->pause,
                "start paused; standard input resumes, steps and quits (on a terminal: space, "
                "s, q; otherwise lines: resume, pause, toggle, step [N], quit)");

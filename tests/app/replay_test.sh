@@ -16,8 +16,18 @@ fail() {
   echo "FAIL: $*"
   exit 1
 }
-timeout 300 "$rhp" demo --tasks 1 --seed 3 --out "$out/demo" >"$out/demo.log" 2>&1 ||
+# The drives and the daemon are ordinary processes on a shared, possibly loaded machine: widen the
+# supervision windows of both sides (as the rhpd end-to-end test does), so that a stall of the
+# machine does not end the recorded task with a bus fault; this test is about the replay.
+cell="$out/cell.yaml"
+sed -e 's/pdo_timeout_cycles: [0-9]*/pdo_timeout_cycles: 25/' \
+    -e 's/^  heartbeat_timeout_ms: [0-9]*/  heartbeat_timeout_ms: 250/' \
+    -e 's/master_heartbeat_timeout_ms: [0-9]*/master_heartbeat_timeout_ms: 500/' \
+    "$(dirname "$0")/../../config/cell.yaml" >"$cell"
+grep -q "master_heartbeat_timeout_ms: 500" "$cell" || fail "could not derive the test cell"
+timeout 300 "$rhp" demo --tasks 1 --seed 3 --cell "$cell" --out "$out/demo" >"$out/demo.log" 2>&1 ||
   { tail -20 "$out/demo.log"; fail "rhp demo exited $?"; }
+
 sessions=("$out"/demo/sessions/*/)
 [[ ${#sessions[@]} -eq 1 ]] || fail "expected one session under $out/demo/sessions"
 session=${sessions[0]%/}
@@ -40,6 +50,19 @@ assert total["frame_pose_diff_p95_mm"] < 5.0, total
 print("replay:", {k: total[k] for k in ("decisions", "identical", "frames",
       "frame_pose_diff_p50_mm", "frame_pose_diff_p95_mm", "trust_mismatches", "session_s",
       "wall_s")})
+PY
+
+# 1b. --frames acted: only the frames the executed actions were planned on are perceived again.
+"$rhp" replay "$session" --frames acted --streams camera,scene,events,decision --rollouts 0 \
+  --json "$out/acted.json" >"$out/acted.log" 2>&1 || { cat "$out/acted.log"; fail "replay --frames acted exited $?"; }
+python3 - "$out/acted.json" "$out/same.json" <<'PY' || exit 1
+import json, sys
+acted = json.loads(open(sys.argv[1]).read().splitlines()[-1])
+every = json.loads(open(sys.argv[2]).read().splitlines()[-1])
+assert acted["perception"] == "replayed", acted
+assert 1 <= acted["frames"] < every["frames"], (acted["frames"], every["frames"])
+assert acted["frames"] <= every["decisions"], "at most one acted-on frame per executed action"
+print(f"--frames acted: {acted['frames']} of {every['frames']} frames perceived again")
 PY
 
 # 2. Another roll-out count: a changed search, reported consistently.
@@ -108,10 +131,11 @@ python3 -c "
 import json; t = json.loads(open('$out/loop.json').read().splitlines()[-1])
 assert t['passes'] >= 2, t" || exit 1
 
-# 5b. --pause: scripted steps play exactly their records, then quit; "resume" plays them all.
-printf 'step 3\nstep 2\nquit\n' | "$rhp" replay "$session" --pause --streams events \
+# 5b. --pause (on the telemetry stream: hundreds of records): scripted steps play exactly their
+# records, then quit; "resume" plays them all.
+printf 'step 3\nstep 2\nquit\n' | "$rhp" replay "$session" --pause --streams telemetry \
   --json "$out/step.json" >/dev/null 2>"$out/step.err" || fail "replay --pause (steps) exited $?"
-printf 'resume\n' | "$rhp" replay "$session" --pause --streams events --json "$out/resume.json" \
+printf 'resume\n' | "$rhp" replay "$session" --pause --streams telemetry --json "$out/resume.json" \
   >/dev/null 2>&1 || fail "replay --pause (resume) exited $?"
 python3 - "$out/step.json" "$out/resume.json" "$out/step.err" <<'PY' || exit 1
 import json, sys
@@ -119,7 +143,7 @@ stepped = json.loads(open(sys.argv[1]).read().splitlines()[-1])
 resumed = json.loads(open(sys.argv[2]).read().splitlines()[-1])
 assert sum(stepped["records"].values()) == 5, stepped
 assert sum(resumed["records"].values()) > 5, resumed
-steps = [l for l in open(sys.argv[3]) if "step: events record at" in l]
+steps = [l for l in open(sys.argv[3]) if "step: telemetry record at" in l]
 assert len(steps) == 5, steps
 print(f"--pause: 5 steps played 5 records; resume played {sum(resumed['records'].values())}")
 PY

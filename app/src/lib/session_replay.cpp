@@ -508,6 +508,7 @@ struct PerceptionReplayer::State {
   std::map<std::uint64_t, hal::camera::Frame> waiting_frames;
   std::map<std::uint64_t, PendingPerception> waiting_records;
   bool have_registry = false;
+  std::optional<std::set<std::uint64_t>> only_frames;  ///< set_only_frames
 };
 
 PerceptionReplayer::PerceptionReplayer(const std::string& session_dir,
@@ -621,6 +622,12 @@ void PerceptionReplayer::play(const PlaybackRecord& r) {
   }
   // A frame and its perception record pair up by sequence in whichever order they were recorded.
   if (r.stream == Stream::kCamera) {
+    if (s.only_frames) {
+      recording::CameraFrameHeader header;
+      if (!recording::decode_camera_header(r.record.payload, header) ||
+          s.only_frames->count(header.sequence) == 0)
+        return;  // not one the daemon acted on: not decoded at all
+    }
     hal::camera::Frame frame;
     if (!decode_frame(r.record, frame)) return;  // perception never saw it either
     const auto waiting = s.waiting_records.find(frame.sequence);
@@ -641,6 +648,7 @@ void PerceptionReplayer::play(const PlaybackRecord& r) {
       !recorded.at("frame").is_number_unsigned())
     refuse_at(r, "perception record: not a JSON object with a 'frame' sequence");
   const auto sequence = recorded.at("frame").get<std::uint64_t>();
+  if (s.only_frames && s.only_frames->count(sequence) == 0) return;
   const std::string where = r.file + ": offset " + std::to_string(r.record.offset);
   const auto frame = s.waiting_frames.find(sequence);
   if (frame == s.waiting_frames.end()) {
@@ -651,6 +659,31 @@ void PerceptionReplayer::play(const PlaybackRecord& r) {
   const hal::camera::Frame image = std::move(frame->second);
   s.waiting_frames.erase(s.waiting_frames.begin(), std::next(frame));
   compare(image, recorded, where);
+}
+
+void PerceptionReplayer::set_only_frames(std::set<std::uint64_t> sequences) {
+  state_->only_frames = std::move(sequences);
+}
+
+std::set<std::uint64_t> acted_frames(const std::string& session_dir,
+                                     const recording::Manifest& manifest) {
+  std::set<std::uint64_t> frames;
+  const auto file = manifest.stream_files.find(Stream::kDecision);
+  if (file == manifest.stream_files.end()) return frames;
+  recording::StreamReader reader(session_dir + "/" + file->second);
+  recording::Record r;
+  for (;;) {
+    const recording::ReadResult result = reader.next(r);
+    if (result == recording::ReadResult::kCorrupt) throw SessionError(reader.problem());
+    if (result != recording::ReadResult::kRecord) break;
+    if (r.type != recording::kStageTimingType) continue;
+    const nlohmann::json j = nlohmann::json::parse(r.payload, nullptr, false);
+    if (!j.is_object() || !j.contains("stamps")) continue;
+    const nlohmann::json& stamps = j["stamps"];
+    if (stamps.contains("frame") && stamps["frame"].is_number_unsigned())
+      frames.insert(stamps["frame"].get<std::uint64_t>());
+  }
+  return frames;
 }
 
 void PerceptionReplayer::compare(const hal::camera::Frame& frame, const nlohmann::json& recorded,
@@ -875,6 +908,7 @@ bool SessionPlayback::next(PlaybackRecord& out) {
     if (turn.quit) return false;
     wall_start_ns_ += turn.waited_ns;  // paused time is not playing time
   }
+  last_was_step_ = turn.stepped;
   if (can_first) {
     out.is_can = true;
     out.can = can_[can_next_++];

@@ -253,6 +253,9 @@ class PerceptionReplayer {
   /// Throws recording::SessionError naming the record for a payload it cannot use.
   void play(const PlaybackRecord& record);
   [[nodiscard]] const PerceptionReplayTotals& totals() const noexcept { return totals_; }
+  /// Perceive only these frames (by sequence; `--frames acted`): the others are not even
+  /// decoded. Calibration is unaffected (it reads its own frames).
+  void set_only_frames(std::set<std::uint64_t> sequences);
 
  private:
   void compare(const hal::camera::Frame& frame, const nlohmann::json& recorded,
@@ -261,6 +264,11 @@ class PerceptionReplayer {
   std::unique_ptr<State> state_;
   PerceptionReplayTotals totals_;
 };
+
+/// The camera frames the daemon acted on: each executed action's frame (stage records'
+/// stamps.frame in the decision stream). Throws recording::SessionError for a damaged record.
+[[nodiscard]] std::set<std::uint64_t> acted_frames(const std::string& session_dir,
+                                                   const recording::Manifest& manifest);
 
 /// Which records to play, and how fast.
 struct PlaybackOptions {
@@ -308,6 +316,8 @@ class SessionPlayback {
   /// Pause, step and quit (`--pause`): next() asks `control` before each record; a quit ends
   /// the playback as its end would. Null: no control. `control` must outlive this object.
   void set_control(PlaybackControl* control) noexcept { control_ = control; }
+  /// Whether the record next() returned last was a step (played while paused).
+  [[nodiscard]] bool last_was_step() const noexcept { return last_was_step_; }
 
  private:
   struct Source;
@@ -325,6 +335,7 @@ class SessionPlayback {
   std::int64_t wall_start_ns_ = 0;
   std::vector<std::string> torn_;
   PlaybackControl* control_ = nullptr;
+  bool last_was_step_ = false;
   std::vector<hal::can::CanLogEntry> can_;  ///< the CAN log, stamps on the runtime clock
   std::size_t can_next_ = 0;
   std::string can_file_;
