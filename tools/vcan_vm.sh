@@ -1,14 +1,15 @@
 #!/usr/bin/env bash
-# Runs a command on a real vcan0 interface inside a small qemu VM, for hosts whose kernel has no
-# CAN support (README "The arm over CAN"). The VM mounts this host's root read-only (9p), runs the command
+# Runs a command inside a small qemu VM that has a real vcan0 interface and a V4L2 capture device
+# (the kernel's vivid test driver), for hosts whose kernel has no CAN or V4L2 support (README
+# "The arm over CAN"). The VM mounts this host's root read-only (9p), runs the command
 # in `chroot /host`, with scratch space in /run/tmp (a tmpfs; $TMPDIR); the command's exit status is this script's.
 #
 #   tools/vcan_vm.sh [--cache DIR] [--timeout S] -- COMMAND [ARGS...]
 #
 # DIR (default: build/vcan-vm) caches the Debian kernel package (newest linux-image-6.1.0-*-amd64
 # known to apt, fetched with `apt-get download`) and the initramfs. Needs, as root on Debian 12:
-# qemu-system-x86 busybox-static cpio (tools/install_deps.sh). Any failure to fetch, boot or run
-# is a non-zero exit: a CI run without a working VM fails, it does not skip.
+# qemu-system-x86 busybox-static cpio kmod (tools/install_deps.sh). Any failure to fetch, boot or
+# run is a non-zero exit: a CI run without a working VM fails, it does not skip.
 set -euo pipefail
 
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
@@ -53,9 +54,54 @@ vmlinuz=$(ls "$kernel_dir"/boot/vmlinuz-* | head -1)
 moddir=$(ls -d "$kernel_dir"/lib/modules/* | head -1)
 [[ -f $vmlinuz && -d $moddir ]] || die "kernel package in $kernel_dir is incomplete"
 
-# --- initramfs: busybox + the virtio, 9p and CAN modules + tools/vcan/init.sh ------------------
+# --- modules: virtio/9p, CAN, and the vivid video test driver, each after its dependencies -----
+# The VM's modules, each with every module it depends on, resolved from the kernel's modules.dep
+# (written by depmod into the unpacked package) depth first, so that the list is in load order;
+# init.sh insmods /modules/<name>.ko in the order of /modules/order. A module missing from
+# modules.dep is assumed built in.
+vm_modules=(virtio_ring virtio virtio_pci_legacy_dev virtio_pci_modern_dev virtio_pci 9pnet
+            9pnet_virtio netfs fscache 9p can can-raw can-dev vcan vivid)
+moddep="$moddir/modules.dep"
+if [[ ! -s $moddep ]]; then
+  command -v depmod >/dev/null || die "depmod not found (package kmod; run tools/install_deps.sh)"
+  depmod -b "$kernel_dir" "$(basename "$moddir")" || die "depmod failed for $moddir"
+fi
+declare -A module_path=() module_deps=()
+while IFS= read -r line; do
+  path=${line%%:*}
+  name=${path##*/}
+  name=${name%%.ko*}
+  module_path[${name//-/_}]=$path
+  module_deps[$path]=${line#*:}
+done <"$moddep"
+declare -A module_listed=()
+load_order=()  # "name path" (path relative to $moddir), dependencies first
+add_module_path() {
+  local path=$1 dep name
+  [[ -z ${module_listed[$path]:-} ]] || return 0
+  module_listed[$path]=1
+  for dep in ${module_deps[$path]}; do add_module_path "$dep"; done
+  name=${path##*/}
+  load_order+=("${name%%.ko*} $path")
+}
+for m in "${vm_modules[@]}"; do
+  path=${module_path[${m//-/_}]:-}
+  if [[ -z $path ]]; then
+    echo "vcan_vm: module $m not found (assumed built in)"
+    continue
+  fi
+  add_module_path "$path"
+done
+[[ -n ${module_listed[${module_path[vivid]:-none}]:-} ]] || die "the kernel has no vivid module"
+
+# --- initramfs: busybox + the modules above + tools/vcan/init.sh --------------------------------
+# Rebuilt when init.sh or this script is newer, or the kernel or the module list changed
+# ($initrd_modules records both for the initramfs built last).
 initrd="$cache/initrd.gz"
-if [[ ! -f $initrd || "$root/tools/vcan/init.sh" -nt $initrd || "${BASH_SOURCE[0]}" -nt $initrd ]]; then
+initrd_modules="$cache/initrd.modules"
+wanted_modules=$(echo "kernel $(basename "$moddir")"; printf '%s\n' "${load_order[@]}")
+if [[ ! -f $initrd || "$root/tools/vcan/init.sh" -nt $initrd || "${BASH_SOURCE[0]}" -nt $initrd ||
+      $(cat "$initrd_modules" 2>/dev/null) != "$wanted_modules" ]]; then
   stage=$(mktemp -d "$cache/initramfs.XXXXXX")
   trap 'rm -rf "$stage"' EXIT
   mkdir -p "$stage"/{bin,sbin,proc,sys,dev,host,tmp,modules}
@@ -63,22 +109,21 @@ if [[ ! -f $initrd || "$root/tools/vcan/init.sh" -nt $initrd || "${BASH_SOURCE[0
   for applet in $("$busybox" --list); do
     [[ $applet == busybox ]] || ln -sf busybox "$stage/bin/$applet"
   done
-  for m in virtio_ring virtio virtio_pci_legacy_dev virtio_pci_modern_dev virtio_pci 9pnet 9pnet_virtio \
-           netfs fscache 9p can can-raw can-dev vcan; do
-    f=$(find "$moddir" \( -name "$m.ko" -o -name "$m.ko.xz" -o -name "${m//-/_}.ko" -o -name "${m//-/_}.ko.xz" \) | head -1)
-    if [[ -z $f ]]; then
-      echo "vcan_vm: module $m not found (assumed built in)"
-      continue
-    fi
+  for entry in "${load_order[@]}"; do
+    name=${entry%% *}
+    f="$moddir/${entry#* }"
     case "$f" in
-      *.xz) xz -dc "$f" >"$stage/modules/$m.ko" ;;
-      *) cp "$f" "$stage/modules/$m.ko" ;;
+      *.xz) xz -dc "$f" >"$stage/modules/$name.ko" ;;
+      *) cp "$f" "$stage/modules/$name.ko" ;;
     esac
+    echo "$name" >>"$stage/modules/order"
   done
   cp "$root/tools/vcan/init.sh" "$stage/init"
   chmod +x "$stage/init"
   (cd "$stage" && find . | cpio -o -H newc --quiet | gzip -1) >"$initrd.tmp"
   mv "$initrd.tmp" "$initrd"
+  echo "$wanted_modules" >"$initrd_modules"
+  echo "vcan_vm: initramfs modules, in load order: ${load_order[*]%% *}"
   rm -rf "$stage"
   trap - EXIT
 fi

@@ -9,6 +9,8 @@
 #                             sees them                                   [integration threads]
 #   test_hal_vcan             the same integration cases on a real vcan0, run inside the VM of
 #                             tools/vcan_vm.sh, as ONE ctest entry (one boot)  [vcan]
+#   test_hal_v4l2             the V4L2 camera source on the capture node of the kernel's vivid
+#                             driver (a virtual webcam) in that VM, as ONE ctest entry  [vcan]
 rhp_add_test(test_hal_can_unit SOURCES test_can_unit.cpp test_bus_load.cpp DEPS rhp::hal
              LABELS unit)
 
@@ -37,3 +39,13 @@ add_test(NAME hal_vcan_vm
 # RUN_SERIAL: the emulated VM takes a whole core for a minute; timing-sensitive tests must not
 # share the machine with it.
 set_tests_properties(hal_vcan_vm PROPERTIES LABELS vcan TIMEOUT 900 RUN_SERIAL TRUE)
+
+# Not discovered by gtest either (it needs vivid's /dev/video*): one boot of the same VM.
+add_executable(test_hal_v4l2 test_v4l2_device.cpp)
+target_link_libraries(test_hal_v4l2 PRIVATE rhp::options rhp::hal GTest::gtest GTest::gtest_main)
+set_target_properties(test_hal_v4l2 PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
+add_test(NAME hal_v4l2_vm
+         COMMAND ${PROJECT_SOURCE_DIR}/tools/vcan_vm.sh --cache ${CMAKE_BINARY_DIR}/vcan-vm
+                 --timeout 540 -- $<TARGET_FILE:test_hal_v4l2>)
+# RUN_SERIAL as hal_vcan_vm (which also shares its VM cache with it).
+set_tests_properties(hal_v4l2_vm PROPERTIES LABELS vcan TIMEOUT 600 RUN_SERIAL TRUE)

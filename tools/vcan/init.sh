@@ -1,6 +1,7 @@
 #!/bin/sh
-# PID 1 of the vcan test VM (tools/vcan_vm.sh puts it into the initramfs as /init).
-# Loads the virtio/9p and CAN modules, creates vcan0, mounts the host's root read-only over 9p,
+# PID 1 of the test VM (tools/vcan_vm.sh puts it into the initramfs as /init).
+# Loads the virtio/9p, CAN and vivid (virtual V4L2 camera: /dev/video*) modules, creates vcan0,
+# mounts the host's root read-only over 9p,
 # runs the script named by rhp_run= on the kernel command line inside `chroot /host`, prints
 # RHP_VM_EXIT=<status> (the harness's only success signal) and powers off.
 export PATH=/bin:/sbin:/usr/bin:/usr/sbin
@@ -8,12 +9,11 @@ mkdir -p /proc /sys /dev /host /tmp
 mount -t proc proc /proc
 mount -t sysfs sys /sys
 mount -t devtmpfs dev /dev
-for m in virtio_ring virtio virtio_pci_legacy_dev virtio_pci_modern_dev virtio_pci 9pnet 9pnet_virtio \
-         netfs fscache 9p can can-raw can-dev vcan; do
-  if [ -f "/modules/$m.ko" ]; then
-    insmod "/modules/$m.ko" || echo "rhp-vm: insmod $m failed"
-  fi
-done
+# /modules/order: the modules vcan_vm.sh staged, one name a line, in load order (virtio/9p, CAN,
+# then vivid after its media dependencies).
+while read -r m; do
+  insmod "/modules/$m.ko" || echo "rhp-vm: insmod $m failed"
+done </modules/order
 if ! mount -t 9p -o trans=virtio,version=9p2000.L,ro host /host; then
   echo "rhp-vm: cannot mount the host root over 9p"
   echo "RHP_VM_EXIT=90"
@@ -34,7 +34,7 @@ if ! ip link add dev vcan0 type vcan 2>/dev/null; then
 fi
 ip link set up vcan0 2>/dev/null || chroot /host ip link set up vcan0
 ip link set up lo 2>/dev/null
-echo "rhp-vm: vcan0 up; running $run"
+echo "rhp-vm: vcan0 up; video nodes: $(ls /dev/video* 2>/dev/null | tr '\n' ' '); running $run"
 chroot /host /bin/sh /run/rhp-run.sh
 echo "RHP_VM_EXIT=$?"
 sync

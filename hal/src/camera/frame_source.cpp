@@ -1,10 +1,15 @@
 #include "rhp/hal/camera/frame_source.h"
 
+#include <fcntl.h>
+#include <poll.h>
 #include <sys/stat.h>
+#include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
 #include <fstream>
+#include <limits>
 #include <sstream>
 
 namespace rhp::hal::camera {
@@ -17,6 +22,26 @@ bool file_exists(const std::string& path) {
 
 std::int64_t period_of(double rate_hz) {
   return static_cast<std::int64_t>(std::llround(1e9 / rate_hz));
+}
+
+/// Waits at most `timeout_ns` (real time) for `fd` to be readable or to report an error; false
+/// on a timeout.
+bool wait_readable(int fd, std::int64_t timeout_ns) {
+  constexpr std::int64_t kNsPerMs = 1'000'000;
+  constexpr std::int64_t kLongestNs = std::int64_t{std::numeric_limits<int>::max()} * kNsPerMs;
+  const std::int64_t deadline_ns =
+      lockfree::monotonic_now_ns() + std::clamp<std::int64_t>(timeout_ns, 0, kLongestNs);
+  for (;;) {
+    const std::int64_t left_ns = deadline_ns - lockfree::monotonic_now_ns();
+    pollfd entry{fd, POLLIN, 0};
+    // In ms, rounded up: a timeout below 1 ms still waits, and a frame due at the deadline is seen.
+    const auto left_ms = std::clamp<std::int64_t>((left_ns + kNsPerMs - 1) / kNsPerMs, 0,
+                                                  std::numeric_limits<int>::max());
+    const int ready = ::poll(&entry, 1, static_cast<int>(left_ms));
+    if (ready > 0) return true;
+    if (ready == 0) return false;
+    if (errno != EINTR) return true;  // let the read report what is wrong
+  }
 }
 
 FrameResult failure(FrameStatus status, std::string error = {}) {
@@ -32,7 +57,7 @@ FrameResult failure(FrameStatus status, std::string error = {}) {
 
 V4l2FrameSource::V4l2FrameSource(const std::string& device, const CameraConfig& config,
                                  lockfree::Clock& clock)
-    : device_(device), clock_(clock), period_ns_(period_of(config.rate_hz)) {
+    : device_(device), clock_(clock) {
   if (!file_exists(device)) {
     throw CameraError("camera '" + device +
                       "': no such V4L2 device (no camera connected, or "
@@ -46,10 +71,31 @@ V4l2FrameSource::V4l2FrameSource(const std::string& device, const CameraConfig& 
   capture_.set(cv::CAP_PROP_FRAME_WIDTH, config.intrinsics.width_px);
   capture_.set(cv::CAP_PROP_FRAME_HEIGHT, config.intrinsics.height_px);
   capture_.set(cv::CAP_PROP_FPS, config.rate_hz);
+  // A driver takes the nearest size and rate it offers instead, silently: read both back.
+  const int width = static_cast<int>(capture_.get(cv::CAP_PROP_FRAME_WIDTH));
+  const int height = static_cast<int>(capture_.get(cv::CAP_PROP_FRAME_HEIGHT));
+  if (width != config.intrinsics.width_px || height != config.intrinsics.height_px) {
+    throw CameraError("camera '" + device + "': delivers " + std::to_string(width) + "x" +
+                      std::to_string(height) + ", not the configured " +
+                      std::to_string(config.intrinsics.width_px) + "x" +
+                      std::to_string(config.intrinsics.height_px) +
+                      " (camera.intrinsics): the device does not offer that size");
+  }
+  const double driver_hz = capture_.get(cv::CAP_PROP_FPS);
+  rate_hz_ = driver_hz > 0.0 && std::isfinite(driver_hz) ? driver_hz : config.rate_hz;
+  period_ns_ = period_of(rate_hz_);
+  poll_fd_ = ::open(device.c_str(), O_RDWR | O_NONBLOCK | O_CLOEXEC);
+}
+
+V4l2FrameSource::~V4l2FrameSource() {
+  if (poll_fd_ >= 0) ::close(poll_fd_);
 }
 
 FrameResult V4l2FrameSource::next(std::int64_t timeout_ns) {
   if (failed_) return failure(FrameStatus::kError, "camera '" + device_ + "' failed earlier");
+  if (streaming_ && poll_fd_ >= 0 && !wait_readable(poll_fd_, timeout_ns)) {
+    return failure(FrameStatus::kTimeout);
+  }
   capture_.set(cv::CAP_PROP_READ_TIMEOUT_MSEC, static_cast<double>(timeout_ns) / 1e6);
   FrameResult result;
   if (!capture_.grab()) {
@@ -60,6 +106,7 @@ FrameResult V4l2FrameSource::next(std::int64_t timeout_ns) {
     }
     return failure(FrameStatus::kTimeout);
   }
+  streaming_ = true;
   result.frame.capture_ns = clock_.now_ns();
   if (!capture_.retrieve(result.frame.image) || result.frame.image.empty()) {
     failed_ = true;

@@ -50,24 +50,38 @@ class FrameSource {
   [[nodiscard]] virtual std::string describe() const = 0;
 };
 
-/// A V4L2 camera through OpenCV (cv::VideoCapture with CAP_V4L2), at the configured resolution
-/// and rate. capture_ns is the clock's time when the frame was taken from the driver (it trails
-/// the exposure by the transfer time). Dropped frames are estimated from the stamps: a gap of n
-/// periods of the configured rate counts n - 1 dropped. The timeout is passed to OpenCV as its
-/// read timeout; a backend that does not honour it blocks until its own timeout.
+/// A V4L2 camera through OpenCV (cv::VideoCapture with CAP_V4L2), at the configured resolution,
+/// and at the configured rate if the driver offers it, else at the rate the driver picks instead
+/// (the nearest it has; rate_hz()). capture_ns is the clock's time when the frame was taken from
+/// the driver (it trails the exposure by the transfer time). Dropped frames are estimated from
+/// the stamps: a gap of n periods of rate_hz() counts n - 1 dropped. next() waits at most its
+/// timeout (real time) for the driver's next buffer, polling a second descriptor of the device:
+/// OpenCV's V4L2 backend ignores a read timeout and blocks for its own (10 s). Only the first
+/// call, which starts the stream, can wait that long.
 class V4l2FrameSource final : public FrameSource {
  public:
   /// `device`: a path (/dev/video0). Throws CameraError naming the device if it does not exist,
-  /// cannot be opened, or delivers no frame format at all.
+  /// cannot be opened (no V4L2 capture node), or does not offer the configured size (the
+  /// intrinsics hold for that size only).
   V4l2FrameSource(const std::string& device, const CameraConfig& config, lockfree::Clock& clock);
+  ~V4l2FrameSource() override;
+  V4l2FrameSource(const V4l2FrameSource&) = delete;
+  V4l2FrameSource& operator=(const V4l2FrameSource&) = delete;
   [[nodiscard]] FrameResult next(std::int64_t timeout_ns) override;
   [[nodiscard]] std::string describe() const override { return "v4l2:" + device_; }
+  /// The frame rate the driver runs at (Hz): the configured one, or the driver's nearest.
+  [[nodiscard]] double rate_hz() const { return rate_hz_; }
 
  private:
   std::string device_;
   lockfree::Clock& clock_;
   cv::VideoCapture capture_;
-  std::int64_t period_ns_ = 0;
+  /// The device opened once more, only to poll() for a filled buffer (-1: could not be opened;
+  /// next() then blocks in OpenCV). V4L2 lets any descriptor of a node poll the streaming queue.
+  int poll_fd_ = -1;
+  bool streaming_ = false;  ///< a frame was grabbed: the stream runs and poll() can wait on it
+  double rate_hz_ = 0.0;
+  std::int64_t period_ns_ = 0;  ///< 1 / rate_hz_
   std::uint64_t sequence_ = 0;
   std::uint64_t dropped_ = 0;
   std::optional<std::int64_t> last_capture_ns_;
