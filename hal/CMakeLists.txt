@@ -6,6 +6,11 @@ file(GLOB_RECURSE RHP_HAL_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/
 idlc_generate(TARGET rhp_cell_idl FILES ${CMAKE_CURRENT_SOURCE_DIR}/dds/rhp_cell.idl
               DEFAULT_EXTENSIBILITY final)
 add_library(rhp_cell_types STATIC ${CMAKE_CURRENT_BINARY_DIR}/rhp_cell.c)
+# The IDL text itself, for recordings and exports that describe their samples (wire_schema.h).
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/dds/rhp_cell.idl)
+file(READ ${CMAKE_CURRENT_SOURCE_DIR}/dds/rhp_cell.idl RHP_CELL_IDL)
+configure_file(${CMAKE_CURRENT_SOURCE_DIR}/dds/cell_idl_text.h.in
+               ${CMAKE_CURRENT_BINARY_DIR}/rhp_cell_idl_text.h @ONLY)
 target_include_directories(rhp_cell_types PUBLIC ${CMAKE_CURRENT_BINARY_DIR})
 target_link_libraries(rhp_cell_types PUBLIC CycloneDDS::ddsc)
 set_target_properties(rhp_cell_types PROPERTIES POSITION_INDEPENDENT_CODE ON)

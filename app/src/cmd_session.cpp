@@ -56,6 +56,12 @@ int run_dump(const SessionOptions& o) {
     std::cout << record.offset << " " << record.type << " " << record.stamp_ns << " ";
     if (is_json_stream(*stream)) {
       std::cout << record.payload << "\n";
+    } else if (*stream == Stream::kDds) {
+      const auto topic = dds_record_topic(record.type);
+      std::cout << (topic                        ? topic->idl_type
+                    : record.type == kDdsIdlType ? "idl"
+                                                 : "unknown")
+                << " " << record.payload.size() << " bytes\n";
     } else {
       CameraFrameHeader header;
       (void)decode_camera_header(record.payload, header);

@@ -65,6 +65,66 @@ assert acted["frames"] <= every["decisions"], "at most one acted-on frame per ex
 print(f"--frames acted: {acted['frames']} of {every['frames']} frames perceived again")
 PY
 
+# 1c. The session as MCAP: every stream a channel, the DDS samples as cdr with their omgidl schema.
+"$rhp" session export "$session" --mcap "$out/session.mcap" >"$out/export.log" 2>&1 ||
+  { cat "$out/export.log"; fail "session export --mcap exited $?"; }
+python3 - "$out/session.mcap" "$session" <<'PY' || exit 1
+import struct, sys
+data = open(sys.argv[1], "rb").read()
+magic = b"\x89MCAP0\r\n"
+assert data[:8] == magic and data[-8:] == magic, "MCAP magic"
+schemas, channels, messages = {}, {}, {}
+def records(buf, at, end):
+    while at < end:
+        op, n = struct.unpack_from("<BQ", buf, at)
+        yield op, buf[at + 9: at + 9 + n]
+        at += 9 + n
+def string(b, at):
+    n, = struct.unpack_from("<I", b, at)
+    return b[at + 4: at + 4 + n].decode(), at + 4 + n
+def visit(op, body):
+    if op == 0x03:
+        sid, = struct.unpack_from("<H", body, 0)
+        name, at = string(body, 2)
+        enc, at = string(body, at)
+        n, = struct.unpack_from("<I", body, at)
+        schemas[sid] = (name, enc, body[at + 4: at + 4 + n])
+    elif op == 0x04:
+        cid, sid = struct.unpack_from("<HH", body, 0)
+        topic, at = string(body, 4)
+        enc, at = string(body, at)
+        channels[cid] = (topic, enc, sid)
+    elif op == 0x05:
+        cid, = struct.unpack_from("<H", body, 0)
+        messages.setdefault(cid, []).append(body[22:])
+    elif op == 0x06:  # a chunk: its records, uncompressed
+        at = 8 + 8 + 8 + 4
+        comp, at = string(body, at)
+        assert comp == "", "compressed chunk"
+        n, = struct.unpack_from("<Q", body, at)
+        for o, b in records(body, at + 8, at + 8 + n):
+            visit(o, b)
+for op, body in records(data, 8, len(data) - 8):
+    if op == 0x02:
+        break  # data end: the summary repeats schemas and channels
+    visit(op, body)
+topics = {t: (enc, schemas.get(sid)) for cid, (t, enc, sid) in channels.items()}
+for t in ("/camera", "/scene", "/decision", "/telemetry", "/events", "/can"):
+    assert t in topics, (t, sorted(topics))
+dds = {t: v for t, v in topics.items() if t.startswith("/dds/")}
+assert {"/dds/SceneState", "/dds/ArmTelemetry", "/dds/Health"} <= set(dds), sorted(topics)
+idl = open(sys.argv[2] + "/dds.rec", "rb").read()
+for t, (enc, schema) in dds.items():
+    name, schema_enc, text = schema
+    assert enc == "cdr" and schema_enc == "omgidl" and name == "rhp_dds::" + t[5:], (t, enc, schema_enc, name)
+    assert b"module rhp_dds" in text and text in idl, t
+counts = {channels[c][0]: len(m) for c, m in messages.items()}
+for cid, ms in messages.items():
+    if channels[cid][0].startswith("/dds/"):
+        assert all(m[:2] == b"\x00\x01" and len(m) % 4 == 0 for m in ms), "CDR_LE, padded to 4"
+print("MCAP:", {t: counts.get(t, 0) for t in sorted(topics)})
+PY
+
 # 2. Another roll-out count: a changed search, reported consistently.
 "$rhp" replay "$session" --rollouts 2 --streams decision --json "$out/two.json" >"$out/two.log" 2>&1 ||
   { cat "$out/two.log"; fail "replay --rollouts 2 exited $?"; }

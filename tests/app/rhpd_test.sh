@@ -267,6 +267,7 @@ if clean:
     assert s["scene"]["records"] >= 1 and s["decision"]["records"] >= 1, (s["scene"], s["decision"])
     assert s["camera"]["records"] >= 10, ("the camera's frames are recorded", s["camera"])
     assert s["command"]["records"] >= 1 and s["events"]["records"] >= 2, (s["command"], s["events"])
+    assert s["dds"]["records"] >= 10, ("the IDL and the samples published on DDS", s["dds"])
     assert not any(v["torn_tail"] for v in s.values()), "a cleanly closed session has no torn tail"
 PY
   echo "session $(basename "$dir"): $(python3 -c "import json,sys; r=json.load(open(sys.argv[1])); print(', '.join('%s %d' % (k, v['records']) for k, v in r['streams'].items()), '; can', r['can_log']['frames'], '; clean', r['closed_cleanly'])" "$dir.check.json")"

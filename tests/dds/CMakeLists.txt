@@ -4,7 +4,8 @@
 #                      validation                                                   [unit]
 #   test_dds_bridge    CellBridge and an operator: late joiners (scene, health), commands,
 #                      the other topics, C API errors; Health's deadline and liveliness for
-#                      a monitor (a SIGKILLed publisher: the binary itself)  [integration]
+#                      a monitor (a SIGKILLed publisher); a recorded sample is the one on
+#                      the wire (CDR)                                         [integration]
 #   test_dds_security  DDS Security with material from tools/dds_security.sh: the operator
 #                      steers; the observer cannot create a Command writer; participants of
 #                      another CA or without security get nothing and steer nothing  [e2e]
@@ -12,7 +13,8 @@
 #                      security material (an observer echoes, cannot send)   [integration]
 rhp_add_test(test_dds_unit SOURCES test_dds_unit.cpp DEPS rhp::hal LABELS unit)
 
-rhp_add_test(test_dds_bridge SOURCES test_dds_bridge.cpp test_dds_health.cpp DEPS rhp::hal
+rhp_add_test(test_dds_bridge SOURCES test_dds_bridge.cpp test_dds_health.cpp test_dds_cdr.cpp
+             DEPS rhp::hal
              LABELS integration TIMEOUT 60)
 add_executable(dds_health_publisher dds_health_publisher.cpp)
 target_link_libraries(dds_health_publisher PRIVATE rhp::options rhp::hal)

@@ -5,6 +5,7 @@
 // message indexes list every message, and the statistics against what was recorded.
 #include <gtest/gtest.h>
 
+#include <array>
 #include <cstdint>
 #include <filesystem>
 #include <map>
@@ -120,6 +121,9 @@ struct ReadMessage {
 struct McapContents {
   std::map<std::string, std::map<std::string, std::string>> metadata;  ///< by record name
   std::map<std::uint16_t, std::string> topics;
+  std::map<std::uint16_t, std::string> message_encodings;  ///< by channel
+  /// By channel: its schema's name, encoding and data.
+  std::map<std::uint16_t, std::array<std::string, 3>> channel_schemas;
   std::map<std::string, std::uint64_t> messages_per_topic;
   std::vector<ReadMessage> messages;  ///< in file order
 };
@@ -145,6 +149,7 @@ McapContents verify_mcap(const std::string& bytes) {
 
   McapContents contents;
   std::set<std::uint16_t> schemas_seen;
+  std::map<std::uint16_t, std::array<std::string, 3>> schema_records;  ///< name, encoding, data
   std::set<std::uint16_t> channels_seen;
   // Per chunk: offset -> (channel -> {(log_time, offset in records)}), and its time range.
   struct ChunkFacts {
@@ -197,13 +202,21 @@ McapContents verify_mcap(const std::string& bytes) {
       if (reference_crc32(bytes, records_begin, r.end) != crc) throw Malformed("chunk CRC");
       for (const RecordSpan& inner : split_records(bytes, records_begin, r.end)) {
         Fields m(bytes, inner.content, inner.end);
-        if (inner.opcode == 0x03) schemas_seen.insert(static_cast<std::uint16_t>(m.uint(2)));
+        if (inner.opcode == 0x03) {
+          const auto id = static_cast<std::uint16_t>(m.uint(2));
+          schemas_seen.insert(id);
+          std::string name = m.string();
+          std::string encoding = m.string();
+          schema_records[id] = {std::move(name), std::move(encoding), m.string()};
+        }
         if (inner.opcode == 0x04) {
           const auto id = static_cast<std::uint16_t>(m.uint(2));
           const auto schema = static_cast<std::uint16_t>(m.uint(2));
           if (schema != 0 && schemas_seen.count(schema) == 0) throw Malformed("schema unseen");
           channels_seen.insert(id);
           contents.topics[id] = m.string();
+          contents.message_encodings[id] = m.string();
+          if (schema != 0) contents.channel_schemas[id] = schema_records[schema];
         }
         if (inner.opcode != 0x05) continue;
         ReadMessage message;
@@ -376,6 +389,8 @@ std::string base64_decode(const std::string& text) {
 
 constexpr std::int64_t kStartNs = 7 * rhp::lockfree::kNsPerSecond;
 
+constexpr const char* kTestIdl = "module rhp_dds { struct Health { long x; }; };";
+
 struct RecordedCounts {
   std::map<std::string, std::uint64_t> per_topic;
   std::string jpeg;  ///< the first frame's bytes
@@ -428,6 +443,14 @@ RecordedCounts record_session(const TempSessionDir& dir, ManualClock& clock) {
                                    "{\"request_id\":" + std::to_string(i) + "}"));
   }
   EXPECT_TRUE(control.try_record(Stream::kEvents, kEventType, "{\"kind\":\"hold\"}"));
+  // DDS: the IDL once, then samples (CDR bytes; their content is the exporter's to carry, not
+  // to read).
+  EXPECT_TRUE(control.try_record(Stream::kDds, kDdsIdlType, kTestIdl));
+  EXPECT_TRUE(control.try_record(Stream::kDds, kDdsHealthType, std::string("\0\1\0\0\7\0\0\0", 8)));
+  clock.advance(1'000'000);
+  EXPECT_TRUE(
+      control.try_record(Stream::kDds, kDdsHealthType, std::string("\0\1\0\0\x09\0\0\0", 8)));
+  EXPECT_TRUE(control.try_record(Stream::kDds, kDdsSceneStateType, std::string("\0\1\0\0", 4)));
   logger.flush();
   recorder.stop();
   EXPECT_TRUE(recorder.status().ok) << recorder.status().error;
@@ -435,8 +458,14 @@ RecordedCounts record_session(const TempSessionDir& dir, ManualClock& clock) {
     StreamReader reader(dir.file(stream_file_name(stream)));
     Record record;
     std::uint64_t n = 0;
-    while (reader.next(record) == ReadResult::kRecord) ++n;
-    counts.per_topic[std::string("/") + to_string(stream)] = n;
+    while (reader.next(record) == ReadResult::kRecord) {
+      if (stream != Stream::kDds) {
+        ++n;
+      } else if (const auto topic = dds_record_topic(record.type)) {
+        ++counts.per_topic[std::string("/dds/") + topic->topic];  // a channel per topic
+      }
+    }
+    if (stream != Stream::kDds) counts.per_topic[std::string("/") + to_string(stream)] = n;
   }
   counts.per_topic["/can"] = logger.lines_written();
   return counts;
@@ -473,6 +502,24 @@ TEST(McapExport, AnIndependentReaderFindsEveryRecordedMessage) {
   for (const McapChannelCount& c : report.channels) {
     EXPECT_EQ(c.messages, recorded.per_topic.at(c.topic)) << c.topic;
   }
+
+  // DDS samples: CDR as recorded, on a channel per topic, the IDL as their omgidl schema.
+  EXPECT_EQ(recorded.per_topic.at("/dds/Health"), 2U);
+  EXPECT_EQ(recorded.per_topic.at("/dds/SceneState"), 1U);
+  std::vector<std::string> health;
+  for (const ReadMessage& m : contents.messages) {
+    const std::string& topic = contents.topics[m.channel];
+    if (topic.rfind("/dds/", 0) != 0) continue;
+    EXPECT_EQ(contents.message_encodings[m.channel], "cdr") << topic;
+    const auto& schema = contents.channel_schemas[m.channel];
+    EXPECT_EQ(schema[1], "omgidl") << topic;
+    EXPECT_EQ(schema[2], kTestIdl) << topic;
+    EXPECT_EQ(schema[0], "rhp_dds::" + topic.substr(5)) << topic;
+    if (topic == "/dds/Health") health.push_back(m.data);
+  }
+  ASSERT_EQ(health.size(), 2U);
+  EXPECT_EQ(health[0], std::string("\0\1\0\0\7\0\0\0", 8));
+  EXPECT_EQ(health[1], std::string("\0\1\0\0\x09\0\0\0", 8));
 
   // Times are wall-clock ns: the runtime stamp plus the manifest's offset.
   const Manifest manifest = read_manifest(dir.path());

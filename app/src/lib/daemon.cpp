@@ -631,7 +631,11 @@ void Daemon::cell_main() {
             return reply;
           },
           [this](DaemonLogLevel level, const std::string& line) { log(level, line); },
-          r.loop_stats.get());
+          r.loop_stats.get(),
+          [this](hal::dds::TopicKind kind, std::int64_t /*stamp_ns*/, const std::string& cdr) {
+            std::lock_guard<std::mutex> lock(recording_mutex_);
+            if (DaemonRecording* rec = recording_live_.load()) rec->dds_sample(kind, cdr);
+          });
       log(DaemonLogLevel::kInfo, "dds: cell '" + ds.cell_id + "' on domain " +
                                      std::to_string(ds.domain_id) + " (" +
                                      (ds.security ? "DDS Security" : "no security") + ")");

@@ -63,11 +63,13 @@ hal::dds::LoopTelemetry LiveLoopStats::read() const noexcept {
 }
 
 DaemonDds::DaemonDds(const hal::dds::DdsSettings& settings, const hal::dds::CommandLimits& limits,
-                     Handler handle, Log log, const LiveLoopStats* loop)
+                     Handler handle, Log log, const LiveLoopStats* loop,
+                     hal::dds::CellBridge::PublishedObserver on_published)
     : bridge_(settings, limits),
       handle_(std::move(handle)),
       log_(std::move(log)),
       loop_(loop),
+      on_published_(std::move(on_published)),
       thread_([this] { run(); }) {}
 
 DaemonDds::~DaemonDds() {
@@ -114,6 +116,8 @@ void DaemonDds::health(const std::string& component, hal::dds::HealthLevel level
 }
 
 void DaemonDds::run() {
+  // Set here, on the only thread that publishes, before its first sample.
+  if (on_published_) bridge_.set_published_observer(on_published_);
   const lockfree::Clock& clock = lockfree::monotonic_clock();
   std::int64_t next_telemetry = clock.now_ns();
   std::unique_lock<std::mutex> lock(mutex_);

@@ -148,6 +148,10 @@ DaemonRecording::DaemonRecording(const DaemonRecordingOptions& options) {
   // second at 30 Hz. Its perception records go through the same producer (one thread).
   camera_ = &recorder_->add_producer({"camera", 512 * 1024, 32});
   shared_ = &recorder_->add_producer({"daemon", 16 * 1024, 256});
+  // DDS thread: published samples (a decision with its predicted scenes is a few kB).
+  dds_ = &recorder_->add_producer({"dds", 64 * 1024, 256});
+  // The schema of the dds stream's samples first, so the stream describes itself.
+  (void)shared_->try_record(recording::Stream::kDds, recording::kDdsIdlType, hal::dds::cell_idl());
   telemetry_ = std::make_unique<rt::CycleTelemetryRecorder>(*control_);
 }
 
@@ -160,6 +164,29 @@ void DaemonRecording::record_json(recording::SessionRecorder::Producer& producer
                                   const nlohmann::json& payload) {
   const std::string text = payload.dump();
   (void)producer.try_record(stream, type, text);  // refused: counted, noted in the session
+}
+
+void DaemonRecording::dds_sample(hal::dds::TopicKind kind, const std::string& cdr) {
+  if (stopped_) return;
+  std::uint16_t type = 0;
+  switch (kind) {
+    case hal::dds::TopicKind::kScene:
+      type = recording::kDdsSceneStateType;
+      break;
+    case hal::dds::TopicKind::kDecision:
+      type = recording::kDdsPlannerDecisionType;
+      break;
+    case hal::dds::TopicKind::kTelemetry:
+      type = recording::kDdsArmTelemetryType;
+      break;
+    case hal::dds::TopicKind::kCommand:
+      type = recording::kDdsCommandType;
+      break;
+    case hal::dds::TopicKind::kHealth:
+      type = recording::kDdsHealthType;
+      break;
+  }
+  (void)dds_->try_record(recording::Stream::kDds, type, cdr);  // refused: counted
 }
 
 void DaemonRecording::scene(std::int64_t stamp_ns, const scene::SceneState& scene,

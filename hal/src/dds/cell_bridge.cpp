@@ -47,30 +47,42 @@ CellBridge::CellBridge(const DdsSettings& settings, const CommandLimits& limits)
       health_(participant_),
       commands_(participant_) {}
 
+template <class Sample>
+DdsResult CellBridge::published(Publication<Sample>& publication, std::int64_t stamp_ns,
+                                DdsResult result) {
+  if (result.ok() && observer_)
+    observer_(WireTraits<Sample>::kTopic, stamp_ns,
+              to_cdr(WireTraits<Sample>::kTopic, publication.last_wire()));
+  return result;
+}
+
 DdsResult CellBridge::publish_scene(std::int64_t stamp_ns, const scene::SceneState& scene) {
   scene_scratch_.cell_id = settings_.cell_id;
   scene_scratch_.stamp_ns = stamp_ns;
   scene_scratch_.sequence = ++scene_sequence_;
   scene_scratch_.scene = scene;
-  return scenes_.publish(scene_scratch_);
+  return published(scenes_, stamp_ns, scenes_.publish(scene_scratch_));
 }
 
 DdsResult CellBridge::publish_decision(DecisionSample decision) {
   decision.cell_id = settings_.cell_id;
   decision.sequence = ++decision_sequence_;
-  return decisions_.publish(decision);
+  const std::int64_t stamp_ns = decision.stamp_ns;
+  return published(decisions_, stamp_ns, decisions_.publish(decision));
 }
 
 DdsResult CellBridge::publish_telemetry(TelemetrySample telemetry) {
   telemetry.cell_id = settings_.cell_id;
   telemetry.sequence = ++telemetry_sequence_;
-  return telemetry_.publish(telemetry);
+  const std::int64_t stamp_ns = telemetry.stamp_ns;
+  return published(telemetry_, stamp_ns, telemetry_.publish(telemetry));
 }
 
 DdsResult CellBridge::publish_health(HealthSample health) {
   health.cell_id = settings_.cell_id;
   health.sequence = ++health_sequence_;
-  return health_.publish(health);
+  const std::int64_t stamp_ns = health.stamp_ns;
+  return published(health_, stamp_ns, health_.publish(health));
 }
 
 std::uint32_t CellBridge::matched_readers(TopicKind kind) const {

@@ -1,9 +1,12 @@
 #include "rhp/hal/dds/entities.h"
 
+#include <dds/ddsi/ddsi_cdrstream.h>
+
 #include <mutex>
 #include <set>
 
 #include "rhp_cell.h"
+#include "rhp_cell_idl_text.h"
 
 namespace rhp::hal::dds {
 namespace {
@@ -244,6 +247,48 @@ std::uint32_t RawReader::matched_writers() const {
   dds_subscription_matched_status_t status{};
   if (dds_get_subscription_matched_status(reader_.get(), &status) < 0) return 0;
   return status.current_count;
+}
+
+const char* cell_idl() noexcept {
+  return generated::kCellIdl;
+}
+
+const char* idl_type_name(TopicKind kind) noexcept {
+  switch (kind) {
+    case TopicKind::kScene:
+      return "rhp_dds::SceneState";
+    case TopicKind::kDecision:
+      return "rhp_dds::PlannerDecision";
+    case TopicKind::kTelemetry:
+      return "rhp_dds::ArmTelemetry";
+    case TopicKind::kCommand:
+      return "rhp_dds::Command";
+    case TopicKind::kHealth:
+      return "rhp_dds::Health";
+  }
+  return "";
+}
+
+std::string to_cdr(TopicKind kind, const void* sample) {
+  dds_ostreamLE_t os;
+  constexpr std::uint32_t kXcdr1 = 1;  // CDR_ENC_VERSION_1 of dds/ddsi/q_protocol.h
+  dds_ostream_init(&os.x, 0, kXcdr1);
+  dds_stream_writeLE(&os, static_cast<const char*>(sample), descriptor(kind)->m_ops);
+  // The body is padded to a multiple of 4 bytes, the padding counted in the options' low two
+  // bits (XTypes 1.3, 10.6), as Cyclone does on the wire.
+  const std::uint32_t body = os.x.m_index;
+  const std::uint32_t padding = (4 - body % 4) % 4;
+  std::string out;
+  out.reserve(4 + body + padding);
+  // Encapsulation: identifier CDR_LE (0x0001, big-endian on the wire), then the options.
+  out.push_back('\x00');
+  out.push_back('\x01');
+  out.push_back('\x00');
+  out.push_back(static_cast<char>(padding));
+  out.append(reinterpret_cast<const char*>(os.x.m_buffer), body);
+  out.append(padding, '\0');
+  dds_ostream_fini(&os.x);
+  return out;
 }
 
 }  // namespace rhp::hal::dds

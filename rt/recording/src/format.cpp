@@ -21,8 +21,8 @@ constexpr std::array<std::uint32_t, 256> make_crc_table() {
 
 constexpr std::array<std::uint32_t, 256> kCrcTable = make_crc_table();
 
-constexpr const char* kStreamNames[kStreamCount] = {"scene",   "decision", "telemetry",
-                                                    "command", "events",   "camera"};
+constexpr const char* kStreamNames[kStreamCount] = {"scene",  "decision", "telemetry", "command",
+                                                    "events", "camera",   "dds"};
 
 }  // namespace
 
@@ -36,6 +36,23 @@ std::optional<Stream> parse_stream(std::string_view name) noexcept {
     if (name == to_string(stream)) return stream;
   }
   return std::nullopt;
+}
+
+std::optional<DdsRecordTopic> dds_record_topic(std::uint16_t type) noexcept {
+  switch (type) {
+    case kDdsSceneStateType:
+      return DdsRecordTopic{"SceneState", "rhp_dds::SceneState"};
+    case kDdsPlannerDecisionType:
+      return DdsRecordTopic{"PlannerDecision", "rhp_dds::PlannerDecision"};
+    case kDdsArmTelemetryType:
+      return DdsRecordTopic{"ArmTelemetry", "rhp_dds::ArmTelemetry"};
+    case kDdsCommandType:
+      return DdsRecordTopic{"Command", "rhp_dds::Command"};
+    case kDdsHealthType:
+      return DdsRecordTopic{"Health", "rhp_dds::Health"};
+    default:
+      return std::nullopt;
+  }
 }
 
 std::string stream_file_name(Stream stream) {

@@ -1,5 +1,6 @@
 #include "rhp/recording/mcap_export.h"
 
+#include <algorithm>
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
@@ -129,6 +130,16 @@ class StreamSource {
         if (camera_message(record, out)) return true;
         continue;
       }
+      if (stream_ == Stream::kDds) {
+        // The samples as published (CDR), on their topic's channel; the IDL record is the
+        // channels' schema, written once ahead of them.
+        const auto channel = dds_channels_.find(record.type);
+        if (channel == dds_channels_.end()) continue;
+        out.channel = channel->second;
+        out.sequence = dds_sequences_[record.type]++;
+        out.data = std::move(record.payload);
+        return true;
+      }
       if (!json::accept(record.payload)) {
         report_.warnings.push_back(reader_.path() + ": offset " + std::to_string(record.offset) +
                                    ": payload is not JSON; skipped");
@@ -180,9 +191,18 @@ class StreamSource {
     return true;
   }
 
+ public:
+  /// The dds stream: record type -> channel of its topic.
+  void set_dds_channels(std::map<std::uint16_t, std::uint16_t> channels) {
+    dds_channels_ = std::move(channels);
+  }
+
+ private:
   StreamReader reader_;
   Stream stream_;
   std::uint16_t channel_;
+  std::map<std::uint16_t, std::uint16_t> dds_channels_;
+  std::map<std::uint16_t, std::uint32_t> dds_sequences_;
   std::int64_t wall_offset_ns_;
   const McapExportOptions& options_;
   McapExportReport& report_;
@@ -306,6 +326,23 @@ bool closed_cleanly(const std::string& events_path) {
   }
 }
 
+/// The dds stream's IDL (its type 1 record; "" if none) and the sample types it holds, in
+/// order of first appearance. Damage is left to the export's own pass, which names it.
+std::pair<std::string, std::vector<std::uint16_t>> scan_dds_stream(const std::string& path) {
+  std::pair<std::string, std::vector<std::uint16_t>> out;
+  StreamReader reader(path);
+  Record record;
+  while (reader.next(record) == ReadResult::kRecord) {
+    if (record.type == kDdsIdlType) {
+      if (out.first.empty()) out.first = record.payload;
+    } else if (dds_record_topic(record.type) &&
+               std::find(out.second.begin(), out.second.end(), record.type) == out.second.end()) {
+      out.second.push_back(record.type);
+    }
+  }
+  return out;
+}
+
 McapExportReport write_session(const std::string& directory, const std::string& temporary,
                                const std::string& output, const McapExportOptions& options) {
   const Manifest manifest = read_manifest(directory);
@@ -333,10 +370,28 @@ McapExportReport write_session(const std::string& directory, const std::string& 
   const std::uint16_t image_schema =
       writer.add_schema("foxglove.CompressedImage", "jsonschema", compressed_image_schema());
   for (const Stream stream : kAllStreams) {
-    const std::string file = manifest.stream_files.at(stream);
+    const auto listed = manifest.stream_files.find(stream);
+    if (listed == manifest.stream_files.end()) continue;  // an optional stream, not recorded
+    const std::string file = listed->second;
     std::uint16_t channel = 0;
     const std::map<std::string, std::string> metadata = {{"source", file}};
-    if (stream == Stream::kCamera) {
+    std::map<std::uint16_t, std::uint16_t> dds_channels;
+    if (stream == Stream::kDds) {
+      // DDS samples: CDR with their IDL ("omgidl"), one channel per topic that was published.
+      const auto [idl, types] = scan_dds_stream(directory + "/" + file);
+      if (!types.empty() && idl.empty()) {
+        report.warnings.push_back(directory + "/" + file +
+                                  ": DDS samples without their IDL record; not exported");
+        continue;
+      }
+      for (const std::uint16_t type : types) {
+        const DdsRecordTopic topic = *dds_record_topic(type);
+        const std::uint16_t schema = writer.add_schema(topic.idl_type, "omgidl", idl);
+        dds_channels[type] = writer.add_channel(schema, std::string("/dds/") + topic.topic, "cdr",
+                                                {{"source", file}, {"dds_topic", topic.topic}});
+      }
+      if (dds_channels.empty()) continue;
+    } else if (stream == Stream::kCamera) {
       channel = writer.add_channel(image_schema, "/camera", "json", metadata);
     } else {
       const std::uint16_t schema = writer.add_schema(std::string("rhp.") + to_string(stream),
@@ -345,6 +400,7 @@ McapExportReport write_session(const std::string& directory, const std::string& 
     }
     streams.push_back(std::make_unique<StreamSource>(
         directory + "/" + file, stream, channel, manifest.wall_minus_runtime_ns, options, report));
+    if (stream == Stream::kDds) streams.back()->set_dds_channels(std::move(dds_channels));
     StreamSource* source = streams.back().get();
     heads.push_back({[source](Pending& p) { return source->next(p); }, std::nullopt});
   }

@@ -349,6 +349,7 @@ SessionReport check_session(const std::string& directory) {
   for (const Stream stream : kAllStreams) {
     const auto it = manifest.stream_files.find(stream);
     if (it == manifest.stream_files.end()) {
+      if (is_optional_stream(stream)) continue;  // written before the stream existed
       report.errors.push_back(directory + "/" + std::string(kManifestFile) +
                               ": field 'streams' lacks stream '" + to_string(stream) + "'");
       continue;

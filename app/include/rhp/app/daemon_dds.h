@@ -57,8 +57,10 @@ class DaemonDds {
   /// Opens the participant, topics and the command reader (throws hal::dds::DdsError) and
   /// starts the thread. `handle` runs commands (on this class's thread); `loop` (may be
   /// nullptr) supplies the telemetry's loop statistics.
+  /// `on_published` (may be empty) sees every sample written, as CDR (a recording keeps them).
   DaemonDds(const hal::dds::DdsSettings& settings, const hal::dds::CommandLimits& limits,
-            Handler handle, Log log, const LiveLoopStats* loop);
+            Handler handle, Log log, const LiveLoopStats* loop,
+            hal::dds::CellBridge::PublishedObserver on_published = {});
   ~DaemonDds();  ///< stops and joins the thread
   DaemonDds(const DaemonDds&) = delete;
   DaemonDds& operator=(const DaemonDds&) = delete;
@@ -78,6 +80,7 @@ class DaemonDds {
   Handler handle_;
   Log log_;
   const LiveLoopStats* loop_;
+  hal::dds::CellBridge::PublishedObserver on_published_;
 
   std::mutex mutex_;
   std::condition_variable wake_;

@@ -28,6 +28,7 @@
 #include "rhp/app/cell_scene_source.h"
 #include "rhp/app/planner_decision_source.h"
 #include "rhp/hal/camera/frame.h"
+#include "rhp/hal/dds/entities.h"
 #include "rhp/hal/perception/marker_perception.h"
 #include "rhp/recording/session_recorder.h"
 #include "rhp/rt/cycle_telemetry.h"
@@ -86,6 +87,10 @@ class DaemonRecording {
   void perception(const hal::perception::ObservedScene& seen, std::int64_t done_ns);
   static constexpr int kCameraJpegQuality = 90;
 
+  /// DDS thread: one sample the daemon published on DDS, as CDR (hal::dds::to_cdr), of the
+  /// topic `kind`: dds stream, types 10.. (docs/session-format.md).
+  void dds_sample(hal::dds::TopicKind kind, const std::string& cdr);
+
   /// Any thread: a command request and the reply it got; `origin` e.g. "socket", "dds".
   void command(const std::string& origin, const nlohmann::json& request,
                const nlohmann::json& reply);
@@ -108,6 +113,7 @@ class DaemonRecording {
   recording::SessionRecorder::Producer* cell_ = nullptr;     ///< cell thread
   recording::SessionRecorder::Producer* camera_ = nullptr;   ///< perception thread
   std::vector<unsigned char> jpeg_;                          ///< camera_frame()'s buffer
+  recording::SessionRecorder::Producer* dds_ = nullptr;      ///< DDS thread
   recording::SessionRecorder::Producer* shared_ = nullptr;   ///< any thread, under shared_mutex_
   std::mutex shared_mutex_;
   std::unique_ptr<rt::CycleTelemetryRecorder> telemetry_;

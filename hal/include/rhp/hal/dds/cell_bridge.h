@@ -20,6 +20,7 @@
 //    to publish one of its topics.
 
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -68,6 +69,13 @@ class CellBridge {
   /// Readers currently matched by the bridge's writer of `kind` (Command: 0, the bridge reads it).
   [[nodiscard]] std::uint32_t matched_readers(TopicKind kind) const;
 
+  /// Called after each sample a publish_* wrote, on the publishing thread, with the sample's
+  /// stamp and the sample as CDR (to_cdr: what went on the wire): what a recording keeps of the
+  /// DDS traffic. Set it before publishing starts; empty: none.
+  using PublishedObserver =
+      std::function<void(TopicKind kind, std::int64_t stamp_ns, const std::string& cdr)>;
+  void set_published_observer(PublishedObserver observer) { observer_ = std::move(observer); }
+
   [[nodiscard]] Participant& participant() noexcept { return participant_; }
   [[nodiscard]] const std::string& cell_id() const noexcept { return settings_.cell_id; }
 
@@ -85,6 +93,9 @@ class CellBridge {
   std::uint64_t decision_sequence_ = 0;
   std::uint64_t telemetry_sequence_ = 0;
   std::uint64_t health_sequence_ = 0;
+  PublishedObserver observer_;
+  template <class Sample>
+  DdsResult published(Publication<Sample>& publication, std::int64_t stamp_ns, DdsResult result);
 };
 
 }  // namespace rhp::hal::dds

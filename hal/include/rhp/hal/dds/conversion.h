@@ -117,6 +117,8 @@ class Publication {
     return writer_.write(&holder_.sample);
   }
   [[nodiscard]] const RawWriter& writer() const noexcept { return writer_; }
+  /// The wire form of the sample last given to publish() (valid until the next call).
+  [[nodiscard]] const void* last_wire() const noexcept { return &holder_.sample; }
 
  private:
   RawWriter writer_;

@@ -68,6 +68,17 @@ enum class TopicKind : std::uint8_t { kScene, kDecision, kTelemetry, kCommand, k
 /// Names of all topics, in TopicKind order.
 [[nodiscard]] const std::vector<std::string>& topic_names();
 
+/// The IDL of the cell's types (hal/dds/rhp_cell.idl), verbatim: the schema of a recording's
+/// or an export's samples ("omgidl" in MCAP).
+[[nodiscard]] const char* cell_idl() noexcept;
+/// The IDL type of a topic's samples, e.g. "rhp_dds::SceneState".
+[[nodiscard]] const char* idl_type_name(TopicKind kind) noexcept;
+/// One sample of `kind` (its idlc-generated C struct) as CDR, as Cyclone puts these final types on
+/// the wire: the 4-byte encapsulation header CDR_LE (00 01 00 0p), then the XCDR version 1
+/// little-endian body (dds_stream_writeLE over the type's marshalling ops) padded with p zero
+/// bytes to a multiple of 4.
+[[nodiscard]] std::string to_cdr(TopicKind kind, const void* sample);
+
 /// A new QoS object for `kind` (the caller deletes it with dds_delete_qos). The reasons for each
 /// choice are at its definition (entities.cpp).
 [[nodiscard]] dds_qos_t* qos_for(TopicKind kind);

@@ -54,20 +54,26 @@ enum class Stream : std::uint8_t {
   kCommand = 3,    ///< commands handed to the arm (JSON)
   kEvents = 4,     ///< the daemon's events: faults, holds, planner misses, recorder notes (JSON)
   kCamera = 5,     ///< encoded camera frames (binary header + JPEG/PNG bytes)
+  kDds = 6,        ///< the samples published on DDS, as CDR (binary), and their IDL
 };
-inline constexpr std::size_t kStreamCount = 6;
-inline constexpr Stream kAllStreams[kStreamCount] = {Stream::kScene,     Stream::kDecision,
-                                                     Stream::kTelemetry, Stream::kCommand,
-                                                     Stream::kEvents,    Stream::kCamera};
+inline constexpr std::size_t kStreamCount = 7;
+inline constexpr Stream kAllStreams[kStreamCount] = {
+    Stream::kScene,  Stream::kDecision, Stream::kTelemetry, Stream::kCommand,
+    Stream::kEvents, Stream::kCamera,   Stream::kDds};
+/// Whether a session's manifest may lack the stream: one added to the format after sessions
+/// without it were written (readers treat it as empty).
+[[nodiscard]] constexpr bool is_optional_stream(Stream stream) noexcept {
+  return stream == Stream::kDds;
+}
 
 [[nodiscard]] const char* to_string(Stream stream) noexcept;
 /// "scene" -> Stream::kScene; nullopt for an unknown name.
 [[nodiscard]] std::optional<Stream> parse_stream(std::string_view name) noexcept;
 /// "<name>.rec".
 [[nodiscard]] std::string stream_file_name(Stream stream);
-/// True for the streams whose payloads are JSON text (all but the camera).
+/// True for the streams whose payloads are JSON text (all but the camera and DDS).
 [[nodiscard]] constexpr bool is_json_stream(Stream stream) noexcept {
-  return stream != Stream::kCamera;
+  return stream != Stream::kCamera && stream != Stream::kDds;
 }
 
 // Record types. A type names the payload's schema within its stream (docs/session-format.md).
@@ -83,6 +89,21 @@ inline constexpr std::uint16_t kRecorderDropsType = 100;  ///< events: records a
 inline constexpr std::uint16_t kRecorderEndType = 101;    ///< events: the session closed cleanly
 inline constexpr std::uint16_t kCameraJpegType = 1;       ///< camera: a JPEG frame
 inline constexpr std::uint16_t kCameraPngType = 2;        ///< camera: a PNG frame
+/// dds: the IDL (OMG IDL 4 text) of the types the samples below are instances of; written once,
+/// before any sample.
+inline constexpr std::uint16_t kDdsIdlType = 1;
+/// dds: one published sample, CDR with its 4-byte encapsulation header; the type is the topic:
+inline constexpr std::uint16_t kDdsSceneStateType = 10;       ///< rhp_dds::SceneState
+inline constexpr std::uint16_t kDdsPlannerDecisionType = 11;  ///< rhp_dds::PlannerDecision
+inline constexpr std::uint16_t kDdsArmTelemetryType = 12;     ///< rhp_dds::ArmTelemetry
+inline constexpr std::uint16_t kDdsCommandType = 13;          ///< rhp_dds::Command
+inline constexpr std::uint16_t kDdsHealthType = 14;           ///< rhp_dds::Health
+struct DdsRecordTopic {
+  const char* topic;     ///< the DDS topic name, e.g. "SceneState"
+  const char* idl_type;  ///< e.g. "rhp_dds::SceneState"
+};
+/// The topic of a dds sample record type; nullopt for another type.
+[[nodiscard]] std::optional<DdsRecordTopic> dds_record_topic(std::uint16_t type) noexcept;
 
 /// The camera payload's fixed header (little-endian), followed by the encoded image:
 /// sequence u64 (the camera's frame counter), capture stamp i64 (ns, runtime clock: when the

@@ -9,6 +9,10 @@
 //   /can        rhp.CanFrame, one message per frame of the CAN log (all interfaces)
 //   /scene /decision /telemetry /command /events
 //               the record's JSON payload verbatim (rhp.Scene, rhp.Decision, ...)
+//   /dds/SceneState /dds/PlannerDecision /dds/ArmTelemetry /dds/Health
+//               the samples rhpd published on DDS, as they went on the wire: message encoding
+//               "cdr", schema encoding "omgidl" with the IDL the session recorded (dds stream)
+//               and the type's name (rhp_dds::SceneState, ...); one channel per topic present
 //
 // A Metadata record "rhp.session" carries the manifest's provenance (software version, model
 // hash, clock facts).
