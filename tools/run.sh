@@ -45,12 +45,17 @@ run_tests() {
   echo "== ctest: Release"
   ctest --test-dir build --no-tests=error --output-on-failure --parallel "$jobs" --timeout 600
   if [[ "${RHP_SANITIZERS:-1}" != "0" ]]; then
-    # The VM-hosted tests need the VM's kernel, not a sanitizer; the lint checks the sources,
-    # which the Release pass did already.
-    echo "== ctest: ASan+UBSan (all tests but the VM-hosted and lint ones)"
+    # Every unit, integration and threads test, DDS Security, and of the end-to-end scripts the
+    # demo (rhpd, the virtual cell, camera perception, recording: the daemon's whole path once).
+    # The other end-to-end scripts run serially for minutes each; they ran in the Release pass,
+    # and their code paths run here through the unit and integration tests. The VM-hosted tests
+    # need the VM's kernel, not a sanitizer; the lint checks the sources, as the Release pass did.
+    echo "== ctest: ASan+UBSan (unit, integration, threads; DDS Security and the demo end to end)"
     configure_and_build build-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DRHP_SANITIZE=address,undefined -- sanitizer_tests
-    ASAN_OPTIONS=detect_leaks=0:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
-      ctest --test-dir build-asan --no-tests=error --output-on-failure --parallel "$jobs" --timeout 900 -LE "vcan|lint"
+    export ASAN_OPTIONS=detect_leaks=0:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
+    ctest --test-dir build-asan --no-tests=error --output-on-failure --parallel "$jobs" --timeout 900 -LE "vcan|lint|e2e"
+    ctest --test-dir build-asan --no-tests=error --output-on-failure --timeout 900 -R '^demo_end_to_end$|^DdsSecurity\.'
+    unset ASAN_OPTIONS UBSAN_OPTIONS
     echo "== ctest: TSan (threaded tests)"
     configure_and_build build-tsan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DRHP_SANITIZE=thread -- threads_tests
     TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1:suppressions=$root/tools/tsan.supp" OMP_NUM_THREADS=1 \
