@@ -163,6 +163,11 @@ void PlannerThread::publish(const SearchResult& result, const PlanRequest& reque
       s.final_gripper_y = last.gripper.y;
     }
   }
+  out.last_wave.clear();
+  const int earlier = (result.waves - 1) * planner_.options().rollouts;
+  for (const RolloutRecord& r : result.rollouts)
+    if (r.index >= earlier)
+      out.last_wave.push_back({r.index, static_cast<int>(r.actions.size()), r.truncated});
   (void)results_.publish();
   results_published_.fetch_add(1, std::memory_order_relaxed);
   if (final) {

@@ -312,3 +312,40 @@ TEST(PlannerThread, DestructorStopsARunningSearch) {
 
 }  // namespace
 }  // namespace rhp::sim::test
+
+namespace rhp::sim::test {
+namespace {
+
+TEST(PlannerThread, TheLastWaveIsListedWhateverTheSummariesCap) {
+  // Six waves of 4 lanes, the last one cut to 2 roll-outs by the storage cap (22), summaries
+  // capped at 6: the summaries stop at the cap, the last wave's roll-outs are all listed anyway
+  // (a replay of a search whose last wave was cut short needs exactly those).
+  SimConfig sim;
+  PlannerOptions o;
+  o.rollouts = 4;
+  o.horizon = 2;
+  o.max_rollouts = 22;
+  PlannerThreadOptions to;
+  to.max_summaries = 6;
+  PlannerThread thread(std::make_unique<heuristic::ScriptedHeuristic>(sim), sim,
+                       ActionSpaceKind::kContinuous, o, to);
+  PlanRequest req = make_request(sim, generated_task(sim, 38), 5);
+  req.deadline_ns = lockfree::monotonic_clock().now_ns() + 600LL * lockfree::kNsPerSecond;
+  thread.submit(req);
+  const PlanResult* r = wait_final(thread, 5);
+  ASSERT_NE(r, nullptr);
+  ASSERT_EQ(r->waves, 6);
+  EXPECT_EQ(r->rollouts_completed + r->rollouts_truncated, 22);
+  EXPECT_EQ(r->rollouts.size(), 6u) << "the summaries keep their cap";
+  ASSERT_EQ(r->last_wave.size(), 2u);
+  EXPECT_EQ(r->last_wave[0].index, 20);
+  EXPECT_EQ(r->last_wave[1].index, 21);
+  for (const PlanResult::LastWaveRollout& w : r->last_wave) {
+    EXPECT_GE(w.length, 1);
+    EXPECT_LE(w.length, o.horizon);
+    EXPECT_FALSE(w.truncated);
+  }
+}
+
+}  // namespace
+}  // namespace rhp::sim::test

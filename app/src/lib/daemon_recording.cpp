@@ -43,8 +43,8 @@ nlohmann::json tool_action_json(const scene::ToolAction& a) {
 /// their ends (the planner stops only in its last wave), so they are `full_waves` * N roll-outs
 /// 0 ..; a last wave the stop cut short kept only the roll-outs that had ended by then and the
 /// ones it truncated, which no count says: `last_wave` lists them (index, actions simulated,
-/// truncated). Absent when the last wave ran to its end. null when the result's summaries (the
-/// first PlannerThreadOptions::max_summaries by index) do not reach the last wave.
+/// truncated; PlanResult::last_wave, kept whatever the summaries' cap). Absent when the last wave
+/// ran to its end.
 void add_rollout_set(nlohmann::json& j, const sim::PlanResult& r, int lanes, int max_rollouts) {
   if (r.waves < 1) {
     j["full_waves"] = 0;
@@ -59,13 +59,8 @@ void add_rollout_set(nlohmann::json& j, const sim::PlanResult& r, int lanes, int
     return;
   }
   j["full_waves"] = r.waves - 1;
-  const int kept = r.rollouts_completed + r.rollouts_truncated;
-  if (static_cast<int>(r.rollouts.size()) < kept) {
-    j["last_wave"] = nullptr;
-    return;
-  }
   nlohmann::json last = nlohmann::json::array();
-  for (const sim::RolloutSummary& s : r.rollouts)
+  for (const sim::PlanResult::LastWaveRollout& s : r.last_wave)
     if (s.index >= earlier)
       last.push_back({{"index", s.index}, {"actions", s.length}, {"truncated", s.truncated}});
   j["last_wave"] = std::move(last);

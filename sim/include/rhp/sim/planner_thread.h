@@ -105,6 +105,15 @@ struct PlanResult {
   std::int64_t published_ns = 0;  ///< on the planner thread's clock
   /// Per roll-out summaries in index order, at most PlannerThreadOptions::max_summaries.
   std::vector<RolloutSummary> rollouts;
+  /// Every completed or truncated roll-out of the last wave started (indexes from (waves - 1) * N),
+  /// whatever max_summaries: which roll-outs a wave cut short by the stop kept, which no count
+  /// says and a replay must re-run (the recording's `last_wave`).
+  struct LastWaveRollout {
+    int index = -1;
+    int length = 0;  ///< actions simulated
+    bool truncated = false;
+  };
+  std::vector<LastWaveRollout> last_wave;
 };
 
 struct PlannerThreadOptions {
