@@ -115,7 +115,7 @@ Candidate measure(const TuneArgs& args, double budget_ms, double lead_ms, int in
               << " ms, lead " << lead_ms << " ms) task " << k + 1 << "/" << args.tasks << ", "
               << std::fixed << std::setprecision(0) << elapsed << " s elapsed";
     if (done > 0) std::cerr << ", ETA " << elapsed / done * (all - done) << " s";
-    std::cerr << std::defaultfloat << "\n";
+    std::cerr << std::defaultfloat << std::setprecision(6) << "\n";
   };
   const ClosedLoopResult run = run_closed_loop(o);
   Candidate c;
@@ -335,7 +335,7 @@ int run_tune_on_session(const TuneArgs& args) {
     std::cerr << "tune-budget: candidate " << done << "/" << total << " (" << decisions
               << " decisions), " << std::fixed << std::setprecision(0) << elapsed
               << " s elapsed, ETA " << elapsed / done * (total - done) << " s" << std::defaultfloat
-              << "\n";
+              << std::setprecision(6) << "\n";
   };
   std::filesystem::create_directories(args.out);
   const SessionTuning t = tune_on_session(args.session, o);
@@ -388,7 +388,8 @@ int run_tune_on_session(const TuneArgs& args) {
   std::cout << "tune-budget: recommended executive.replan_budget_ms " << rec.budget_ms
             << ", executive.lead_ms " << rec.lead_ms << "\n  why: " << t.why
             << "\ntune-budget: " << args.out << "/tune_budget.{csv,json,png} (" << std::fixed
-            << std::setprecision(1) << t.wall_s << " s)" << std::defaultfloat << "\n";
+            << std::setprecision(1) << t.wall_s << " s)" << std::defaultfloat
+            << std::setprecision(6) << "\n";
   return 0;
 }
 
