@@ -23,13 +23,17 @@
 // latency within --latency-tolerance (10%) of the tuned p50; the JSON's `confirmation` says
 // which, and the exit code is 3 when it did not hold.
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <fstream>
+#include <functional>
 #include <iomanip>
 #include <iostream>
+#include <limits>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <optional>
 #include <sstream>
 
 #include "rhp/app/closed_loop.h"
@@ -234,91 +238,111 @@ void write_csv(const std::string& path, const std::vector<Candidate>& all) {
   if (!out) throw std::runtime_error("error writing CSV file '" + path + "'");
 }
 
-void write_png(const std::string& path, const std::vector<Candidate>& all, const TuneArgs& args) {
+/// One panel of the tuning plot: a value per candidate, one line per lead over the budgets.
+struct TuningPanel {
+  std::string title;
+  std::string y_label;
+  std::function<double(double budget_ms, double lead_ms)> value;  ///< NaN: no such candidate
+  bool from_zero = true;  ///< the axis starts at 0 (else it fits the values, with a margin)
+  double min_top = 0.0;   ///< the axis reaches at least this high (its top: 1.15 x the largest)
+  bool legend_low = false;
+  std::optional<double> fixed_top;  ///< the axis ends here, whatever the values
+
+  TuningPanel(std::string title_text, std::string y_text, std::function<double(double, double)> of,
+              bool zero, double top = 0.0, bool low_legend = false,
+              std::optional<double> fixed = std::nullopt)
+      : title(std::move(title_text)),
+        y_label(std::move(y_text)),
+        value(std::move(of)),
+        from_zero(zero),
+        min_top(top),
+        legend_low(low_legend),
+        fixed_top(fixed) {}
+};
+
+/// Three panels side by side against the budget, one line per lead.
+void write_tuning_png(const std::string& path, const TuneArgs& args,
+                      const std::array<TuningPanel, 3>& panels) {
   const cv::Scalar colours[] = {
       {200, 80, 0}, {0, 0, 200}, {0, 150, 0}, {150, 0, 150}, {0, 140, 200}};
   std::vector<std::string> labels;
   for (const double b : args.budgets_ms) labels.push_back(number(b) + " ms");
-  std::vector<PlotSeries> success, idle, latency;
-  double max_latency = 1.0;
-  double max_idle = 0.05;
-  for (std::size_t l = 0; l < args.leads_ms.size(); ++l) {
-    const std::string name = "lead " + number(args.leads_ms[l]) + " ms";
-    const cv::Scalar colour = colours[l % 5];
-    PlotSeries s{name, colour, {}, {}}, i{name, colour, {}, {}}, p{name, colour, {}, {}};
-    for (const double b : args.budgets_ms) {
-      for (const Candidate& c : all) {
-        if (c.budget_ms != b || c.lead_ms != args.leads_ms[l]) continue;
-        s.values.push_back(c.success_rate());
-        i.values.push_back(c.idle_fraction);
-        p.values.push_back(c.e2e_p99_ms);
-        max_latency = std::max(max_latency, c.e2e_p99_ms);
-        max_idle = std::max(max_idle, c.idle_fraction);
-      }
-    }
-    success.push_back(s);
-    idle.push_back(i);
-    latency.push_back(p);
-  }
   const int w = 540;
   const int h = 380;
   cv::Mat img(h, 3 * w, CV_8UC3, cv::Scalar(255, 255, 255));
-  const std::string x_title = "planner budget (executive.replan_budget_ms)";
-  draw_panel(img, {0, 0, w, h}, "success rate over " + std::to_string(args.tasks) + " tasks",
-             "success", labels, success, 0.0, 1.0, "", 0.0, true, x_title);
-  draw_panel(img, {w, 0, w, h}, "arm idle between actions", "share of moving time", labels, idle,
-             0.0, max_idle * 1.15, "", 0.0, false, x_title);
-  draw_panel(img, {2 * w, 0, w, h}, "frame capture to first setpoint, p99", "ms", labels, latency,
-             0.0, max_latency * 1.15, "", 0.0, false, x_title);
+  for (std::size_t p = 0; p < panels.size(); ++p) {
+    std::vector<PlotSeries> series;
+    double low = std::numeric_limits<double>::infinity();
+    double high = -low;
+    for (std::size_t l = 0; l < args.leads_ms.size(); ++l) {
+      PlotSeries line{"lead " + number(args.leads_ms[l]) + " ms", colours[l % 5], {}, {}};
+      for (const double b : args.budgets_ms) {
+        const double v = panels[p].value(b, args.leads_ms[l]);
+        if (std::isnan(v)) continue;
+        line.values.push_back(v);
+        low = std::min(low, v);
+        high = std::max(high, v);
+      }
+      series.push_back(line);
+    }
+    double y_lo = 0.0;
+    double y_hi =
+        panels[p].fixed_top ? *panels[p].fixed_top : std::max(panels[p].min_top, high * 1.15);
+    if (!panels[p].from_zero) {
+      const double margin = std::max(0.02, (high - low) * 0.2);
+      y_lo = low - margin;
+      y_hi = high + margin;
+    }
+    draw_panel(img, {static_cast<int>(p) * w, 0, w, h}, panels[p].title, panels[p].y_label, labels,
+               series, y_lo, y_hi, "", 0.0, panels[p].legend_low,
+               "planner budget (executive.replan_budget_ms)");
+  }
   if (!cv::imwrite(path, img)) throw std::runtime_error("cannot write PNG file '" + path + "'");
 }
 
+/// The candidate of (budget, lead) in `all`, or null.
+template <class C>
+const C* find_candidate(const std::vector<C>& all, double budget_ms, double lead_ms) {
+  for (const C& c : all)
+    if (c.budget_ms == budget_ms && c.lead_ms == lead_ms) return &c;
+  return nullptr;
+}
+
+void write_png(const std::string& path, const std::vector<Candidate>& all, const TuneArgs& args) {
+  auto of = [&all](double (*field)(const Candidate&)) {
+    return [&all, field](double b, double l) {
+      const Candidate* c = find_candidate(all, b, l);
+      return c != nullptr ? field(*c) : std::numeric_limits<double>::quiet_NaN();
+    };
+  };
+  write_tuning_png(
+      path, args,
+      {TuningPanel{"success rate over " + std::to_string(args.tasks) + " tasks", "success",
+                   of([](const Candidate& c) { return c.success_rate(); }), true, 0.0, true, 1.0},
+       TuningPanel{"arm idle between actions", "share of moving time",
+                   of([](const Candidate& c) { return c.idle_fraction; }), true, 0.05 * 1.15},
+       TuningPanel{"frame capture to first setpoint, p99", "ms",
+                   of([](const Candidate& c) { return c.e2e_p99_ms; }), true, 1.15}});
+}
+
 void write_session_png(const std::string& path, const SessionTuning& t, const TuneArgs& args) {
-  const cv::Scalar colours[] = {
-      {200, 80, 0}, {0, 0, 200}, {0, 150, 0}, {150, 0, 150}, {0, 140, 200}};
-  std::vector<std::string> labels;
-  for (const double b : args.budgets_ms) labels.push_back(number(b) + " ms");
-  std::vector<PlotSeries> quality, idle, latency;
-  double low = 0.0;
-  double high = 0.0;
-  double max_latency = 1.0;
-  double max_idle = 0.05;
-  bool first = true;
-  for (std::size_t l = 0; l < args.leads_ms.size(); ++l) {
-    const std::string name = "lead " + number(args.leads_ms[l]) + " ms";
-    const cv::Scalar colour = colours[l % 5];
-    PlotSeries q{name, colour, {}, {}}, i{name, colour, {}, {}}, p{name, colour, {}, {}};
-    for (const double b : args.budgets_ms) {
-      for (const SessionCandidate& c : t.candidates) {
-        if (c.budget_ms != b || c.lead_ms != args.leads_ms[l]) continue;
-        q.values.push_back(c.quality);
-        i.values.push_back(c.idle_fraction());
-        p.values.push_back(c.e2e_p99_ms);
-        low = first ? c.quality : std::min(low, c.quality);
-        high = first ? c.quality : std::max(high, c.quality);
-        first = false;
-        max_latency = std::max(max_latency, c.e2e_p99_ms);
-        max_idle = std::max(max_idle, c.idle_fraction());
-      }
-    }
-    quality.push_back(q);
-    idle.push_back(i);
-    latency.push_back(p);
-  }
-  const double margin = std::max(0.02, (high - low) * 0.2);
-  const int w = 540;
-  const int h = 380;
-  cv::Mat img(h, 3 * w, CV_8UC3, cv::Scalar(255, 255, 255));
-  const std::string x_title = "planner budget (executive.replan_budget_ms)";
-  draw_panel(img, {0, 0, w, h},
-             "decision quality (" + std::to_string(t.candidates.front().decisions) + " decisions)",
-             "mean value of the chosen actions", labels, quality, low - margin, high + margin, "",
-             0.0, false, x_title);
-  draw_panel(img, {w, 0, w, h}, "arm idle between actions (predicted)", "share of moving time",
-             labels, idle, 0.0, max_idle * 1.15, "", 0.0, false, x_title);
-  draw_panel(img, {2 * w, 0, w, h}, "frame capture to first setpoint, p99 (predicted)", "ms",
-             labels, latency, 0.0, max_latency * 1.15, "", 0.0, false, x_title);
-  if (!cv::imwrite(path, img)) throw std::runtime_error("cannot write PNG file '" + path + "'");
+  auto of = [&t](double (*field)(const SessionCandidate&)) {
+    return [&t, field](double b, double l) {
+      const SessionCandidate* c = find_candidate(t.candidates, b, l);
+      return c != nullptr ? field(*c) : std::numeric_limits<double>::quiet_NaN();
+    };
+  };
+  write_tuning_png(
+      path, args,
+      {TuningPanel{
+           "decision quality (" + std::to_string(t.candidates.front().decisions) + " decisions)",
+           "mean value of the chosen actions",
+           of([](const SessionCandidate& c) { return c.quality; }), false},
+       TuningPanel{"arm idle between actions (predicted)", "share of moving time",
+                   of([](const SessionCandidate& c) { return c.idle_fraction(); }), true,
+                   0.05 * 1.15},
+       TuningPanel{"frame capture to first setpoint, p99 (predicted)", "ms",
+                   of([](const SessionCandidate& c) { return c.e2e_p99_ms; }), true, 1.15}});
 }
 
 int run_tune_on_session(const TuneArgs& args) {

@@ -277,8 +277,8 @@ DecisionReplayer::DecisionReplayer(const std::string& session_dir,
 
 DecisionReplayer::~DecisionReplayer() = default;
 
-void DecisionReplayer::model_root(const RecordedDecision& d, sim::Task& task,
-                                  sim::WorldSnapshot& snapshot) {
+sim::SearchRoot DecisionReplayer::model_root(const RecordedDecision& d, std::uint64_t seed,
+                                             sim::Task& task, sim::WorldSnapshot& snapshot) {
   State& s = *state_;
   const sim::SceneState& planned_from = d.rerooted ? d.observed_start : d.root;
   try {
@@ -296,6 +296,12 @@ void DecisionReplayer::model_root(const RecordedDecision& d, sim::Task& task,
     (void)s.reroot_world->execute(d.executing);
     snapshot = s.reroot_world->snapshot();
   }
+  sim::SearchRoot root;
+  root.task = &task;
+  root.snapshot = &snapshot;
+  root.actions_taken = d.actions_taken;
+  root.seed = seed;
+  return root;
 }
 
 ActionValue DecisionReplayer::evaluate_action(const RecordedDecision& d, const sim::Action& action,
@@ -307,12 +313,7 @@ ActionValue DecisionReplayer::evaluate_action(const RecordedDecision& d, const s
                             std::to_string(s.planner->options().max_rollouts) + "]");
   sim::Task task;
   sim::WorldSnapshot snapshot;
-  model_root(d, task, snapshot);
-  sim::SearchRoot root;
-  root.task = &task;
-  root.snapshot = &snapshot;
-  root.actions_taken = d.actions_taken;
-  root.seed = seed;
+  sim::SearchRoot root = model_root(d, seed, task, snapshot);
   root.first_action = &action;
   const sim::SearchResult& result =
       s.planner->search(root, *s.space, sim::TerminationCondition::rollout_limit(rollouts));
@@ -335,30 +336,22 @@ ActionValue DecisionReplayer::evaluate_action(const RecordedDecision& d, const s
 }
 
 DecisionVerdict DecisionReplayer::replay_count(const RecordedDecision& d, int rollouts) {
-  State& s = *state_;
-  const ReplaySearchChange saved = s.change;
-  s.change.budget_ms.reset();
-  s.change.rollouts = rollouts;
-  try {
-    DecisionVerdict v = replay(d);
-    s.change = saved;
-    return v;
-  } catch (...) {
-    s.change = saved;
-    throw;
-  }
+  ReplaySearchChange change = state_->change;
+  change.budget_ms.reset();
+  change.rollouts = rollouts;
+  return replay_with(d, change);
 }
 
 DecisionVerdict DecisionReplayer::replay(const RecordedDecision& d) {
+  return replay_with(d, state_->change);
+}
+
+DecisionVerdict DecisionReplayer::replay_with(const RecordedDecision& d,
+                                              const ReplaySearchChange& change) {
   State& s = *state_;
   sim::Task task;
   sim::WorldSnapshot snapshot;
-  model_root(d, task, snapshot);
-  sim::SearchRoot root;
-  root.task = &task;
-  root.snapshot = &snapshot;
-  root.actions_taken = d.actions_taken;
-  root.seed = d.seed;
+  const sim::SearchRoot root = model_root(d, d.seed, task, snapshot);
 
   DecisionVerdict v;
   v.request_id = d.request_id;
@@ -369,16 +362,16 @@ DecisionVerdict DecisionReplayer::replay(const RecordedDecision& d) {
 
   const int lanes = s.planner->options().rollouts;
   const int cap = s.planner->options().max_rollouts;
-  const bool changed = s.change.budget_ms || s.change.rollouts;
+  const bool changed = change.budget_ms || change.rollouts;
   const bool cut_set = !changed && d.full_waves && d.last_wave_cut && d.last_wave_known;
   // The recorded work as a count-limited search: every roll-out it ran to its end (a cut-short
   // last wave: all of that wave, of which only the kept ones count, below).
   int count = d.rollouts;
-  if (s.change.rollouts) count = *s.change.rollouts;
+  if (change.rollouts) count = *change.rollouts;
   if (!changed && d.full_waves) count = std::min(cap, (*d.full_waves + (cut_set ? 1 : 0)) * lanes);
   const sim::TerminationCondition stop =
-      s.change.budget_ms ? sim::TerminationCondition::budget_ms(*s.change.budget_ms)
-                         : sim::TerminationCondition::rollout_limit(count);
+      change.budget_ms ? sim::TerminationCondition::budget_ms(*change.budget_ms)
+                       : sim::TerminationCondition::rollout_limit(count);
   const sim::SearchResult& result = s.planner->search(root, *s.space, stop);
   v.search_ms = result.elapsed_ms;
   v.exact_work = !changed && (!d.last_wave_cut || d.last_wave_known);
@@ -670,19 +663,15 @@ std::set<std::uint64_t> acted_frames(const std::string& session_dir,
   std::set<std::uint64_t> frames;
   const auto file = manifest.stream_files.find(Stream::kDecision);
   if (file == manifest.stream_files.end()) return frames;
-  recording::StreamReader reader(session_dir + "/" + file->second);
-  recording::Record r;
-  for (;;) {
-    const recording::ReadResult result = reader.next(r);
-    if (result == recording::ReadResult::kCorrupt) throw SessionError(reader.problem());
-    if (result != recording::ReadResult::kRecord) break;
-    if (r.type != recording::kStageTimingType) continue;
-    const nlohmann::json j = nlohmann::json::parse(r.payload, nullptr, false);
-    if (!j.is_object() || !j.contains("stamps")) continue;
-    const nlohmann::json& stamps = j["stamps"];
-    if (stamps.contains("frame") && stamps["frame"].is_number_unsigned())
-      frames.insert(stamps["frame"].get<std::uint64_t>());
-  }
+  (void)recording::for_each_record(
+      session_dir + "/" + file->second, [&](const recording::Record& r) {
+        if (r.type != recording::kStageTimingType) return;
+        const nlohmann::json j = nlohmann::json::parse(r.payload, nullptr, false);
+        if (!j.is_object() || !j.contains("stamps")) return;
+        const nlohmann::json& stamps = j["stamps"];
+        if (stamps.contains("frame") && stamps["frame"].is_number_unsigned())
+          frames.insert(stamps["frame"].get<std::uint64_t>());
+      });
   return frames;
 }
 

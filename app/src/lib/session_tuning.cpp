@@ -42,22 +42,6 @@ std::int64_t stamp_of(const nlohmann::json& stamps, const char* name, const std:
   return it->get<std::int64_t>();
 }
 
-/// Every record of one stream, in file order; a torn tail ends it, a damaged record throws.
-template <typename Visit>
-void read_stream(const std::string& path, Visit visit) {
-  recording::StreamReader reader(path);
-  recording::Record r;
-  for (;;) {
-    const recording::ReadResult result = reader.next(r);
-    if (result == recording::ReadResult::kRecord) {
-      visit(r);
-      continue;
-    }
-    if (result == recording::ReadResult::kCorrupt) throw SessionError(reader.problem());
-    return;  // the end, or a torn tail (a killed daemon's last partial record)
-  }
-}
-
 std::vector<ExecutedAction> read_executed_actions(const std::string& dir,
                                                   const recording::Manifest& manifest,
                                                   double& session_s) {
@@ -69,7 +53,7 @@ std::vector<ExecutedAction> read_executed_actions(const std::string& dir,
   std::vector<ExecutedAction> actions;
   std::int64_t first_stamp = 0;
   std::int64_t last_stamp = 0;
-  read_stream(path, [&](const recording::Record& r) {
+  (void)recording::for_each_record(path, [&](const recording::Record& r) {
     if (first_stamp == 0) first_stamp = r.stamp_ns;
     last_stamp = r.stamp_ns;
     if (r.type == recording::kDecisionType) {
@@ -119,12 +103,13 @@ std::vector<ExecutedAction> read_executed_actions(const std::string& dir,
   std::vector<std::int64_t> task_starts;
   const auto events_file = manifest.stream_files.find(recording::Stream::kEvents);
   if (events_file != manifest.stream_files.end()) {
-    read_stream(dir + "/" + events_file->second, [&](const recording::Record& r) {
-      if (r.type != recording::kEventType) return;
-      const nlohmann::json j = nlohmann::json::parse(r.payload, nullptr, false);
-      if (j.is_object() && j.value("kind", std::string()) == "task_start")
-        task_starts.push_back(r.stamp_ns);
-    });
+    (void)recording::for_each_record(
+        dir + "/" + events_file->second, [&](const recording::Record& r) {
+          if (r.type != recording::kEventType) return;
+          const nlohmann::json j = nlohmann::json::parse(r.payload, nullptr, false);
+          if (j.is_object() && j.value("kind", std::string()) == "task_start")
+            task_starts.push_back(r.stamp_ns);
+        });
   }
   for (std::size_t k = 0; k < actions.size(); ++k) {
     ExecutedAction& a = actions[k];

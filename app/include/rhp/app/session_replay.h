@@ -213,7 +213,10 @@ class DecisionReplayer {
   [[nodiscard]] bool search_changed() const noexcept { return search_changed_; }
 
  private:
-  void model_root(const RecordedDecision& d, sim::Task& task, sim::WorldSnapshot& snapshot);
+  /// The decision's root in the planner's model (re-rooted as rhpd did), seeded `seed`.
+  sim::SearchRoot model_root(const RecordedDecision& d, std::uint64_t seed, sim::Task& task,
+                             sim::WorldSnapshot& snapshot);
+  DecisionVerdict replay_with(const RecordedDecision& d, const ReplaySearchChange& change);
   struct State;
   std::unique_ptr<State> state_;
   std::string heuristic_description_;

@@ -95,6 +95,24 @@ class StreamReader {
   ReadResult final_ = ReadResult::kRecord;
 };
 
+/// Calls `visit(const Record&)` for every record of the stream file `path`, in order. A torn tail
+/// (a killed writer's last partial record) ends the stream: returns its problem() text, "" for a
+/// clean end. A damaged record throws SessionError naming the file and offset.
+template <class Visit>
+std::string for_each_record(const std::string& path, Visit&& visit) {
+  StreamReader reader(path);
+  Record record;
+  for (;;) {
+    const ReadResult result = reader.next(record);
+    if (result == ReadResult::kRecord) {
+      visit(static_cast<const Record&>(record));
+      continue;
+    }
+    if (result == ReadResult::kCorrupt) throw SessionError(reader.problem());
+    return result == ReadResult::kTornTail ? reader.problem() : std::string();
+  }
+}
+
 struct StreamReport {
   std::string name;
   std::string file;
