@@ -29,3 +29,6 @@ function(rhp_torch_precompiled_headers target)
 endfunction()
 # Cyclone DDS (C API, idlc and its idlc_generate() function): the cell's topics (hal/dds).
 find_package(CycloneDDS REQUIRED)
+# OpenMPI (C API): `mpirun -np K rhp collect|eval|...` splits the work over ranks. Only the `rhp`
+# program links it, through rhp::app_mpi (app/); rhpd and the real-time programs do not.
+find_package(MPI REQUIRED COMPONENTS C)

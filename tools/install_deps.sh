@@ -14,6 +14,8 @@ packages=(
   libsystemd-dev
   # CAN tools, the vcan VM, real-time measurement and load
   can-utils iproute2 qemu-system-x86 busybox-static cpio kmod rt-tests stress-ng
+  # `mpirun -np K rhp collect|eval|...`: OpenMPI's library, headers and launcher
+  libopenmpi-dev openmpi-bin
   # the evaluation matrix's table (tools/matrix_table.py)
   python3
   # DDS Security test material (tools/dds_security.sh)

@@ -15,12 +15,14 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <sstream>
+#include <utility>
 
 #include "rhp/app/agents.h"
 #include "rhp/app/cli_options.h"
 #include "rhp/app/command.h"
 #include "rhp/app/evaluation.h"
 #include "rhp/app/plot_panel.h"
+#include "rhp/app/process_group.h"
 
 namespace rhp::app {
 namespace {
@@ -52,6 +54,24 @@ struct SweepCounters {
   std::atomic<long long> decisions{0};
   std::atomic<long long> rollouts{0};
 };
+
+/// Decisions and roll-outs summed over the ranks of the process group (collective); the primary's
+/// sums are complete, the other ranks' are their own.
+std::pair<long long, long long> decisions_and_rollouts(const SweepCounters& counters) {
+  ProcessGroup& group = process_group();
+  if (group.size() == 1) return {counters.decisions.load(), counters.rollouts.load()};
+  ByteWriter mine;
+  mine.put<long long>(counters.decisions.load());
+  mine.put<long long>(counters.rollouts.load());
+  long long decisions = 0;
+  long long rollouts = 0;
+  for (const std::string& share : group.gather(mine.bytes())) {
+    ByteReader in(share);
+    decisions += in.get<long long>();
+    rollouts += in.get<long long>();
+  }
+  return {decisions, rollouts};
+}
 
 /// Forwards to an agent and counts decisions, roll-outs and started episodes (for progress).
 class CountingAgent final : public sim::Agent {
@@ -178,8 +198,10 @@ void setup_budget_sweep(CLI::App& sub) {
     auto weight = [](double b) { return b > 0.0 ? b : (b == 0.0 ? 30.0 : 1.0); };
     double total_units = 0.0;
     for (double b : budgets) total_units += weight(b) * options.tasks;
-    const double scale = 100000.0 / std::max(total_units, 1.0);
-    ProgressReporter progress("budget-sweep", 100000, !args->quiet);
+    // Under mpirun the primary sees its own share of the episodes, about 1 / size of them.
+    ProcessGroup& group = process_group();
+    const double scale = 100000.0 * group.size() / std::max(total_units, 1.0);
+    ProgressReporter progress("budget-sweep", 100000, !args->quiet && group.primary());
     SweepCounters counters;
     counters.progress = &progress;
 
@@ -205,13 +227,13 @@ void setup_budget_sweep(CLI::App& sub) {
       row.budget_ms = b;
       row.summary = run_evaluation(options, factory);
       row.summary.episodes.clear();
-      row.mean_rollouts = counters.decisions > 0
-                              ? static_cast<double>(counters.rollouts.load()) /
-                                    static_cast<double>(counters.decisions.load())
-                              : 0.0;
+      const auto [decisions, rollouts] = decisions_and_rollouts(counters);
+      row.mean_rollouts =
+          decisions > 0 ? static_cast<double>(rollouts) / static_cast<double>(decisions) : 0.0;
       rows.push_back(std::move(row));
     }
     progress.finish(std::to_string(rows.size()) + " runs");
+    if (!group.primary()) return;  // under mpirun rank 0 reports for every rank
 
     std::cout << std::fixed << std::setprecision(3) << "budget      success  eff(mean+-std)   "
               << "decision p50/p95 ms   roll-outs/decision\n";

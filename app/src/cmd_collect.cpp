@@ -6,8 +6,10 @@
 #include <string>
 
 #include "rhp/app/cli_options.h"
+#include "rhp/app/collect_exchange.h"
 #include "rhp/app/command.h"
 #include "rhp/app/evaluation.h"
+#include "rhp/app/process_group.h"
 #include "rhp/heuristic/collect.h"
 #include "rhp/heuristic/training_config.h"
 
@@ -56,18 +58,25 @@ void setup_collect(CLI::App& sub) {
     options.tasks = eval.tasks;
     options.seed = eval.seed;
     options.first_task = args->first;
-    options.threads = eval.threads;
+    options.threads = threads_per_process(eval.threads);
     options.shard_size = args->shard_size;
     options.out_dir = args->out;
+    // Under mpirun each rank solves its share of the shards; rank 0 reports for all of them.
+    ProcessGroup& group = process_group();
+    if (group.size() > 1) options.partition = collect_partition(group);
 
     std::unique_ptr<ProgressReporter> reporter;
     const heuristic::CollectSummary summary =
         heuristic::run_collection(options, [&](int done, int pending, int solved) {
           if (!reporter)
-            reporter = std::make_unique<ProgressReporter>("collect", pending, !args->quiet);
+            reporter = std::make_unique<ProgressReporter>(
+                group.size() > 1 ? "collect, rank 0's share" : "collect", pending,
+                !args->quiet && group.primary());
           reporter->update(done, std::to_string(solved) + " solved");
         });
     if (reporter) reporter->finish("this run");
+    if (!summary.failures.empty()) set_exit_code(2);  // every rank: the same merged failures
+    if (!group.primary()) return;
     std::printf(
         "collect %s, seed %llu, tasks %d..%d (%s profile, %s execution)\n"
         "  solved            %d / %d (%.1f %%)\n"
@@ -87,7 +96,6 @@ void setup_collect(CLI::App& sub) {
     if (!summary.failures.empty()) {
       std::printf("  %zu task(s) failed to build or simulate: not recorded, retried on resume\n",
                   summary.failures.size());
-      set_exit_code(2);
     }
   });
 }

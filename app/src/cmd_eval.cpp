@@ -8,6 +8,7 @@
 #include "rhp/app/cli_options.h"
 #include "rhp/app/command.h"
 #include "rhp/app/evaluation.h"
+#include "rhp/app/process_group.h"
 
 namespace rhp::app {
 namespace {
@@ -54,6 +55,7 @@ void setup_eval(CLI::App& sub) {
     args->agent.action_space = options.space;
     const AgentFactory factory = make_agent_factory(args->agent, options.sim);
     const EvalSummary summary = run_evaluation(options, factory);
+    if (!process_group().primary()) return;  // under mpirun rank 0 reports for every rank
     std::cout << summary.to_text();
     if (!args->json.empty()) {
       std::ofstream out(args->json);

@@ -105,6 +105,13 @@ CollectSummary run_collection(const CollectOptions& o, const CollectProgress& pr
   if (o.first_task < 0) throw std::invalid_argument("collect: first task must be >= 0");
   if (o.shard_size < 1) throw std::invalid_argument("collect: shard size must be >= 1");
   if (o.out_dir.empty()) throw std::invalid_argument("collect: no output directory");
+  const CollectPartition& partition = o.partition;
+  if (partition.parts < 1 || partition.part < 0 || partition.part >= partition.parts)
+    throw std::invalid_argument("collect: process " + std::to_string(partition.part) + " of " +
+                                std::to_string(partition.parts));
+  const bool shared = partition.parts > 1;
+  if (shared && (!partition.barrier || !partition.exchange))
+    throw std::invalid_argument("collect: a shared collection needs its barrier and exchange");
   sim::validate(o.sim);
   std::filesystem::create_directories(o.out_dir);
   const DemoFileInfo info = demo_file_info(o.sim, o.space);
@@ -147,10 +154,17 @@ CollectSummary run_collection(const CollectOptions& o, const CollectProgress& pr
     s.present.assign(s.indices.size(), false);
     s.remaining = static_cast<int>(s.indices.size());
   }
+  // This process's share: the positions in `pending` of the shards s with s % parts == part.
+  std::vector<std::size_t> mine;
+  for (std::size_t k = 0; k < pending.size(); ++k)
+    if (shard_of[k] % static_cast<std::size_t>(partition.parts) ==
+        static_cast<std::size_t>(partition.part))
+      mine.push_back(k);
+  if (shared) partition.barrier();  // every process has scanned the directory: shards may appear
 
   CollectSummary summary;
   const double start = now_s();
-  if (progress) progress(0, static_cast<int>(pending.size()), 0);
+  if (progress) progress(0, static_cast<int>(mine.size()), 0);
   std::atomic<std::size_t> next{0};
   std::mutex mutex;
   std::exception_ptr failure;
@@ -158,10 +172,12 @@ CollectSummary run_collection(const CollectOptions& o, const CollectProgress& pr
   int solved_this_run = 0;
   const int hardware = static_cast<int>(std::max(1U, std::thread::hardware_concurrency()));
   const int threads =
-      std::max(1, std::min(o.threads > 0 ? o.threads : hardware, static_cast<int>(pending.size())));
+      std::max(1, std::min(o.threads > 0 ? o.threads : hardware, static_cast<int>(mine.size())));
+  CollectRunResults results;  // this process's
   auto worker = [&]() {
     try {
-      for (std::size_t k = next++; k < pending.size(); k = next++) {
+      for (std::size_t m = next++; m < mine.size(); m = next++) {
+        const std::size_t k = mine[m];
         const int index = pending[k];
         Demonstration d;
         d.task_seed = o.seed;
@@ -194,11 +210,13 @@ CollectSummary run_collection(const CollectOptions& o, const CollectProgress& pr
             std::find(shard.indices.begin(), shard.indices.end(), index) - shard.indices.begin());
         if (error.empty()) {
           remember(d);
+          results.tasks.push_back(
+              {index, d.solved, d.planning_s, static_cast<int>(d.steps.size()), d.expansions});
           if (d.solved) ++solved_this_run;
           shard.demos[slot] = std::move(d);
           shard.present[slot] = true;
         } else {
-          summary.failures.push_back({index, error});
+          results.failures.push_back({index, error});
         }
         if (--shard.remaining == 0) {
           std::vector<Demonstration> records;
@@ -207,23 +225,33 @@ CollectSummary run_collection(const CollectOptions& o, const CollectProgress& pr
           const std::string name =
               shard_file_name(o.seed, shard.indices.front(), shard.indices.back());
           write_demo_file((std::filesystem::path(o.out_dir) / name).string(), info, records);
-          summary.files.push_back(name);
+          results.files.push_back(name);
           shard.demos.clear();
           shard.demos.shrink_to_fit();
         }
         ++done;
-        if (progress) progress(done, static_cast<int>(pending.size()), solved_this_run);
+        if (progress) progress(done, static_cast<int>(mine.size()), solved_this_run);
       }
     } catch (...) {
       std::lock_guard<std::mutex> lock(mutex);
       if (!failure) failure = std::current_exception();
-      next.store(pending.size());
+      next.store(mine.size());
     }
   };
   std::vector<std::thread> pool;
-  for (int t = 0; t < threads && !pending.empty(); ++t) pool.emplace_back(worker);
+  for (int t = 0; t < threads && !mine.empty(); ++t) pool.emplace_back(worker);
   for (std::thread& t : pool) t.join();
   if (failure) std::rethrow_exception(failure);
+
+  if (shared) {
+    // The other processes' tasks join this one's for the summary; names order the shard files.
+    results = partition.exchange(results);
+    for (const CollectTaskResult& t : results.tasks)
+      known[t.index] = {t.solved, t.planning_s, t.steps, t.expansions};
+    std::sort(results.files.begin(), results.files.end());
+  }
+  summary.files = std::move(results.files);
+  summary.failures = std::move(results.failures);
 
   std::sort(summary.failures.begin(), summary.failures.end(),
             [](const CollectFailure& a, const CollectFailure& b) { return a.index < b.index; });
@@ -276,6 +304,7 @@ CollectSummary run_collection(const CollectOptions& o, const CollectProgress& pr
                             {"task_profile", sim::to_string(o.sim.task.profile)},
                             {"execution", sim::to_string(o.sim.execution.mode)},
                             {"rrt", rrt_json(o.rrt)}};
+  if (!partition.write_summary) return summary;
   const std::string path = (std::filesystem::path(o.out_dir) / "collect_summary.json").string();
   const std::string temporary = path + ".part";
   {

@@ -1,5 +1,7 @@
 rhp_add_test(test_evaluation SOURCES test_evaluation.cpp test_reporting.cpp DEPS rhp::app
              LABELS "unit;threads")
+# The single process group and the byte forms the ranks of `mpirun -np K rhp` exchange.
+rhp_add_test(test_process_group SOURCES test_process_group.cpp DEPS rhp::app LABELS unit)
 
 # `rhp arm` against `rhp virtual-arm` over the loopback bus, driven as a user would.
 add_test(NAME arm_cli_end_to_end
@@ -76,3 +78,11 @@ add_test(NAME ppo_pipeline_end_to_end
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/ppo_pipeline_test.sh $<TARGET_FILE:rhp>
                  ${CMAKE_CURRENT_BINARY_DIR}/ppo_pipeline)
 set_tests_properties(ppo_pipeline_end_to_end PROPERTIES LABELS "integration" TIMEOUT 300)
+
+# `mpirun -np 2 rhp eval|collect` against one process on the same seeds (equal figures, CSVs and
+# byte-equal shards, a resumed shared collection), a bad option and a rank failing alone ending the
+# job promptly.
+add_test(NAME mpi_end_to_end
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/mpi_test.sh $<TARGET_FILE:rhp>
+                 ${CMAKE_CURRENT_BINARY_DIR}/mpi)
+set_tests_properties(mpi_end_to_end PROPERTIES LABELS "mpi;e2e" TIMEOUT 300 RUN_SERIAL TRUE)

@@ -16,6 +16,7 @@
 #include <thread>
 #include <tuple>
 
+#include "rhp/app/process_group.h"
 #include "rhp/sim/task_generator.h"
 
 namespace rhp::app {
@@ -241,6 +242,47 @@ std::vector<sim::Task> read_task_file(const std::string& path) {
   return tasks;
 }
 
+std::string encode_episode_records(const std::vector<EpisodeRecord>& records) {
+  ByteWriter out;
+  out.put<std::uint64_t>(records.size());
+  for (const EpisodeRecord& r : records) {
+    out.put_string(sim::task_to_json_text(r.task));
+    out.put<std::int32_t>(static_cast<std::int32_t>(r.outcome));
+    out.put<std::int32_t>(r.actions);
+    out.put<std::int32_t>(r.objects);
+    out.put<double>(r.efficiency);
+    out.put<std::int32_t>(r.clipped_actions);
+    out.put<double>(r.total_reward);
+    out.put_vector(r.decision_ms);
+  }
+  return out.bytes();
+}
+
+std::vector<EpisodeRecord> decode_episode_records(const std::string& bytes) {
+  ByteReader in(bytes);
+  std::vector<EpisodeRecord> records(in.get<std::uint64_t>());
+  for (EpisodeRecord& r : records) {
+    try {
+      r.task = sim::task_from_json_text(in.get_string());
+    } catch (const std::invalid_argument& e) {
+      throw std::runtime_error(std::string("episode record exchange: bad task: ") + e.what());
+    }
+    const auto outcome = in.get<std::int32_t>();
+    if (outcome < static_cast<std::int32_t>(sim::Outcome::kRunning) ||
+        outcome > static_cast<std::int32_t>(sim::Outcome::kTimeout))
+      throw std::runtime_error("episode record exchange: bad outcome " + std::to_string(outcome));
+    r.outcome = static_cast<sim::Outcome>(outcome);
+    r.actions = in.get<std::int32_t>();
+    r.objects = in.get<std::int32_t>();
+    r.efficiency = in.get<double>();
+    r.clipped_actions = in.get<std::int32_t>();
+    r.total_reward = in.get<double>();
+    r.decision_ms = in.get_vector<double>();
+  }
+  if (!in.at_end()) throw std::runtime_error("episode record exchange: trailing bytes");
+  return records;
+}
+
 EvalSummary run_evaluation(const EvalOptions& original, const AgentFactory& make_agent) {
   EvalOptions options = original;
   if (!options.replay.empty()) options.tasks = static_cast<int>(options.replay.size());
@@ -251,18 +293,22 @@ EvalSummary run_evaluation(const EvalOptions& original, const AgentFactory& make
   options.tasks *= options.repeats;  // repeat r: indices first + r * original.tasks + [0, tasks)
   sim::validate(options.sim);
   const sim::TaskGenerator generator(options.sim.task, options.sim.world);
-  const int threads = std::max(
-      1, std::min(options.tasks, options.threads > 0
-                                     ? options.threads
-                                     : static_cast<int>(std::thread::hardware_concurrency())));
-  std::vector<EpisodeRecord> records(static_cast<std::size_t>(options.tasks));
+  ProcessGroup& group = process_group();
+  // This process's task positions: p % size == rank (position 0, so some task, on the primary).
+  std::vector<int> positions;
+  for (int p = group.rank(); p < options.tasks; p += group.size()) positions.push_back(p);
+  const int share = static_cast<int>(positions.size());
+  const int threads =
+      std::max(1, std::min(share, threads_per_process(std::max(0, options.threads))));
+  std::vector<EpisodeRecord> records(positions.size());
   std::atomic<int> next{0};
   std::atomic<int> done{0};
   std::atomic<int> successes{0};
   std::mutex progress_mutex;
   std::string agent_name;
   std::exception_ptr failure;
-  ProgressReporter progress("eval", options.tasks, options.progress);
+  ProgressReporter progress(group.size() > 1 ? "eval, rank 0's share" : "eval", share,
+                            options.progress && group.primary());
   const double start = now_s();
 
   auto worker = [&]() {
@@ -272,7 +318,8 @@ EvalSummary run_evaluation(const EvalOptions& original, const AgentFactory& make
         std::lock_guard<std::mutex> lock(progress_mutex);
         agent_name = agent->name();
       }
-      for (int i = next.fetch_add(1); i < options.tasks; i = next.fetch_add(1)) {
+      for (int k = next.fetch_add(1); k < share; k = next.fetch_add(1)) {
+        const int i = positions[static_cast<std::size_t>(k)];
         const sim::Task task = options.replay.empty()
                                    ? generator.generate(options.seed, options.first_task_index + i)
                                    : options.replay[static_cast<std::size_t>(i)];
@@ -280,9 +327,9 @@ EvalSummary run_evaluation(const EvalOptions& original, const AgentFactory& make
         std::string video;
         if (!options.video_dir.empty())
           video = options.video_dir + "/episode_" + std::to_string(index) + ".avi";
-        records[static_cast<std::size_t>(i)] =
+        records[static_cast<std::size_t>(k)] =
             run_episode(task, options.sim, options.space, *agent, options.seed, video);
-        if (records[static_cast<std::size_t>(i)].outcome == sim::Outcome::kSuccess) ++successes;
+        if (records[static_cast<std::size_t>(k)].outcome == sim::Outcome::kSuccess) ++successes;
         const int finished = ++done;
         std::lock_guard<std::mutex> lock(progress_mutex);
         progress.update(finished, std::to_string(successes.load()) + " successes");
@@ -290,7 +337,7 @@ EvalSummary run_evaluation(const EvalOptions& original, const AgentFactory& make
     } catch (...) {
       std::lock_guard<std::mutex> lock(progress_mutex);
       if (!failure) failure = std::current_exception();
-      next.store(options.tasks);
+      next.store(share);
     }
   };
   std::vector<std::thread> pool;
@@ -299,10 +346,46 @@ EvalSummary run_evaluation(const EvalOptions& original, const AgentFactory& make
   if (failure) std::rethrow_exception(failure);
   progress.finish(std::to_string(successes.load()) + " successes");
 
+  double wall_s = now_s() - start;
+  if (group.size() > 1) {
+    // Rank r's k-th record is position r + k * size; the primary interleaves them back into task
+    // order and sends every rank the whole set with its agent name and wall time.
+    const std::vector<std::string> shares = group.gather(encode_episode_records(records));
+    std::string whole;
+    if (group.primary()) {
+      std::vector<EpisodeRecord> ordered(static_cast<std::size_t>(options.tasks));
+      std::size_t received = 0;
+      for (std::size_t r = 0; r < shares.size(); ++r) {
+        std::vector<EpisodeRecord> part = decode_episode_records(shares[r]);
+        for (std::size_t k = 0; k < part.size(); ++k) {
+          const std::size_t position = r + k * shares.size();
+          if (position >= ordered.size())
+            throw std::runtime_error("eval: rank " + std::to_string(r) + " sent " +
+                                     std::to_string(part.size()) + " records, too many");
+          ordered[position] = std::move(part[k]);
+        }
+        received += part.size();
+      }
+      if (received != ordered.size())
+        throw std::runtime_error("eval: the ranks sent " + std::to_string(received) +
+                                 " records of " + std::to_string(ordered.size()) + " tasks");
+      ByteWriter out;
+      out.put_string(agent_name);
+      out.put<double>(now_s() - start);
+      out.put_string(encode_episode_records(ordered));
+      whole = out.bytes();
+    }
+    const std::string all = group.broadcast(whole);
+    ByteReader in(all);
+    agent_name = in.get_string();
+    wall_s = in.get<double>();
+    records = decode_episode_records(in.get_string());
+  }
+
   EvalSummary summary = summarise(std::move(records), options.repeats);
   summary.agent = agent_name;
   summary.action_space = sim::to_string(options.space);
-  summary.wall_s = now_s() - start;
+  summary.wall_s = wall_s;
   return summary;
 }
 

@@ -1,6 +1,11 @@
 #pragma once
 // The evaluation harness behind `rhp eval`: N random tasks (seed S), each run to its end by an
 // agent, in parallel over worker threads, summarised in the paper's terms.
+//
+// Under mpirun (process_group.h) the episodes split over the ranks: rank r of K runs the task
+// positions p with p % K == r (the same tasks and seeds as one process), rank 0 gathers the
+// records, puts them back in task order and every rank returns the same summary. Only its
+// decision times and wall time differ from one process's.
 
 #include <cstdint>
 #include <functional>
@@ -29,11 +34,11 @@ struct EvalOptions {
   /// K disjoint task sets of `tasks` tasks each, run as one pool of K * tasks episodes: repeat r
   /// holds the task indices first_task_index + r * tasks + [0, tasks). Must be 1 with `replay`.
   int repeats = 1;
-  int threads = 0;  ///< 0: one per core
+  int threads = 0;  ///< per process; 0: one per core (shared among this machine's ranks)
   /// If non-empty, these tasks are run instead of generated ones (`tasks` is ignored).
   std::vector<sim::Task> replay;
   std::string video_dir;  ///< empty: no videos
-  bool progress = true;   ///< progress line with ETA on stderr
+  bool progress = true;   ///< progress line with ETA on stderr (the primary process only)
 };
 
 struct EpisodeRecord {
@@ -104,7 +109,16 @@ EpisodeRecord run_episode(const sim::Task& task, const sim::SimConfig& sim,
                           sim::ActionSpaceKind space, sim::Agent& agent, std::uint64_t seed,
                           const std::string& video_path = "");
 
+/// Runs the episodes of `options` (over the ranks of process_group(), see above) and summarises
+/// them; collective under mpirun. Throws std::invalid_argument for bad options, or what an episode
+/// throws.
 EvalSummary run_evaluation(const EvalOptions& options, const AgentFactory& make_agent);
+
+/// Episode records as bytes for the exchange between processes (process_group.h): every field,
+/// the task as its JSON text, the numbers as their raw bytes (exact between processes of one
+/// byte order). decode_episode_records throws std::runtime_error for malformed bytes.
+std::string encode_episode_records(const std::vector<EpisodeRecord>& records);
+std::vector<EpisodeRecord> decode_episode_records(const std::string& bytes);
 
 /// Summary statistics of a set of episode records. With `repeats` K > 1 the records are K
 /// consecutive groups of equal size (repeat r = records [r * n / K, (r + 1) * n / K)); throws

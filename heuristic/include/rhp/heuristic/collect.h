@@ -16,6 +16,12 @@
 // Threads: `threads` workers (0: one per core), each taking the next pending task and running
 // its own World; results do not depend on the thread count (per-task seeds), except where the
 // RRT's wall-time limit is hit.
+//
+// Processes: a collection can be shared by K cooperating processes (`mpirun -np K rhp collect`)
+// over one directory (one machine or a shared file system), described by a CollectPartition.
+// Every process scans the directory and cuts the same pending shards; process k solves the shards
+// s with s % K == k and writes them; the per-task results are exchanged and one process writes
+// collect_summary.json. The shards and the summary (times aside) equal one process's.
 
 #include <cstdint>
 #include <functional>
@@ -28,6 +34,42 @@
 
 namespace rhp::heuristic {
 
+/// A task whose generation or search threw (it has no record; a resumed run retries it).
+struct CollectFailure {
+  int index = 0;
+  std::string error;
+};
+
+/// What the summary needs of one planned task (the rest stays in its shard).
+struct CollectTaskResult {
+  int index = 0;
+  bool solved = false;
+  double planning_s = 0.0;  ///< RRT wall time
+  int steps = 0;
+  int expansions = 0;
+};
+
+/// One process's part of a run, as exchanged between processes.
+struct CollectRunResults {
+  std::vector<CollectTaskResult> tasks;  ///< recorded tasks
+  std::vector<std::string> files;        ///< shards written
+  std::vector<CollectFailure> failures;
+};
+
+/// This process's place among the processes sharing a collection (see above). The default is one
+/// process alone.
+struct CollectPartition {
+  int part = 0;   ///< this process, 0 .. parts - 1
+  int parts = 1;  ///< processes sharing the collection
+  /// Collective (parts > 1): returns once every process has scanned the directory, so that no
+  /// process takes another's new shards for old ones.
+  std::function<void()> barrier;
+  /// Collective (parts > 1): given this process's results, returns every process's, merged (any
+  /// order), on every process.
+  std::function<CollectRunResults(const CollectRunResults&)> exchange;
+  bool write_summary = true;  ///< this process writes collect_summary.json
+};
+
 struct CollectOptions {
   sim::SimConfig sim;
   sim::ActionSpaceKind space = sim::ActionSpaceKind::kContinuous;
@@ -38,23 +80,18 @@ struct CollectOptions {
   int threads = 0;
   int shard_size = 16;  ///< tasks per shard file
   std::string out_dir;
+  CollectPartition partition;
 };
 
 /// Called once before the first task (done = 0) and after every finished task (from worker
 /// threads, serialised): tasks done in this run, tasks pending at its start, solved so far in this
-/// run.
+/// run; all of this process's share when the collection is shared.
 using CollectProgress = std::function<void(int done, int pending, int solved)>;
-
-/// A task whose generation or search threw (it has no record; a resumed run retries it).
-struct CollectFailure {
-  int index = 0;
-  std::string error;
-};
 
 struct CollectSummary {
   int tasks = 0;  ///< requested tasks found in the directory (all runs)
   int solved = 0;
-  int tasks_this_run = 0;  ///< tasks planned by this run (the rest were skipped)
+  int tasks_this_run = 0;  ///< tasks planned by this run, all processes (the rest were skipped)
   int skipped = 0;
   double solve_rate = 0.0;
   double median_task_s = 0.0;  ///< RRT wall time per task, all requested tasks
@@ -65,15 +102,16 @@ struct CollectSummary {
   double wall_s = 0.0;                   ///< this run
   double tasks_per_minute = 0.0;         ///< this run: tasks_this_run / wall time
   int demo_steps_total = 0;              ///< steps over solved tasks
-  std::vector<std::string> files;        ///< shards written by this run
-  std::vector<CollectFailure> failures;  ///< this run's, by task index
+  std::vector<std::string> files;        ///< shards written by this run (by name if shared)
+  std::vector<CollectFailure> failures;  ///< this run's, all processes, by task index
 };
 
 /// The shard file name of tasks first..last of `seed`.
 std::string shard_file_name(std::uint64_t seed, int first, int last);
 
-/// Runs the collection (see above) and writes `collect_summary.json` into out_dir (created if
-/// missing). A task whose generation or search throws is reported in `failures` (index and
+/// Runs the collection, or this process's part of it (see above), and writes
+/// `collect_summary.json` into out_dir (created if missing) unless partition.write_summary is
+/// false. A task whose generation or search throws is reported in `failures` (index and
 /// message) and has no record; the others go on. Throws DemoFileError for an unreadable existing
 /// shard (its name and record), or std::invalid_argument for bad options.
 CollectSummary run_collection(const CollectOptions& options, const CollectProgress& progress = {});

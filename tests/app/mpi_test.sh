@@ -1,0 +1,146 @@
+#!/usr/bin/env bash
+# `mpirun -np 2 rhp eval|collect` against one process on the same seeds, on one machine: the same
+# figures (decision and wall times aside), the same per-episode CSV, demonstration shards equal
+# byte for byte but their planning times, and the same collection summary, resuming across ranks; a bad option and a rank that
+# fails alone end the job promptly with a non-zero exit instead of hanging it.
+#   mpi_test.sh <rhp binary> <scratch dir>
+set -euo pipefail
+rhp=$1
+out=$2
+rm -rf "$out"
+mkdir -p "$out"
+
+# Two ranks on however many cores (--oversubscribe); shared memory without the kernel's
+# cross-process copy, which containers often forbid; as root, OpenMPI needs explicit consent.
+mpirun_args=(--oversubscribe --mca btl self,vader --mca btl_vader_single_copy_mechanism none)
+if [[ $(id -u) -eq 0 ]]; then mpirun_args+=(--allow-run-as-root); fi
+two_ranks() { timeout 180 mpirun "${mpirun_args[@]}" -np 2 "$rhp" "$@"; }
+one_process() { timeout 180 "$rhp" "$@"; }
+
+failures=0
+fail() {
+  echo "FAIL: $*"
+  failures=$((failures + 1))
+}
+
+# Every figure of two eval summaries but the times must be equal.
+same_eval() {  # <one.json> <two.json>
+  python3 - "$1" "$2" <<'PY'
+import json, sys
+one, two = (json.load(open(p)) for p in sys.argv[1:3])
+for s in (one, two):
+    for timed in ("wall_s", "decision_ms_p50", "decision_ms_p95"):
+        s.pop(timed)
+assert one == two, f"summaries differ:\n one process {one}\n two ranks   {two}"
+print(f"  equal: {one['tasks']} tasks, {one['successes']} successes, {one['drops']} drops, "
+      f"mean actions {one['mean_actions']}, efficiency {one['action_efficiency_mean']}")
+PY
+}
+
+eval_case() {  # <name> <eval options...>
+  local name=$1
+  shift
+  local start=$SECONDS
+  one_process eval "$@" --quiet --json "$out/$name.one.json" --csv "$out/$name.one.csv" \
+    >"$out/$name.one.log" 2>&1 || { fail "$name: one process exited $?"; return; }
+  local one_s=$((SECONDS - start))
+  start=$SECONDS
+  two_ranks eval "$@" --quiet --json "$out/$name.two.json" --csv "$out/$name.two.csv" \
+    >"$out/$name.two.log" 2>&1 || { fail "$name: two ranks exited $?"; cat "$out/$name.two.log"; return; }
+  echo "$name: one process ${one_s} s, two ranks $((SECONDS - start)) s"
+  same_eval "$out/$name.one.json" "$out/$name.two.json" || fail "$name: summaries differ"
+  cmp "$out/$name.one.csv" "$out/$name.two.csv" || fail "$name: per-episode CSVs differ"
+  # Only rank 0 prints the summary.
+  [[ $(grep -c "success rate" "$out/$name.two.log") -eq 1 ]] ||
+    fail "$name: expected one summary in the two ranks' output"
+}
+
+eval_case policy --tasks 6 --seed 5 --threads 1 --planner none
+eval_case rhp --tasks 4 --seed 7 --threads 1 --planner rhp --rollouts 8 --horizon 3 \
+  --planner-threads 1
+
+# Collection: the same shards byte for byte, the same summary (times aside), then a resumed run
+# over both ranks skips what is there.
+collect_args=(collect --tasks 6 --shard-size 2 --seed 3 --threads 1 --max-expansions 300
+  --time-limit-s 600 --quiet)
+one_process "${collect_args[@]}" --out "$out/collect_one" >"$out/collect_one.log" 2>&1 ||
+  fail "collect: one process exited $?"
+two_ranks "${collect_args[@]}" --out "$out/collect_two" >"$out/collect_two.log" 2>&1 ||
+  { fail "collect: two ranks exited $?"; cat "$out/collect_two.log"; }
+shards_one=$(cd "$out/collect_one" && ls ./*.rhpdemo) || true
+shards_two=$(cd "$out/collect_two" && ls ./*.rhpdemo) || true
+[[ "$shards_one" == "$shards_two" && $(wc -l <<<"$shards_one") -eq 3 ]] ||
+  fail "collect: shard files differ: '$shards_one' against '$shards_two'"
+# Byte for byte but the RRT's wall time per task (payload bytes 17..24 of each record, a time like
+# the summary's) and the record checksum over it: two one-process runs differ there too.
+same_shard() {  # <one.rhpdemo> <two.rhpdemo>
+  python3 - "$1" "$2" <<'PY'
+import struct, sys
+def timeless(path):
+    data = open(path, "rb").read()
+    (count,) = struct.unpack_from("<I", data, 20)
+    parts, offset = [data[:32]], 32
+    for _ in range(count):
+        magic, index, length, _checksum = struct.unpack_from("<IIQQ", data, offset)
+        offset += 24
+        payload = bytearray(data[offset:offset + length])
+        offset += length
+        payload[17:25] = bytes(8)  # f64 planning wall time
+        parts.append((magic, index, bytes(payload)))
+    assert offset == len(data), f"{path}: {len(data) - offset} bytes after the records"
+    return parts
+one, two = timeless(sys.argv[1]), timeless(sys.argv[2])
+assert one == two, f"{sys.argv[1]} and {sys.argv[2]} differ beyond the planning times"
+PY
+}
+for shard in $shards_one; do
+  same_shard "$out/collect_one/$shard" "$out/collect_two/$shard" || fail "collect: $shard differs"
+done
+same_collect() {  # <one summary> <two summary>
+  python3 - "$1" "$2" <<'PY'
+import json, sys
+one, two = (json.load(open(p)) for p in sys.argv[1:3])
+for key in ("tasks", "solved", "solve_rate", "median_demo_steps", "mean_demo_steps",
+            "demo_steps_total", "median_expansions", "tasks_this_run", "skipped", "failed_tasks"):
+    assert one[key] == two[key], f"{key}: one process {one[key]}, two ranks {two[key]}"
+print(f"  equal: {one['solved']} of {one['tasks']} solved, {one['demo_steps_total']} steps")
+PY
+}
+same_collect "$out/collect_one/collect_summary.json" "$out/collect_two/collect_summary.json" ||
+  fail "collect: summaries differ"
+[[ $(grep -c "solved" "$out/collect_two.log") -eq 1 ]] ||
+  fail "collect: expected one summary in the two ranks' output"
+two_ranks "${collect_args[@]}" --out "$out/collect_two" >"$out/collect_resumed.log" 2>&1 ||
+  fail "collect: resumed two ranks exited $?"
+python3 - "$out/collect_one/collect_summary.json" "$out/collect_two/collect_summary.json" <<'PY' ||
+import json, sys
+one, resumed = (json.load(open(p)) for p in sys.argv[1:3])
+assert resumed["skipped"] == 6 and resumed["tasks_this_run"] == 0, resumed
+assert resumed["solved"] == one["solved"] and resumed["tasks"] == one["tasks"], resumed
+PY
+  fail "collect: the resumed run did not skip every task"
+
+# A bad option on every rank: a message and a non-zero exit, within seconds.
+start=$SECONDS
+if two_ranks eval --tasks 2 --no-such-option >"$out/bad_option.log" 2>&1; then
+  fail "a bad option under mpirun exited 0"
+fi
+grep -q "no-such-option" "$out/bad_option.log" || fail "no message about the bad option"
+((SECONDS - start < 30)) || fail "a bad option took $((SECONDS - start)) s to end the job"
+
+# Rank 1 alone fails (its first episode's video cannot be written, a directory is in the way)
+# while rank 0 waits for its records: the job must end with rank 1's message, not hang.
+mkdir -p "$out/videos/episode_1.avi"
+start=$SECONDS
+if two_ranks eval --tasks 4 --seed 1 --threads 1 --planner none --quiet --video "$out/videos" \
+  >"$out/failing_rank.log" 2>&1; then
+  fail "a failing rank under mpirun exited 0"
+fi
+grep -q "rank 1 of 2" "$out/failing_rank.log" || fail "no message naming the failing rank"
+((SECONDS - start < 60)) || fail "a failing rank took $((SECONDS - start)) s to end the job"
+
+if ((failures > 0)); then
+  echo "$failures failure(s); logs in $out"
+  exit 1
+fi
+echo "mpi end to end: all passed"

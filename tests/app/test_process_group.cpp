@@ -1,0 +1,112 @@
+// The process group of one process, and the exact byte forms exchanged between ranks under
+// mpirun (episode records, collection results); mpi_test.sh runs the ranks themselves.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstring>
+#include <limits>
+
+#include "rhp/app/agents.h"
+#include "rhp/app/collect_exchange.h"
+#include "rhp/app/evaluation.h"
+#include "rhp/app/process_group.h"
+
+namespace rhp::app {
+namespace {
+
+bool same_bits(double a, double b) {
+  return std::memcmp(&a, &b, sizeof a) == 0;
+}
+
+TEST(ProcessGroup, OneProcessIsTheWholeGroup) {
+  ProcessGroup& group = process_group();
+  EXPECT_EQ(group.rank(), 0);
+  EXPECT_EQ(group.size(), 1);
+  EXPECT_TRUE(group.primary());
+  EXPECT_EQ(group.gather("abc"), std::vector<std::string>{"abc"});
+  EXPECT_EQ(group.broadcast("xyz"), "xyz");
+  group.barrier();
+  EXPECT_EQ(threads_per_process(3), 3);
+  EXPECT_GE(threads_per_process(0), 1);
+}
+
+TEST(ProcessGroup, ByteReaderRefusesShortMessages) {
+  ByteWriter out;
+  out.put<double>(1.5);
+  out.put_string("hello");
+  std::string bytes = out.bytes();
+  ByteReader whole(bytes);
+  EXPECT_EQ(whole.get<double>(), 1.5);
+  EXPECT_EQ(whole.get_string(), "hello");
+  EXPECT_TRUE(whole.at_end());
+  bytes.pop_back();
+  ByteReader cut(bytes);
+  cut.get<double>();
+  EXPECT_THROW(cut.get_string(), std::runtime_error);
+}
+
+TEST(ProcessGroup, EpisodeRecordsRoundTripExactly) {
+  EvalOptions options;
+  options.tasks = 3;
+  options.seed = 11;
+  options.threads = 1;
+  options.progress = false;
+  std::vector<EpisodeRecord> records =
+      run_evaluation(options, make_agent_factory(AgentChoice{}, options.sim)).episodes;
+  ASSERT_EQ(records.size(), 3u);
+  records[1].total_reward = 0.1 + 0.2;  // not a short decimal
+  records[1].efficiency = std::nextafter(0.5, 1.0);
+  records[2].decision_ms.push_back(std::numeric_limits<double>::denorm_min());
+  const std::vector<EpisodeRecord> back = decode_episode_records(encode_episode_records(records));
+  ASSERT_EQ(back.size(), records.size());
+  for (std::size_t i = 0; i < records.size(); ++i) {
+    EXPECT_EQ(back[i].task, records[i].task) << i;
+    EXPECT_EQ(back[i].outcome, records[i].outcome) << i;
+    EXPECT_EQ(back[i].actions, records[i].actions) << i;
+    EXPECT_EQ(back[i].objects, records[i].objects) << i;
+    EXPECT_TRUE(same_bits(back[i].efficiency, records[i].efficiency)) << i;
+    EXPECT_EQ(back[i].clipped_actions, records[i].clipped_actions) << i;
+    EXPECT_TRUE(same_bits(back[i].total_reward, records[i].total_reward)) << i;
+    ASSERT_EQ(back[i].decision_ms.size(), records[i].decision_ms.size()) << i;
+    for (std::size_t d = 0; d < records[i].decision_ms.size(); ++d)
+      EXPECT_TRUE(same_bits(back[i].decision_ms[d], records[i].decision_ms[d])) << i << " " << d;
+  }
+  const EvalSummary a = summarise(records);
+  const EvalSummary b = summarise(back);
+  EXPECT_EQ(a.to_json().dump(), b.to_json().dump());
+  std::string cut = encode_episode_records(records);
+  cut.resize(cut.size() / 2);
+  EXPECT_THROW(decode_episode_records(cut), std::runtime_error);
+}
+
+TEST(ProcessGroup, CollectResultsRoundTrip) {
+  heuristic::CollectRunResults results;
+  results.tasks = {{4, true, 0.1 + 0.2, 17, 250}, {5, false, 3.0, 0, 300}};
+  results.files = {"demos_3_0000004_0000005.rhpdemo"};
+  results.failures = {{6, "geometry error"}};
+  const heuristic::CollectRunResults back = decode_collect_results(encode_collect_results(results));
+  ASSERT_EQ(back.tasks.size(), 2u);
+  EXPECT_EQ(back.tasks[0].index, 4);
+  EXPECT_TRUE(back.tasks[0].solved);
+  EXPECT_TRUE(same_bits(back.tasks[0].planning_s, 0.1 + 0.2));
+  EXPECT_EQ(back.tasks[0].steps, 17);
+  EXPECT_EQ(back.tasks[1].expansions, 300);
+  EXPECT_FALSE(back.tasks[1].solved);
+  EXPECT_EQ(back.files, results.files);
+  ASSERT_EQ(back.failures.size(), 1u);
+  EXPECT_EQ(back.failures[0].index, 6);
+  EXPECT_EQ(back.failures[0].error, "geometry error");
+}
+
+TEST(ProcessGroup, OneProcessPartitionIsTheWholeCollection) {
+  const heuristic::CollectPartition partition = collect_partition(process_group());
+  EXPECT_EQ(partition.part, 0);
+  EXPECT_EQ(partition.parts, 1);
+  EXPECT_TRUE(partition.write_summary);
+  heuristic::CollectRunResults mine;
+  mine.tasks = {{1, true, 1.0, 3, 10}};
+  EXPECT_EQ(partition.exchange(mine).tasks.size(), 1u);
+}
+
+}  // namespace
+}  // namespace rhp::app
