@@ -21,6 +21,8 @@
 #include "rhp/app/cli_options.h"
 #include "rhp/app/command.h"
 #include "rhp/app/evaluation.h"
+#include "rhp/app/ppo_exchange.h"
+#include "rhp/app/process_group.h"
 #include "rhp/heuristic/collect.h"
 #include "rhp/heuristic/learned/imitation.h"
 #include "rhp/heuristic/learned/learned_heuristic.h"
@@ -422,7 +424,9 @@ void setup_train_ppo(CLI::App& ppo) {
     if (args->eval_tasks > 0) config.eval_tasks = args->eval_tasks;
     if (args->seed >= 0) config.seed = static_cast<std::uint64_t>(args->seed);
     if (!args->baseline_update.empty()) config.baseline_update = args->baseline_update == "on";
-    if (args->threads > 0) config.threads = args->threads;
+    // Roll-out workers: under mpirun the cores are shared among this machine's ranks; the primary
+    // optimises alone (its libtorch threads: --threads or one per core, as one process).
+    config.threads = threads_per_process(args->threads > 0 ? args->threads : config.threads);
     if (args->init.empty() && !args->resume)
       throw CLI::ValidationError("--init", "a model to start from is required (or --resume)");
 
@@ -434,6 +438,10 @@ void setup_train_ppo(CLI::App& ppo) {
     run.training_info["command"] = "rhp train ppo";
     run.training_info["init_model"] = args->init;
     run.training_info["execution"] = sim::to_string(sim.execution.mode);
+    // Under mpirun every rank runs its share of each iteration's roll-outs; rank 0 optimises,
+    // evaluates, writes the files and reports.
+    ProcessGroup& group = process_group();
+    if (group.size() > 1) run.partition = ppo_partition(group);
     const std::string csv = (std::filesystem::path(args->out) / "ppo.csv").string();
     const std::string png = (std::filesystem::path(args->out) / "ppo.png").string();
     std::unique_ptr<ProgressReporter> progress;
@@ -463,11 +471,13 @@ void setup_train_ppo(CLI::App& ppo) {
         }
       write_ppo_png(png, history, best);
     };
-    std::fprintf(stderr, "[train ppo] %s, baseline update %s, %d iterations of %d episodes\n",
-                 args->resume ? "resuming" : ("from '" + args->init + "'").c_str(),
-                 config.baseline_update ? "on" : "off", config.iterations,
-                 config.episodes_per_iteration);
+    if (group.primary())
+      std::fprintf(stderr, "[train ppo] %s, baseline update %s, %d iterations of %d episodes\n",
+                   args->resume ? "resuming" : ("from '" + args->init + "'").c_str(),
+                   config.baseline_update ? "on" : "off", config.iterations,
+                   config.episodes_per_iteration);
     const heuristic::PpoResult result = heuristic::train_ppo(sim, config, run);
+    if (!group.primary()) return;  // under mpirun rank 0 reports for every rank
     if (progress) progress->finish("best iteration " + std::to_string(result.best_iteration));
     write_ppo_csv(csv, result.history);
     write_ppo_png(png, result.history, result.best_iteration);

@@ -79,9 +79,9 @@ add_test(NAME ppo_pipeline_end_to_end
                  ${CMAKE_CURRENT_BINARY_DIR}/ppo_pipeline)
 set_tests_properties(ppo_pipeline_end_to_end PROPERTIES LABELS "integration" TIMEOUT 300)
 
-# `mpirun -np 2 rhp eval|collect` against one process on the same seeds (equal figures, CSVs and
-# byte-equal shards, a resumed shared collection), a bad option and a rank failing alone ending the
-# job promptly.
+# `mpirun -np 2 rhp eval|collect|train ppo` against one process on the same seeds (equal figures
+# and CSVs, shards equal but their planning times, a resumed shared collection, the same PPO log
+# and policy, resumed), a bad option and a rank failing alone ending the job promptly.
 add_test(NAME mpi_end_to_end
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/mpi_test.sh $<TARGET_FILE:rhp>
                  ${CMAKE_CURRENT_BINARY_DIR}/mpi)

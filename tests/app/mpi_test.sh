@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
-# `mpirun -np 2 rhp eval|collect` against one process on the same seeds, on one machine: the same
-# figures (decision and wall times aside), the same per-episode CSV, demonstration shards equal
-# byte for byte but their planning times, and the same collection summary, resuming across ranks; a bad option and a rank that
-# fails alone end the job promptly with a non-zero exit instead of hanging it.
+# `mpirun -np 2 rhp eval|collect|train ppo` against one process on the same seeds, on one machine:
+# the same figures (decision and wall times aside), the same per-episode CSV, demonstration shards
+# equal byte for byte but their planning times, the same collection summary, resuming across
+# ranks, the same PPO training log and policy; a bad option and a rank that fails alone end the
+# job promptly with a non-zero exit instead of hanging it.
 #   mpi_test.sh <rhp binary> <scratch dir>
 set -euo pipefail
 rhp=$1
@@ -33,7 +34,8 @@ for s in (one, two):
         s.pop(timed)
 assert one == two, f"summaries differ:\n one process {one}\n two ranks   {two}"
 print(f"  equal: {one['tasks']} tasks, {one['successes']} successes, {one['drops']} drops, "
-      f"mean actions {one['mean_actions']}, efficiency {one['action_efficiency_mean']}")
+      f"{one['timeouts']} timeouts, mean actions {one['mean_actions']}, "
+      f"efficiency {one['action_efficiency_mean']}")
 PY
 }
 
@@ -51,11 +53,13 @@ eval_case() {  # <name> <eval options...>
   same_eval "$out/$name.one.json" "$out/$name.two.json" || fail "$name: summaries differ"
   cmp "$out/$name.one.csv" "$out/$name.two.csv" || fail "$name: per-episode CSVs differ"
   # Only rank 0 prints the summary.
-  [[ $(grep -c "success rate" "$out/$name.two.log") -eq 1 ]] ||
+  [[ $(grep -c "wall time" "$out/$name.two.log") -eq 1 ]] ||
     fail "$name: expected one summary in the two ranks' output"
 }
 
 eval_case policy --tasks 6 --seed 5 --threads 1 --planner none
+# Successes and timeouts mixed, over two repeats (12 episodes): the repeats' spread too.
+eval_case discrete --tasks 6 --seed 3 --repeats 2 --threads 1 --planner none --action-space discrete
 eval_case rhp --tasks 4 --seed 7 --threads 1 --planner rhp --rollouts 8 --horizon 3 \
   --planner-threads 1
 
@@ -119,6 +123,64 @@ assert resumed["skipped"] == 6 and resumed["tasks_this_run"] == 0, resumed
 assert resumed["solved"] == one["solved"] and resumed["tasks"] == one["tasks"], resumed
 PY
   fail "collect: the resumed run did not skip every task"
+
+# PPO: the ranks share each iteration's roll-outs, rank 0 optimises. On a tiny task set (lone
+# targets, 8 actions) from a small imitation model: the same training log (times aside) and the
+# same resulting policy as one process.
+cat >"$out/sim.yaml" <<'YAML'
+task:
+  min_clutter: 0
+  max_clutter: 0
+reward:
+  max_actions: 8
+YAML
+cat >"$out/training.yaml" <<'YAML'
+imitation:
+  epochs: 2
+  batch: 16
+  validation_share: 0.0
+ppo:
+  episodes_per_iteration: 5
+  epochs: 2
+  batch: 8
+  baseline_epochs: 1
+  eval_tasks: 2
+YAML
+tiny=(--config "$out/sim.yaml")
+one_process collect "${tiny[@]}" --tasks 3 --seed 5 --max-expansions 400 --out "$out/ppo_demos" \
+  --quiet >"$out/ppo_collect.log" 2>&1 || fail "ppo: collect exited $?"
+one_process train il "${tiny[@]}" --training-config "$out/training.yaml" --demos "$out/ppo_demos" \
+  --out "$out/il.model" --quiet >"$out/il.log" 2>&1 || fail "ppo: train il exited $?"
+ppo_args=(train ppo "${tiny[@]}" --training-config "$out/training.yaml" --init "$out/il.model"
+  --quiet)
+one_process "${ppo_args[@]}" --out "$out/ppo_one" --iterations 2 >"$out/ppo_one.log" 2>&1 ||
+  fail "ppo: one process exited $?"
+two_ranks "${ppo_args[@]}" --out "$out/ppo_two" --iterations 2 >"$out/ppo_two.log" 2>&1 ||
+  { fail "ppo: two ranks exited $?"; cat "$out/ppo_two.log"; }
+# Resumed to a third iteration, each the way it started.
+one_process "${ppo_args[@]}" --out "$out/ppo_one" --iterations 3 --resume \
+  >"$out/ppo_one_resumed.log" 2>&1 || fail "ppo: resumed one process exited $?"
+two_ranks "${ppo_args[@]}" --out "$out/ppo_two" --iterations 3 --resume \
+  >"$out/ppo_two_resumed.log" 2>&1 || fail "ppo: resumed two ranks exited $?"
+python3 - "$out/ppo_one/ppo.csv" "$out/ppo_two/ppo.csv" <<'PY' || fail "ppo: training logs differ"
+import csv, sys
+timed = {"rollout_s", "optimise_s", "eval_s", "seconds"}
+one, two = ([{k: v for k, v in r.items() if k not in timed} for r in csv.DictReader(open(p))]
+            for p in sys.argv[1:3])
+assert [r["iteration"] for r in one] == ["0", "1", "2", "3"], one
+assert one == two, f"one process {one}\ntwo ranks   {two}"
+print(f"  equal: {len(one) - 1} iterations, {one[-1]['transitions']} transitions in the last, "
+      f"surrogate {one[-1]['surrogate']}, KL {one[-1]['kl']}")
+PY
+for model in one two; do
+  one_process eval "${tiny[@]}" --tasks 3 --seed 31337 --threads 1 --planner none \
+    --heuristic "$out/ppo_$model/last.model" --quiet --csv "$out/ppo_$model.csv" \
+    >"$out/ppo_eval_$model.log" 2>&1 || fail "ppo: eval of the $model model exited $?"
+done
+cmp "$out/ppo_one.csv" "$out/ppo_two.csv" || fail "ppo: the trained policies act differently"
+[[ $(grep -c "train ppo:" "$out/ppo_two.log") -eq 1 ]] ||
+  fail "ppo: expected one report in the two ranks' output"
+grep -q "(resumed)" "$out/ppo_two_resumed.log" || fail "ppo: the two ranks did not resume"
 
 # A bad option on every rank: a message and a non-zero exit, within seconds.
 start=$SECONDS

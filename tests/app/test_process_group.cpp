@@ -1,5 +1,6 @@
 // The process group of one process, and the exact byte forms exchanged between ranks under
-// mpirun (episode records, collection results); mpi_test.sh runs the ranks themselves.
+// mpirun (episode records, collection results, PPO roll-outs); mpi_test.sh runs the ranks
+// themselves.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -9,6 +10,7 @@
 #include "rhp/app/agents.h"
 #include "rhp/app/collect_exchange.h"
 #include "rhp/app/evaluation.h"
+#include "rhp/app/ppo_exchange.h"
 #include "rhp/app/process_group.h"
 
 namespace rhp::app {
@@ -96,6 +98,57 @@ TEST(ProcessGroup, CollectResultsRoundTrip) {
   ASSERT_EQ(back.failures.size(), 1u);
   EXPECT_EQ(back.failures[0].index, 6);
   EXPECT_EQ(back.failures[0].error, "geometry error");
+}
+
+TEST(ProcessGroup, PolicyEpisodesRoundTripExactly) {
+  heuristic::PolicyEpisode e;
+  e.task_index = 12;
+  e.objects = 3;
+  e.outcome = sim::Outcome::kDropped;
+  e.actions_taken = 1;
+  e.total_reward = 0.1 + 0.2;
+  sim::SceneState before;
+  before.region_x = 0.123456789;
+  before.gripper.x = -0.05;
+  before.gripper.grasped = 1;
+  before.gripper.jaw_closed = true;
+  sim::SceneObject box;
+  box.x = 0.01;
+  box.yaw = std::nextafter(1.0, 2.0);
+  box.is_target = true;
+  box.id = 7;
+  before.objects = {box, box};
+  before.objects[1].shape = sim::ShapeKind::kCylinder;
+  before.objects[1].dropped = true;
+  sim::SceneState after = before;
+  after.objects.pop_back();
+  e.states = {before, after};
+  e.actions = {{0.25, -0.5, 1.0 / 3.0, 0.0}};
+  e.primitives = {-1};
+  e.rewards = {-1.01};
+  const std::vector<heuristic::PolicyEpisode> back =
+      decode_policy_episodes(encode_policy_episodes({e, heuristic::PolicyEpisode{}}));
+  ASSERT_EQ(back.size(), 2u);
+  const heuristic::PolicyEpisode& b = back[0];
+  EXPECT_EQ(b.task_index, 12);
+  EXPECT_EQ(b.objects, 3);
+  EXPECT_EQ(b.outcome, sim::Outcome::kDropped);
+  EXPECT_EQ(b.actions_taken, 1);
+  EXPECT_TRUE(same_bits(b.total_reward, e.total_reward));
+  ASSERT_EQ(b.states.size(), 2u);
+  EXPECT_TRUE(same_bits(b.states[0].region_x, before.region_x));
+  EXPECT_EQ(b.states[0].gripper.grasped, 1);
+  EXPECT_TRUE(b.states[0].gripper.jaw_closed);
+  ASSERT_EQ(b.states[0].objects.size(), 2u);
+  EXPECT_EQ(b.states[0].objects[1].shape, sim::ShapeKind::kCylinder);
+  EXPECT_TRUE(b.states[0].objects[1].dropped);
+  EXPECT_TRUE(same_bits(b.states[0].objects[0].yaw, box.yaw));
+  EXPECT_EQ(b.states[0].objects[0].id, 7);
+  EXPECT_EQ(b.states[1].objects.size(), 1u);
+  EXPECT_EQ(b.actions, e.actions);
+  EXPECT_EQ(b.primitives, e.primitives);
+  EXPECT_EQ(b.rewards, e.rewards);
+  EXPECT_TRUE(back[1].states.empty());
 }
 
 TEST(ProcessGroup, OneProcessPartitionIsTheWholeCollection) {

@@ -375,5 +375,35 @@ TEST(PolicyRollouts, SameEpisodesWhateverTheWorkerCount) {
   EXPECT_EQ(s.successes + s.drops + s.timeouts, 3);
 }
 
+TEST(PolicyRollouts, SharesOfProcessesInterleaveIntoTheWholeRun) {
+  set_inference_threads(1);
+  const Model model = small_model(sim::ActionSpaceKind::kContinuous);
+  const LearnedHeuristic policy(model);
+  PolicyRunOptions options;
+  options.sim.task.min_clutter = 0;
+  options.sim.task.max_clutter = 1;
+  options.sim.reward.max_actions = 3;
+  options.task_seed = 9;
+  options.tasks = 5;
+  options.seed = 21;
+  options.threads = 1;
+  const std::vector<PolicyEpisode> whole = run_policy_episodes(policy, options);
+  options.parts = 2;
+  for (int part = 0; part < 2; ++part) {
+    options.part = part;
+    const std::vector<PolicyEpisode> share = run_policy_episodes(policy, options);
+    ASSERT_EQ(share.size(), part == 0 ? 3U : 2U);
+    for (std::size_t j = 0; j < share.size(); ++j) {
+      const PolicyEpisode& w = whole[static_cast<std::size_t>(part) + 2 * j];
+      EXPECT_EQ(share[j].task_index, w.task_index);
+      EXPECT_EQ(share[j].actions_taken, w.actions_taken);
+      EXPECT_EQ(share[j].rewards, w.rewards);
+      EXPECT_EQ(share[j].actions, w.actions);
+    }
+  }
+  options.part = 2;
+  EXPECT_THROW(run_policy_episodes(policy, options), std::invalid_argument);
+}
+
 }  // namespace
 }  // namespace rhp::heuristic

@@ -3,12 +3,14 @@
 #include <mpi.h>
 
 #include <algorithm>
+#include <chrono>
 #include <climits>
 #include <cstdint>
 #include <cstdlib>
 #include <iostream>
 #include <stdexcept>
 #include <string>
+#include <thread>
 #include <vector>
 
 namespace rhp::app {
@@ -20,6 +22,17 @@ void check(int status, const char* call) {
   int length = 0;
   MPI_Error_string(status, text, &length);
   throw std::runtime_error(std::string(call) + " failed: " + std::string(text, length));
+}
+
+/// Waits for a non-blocking collective without spinning: a rank that waits for the others (rank
+/// 0 for the last episodes, the ranks for rank 0's optimisation) leaves the cores to them.
+void wait_for(MPI_Request& request, const char* call) {
+  for (;;) {
+    int done = 0;
+    check(MPI_Test(&request, &done, MPI_STATUS_IGNORE), call);
+    if (done != 0) return;
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
 }
 
 int count_of(std::size_t bytes, const char* what) {
@@ -54,8 +67,10 @@ class MpiProcessGroup final : public ProcessGroup {
   std::vector<std::string> gather(const std::string& bytes) override {
     const int mine = count_of(bytes.size(), "gather");
     std::vector<int> counts(primary() ? size_ : 0);
-    check(MPI_Gather(&mine, 1, MPI_INT, counts.data(), 1, MPI_INT, 0, MPI_COMM_WORLD),
-          "MPI_Gather");
+    MPI_Request request = MPI_REQUEST_NULL;
+    check(MPI_Igather(&mine, 1, MPI_INT, counts.data(), 1, MPI_INT, 0, MPI_COMM_WORLD, &request),
+          "MPI_Igather");
+    wait_for(request, "MPI_Igather");
     std::vector<int> offsets(counts.size());
     std::string all;
     if (primary()) {
@@ -66,9 +81,10 @@ class MpiProcessGroup final : public ProcessGroup {
       }
       all.resize(static_cast<std::size_t>(count_of(static_cast<std::size_t>(total), "gather")));
     }
-    check(MPI_Gatherv(bytes.data(), mine, MPI_BYTE, all.data(), counts.data(), offsets.data(),
-                      MPI_BYTE, 0, MPI_COMM_WORLD),
-          "MPI_Gatherv");
+    check(MPI_Igatherv(bytes.data(), mine, MPI_BYTE, all.data(), counts.data(), offsets.data(),
+                       MPI_BYTE, 0, MPI_COMM_WORLD, &request),
+          "MPI_Igatherv");
+    wait_for(request, "MPI_Igatherv");
     std::vector<std::string> out;
     for (std::size_t r = 0; r < counts.size(); ++r)
       out.push_back(
@@ -78,13 +94,20 @@ class MpiProcessGroup final : public ProcessGroup {
 
   std::string broadcast(const std::string& bytes) override {
     int count = primary() ? count_of(bytes.size(), "broadcast") : 0;
-    check(MPI_Bcast(&count, 1, MPI_INT, 0, MPI_COMM_WORLD), "MPI_Bcast");
+    MPI_Request request = MPI_REQUEST_NULL;
+    check(MPI_Ibcast(&count, 1, MPI_INT, 0, MPI_COMM_WORLD, &request), "MPI_Ibcast");
+    wait_for(request, "MPI_Ibcast");
     std::string out = primary() ? bytes : std::string(static_cast<std::size_t>(count), '\0');
-    check(MPI_Bcast(out.data(), count, MPI_BYTE, 0, MPI_COMM_WORLD), "MPI_Bcast");
+    check(MPI_Ibcast(out.data(), count, MPI_BYTE, 0, MPI_COMM_WORLD, &request), "MPI_Ibcast");
+    wait_for(request, "MPI_Ibcast");
     return out;
   }
 
-  void barrier() override { check(MPI_Barrier(MPI_COMM_WORLD), "MPI_Barrier"); }
+  void barrier() override {
+    MPI_Request request = MPI_REQUEST_NULL;
+    check(MPI_Ibarrier(MPI_COMM_WORLD, &request), "MPI_Ibarrier");
+    wait_for(request, "MPI_Ibarrier");
+  }
 
   [[noreturn]] void abort(int code) override {
     std::cerr.flush();

@@ -9,6 +9,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <exception>
 #include <filesystem>
 #include <fstream>
@@ -209,6 +210,66 @@ void optimiser_step(torch::optim::Adam& optimiser, Model& model, const torch::Te
   optimiser.step();
 }
 
+/// The roll-outs of `iteration` (1-based): the tasks and seeds one process would run.
+PolicyRunOptions rollout_options(const sim::SimConfig& sim, sim::ActionSpaceKind kind,
+                                 const PpoConfig& config, int iteration, int threads) {
+  PolicyRunOptions options;
+  options.sim = sim;
+  options.space = kind;
+  options.task_seed = config.task_seed;
+  options.first_task = (iteration - 1) * config.episodes_per_iteration;
+  options.tasks = config.episodes_per_iteration;
+  options.seed = sim::Rng::derive(config.seed, kRolloutStream).next_u64();
+  options.threads = threads;
+  return options;
+}
+
+/// The message from the primary to the other processes of a shared run: the iteration (i32) and
+/// the network's weights (libtorch's archive); empty when the run is over.
+std::string iteration_message(int iteration, const Model& model) {
+  std::ostringstream weights;
+  torch::serialize::OutputArchive archive;
+  model.net->save(archive);
+  archive.save_to(weights);
+  const auto number = static_cast<std::int32_t>(iteration);
+  return std::string(reinterpret_cast<const char*>(&number), sizeof number) + weights.str();
+}
+
+/// Reads iteration_message into `model`; returns the iteration.
+int read_iteration_message(const std::string& message, Model& model) {
+  std::int32_t iteration = 0;
+  if (message.size() < sizeof iteration)
+    throw std::runtime_error("ppo: malformed message from the primary process");
+  std::memcpy(&iteration, message.data(), sizeof iteration);
+  std::istringstream weights(message.substr(sizeof iteration));
+  torch::serialize::InputArchive archive;
+  archive.load_from(weights);
+  at::NoGradGuard no_grad;
+  model.net->load(archive);
+  return iteration;
+}
+
+/// A process other than the primary in a shared run: the iterations' roll-out shares with the
+/// weights the primary sends, until it says the run is over.
+PpoResult roll_out_for_primary(Model model, const sim::SimConfig& sim, const PpoConfig& config,
+                               const PpoRun& run, int rollout_threads) {
+  const PpoPartition& partition = run.partition;
+  PpoResult result;
+  result.files = ppo_files(run.out_dir);
+  for (std::string message = partition.broadcast(""); !message.empty();
+       message = partition.broadcast("")) {
+    const int iteration = read_iteration_message(message, model);
+    ScopedInferenceThreads one_per_worker(1);
+    const LearnedHeuristic policy(model);
+    PolicyRunOptions options =
+        rollout_options(sim, model.info.action_space, config, iteration, rollout_threads);
+    options.part = partition.part;
+    options.parts = partition.parts;
+    partition.gather_episodes(run_policy_episodes(policy, options));
+  }
+  return result;
+}
+
 PolicyEvaluation evaluate_held_out(const Model& model, const sim::SimConfig& sim,
                                    const PpoConfig& config, int threads) {
   LearnedHeuristicOptions options;
@@ -230,12 +291,18 @@ PolicyEvaluation evaluate_held_out(const Model& model, const sim::SimConfig& sim
 std::vector<PolicyEpisode> run_policy_episodes(const sim::Heuristic& policy,
                                                const PolicyRunOptions& options) {
   if (options.tasks < 0) throw std::invalid_argument("run_policy_episodes: negative task count");
+  if (options.parts < 1 || options.part < 0 || options.part >= options.parts)
+    throw std::invalid_argument("run_policy_episodes: share " + std::to_string(options.part) +
+                                " of " + std::to_string(options.parts));
   sim::validate(options.sim);
   const sim::TaskGenerator generator(options.sim.task, options.sim.world);
-  const int threads = std::max(1, std::min(options.tasks, default_threads(options.threads)));
+  std::vector<int> positions;  // this share's episodes k
+  for (int k = options.part; k < options.tasks; k += options.parts) positions.push_back(k);
+  const int share = static_cast<int>(positions.size());
+  const int threads = std::max(1, std::min(share, default_threads(options.threads)));
   std::vector<std::unique_ptr<sim::Heuristic>> clones;
   for (int t = 0; t < threads; ++t) clones.push_back(policy.clone());
-  std::vector<PolicyEpisode> episodes(static_cast<std::size_t>(options.tasks));
+  std::vector<PolicyEpisode> episodes(positions.size());
   std::atomic<int> next{0};
   std::mutex failure_mutex;
   std::exception_ptr failure;
@@ -244,8 +311,8 @@ std::vector<PolicyEpisode> run_policy_episodes(const sim::Heuristic& policy,
     try {
       std::vector<const sim::SceneState*> one(1);
       std::vector<sim::HeuristicOutput> out;
-      for (int k = next.fetch_add(1); k < options.tasks; k = next.fetch_add(1)) {
-        const int index = options.first_task + k;
+      for (int j = next.fetch_add(1); j < share; j = next.fetch_add(1)) {
+        const int index = options.first_task + positions[static_cast<std::size_t>(j)];
         const sim::Task task = generator.generate(options.task_seed, index);
         const auto stream = static_cast<std::uint64_t>(index);
         const std::uint64_t execution_seed =
@@ -258,7 +325,7 @@ std::vector<PolicyEpisode> run_policy_episodes(const sim::Heuristic& policy,
         const sim::ActionSpace& space = episode.action_space();
         const sim::ContinuousVector lo = space.lower_bound();
         const sim::ContinuousVector hi = space.upper_bound();
-        PolicyEpisode& record = episodes[static_cast<std::size_t>(k)];
+        PolicyEpisode& record = episodes[static_cast<std::size_t>(j)];
         record.task_index = index;
         record.objects = static_cast<int>(task.objects.size());
         while (!episode.done()) {
@@ -288,11 +355,11 @@ std::vector<PolicyEpisode> run_policy_episodes(const sim::Heuristic& policy,
     } catch (...) {
       std::lock_guard<std::mutex> lock(failure_mutex);
       if (!failure) failure = std::current_exception();
-      next.store(options.tasks);
+      next.store(share);
     }
   };
   std::vector<std::thread> pool;
-  for (int t = 0; t < threads; ++t)
+  for (int t = 0; t < threads && share > 0; ++t)
     pool.emplace_back(worker, std::ref(*clones[static_cast<std::size_t>(t)]));
   for (std::thread& t : pool) t.join();
   if (failure) std::rethrow_exception(failure);
@@ -375,6 +442,15 @@ PpoResult train_ppo(const sim::SimConfig& sim_config, const PpoConfig& config, c
   const double gamma = sim_config.reward.discount;
   const int rollout_threads = default_threads(config.threads);
   const int optimiser_threads = default_threads(run.optimiser_threads);
+  const PpoPartition& partition = run.partition;
+  if (partition.parts < 1 || partition.part < 0 || partition.part >= partition.parts)
+    throw std::invalid_argument("ppo: process " + std::to_string(partition.part) + " of " +
+                                std::to_string(partition.parts));
+  const bool shared = partition.parts > 1;
+  if (shared && (!partition.broadcast || !partition.gather_episodes))
+    throw std::invalid_argument("ppo: a shared run needs its broadcast and gather");
+  if (shared && partition.part != 0)
+    return roll_out_for_primary(std::move(model), sim_config, config, run, rollout_threads);
   set_inference_threads(optimiser_threads);
 
   model.net->train();
@@ -478,15 +554,32 @@ PpoResult train_ppo(const sim::SimConfig& sim_config, const PpoConfig& config, c
     {
       ScopedInferenceThreads one_per_worker(1);
       const LearnedHeuristic policy(model);
-      PolicyRunOptions options;
-      options.sim = sim_config;
-      options.space = kind;
-      options.task_seed = config.task_seed;
-      options.first_task = (iteration - 1) * config.episodes_per_iteration;
-      options.tasks = config.episodes_per_iteration;
-      options.seed = sim::Rng::derive(config.seed, kRolloutStream).next_u64();
-      options.threads = rollout_threads;
-      episodes = run_policy_episodes(policy, options);
+      PolicyRunOptions options =
+          rollout_options(sim_config, kind, config, iteration, rollout_threads);
+      if (!shared) {
+        episodes = run_policy_episodes(policy, options);
+      } else {
+        // Process r's j-th episode is position r + j * parts: interleaved back into task order.
+        partition.broadcast(iteration_message(iteration, model));
+        options.part = 0;
+        options.parts = partition.parts;
+        std::vector<std::vector<PolicyEpisode>> shares =
+            partition.gather_episodes(run_policy_episodes(policy, options));
+        episodes.resize(static_cast<std::size_t>(config.episodes_per_iteration));
+        std::size_t received = 0;
+        for (std::size_t r = 0; r < shares.size(); ++r)
+          for (std::size_t j = 0; j < shares[r].size(); ++j, ++received) {
+            const std::size_t position = r + j * shares.size();
+            if (position >= episodes.size() ||
+                shares[r][j].task_index != options.first_task + static_cast<int>(position))
+              throw std::runtime_error("ppo: process " + std::to_string(r) +
+                                       " sent an episode out of its share");
+            episodes[position] = std::move(shares[r][j]);
+          }
+        if (received != episodes.size())
+          throw std::runtime_error("ppo: the processes sent " + std::to_string(received) +
+                                   " episodes of " + std::to_string(episodes.size()));
+      }
     }
     const PolicyEvaluation rollouts = summarise_policy_episodes(episodes);
     record.episodes = rollouts.tasks;
@@ -631,6 +724,7 @@ PpoResult train_ppo(const sim::SimConfig& sim_config, const PpoConfig& config, c
                               .dump(1));
     if (run.on_iteration) run.on_iteration(result.history, config.iterations);
   }
+  if (shared) partition.broadcast("");  // the run is over: the other processes return
   result.wall_s = now_s() - start;
   return result;
 }

@@ -44,6 +44,13 @@
 // their rendered states) plus one mini-batch's autograd graph; nothing grows with the iterations
 // except the history.
 //
+// Processes (PpoRun::partition, e.g. `mpirun -np K rhp train ppo`): every iteration the primary
+// (part 0) sends the current weights to the others, process k runs the iteration's episodes at
+// positions p with p % K == k, the primary gathers them back into task order and alone optimises,
+// evaluates and writes the files. The batch is the one process's, so is every figure but the
+// times. The other processes return from train_ppo, with an empty history, once the primary is
+// done.
+//
 // Threads: libtorch's intra-op thread count is process-global (learned_heuristic.h). train_ppo
 // sets it to 1 while roll-out workers run (one network per worker) and to optimiser_threads
 // while it optimises, and leaves it at optimiser_threads.
@@ -89,10 +96,14 @@ struct PolicyRunOptions {
   std::uint64_t seed = 1;
   bool record = true;  ///< keep states, actions and rewards (roll-outs) or only the outcome
   int threads = 0;     ///< 0: one per core
+  /// Only the episodes k with k % parts == part (one process's share of a shared run).
+  int part = 0;
+  int parts = 1;
 };
 
 /// Runs options.tasks episodes with `policy`'s samples (one sample per decision; one clone of
-/// `policy` per worker thread). Episode k uses task first_task + k; results in task order.
+/// `policy` per worker thread), or their share k % parts == part. Episode k uses task
+/// first_task + k; results in task order.
 /// Deterministic for a fixed policy, options and inference thread count whatever `threads` is.
 std::vector<PolicyEpisode> run_policy_episodes(const sim::Heuristic& policy,
                                                const PolicyRunOptions& options);
@@ -163,6 +174,19 @@ struct PpoFiles {
 };
 PpoFiles ppo_files(const std::string& out_dir);
 
+/// This process's place among the processes sharing a training run (see above). The default is
+/// one process alone.
+struct PpoPartition {
+  int part = 0;   ///< this process, 0 .. parts - 1; 0 is the primary
+  int parts = 1;  ///< processes sharing the run
+  /// Collective (parts > 1): returns the primary's `message` on every process.
+  std::function<std::string(const std::string& message)> broadcast;
+  /// Collective (parts > 1): the primary receives every process's episodes in part order, the
+  /// others an empty vector.
+  std::function<std::vector<std::vector<PolicyEpisode>>(const std::vector<PolicyEpisode>&)>
+      gather_episodes;
+};
+
 struct PpoRun {
   std::string init_model;  ///< the imitation model file to start from (ignored when resuming)
   std::string out_dir;
@@ -177,6 +201,8 @@ struct PpoRun {
   std::function<void(const std::vector<PpoIteration>&, int iterations)> on_iteration;
   /// Within an iteration: phase ("roll-outs", "baseline", "ppo", "eval"), its steps done, total.
   std::function<void(const std::string& phase, int done, int total)> on_progress;
+  /// Sharing the roll-outs with other processes; the callbacks above run on the primary only.
+  PpoPartition partition;
 };
 
 struct PpoResult {
