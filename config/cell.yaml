@@ -133,7 +133,7 @@ executive:
 # --- planner: what decides (read by rhpd, app/daemon_config.h) and where its threads run, kept off
 # the control thread's CPU (arm.rt.cpu) and bounded in number (rt/executive_config.h).
 planner:
-  heuristic: scripted        # scripted, or a model file
+  heuristic: scripted        # scripted, default (the shipped model of action_space) or a model file
   action_space: continuous   # continuous | discrete
   rollouts: 8                # N, roll-outs per wave
   horizon: 4                 # H, actions per roll-out

@@ -4,6 +4,8 @@ file(GLOB RHP_HEURISTIC_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/sr
 rhp_add_library(heuristic
   SOURCES ${RHP_HEURISTIC_SOURCES}
   PUBLIC_DEPS rhp::sim)
+# The shipped models (heuristic/models/<space>.model, see tools/train_models.sh).
+target_compile_definitions(rhp_heuristic PRIVATE RHP_MODEL_DIR="${CMAKE_CURRENT_SOURCE_DIR}/models")
 
 # rhp::heuristic_learned — the learned CNN+DNN heuristic (libtorch): abstract image, network,
 # batched inference, LearnedHeuristic, model files, loss math (sources: src/learned/*.cpp, headers:

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# `mpirun -np 2 rhp eval|collect|train ppo` against one process on the same seeds, on one machine:
+# `mpirun -np 2 rhp eval|collect|train ppo|table1` against one process on the same seeds, on one machine:
 # the same figures (decision and wall times aside), the same per-episode CSV, demonstration shards
 # equal byte for byte but their planning times, the same collection summary, resuming across
 # ranks, the same PPO training log and policy; a bad option and a rank that fails alone end the
@@ -181,6 +181,26 @@ cmp "$out/ppo_one.csv" "$out/ppo_two.csv" || fail "ppo: the trained policies act
 [[ $(grep -c "train ppo:" "$out/ppo_two.log") -eq 1 ]] ||
   fail "ppo: expected one report in the two ranks' output"
 grep -q "(resumed)" "$out/ppo_two_resumed.log" || fail "ppo: the two ranks did not resume"
+
+# Table I over two ranks: every row the same figures as one process (the shipped continuous
+# model; 3 tasks, a small search), one table written, by rank 0.
+table1_args=(table1 --tasks 3 --seed 9 --spaces continuous --threads 1 --rollouts 2 --horizon 2 --quiet)
+one_process "${table1_args[@]}" --out "$out/table1_one" >"$out/table1_one.log" 2>&1 ||
+  fail "table1: one process exited $?"
+two_ranks "${table1_args[@]}" --out "$out/table1_two" >"$out/table1_two.log" 2>&1 ||
+  { fail "table1: two ranks exited $?"; cat "$out/table1_two.log"; }
+python3 - "$out/table1_one/table1.json" "$out/table1_two/table1.json" <<'PY' || fail "table1: rows differ"
+import json, sys
+one, two = (json.load(open(p)) for p in sys.argv[1:3])
+assert len(one["rows"]) == len(two["rows"]) == 4, (len(one["rows"]), len(two["rows"]))
+for a, b in zip(one["rows"], two["rows"]):
+    for r in (a, b):
+        for timed in ("wall_s", "decision_ms_p50", "decision_ms_p95"):
+            r["summary"].pop(timed)
+    assert a == b, f"row differs:\n one process {a}\n two ranks   {b}"
+print("  table1: 4 rows equal,", [r["summary"]["successes"] for r in one["rows"]], "successes")
+PY
+[[ $(grep -c "^table1: " "$out/table1_two.log") -eq 1 ]] || fail "table1: expected one report from two ranks"
 
 # A bad option on every rank: a message and a non-zero exit, within seconds.
 start=$SECONDS

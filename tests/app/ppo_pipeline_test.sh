@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The learning pipeline through the command line on a tiny task set (lone targets, 8 actions):
 # rhp collect -> rhp train il -> rhp train ppo (1 iteration) -> resumed to 2 -> rhp eval of the
-# resulting model on 2 held-out tasks. Asserts the artefacts and their invariants (files exist and
+# resulting model on 2 held-out tasks -> rhp table1 with it (continuous only, 2 tasks). Asserts the artefacts and their invariants (files exist and
 # load, the CSV continues across the resume, losses are finite, the PNG is written), not a quality.
 #   ppo_pipeline_test.sh <rhp binary> <scratch dir>
 set -u
@@ -46,10 +46,16 @@ run resume train ppo "${common[@]}" --training-config "$out/training.yaml" --out
 grep -q "(resumed)" "$out/resume.log" || { echo "FAIL: the second run did not resume"; exit 1; }
 run eval eval "${common[@]}" --tasks 2 --seed 31337 --planner none --greedy \
   --heuristic "$out/ppo/best.model" --json "$out/eval.json" --quiet
+run eval_sampled eval "${common[@]}" --tasks 2 --seed 31337 --planner none \
+  --heuristic "$out/ppo/best.model" --json "$out/eval_sampled.json" --quiet
+run table1 table1 "${common[@]}" --tasks 2 --seed 31337 --spaces continuous \
+  --model-continuous "$out/ppo/best.model" --rollouts 2 --horizon 2 --out "$out/table1" --quiet
 for f in last.model best.model checkpoint.json ppo.csv ppo.png; do
   [[ -s "$out/ppo/$f" ]] || { echo "FAIL: no $out/ppo/$f"; exit 1; }
 done
-python3 - "$out/ppo/ppo.csv" "$out/eval.json" <<'PY' || exit 1
+python3 - "$out/ppo/ppo.csv" "$out/eval.json" "$out/table1/table1.json" "$out/table1/table1.md" \
+  "$out/eval_sampled.json" \
+  <<'PY' || exit 1
 import csv, json, math, sys
 rows = list(csv.DictReader(open(sys.argv[1])))
 assert [int(r["iteration"]) for r in rows] == [0, 1, 2], [r["iteration"] for r in rows]
@@ -60,6 +66,25 @@ for r in rows[1:]:
     assert r["evaluated"] == "1" and 0.0 <= float(r["eval_success_rate"]) <= 1.0, r
 e = json.load(open(sys.argv[2]))
 assert e["tasks"] == 2 and e["successes"] + e["drops"] + e["timeouts"] == 2, e
+# Table I: the paper's columns, four rows of this project's on the same two tasks; the policy
+# alone with the learned model equals rhp eval of it (same tasks, seed and sampling).
+t = json.load(open(sys.argv[3]))
+assert t["paper"]["continuous"]["success_rate"] == 0.97 and t["paper"]["discrete"]["action_efficiency_mean"] == 0.22, t["paper"]
+agents = [(r["space"], r["agent"], r["planner"]) for r in t["rows"]]
+assert agents == [("continuous", "RHP, learned heuristic", "rhp"), ("continuous", "learned policy alone", "none"),
+                  ("continuous", "RHP, scripted heuristic", "rhp"), ("continuous", "scripted policy alone", "none")], agents
+for r in t["rows"]:
+    s = r["summary"]
+    assert s["tasks"] == 2 and s["successes"] + s["drops"] + s["timeouts"] == 2, r
+    low, high = s["success_rate_ci95"]
+    assert 0.0 <= low <= s["success_rate"] <= high <= 1.0, s["success_rate_ci95"]
+assert t["rows"][0]["heuristic"].endswith("best.model") and t["rows"][3]["heuristic"] == "scripted"
+sampled = json.load(open(sys.argv[5]))
+alone = t["rows"][1]["summary"]
+for key in ["successes", "drops", "timeouts", "mean_actions", "action_efficiency_mean"]:
+    assert alone[key] == sampled[key], (key, alone[key], sampled[key])
+md = open(sys.argv[4]).read()
+assert "| Success rate | 95% | 97% |" in md and "RHP, scripted heuristic" in md, md
 print("ppo pipeline: held-out success", [r["eval_success_rate"] for r in rows], "eval", e["success_rate"])
 PY
 echo "ppo pipeline end-to-end: passed"

@@ -18,6 +18,7 @@
 #include "rhp/app/control_socket.h"
 #include "rhp/app/daemon_config.h"
 #include "rhp/config/reader.h"
+#include "rhp/heuristic/default_models.h"
 
 namespace {
 
@@ -112,6 +113,16 @@ TEST(DaemonConfig, EveryKeyIsRead) {
   EXPECT_EQ(s.planner.action_space, "discrete");
   EXPECT_EQ(s.planner.rollouts, 16);
   EXPECT_EQ(s.planner.horizon, 3);
+}
+
+// `heuristic: default` is the shipped model of the cell's action space, named by its path.
+TEST(DaemonConfig, TheDefaultHeuristicIsTheShippedModelOfTheActionSpace) {
+  const auto s = rhp::app::load_daemon_settings(
+      derived_cell("default-model", {{"heuristic: scripted", "heuristic: default"},
+                                     {"action_space: continuous", "action_space: discrete"}}));
+  EXPECT_EQ(s.planner.heuristic,
+            rhp::heuristic::default_model_path(rhp::sim::ActionSpaceKind::kDiscrete));
+  EXPECT_NE(s.planner.heuristic.find("discrete.model"), std::string::npos) << s.planner.heuristic;
 }
 
 TEST(DaemonConfig, AnOutOfRangeValueNamesItsKeyValueAndRange) {

@@ -1,13 +1,18 @@
 // `--heuristic MODEL`: a model file drives the policy alone and RHP through the evaluation
 // harness; a model of another action space, or a missing file, is refused before threads start.
+// `--heuristic default` names the shipped model of the action space, and the shipped models load
+// and decide.
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <cstdlib>
 #include <filesystem>
+#include <optional>
 #include <string>
 
 #include "rhp/app/agents.h"
 #include "rhp/app/evaluation.h"
+#include "rhp/heuristic/default_models.h"
 #include "rhp/heuristic/learned/model_file.h"
 
 namespace rhp::app {
@@ -74,6 +79,83 @@ TEST_F(LearnedAgentsTest, AModelOfAnotherSpaceOrAMissingFileIsRefusedNamingTheFi
   }
   choice.heuristic = (dir_ / "missing.model").string();
   EXPECT_THROW((void)make_agent_factory(choice, sim_), std::invalid_argument);
+}
+
+/// Sets an environment variable for one scope and restores what was there.
+class ScopedEnv {
+ public:
+  ScopedEnv(const char* name, const std::string& value) : name_(name) {
+    if (const char* old = std::getenv(name)) old_ = old;
+    ::setenv(name, value.c_str(), 1);
+  }
+  ~ScopedEnv() {
+    if (old_.has_value())
+      ::setenv(name_, old_->c_str(), 1);
+    else
+      ::unsetenv(name_);
+  }
+  ScopedEnv(const ScopedEnv&) = delete;
+  ScopedEnv& operator=(const ScopedEnv&) = delete;
+
+ private:
+  const char* name_;
+  std::optional<std::string> old_;
+};
+
+TEST_F(LearnedAgentsTest, DefaultNamesTheModelOfTheRunningActionSpace) {
+  const ScopedEnv env("RHP_MODEL_DIR", dir_.string());  // holds discrete.model only
+  EXPECT_EQ(heuristic::default_model_path(sim::ActionSpaceKind::kDiscrete), model_path_);
+  EXPECT_EQ(heuristic::resolve_model_choice("default", sim::ActionSpaceKind::kContinuous),
+            (dir_ / "continuous.model").string());
+  EXPECT_EQ(heuristic::resolve_model_choice("scripted", sim::ActionSpaceKind::kDiscrete),
+            "scripted");
+  EXPECT_EQ(
+      make_heuristic("default", sim_, sim::ActionSpaceKind::kDiscrete)->name().rfind("learned", 0),
+      0U);
+  try {
+    (void)make_heuristic("default", sim_, sim::ActionSpaceKind::kContinuous);
+    FAIL() << "a missing shipped model accepted";
+  } catch (const std::invalid_argument& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find("--heuristic default"), std::string::npos) << what;
+    EXPECT_NE(what.find((dir_ / "continuous.model").string()), std::string::npos) << what;
+    EXPECT_NE(what.find("tools/train_models.sh"), std::string::npos) << what;
+  }
+}
+
+// The models in heuristic/models: each loads for its own action space (and is refused for the
+// other), and drives a short episode of the policy alone and of RHP through the harness.
+TEST(ShippedModels, EachLoadsForItsActionSpaceAndDecides) {
+  const sim::SimConfig sim;
+  for (const sim::ActionSpaceKind space :
+       {sim::ActionSpaceKind::kContinuous, sim::ActionSpaceKind::kDiscrete}) {
+    const std::string path = heuristic::default_model_path(space);
+    SCOPED_TRACE(path);
+    ASSERT_TRUE(std::filesystem::is_regular_file(path)) << "no shipped model";
+    const sim::ActionSpaceKind other = space == sim::ActionSpaceKind::kContinuous
+                                           ? sim::ActionSpaceKind::kDiscrete
+                                           : sim::ActionSpaceKind::kContinuous;
+    EXPECT_THROW((void)make_heuristic(path, sim, other), std::invalid_argument);
+    EvalOptions options;
+    options.space = space;
+    options.tasks = 1;
+    options.seed = 9;
+    options.threads = 1;
+    options.progress = false;
+    options.sim.reward.max_actions = 3;
+    AgentChoice choice;
+    choice.heuristic = "default";
+    choice.action_space = space;
+    for (const std::string planner : {"none", "rhp"}) {
+      choice.planner = planner;
+      choice.rollouts = 2;
+      choice.horizon = 2;
+      const EvalSummary s = run_evaluation(options, make_agent_factory(choice, options.sim));
+      ASSERT_EQ(s.episodes.size(), 1U) << planner;
+      EXPECT_GE(s.episodes[0].actions, 1) << planner;
+      EXPECT_LE(s.episodes[0].actions, 3) << planner;
+    }
+  }
 }
 
 }  // namespace

@@ -3,6 +3,10 @@
 //
 //  BM_DecisionLatency/threads  a default search (N=8, H=4, scripted heuristic): p50/p95 ms over
 //                              roots from 12 tasks at several points of their episodes
+//  BM_LearnedDecisionLatency/threads/discrete
+//                              the same search with the shipped learned heuristic
+//                              (heuristic/models, RHP_MODEL_DIR) beside the scripted one,
+//                              interleaved on the same roots and seeds: p50/p95 ms of each
 //  BM_ThreadScaling            roll-outs/s with 2 worker threads against 1, interleaved
 //  BM_PlannerOverhead          planner time against replaying the same actions on a bare World
 //  BM_Batching/threads         lockstep batching against one query per step, with a stand-in
@@ -18,6 +22,9 @@
 #include <memory>
 #include <vector>
 
+#include "rhp/heuristic/default_models.h"
+#include "rhp/heuristic/learned/learned_heuristic.h"
+#include "rhp/heuristic/learned/model_info.h"
 #include "rhp/heuristic/scripted.h"
 #include "rhp/sim/episode.h"
 #include "rhp/sim/planner.h"
@@ -113,6 +120,55 @@ BENCHMARK(BM_DecisionLatency)
     ->Args({1, 1})
     ->Args({2, 1})
     ->Iterations(144)
+    ->Unit(benchmark::kMillisecond);
+
+void BM_LearnedDecisionLatency(benchmark::State& state) {
+  const sim::SimConfig cfg;
+  const auto kind =
+      state.range(1) == 0 ? sim::ActionSpaceKind::kContinuous : sim::ActionSpaceKind::kDiscrete;
+  const auto space = sim::make_action_space(kind, cfg.actions);
+  const int threads = static_cast<int>(state.range(0));
+  const std::string model = heuristic::default_model_path(kind);
+  std::unique_ptr<sim::Heuristic> learned;
+  try {
+    learned = std::make_unique<heuristic::LearnedHeuristic>(
+        model, heuristic::requirements_for(*space, heuristic::ImageSpec{}));
+  } catch (const std::exception& e) {
+    state.SkipWithError(("the shipped model cannot be used: " + std::string(e.what())).c_str());
+    for (auto _ : state) {
+    }
+    return;
+  }
+  heuristic::set_inference_threads(1);  // as rhp eval and rhpd: one libtorch thread per worker
+  auto with_learned = make_planner(std::move(learned), threads);
+  auto with_scripted = make_planner(std::make_unique<heuristic::ScriptedHeuristic>(cfg), threads);
+  const std::vector<Root>& rs = roots(kind);
+  std::vector<double> learned_ms;
+  std::vector<double> scripted_ms;
+  std::size_t i = 0;
+  for (auto _ : state) {
+    const Root& root = rs[i % rs.size()];
+    auto t0 = Clock::now();
+    benchmark::DoNotOptimize(plan(*with_learned, root, *space, i, 8).score);
+    learned_ms.push_back(ms_since(t0));
+    t0 = Clock::now();
+    benchmark::DoNotOptimize(plan(*with_scripted, root, *space, i, 8).score);
+    scripted_ms.push_back(ms_since(t0));
+    ++i;
+  }
+  state.counters["learned_p50_ms"] = percentile(learned_ms, 50.0);
+  state.counters["learned_p95_ms"] = percentile(learned_ms, 95.0);
+  state.counters["scripted_p50_ms"] = percentile(scripted_ms, 50.0);
+  state.counters["scripted_p95_ms"] = percentile(scripted_ms, 95.0);
+  state.counters["learned_over_scripted_p50"] =
+      percentile(learned_ms, 50.0) / percentile(scripted_ms, 50.0);
+}
+BENCHMARK(BM_LearnedDecisionLatency)
+    ->ArgNames({"threads", "discrete"})
+    ->Args({2, 0})
+    ->Args({2, 1})
+    ->Args({1, 0})
+    ->Iterations(72)
     ->Unit(benchmark::kMillisecond);
 
 void BM_ThreadScaling(benchmark::State& state) {

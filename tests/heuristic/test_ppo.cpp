@@ -35,6 +35,25 @@ std::string data(const std::string& name) {
 
 // ---- Configuration ----------------------------------------------------------------------------
 
+// The shipped models' settings (tools/train_models.sh): what the file states, the rest the
+// embedded defaults.
+TEST(PpoConfigFile, TheDefaultModelsFileOverridesOnlyWhatItStates) {
+  const TrainingConfig loaded =
+      load_training_config_file(config::default_config_dir() + "/training_default_models.yaml");
+  const TrainingConfig defaults;
+  EXPECT_EQ(loaded.imitation.epochs, 20);
+  EXPECT_EQ(loaded.imitation.patience, 4);
+  EXPECT_EQ(loaded.imitation.lr, defaults.imitation.lr);
+  EXPECT_EQ(loaded.ppo.episodes_per_iteration, 64);
+  EXPECT_EQ(loaded.ppo.eval_every, 5);
+  EXPECT_EQ(loaded.ppo.eval_tasks, 60);
+  EXPECT_FALSE(loaded.ppo.eval_greedy);
+  EXPECT_EQ(loaded.ppo.lr, defaults.ppo.lr);
+  EXPECT_EQ(loaded.ppo.task_seed, defaults.ppo.task_seed);
+  EXPECT_EQ(loaded.ppo.eval_task_seed, defaults.ppo.eval_task_seed);
+  EXPECT_EQ(loaded.rrt.max_expansions, defaults.rrt.max_expansions);
+}
+
 TEST(PpoConfigFile, TheShippedFileIsTheEmbeddedDefaults) {
   const PpoConfig loaded =
       load_training_config_file(config::default_config_dir() + "/training.yaml").ppo;

@@ -2,6 +2,7 @@
 
 #include <stdexcept>
 
+#include "rhp/heuristic/default_models.h"
 #include "rhp/heuristic/learned/learned_heuristic.h"
 #include "rhp/heuristic/learned/model_info.h"
 #include "rhp/heuristic/scripted.h"
@@ -14,14 +15,22 @@ std::unique_ptr<sim::Heuristic> make_heuristic(const std::string& heuristic,
                                                sim::ActionSpaceKind space, bool greedy) {
   if (heuristic == "scripted") return std::make_unique<heuristic::ScriptedHeuristic>(sim);
   const std::unique_ptr<sim::ActionSpace> action_space = sim::make_action_space(space, sim.actions);
+  const std::string model = heuristic::resolve_model_choice(heuristic, space);
   try {
     heuristic::LearnedHeuristicOptions options;
     options.greedy = greedy;
     return std::make_unique<heuristic::LearnedHeuristic>(
-        heuristic, heuristic::requirements_for(*action_space, heuristic::ImageSpec{}), options);
+        model, heuristic::requirements_for(*action_space, heuristic::ImageSpec{}), options);
   } catch (const std::runtime_error& e) {
-    throw std::invalid_argument("--heuristic '" + heuristic + "': " + e.what() +
-                                " (use --heuristic scripted or a model file of rhp train)");
+    if (model != heuristic)
+      throw std::invalid_argument("--heuristic default: the shipped " +
+                                  std::string(sim::to_string(space)) + " model '" + model +
+                                  "': " + e.what() +
+                                  " (tools/train_models.sh trains it; RHP_MODEL_DIR names another "
+                                  "directory; or use --heuristic scripted)");
+    throw std::invalid_argument(
+        "--heuristic '" + heuristic + "': " + e.what() +
+        " (use --heuristic scripted, default or a model file of rhp train)");
   }
 }
 

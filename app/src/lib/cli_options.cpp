@@ -70,7 +70,9 @@ void add_repeats_option(CLI::App& sub, int& repeats) {
 }
 
 void add_search_options(CLI::App& sub, AgentChoice& agent) {
-  sub.add_option("--heuristic", agent.heuristic, "scripted, or a model file (rhp train)");
+  sub.add_option(
+      "--heuristic", agent.heuristic,
+      "scripted, default (the shipped model of the action space) or a model file (rhp train)");
   sub.add_flag("--greedy", agent.greedy,
                "a model file's policy acts by its mode (the Gaussian's mean, the likeliest "
                "primitive) instead of sampling");

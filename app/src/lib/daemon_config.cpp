@@ -2,6 +2,9 @@
 
 #include <limits>
 
+#include "rhp/heuristic/default_models.h"
+#include "rhp/sim/action.h"
+
 namespace rhp::app {
 
 const char* to_string(DaemonLogLevel level) {
@@ -107,6 +110,10 @@ DaemonSettings read_daemon_settings(const config::Reader& root) {
   const config::Reader p = root.section("planner");
   s.planner.heuristic = p.text("heuristic", s.planner.heuristic);
   s.planner.action_space = p.choice("action_space", "continuous", {"continuous", "discrete"});
+  // "default": the shipped model of the action space, named by its path from here on (the
+  // recorded model hash and replays see the file that decided).
+  s.planner.heuristic = heuristic::resolve_model_choice(
+      s.planner.heuristic, sim::parse_action_space_kind(s.planner.action_space));
   s.planner.rollouts = p.integer("rollouts", s.planner.rollouts, 1, 4096);
   s.planner.horizon = p.integer("horizon", s.planner.horizon, 1, 64);
   s.executive = rt::read_executive_settings(root);  // also refuses unknown planner: keys

@@ -23,6 +23,7 @@
 #include "rhp/hal/camera/camera_config.h"
 #include "rhp/hal/canopen/codec.h"
 #include "rhp/hal/perception/calibration.h"
+#include "rhp/heuristic/default_models.h"
 #include "rhp/sim/scene_json.h"
 #include "rhp/sim/world.h"
 
@@ -252,7 +253,7 @@ DecisionReplayer::DecisionReplayer(const std::string& session_dir,
     heuristic_description_ = "scripted";
   } else {
     const bool from_option = !change.heuristic.empty();
-    if (from_option) heuristic = change.heuristic;
+    if (from_option) heuristic = heuristic::resolve_model_choice(change.heuristic, service.space);
     const std::string source = from_option ? "--heuristic " + heuristic
                                            : "the recorded cell's planner.heuristic " + heuristic;
     if (!std::filesystem::is_regular_file(heuristic))

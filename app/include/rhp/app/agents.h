@@ -11,7 +11,9 @@
 namespace rhp::app {
 
 struct AgentChoice {
-  std::string heuristic = "scripted";  ///< "scripted" or a model file (rhp train)
+  /// "scripted", "default" (the shipped model of the action space, heuristic/default_models.h)
+  /// or a model file (rhp train)
+  std::string heuristic = "scripted";
   /// The action space a model file must have been trained for (commands set it from
   /// --action-space); the scripted heuristic serves both.
   sim::ActionSpaceKind action_space = sim::ActionSpaceKind::kContinuous;
@@ -24,10 +26,11 @@ struct AgentChoice {
   int planner_threads = 1;
 };
 
-/// "scripted", or a model file loaded as a LearnedHeuristic (sampling its stochastic policy) and
-/// checked against `space` and the running image specification. Throws std::invalid_argument
-/// with a clear message for an unknown choice or a model file that cannot be used (missing,
-/// corrupt, or not matching: the model file's own message).
+/// "scripted", or a model file ("default": the shipped one of `space`) loaded as a LearnedHeuristic
+/// (sampling its stochastic policy) and checked against `space` and the running image
+/// specification. Throws std::invalid_argument with a clear message for an unknown choice or a
+/// model file that cannot be used (missing, corrupt, or not matching: the model file's own
+/// message).
 std::unique_ptr<sim::Heuristic> make_heuristic(const std::string& heuristic,
                                                const sim::SimConfig& sim,
                                                sim::ActionSpaceKind space, bool greedy = false);
