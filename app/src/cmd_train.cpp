@@ -1,7 +1,8 @@
 // `rhp train il`: imitation learning of the learned heuristic on RRT demonstrations
 // (heuristic/learned/imitation.h); `rhp train ppo`: reinforcement learning from an imitation model
 // (heuristic/learned/ppo.h). Both with progress and ETA on stderr, a CSV log and PNG curves drawn
-// by one panel helper.
+// by one panel helper. `rhp train ablation`: two PPO runs (the baseline update on and off) side by
+// side over their iterations, as CSV and PNG.
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -504,11 +505,187 @@ void setup_train_ppo(CLI::App& ppo) {
   });
 }
 
+// ---- rhp train ablation -----------------------------------------------------------------------
+
+/// The columns of a ppo.csv that the ablation compares, by iteration.
+struct PpoLog {
+  std::vector<double> iteration;
+  std::vector<double> rollout_success;
+  std::vector<double> value_error_before;  ///< the baseline's error on the new batch, before
+  std::vector<double> eval_iteration;      ///< iterations with a held-out evaluation
+  std::vector<double> eval_success;
+};
+
+/// Reads `dir`/ppo.csv (rhp train ppo's log). Throws std::runtime_error naming the file and the
+/// line of a missing column or a malformed value.
+PpoLog read_ppo_log(const std::string& dir) {
+  const std::string path = dir + "/ppo.csv";
+  std::ifstream in(path);
+  if (!in) throw std::runtime_error("cannot read '" + path + "' (a directory of rhp train ppo)");
+  std::string line;
+  std::getline(in, line);
+  std::vector<std::string> header;
+  {
+    std::stringstream fields(line);
+    for (std::string f; std::getline(fields, f, ',');) header.push_back(f);
+  }
+  auto column = [&](const std::string& name) {
+    const auto it = std::find(header.begin(), header.end(), name);
+    if (it == header.end())
+      throw std::runtime_error(path + " line 1: no column '" + name + "' (not a ppo.csv)");
+    return static_cast<std::size_t>(it - header.begin());
+  };
+  const std::size_t c_iteration = column("iteration");
+  const std::size_t c_rollout = column("rollout_success_rate");
+  const std::size_t c_before = column("baseline_value_before");
+  const std::size_t c_evaluated = column("evaluated");
+  const std::size_t c_eval = column("eval_success_rate");
+  PpoLog log;
+  int number = 1;
+  while (std::getline(in, line)) {
+    ++number;
+    if (line.empty()) continue;
+    std::vector<double> values;
+    std::stringstream fields(line);
+    for (std::string f; std::getline(fields, f, ',');) {
+      std::size_t used = 0;
+      double v = 0.0;
+      try {
+        v = std::stod(f, &used);
+      } catch (const std::exception&) {
+        used = 0;
+      }
+      if (used == 0 || used != f.size())
+        throw std::runtime_error(path + " line " + std::to_string(number) + ": '" + f +
+                                 "' is not a number");
+      values.push_back(v);
+    }
+    if (values.size() != header.size())
+      throw std::runtime_error(path + " line " + std::to_string(number) + ": " +
+                               std::to_string(values.size()) + " fields, the header has " +
+                               std::to_string(header.size()));
+    if (values[c_iteration] > 0) {  // iteration 0 is the initial model: evaluation only
+      log.iteration.push_back(values[c_iteration]);
+      log.rollout_success.push_back(values[c_rollout]);
+      log.value_error_before.push_back(values[c_before]);
+    }
+    if (values[c_evaluated] != 0.0) {
+      log.eval_iteration.push_back(values[c_iteration]);
+      log.eval_success.push_back(values[c_eval]);
+    }
+  }
+  if (log.iteration.empty()) throw std::runtime_error(path + ": no trained iteration");
+  return log;
+}
+
+/// Mean of the values whose x lies in (from, to].
+double mean_between(const std::vector<double>& x, const std::vector<double>& v, double from,
+                    double to) {
+  double sum = 0.0;
+  int n = 0;
+  for (std::size_t i = 0; i < x.size(); ++i)
+    if (x[i] > from && x[i] <= to) {
+      sum += v[i];
+      ++n;
+    }
+  return n > 0 ? sum / n : std::numeric_limits<double>::quiet_NaN();
+}
+
+struct TrainAblationArgs {
+  std::string on;
+  std::string off;
+  std::string out = "ablation";
+};
+
+void setup_train_ablation(CLI::App& ablation) {
+  auto args = std::make_shared<TrainAblationArgs>();
+  ablation.add_option("--on", args->on, "rhp train ppo directory, baseline update on")->required();
+  ablation.add_option("--off", args->off, "rhp train ppo directory, baseline update off")
+      ->required();
+  ablation.add_option("--out", args->out, "writes OUT.csv and OUT.png");
+  ablation.callback([args]() {
+    const PpoLog on = read_ppo_log(args->on);
+    const PpoLog off = read_ppo_log(args->off);
+    // CSV: one row per iteration of either run; a run without that iteration leaves it empty.
+    std::vector<double> iterations = on.iteration;
+    iterations.insert(iterations.end(), off.iteration.begin(), off.iteration.end());
+    iterations.insert(iterations.end(), on.eval_iteration.begin(), on.eval_iteration.end());
+    iterations.insert(iterations.end(), off.eval_iteration.begin(), off.eval_iteration.end());
+    std::sort(iterations.begin(), iterations.end());
+    iterations.erase(std::unique(iterations.begin(), iterations.end()), iterations.end());
+    auto at = [](const std::vector<double>& x, const std::vector<double>& v, double i) {
+      const auto it = std::find(x.begin(), x.end(), i);
+      if (it == x.end()) return std::string();
+      std::ostringstream t;
+      t << std::setprecision(9) << v[static_cast<std::size_t>(it - x.begin())];
+      return t.str();
+    };
+    const std::string csv = args->out + ".csv";
+    std::ofstream out(csv);
+    out << "iteration,heldout_success_on,heldout_success_off,rollout_success_on,"
+           "rollout_success_off,value_error_before_on,value_error_before_off\n";
+    for (const double i : iterations)
+      out << i << "," << at(on.eval_iteration, on.eval_success, i) << ","
+          << at(off.eval_iteration, off.eval_success, i) << ","
+          << at(on.iteration, on.rollout_success, i) << ","
+          << at(off.iteration, off.rollout_success, i) << ","
+          << at(on.iteration, on.value_error_before, i) << ","
+          << at(off.iteration, off.value_error_before, i) << "\n";
+    if (!out) throw std::runtime_error("cannot write CSV file '" + csv + "'");
+    const int panel_w = 460;
+    const int panel_h = 320;
+    cv::Mat img(panel_h, 3 * panel_w, CV_8UC3, cv::Scalar(255, 255, 255));
+    const cv::Scalar blue(200, 90, 0);
+    const cv::Scalar orange(0, 110, 230);
+    const double none = std::numeric_limits<double>::quiet_NaN();
+    draw_panel(img, {0, 0, panel_w, panel_h}, "held-out success rate (policy alone)",
+               {{"baseline update on", blue, on.eval_success, on.eval_iteration},
+                {"off (ablation)", orange, off.eval_success, off.eval_iteration}},
+               "iteration", none, "");
+    draw_panel(img, {panel_w, 0, panel_w, panel_h}, "roll-out success rate (training tasks)",
+               {{"baseline update on", blue, on.rollout_success, on.iteration},
+                {"off (ablation)", orange, off.rollout_success, off.iteration}},
+               "iteration", none, "");
+    draw_panel(img, {2 * panel_w, 0, panel_w, panel_h},
+               "value error on the new batch, before its update",
+               {{"baseline update on", blue, on.value_error_before, on.iteration},
+                {"off (ablation)", orange, off.value_error_before, off.iteration}},
+               "iteration", none, "");
+    const std::string png = args->out + ".png";
+    if (!cv::imwrite(png, img)) throw std::runtime_error("cannot write PNG file '" + png + "'");
+    // The held-out success by quarter of the shorter run: does forgetting show?
+    const double last = std::min(on.iteration.back(), off.iteration.back());
+    std::printf("ablation over %g iterations (held-out success of the policy alone)\n", last);
+    std::printf("  %-22s %10s %10s\n", "iterations", "on", "off");
+    auto rate = [](double r) {
+      char text[32];
+      if (std::isnan(r)) return std::string("—");
+      std::snprintf(text, sizeof text, "%.1f%%", 100.0 * r);
+      return std::string(text);
+    };
+    std::printf("  %-22s %10s %10s\n", "0 (initial)",
+                rate(mean_between(on.eval_iteration, on.eval_success, -1.0, 0.0)).c_str(),
+                rate(mean_between(off.eval_iteration, off.eval_success, -1.0, 0.0)).c_str());
+    for (int q = 0; q < 4; ++q) {
+      const double from = std::floor(last * q / 4.0);
+      const double to = std::floor(last * (q + 1) / 4.0);
+      const std::string label =
+          std::to_string(static_cast<int>(from) + 1) + "-" + std::to_string(static_cast<int>(to));
+      std::printf("  %-22s %10s %10s\n", label.c_str(),
+                  rate(mean_between(on.eval_iteration, on.eval_success, from, to)).c_str(),
+                  rate(mean_between(off.eval_iteration, off.eval_success, from, to)).c_str());
+    }
+    std::printf("  files             %s, %s\n", csv.c_str(), png.c_str());
+  });
+}
+
 void setup_train(CLI::App& sub) {
   sub.require_subcommand(1);
   setup_train_il(*sub.add_subcommand("il", "Imitation learning on RRT demonstrations"));
   setup_train_ppo(*sub.add_subcommand(
       "ppo", "Reinforcement learning (PPO with the baseline update) from an imitation model"));
+  setup_train_ablation(*sub.add_subcommand(
+      "ablation", "Two PPO runs, the baseline update on and off, side by side (CSV and PNG)"));
 }
 
 const bool kRegistered = register_command(

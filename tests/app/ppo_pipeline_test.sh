@@ -50,11 +50,23 @@ run eval_sampled eval "${common[@]}" --tasks 2 --seed 31337 --planner none \
   --heuristic "$out/ppo/best.model" --json "$out/eval_sampled.json" --quiet
 run table1 table1 "${common[@]}" --tasks 2 --seed 31337 --spaces continuous \
   --model-continuous "$out/ppo/best.model" --rollouts 2 --horizon 2 --out "$out/table1" --quiet
+# The ablation view of two runs (here the same run twice: both columns must agree), and a
+# malformed log refused naming its file and line.
+run ablation train ablation --on "$out/ppo" --off "$out/ppo" --out "$out/ablation"
+[[ -s "$out/ablation.png" ]] || { echo "FAIL: no ablation PNG"; exit 1; }
+mkdir -p "$out/bad_ppo"
+sed '3s/^\([0-9]*\),[^,]*,/\1,x,/' "$out/ppo/ppo.csv" >"$out/bad_ppo/ppo.csv"
+if "$rhp" train ablation --on "$out/bad_ppo" --off "$out/ppo" --out "$out/bad" >"$out/bad.log" 2>&1; then
+  echo "FAIL: a malformed ppo.csv was accepted"
+  exit 1
+fi
+grep -q "bad_ppo/ppo.csv line 3: 'x' is not a number" "$out/bad.log" ||
+  { echo "FAIL: the malformed log's error does not name file and line"; cat "$out/bad.log"; exit 1; }
 for f in last.model best.model checkpoint.json ppo.csv ppo.png; do
   [[ -s "$out/ppo/$f" ]] || { echo "FAIL: no $out/ppo/$f"; exit 1; }
 done
 python3 - "$out/ppo/ppo.csv" "$out/eval.json" "$out/table1/table1.json" "$out/table1/table1.md" \
-  "$out/eval_sampled.json" \
+  "$out/eval_sampled.json" "$out/ablation.csv" \
   <<'PY' || exit 1
 import csv, json, math, sys
 rows = list(csv.DictReader(open(sys.argv[1])))
@@ -84,6 +96,12 @@ alone = t["rows"][1]["summary"]
 for key in ["successes", "drops", "timeouts", "mean_actions", "action_efficiency_mean"]:
     assert alone[key] == sampled[key], (key, alone[key], sampled[key])
 md = open(sys.argv[4]).read()
+ablation = list(csv.DictReader(open(sys.argv[6])))
+assert [int(r["iteration"]) for r in ablation] == [0, 1, 2], [r["iteration"] for r in ablation]
+for r in ablation:
+    assert r["heldout_success_on"] == r["heldout_success_off"] != "", r
+    if r["iteration"] != "0":
+        assert r["rollout_success_on"] == r["rollout_success_off"] != "", r
 assert "| Success rate | 95% | 97% |" in md and "RHP, scripted heuristic" in md, md
 print("ppo pipeline: held-out success", [r["eval_success_rate"] for r in rows], "eval", e["success_rate"])
 PY
