@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <map>
 
 #include "rhp/heuristic/learned/inference.h"
@@ -321,6 +322,63 @@ TEST(LearnedHeuristic, DiscreteSamplesFollowTheSoftmaxWithTheirLogProbability) {
   LearnedHeuristic greedy(model, {ForwardMode::kBatched, true});
   greedy.evaluate({&states[0]}, *space, {&rng}, out);
   EXPECT_EQ(out[0].sample.primitive, 0);
+}
+
+// The sampling temperature: the same draws land T times as far from the mean, with the density
+// of the widened Gaussian; discrete logits are divided by T (T = 2: p proportional to sqrt of
+// the trained p); a temperature that is not a positive number is refused.
+TEST(LearnedHeuristic, TemperatureWidensTheDistributionDrawnFromAndItsLogProbabilityFollows) {
+  const sim::SimConfig config;
+  const auto continuous = sim::make_action_space(ActionSpaceKind::kContinuous, config.actions);
+  const Model gaussian = constant_continuous_policy();  // u mean (0.2, -0.4, 0.5, 0), std 0.1
+  const std::vector<sim::SceneState> states = scenes(1);
+  InferenceEngine engine(gaussian, ForwardMode::kBatched);
+  const InferenceResult& result = engine.run(pointers(states));
+  sim::Rng a(7);
+  sim::Rng b(7);
+  const sim::PolicySample plain = sample_policy(result, 0, gaussian.info, *continuous, a, false);
+  const sim::PolicySample wide =
+      sample_policy(result, 0, gaussian.info, *continuous, b, false, 2.0);
+  const std::array<double, 4> half = {0.15, 0.15, M_PI / 4.0, 1.0};
+  const std::array<double, 4> u = {0.2, -0.4, 0.5, 0.0};
+  double expected = 0.0;
+  for (std::size_t d = 0; d < 4; ++d) {
+    const double mu = half[d] * u[d];
+    EXPECT_NEAR(wide.raw[d] - mu, 2.0 * (plain.raw[d] - mu), 1e-6) << d;
+    const double sigma = half[d] * 0.2;
+    const double z = (wide.raw[d] - mu) / sigma;
+    expected += -0.5 * z * z - std::log(sigma) - 0.5 * std::log(2.0 * M_PI);
+  }
+  EXPECT_NEAR(wide.log_prob, expected, 1e-4);
+  EXPECT_THROW((void)sample_policy(result, 0, gaussian.info, *continuous, a, false, 0.0),
+               std::invalid_argument);
+  EXPECT_THROW((void)sample_policy(result, 0, gaussian.info, *continuous, a, false,
+                                   std::numeric_limits<double>::quiet_NaN()),
+               std::invalid_argument);
+
+  const auto discrete = sim::make_action_space(ActionSpaceKind::kDiscrete, config.actions);
+  Model softmax = model_for(ActionSpaceKind::kDiscrete);
+  {
+    at::NoGradGuard no_grad;
+    auto p = softmax.net->named_parameters();
+    p["policy.weight"].zero_();
+    p["policy.bias"].zero_();
+    p["policy.bias"][0].fill_(std::log(4.0f));  // T = 2: weight 2 against 1 for the others
+  }
+  InferenceEngine discrete_engine(softmax, ForwardMode::kBatched);
+  const InferenceResult& logits = discrete_engine.run(pointers(states));
+  const double total = discrete->primitive_count() + 1.0;  // 2 + (n - 1) * 1
+  sim::Rng rng(3);
+  int forward = 0;
+  constexpr int kSamples = 20000;
+  for (int i = 0; i < kSamples; ++i) {
+    const sim::PolicySample s = sample_policy(logits, 0, softmax.info, *discrete, rng, false, 2.0);
+    ASSERT_NEAR(s.log_prob, std::log((s.primitive == 0 ? 2.0 : 1.0) / total), 1e-5);
+    forward += s.primitive == 0 ? 1 : 0;
+  }
+  EXPECT_NEAR(forward / double(kSamples), 2.0 / total, 0.008);
+  // The greedy choice does not depend on the temperature.
+  EXPECT_EQ(sample_policy(logits, 0, softmax.info, *discrete, rng, true, 5.0).primitive, 0);
 }
 
 TEST(LearnedHeuristic, RefusesAnotherActionSpace) {

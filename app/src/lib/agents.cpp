@@ -12,13 +12,15 @@ namespace rhp::app {
 
 std::unique_ptr<sim::Heuristic> make_heuristic(const std::string& heuristic,
                                                const sim::SimConfig& sim,
-                                               sim::ActionSpaceKind space, bool greedy) {
+                                               sim::ActionSpaceKind space, bool greedy,
+                                               double temperature) {
   if (heuristic == "scripted") return std::make_unique<heuristic::ScriptedHeuristic>(sim);
   const std::unique_ptr<sim::ActionSpace> action_space = sim::make_action_space(space, sim.actions);
   const std::string model = heuristic::resolve_model_choice(heuristic, space);
   try {
     heuristic::LearnedHeuristicOptions options;
     options.greedy = greedy;
+    options.temperature = temperature;
     return std::make_unique<heuristic::LearnedHeuristic>(
         model, heuristic::requirements_for(*action_space, heuristic::ImageSpec{}), options);
   } catch (const std::runtime_error& e) {
@@ -36,12 +38,13 @@ std::unique_ptr<sim::Heuristic> make_heuristic(const std::string& heuristic,
 
 AgentFactory make_agent_factory(const AgentChoice& choice, const sim::SimConfig& sim) {
   // Fail early (before threads start) on a bad heuristic.
-  (void)make_heuristic(choice.heuristic, sim, choice.action_space, choice.greedy);
+  (void)make_heuristic(choice.heuristic, sim, choice.action_space, choice.greedy,
+                       choice.temperature);
   if (choice.heuristic != "scripted") heuristic::set_inference_threads(1);
   if (choice.planner == "none") {
     return [choice, sim]() -> std::unique_ptr<sim::Agent> {
-      return std::make_unique<sim::PolicyAgent>(
-          make_heuristic(choice.heuristic, sim, choice.action_space, choice.greedy));
+      return std::make_unique<sim::PolicyAgent>(make_heuristic(
+          choice.heuristic, sim, choice.action_space, choice.greedy, choice.temperature));
     };
   }
   if (choice.planner == "rhp") {
@@ -56,8 +59,9 @@ AgentFactory make_agent_factory(const AgentChoice& choice, const sim::SimConfig&
     options.threads = choice.planner_threads;
     return [choice, sim, options]() -> std::unique_ptr<sim::Agent> {
       return std::make_unique<sim::RhpAgent>(
-          make_heuristic(choice.heuristic, sim, choice.action_space, choice.greedy), sim, options,
-          choice.budget_ms);
+          make_heuristic(choice.heuristic, sim, choice.action_space, choice.greedy,
+                         choice.temperature),
+          sim, options, choice.budget_ms);
     };
   }
   throw std::invalid_argument("--planner '" + choice.planner + "' is not one of: none, rhp");

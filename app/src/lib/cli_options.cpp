@@ -76,6 +76,10 @@ void add_search_options(CLI::App& sub, AgentChoice& agent) {
   sub.add_flag("--greedy", agent.greedy,
                "a model file's policy acts by its mode (the Gaussian's mean, the likeliest "
                "primitive) instead of sampling");
+  sub.add_option("--temperature", agent.temperature,
+                 "a model file's sampling temperature: its std times this, its logits divided by "
+                 "it (1: as trained)")
+      ->check(CLI::Range(0.05, 20.0));
   sub.add_option("--rollouts", agent.rollouts, "RHP roll-outs per decision (one wave, N)")
       ->check(CLI::Range(1, 4096));
   sub.add_option("--horizon", agent.horizon, "RHP actions per roll-out (H)")

@@ -109,7 +109,11 @@ const InferenceResult& InferenceEngine::run(const std::vector<const sim::SceneSt
 }
 
 sim::PolicySample sample_policy(const InferenceResult& result, int row, const ModelInfo& info,
-                                const sim::ActionSpace& space, sim::Rng& rng, bool greedy) {
+                                const sim::ActionSpace& space, sim::Rng& rng, bool greedy,
+                                double temperature) {
+  if (!(temperature > 0.0) || !std::isfinite(temperature))
+    throw std::invalid_argument("sample_policy: temperature must be a positive number");
+  const double log_t = std::log(temperature);
   if (row < 0 || row >= result.rows)
     throw std::out_of_range("sample_policy: row " + std::to_string(row) + " of " +
                             std::to_string(result.rows));
@@ -121,7 +125,7 @@ sim::PolicySample sample_policy(const InferenceResult& result, int row, const Mo
     for (std::size_t d = 0; d < 4; ++d) {
       const double centre = 0.5 * (info.action_lower[d] + info.action_upper[d]);
       const double half = 0.5 * (info.action_upper[d] - info.action_lower[d]);
-      const double ls = static_cast<double>(log_std[d]);
+      const double ls = static_cast<double>(log_std[d]) + log_t;
       const double z = greedy ? 0.0 : rng.normal();
       const double u = static_cast<double>(mean[d]) + std::exp(ls) * z;
       out.raw[d] = centre + half * u;
@@ -133,16 +137,17 @@ sim::PolicySample sample_policy(const InferenceResult& result, int row, const Mo
   }
   const auto k = static_cast<std::size_t>(info.action_dim);
   const float* logits = result.logits.data_ptr<float>() + r * k;
-  double max_logit = static_cast<double>(logits[0]);
+  auto logit = [&](std::size_t i) { return static_cast<double>(logits[i]) / temperature; };
+  double max_logit = logit(0);
   std::size_t best = 0;
   for (std::size_t i = 1; i < k; ++i) {
-    if (static_cast<double>(logits[i]) > max_logit) {
-      max_logit = static_cast<double>(logits[i]);
+    if (logit(i) > max_logit) {
+      max_logit = logit(i);
       best = i;
     }
   }
   double total = 0.0;
-  for (std::size_t i = 0; i < k; ++i) total += std::exp(static_cast<double>(logits[i]) - max_logit);
+  for (std::size_t i = 0; i < k; ++i) total += std::exp(logit(i) - max_logit);
   const double log_norm = max_logit + std::log(total);
   std::size_t chosen = best;
   if (!greedy) {
@@ -150,7 +155,7 @@ sim::PolicySample sample_policy(const InferenceResult& result, int row, const Mo
     double cumulative = 0.0;
     chosen = k - 1;
     for (std::size_t i = 0; i < k; ++i) {
-      cumulative += std::exp(static_cast<double>(logits[i]) - max_logit);
+      cumulative += std::exp(logit(i) - max_logit);
       if (u < cumulative) {
         chosen = i;
         break;
@@ -158,7 +163,7 @@ sim::PolicySample sample_policy(const InferenceResult& result, int row, const Mo
     }
   }
   out.primitive = static_cast<int>(chosen);
-  out.log_prob = static_cast<double>(logits[chosen]) - log_norm;
+  out.log_prob = logit(chosen) - log_norm;
   out.action = space.primitive(out.primitive);
   return out;
 }

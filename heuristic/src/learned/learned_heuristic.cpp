@@ -76,8 +76,8 @@ void LearnedHeuristic::evaluate(const std::vector<const sim::SceneState*>& state
   out.resize(states.size());
   const float* values = result.value.data_ptr<float>();
   for (std::size_t i = 0; i < states.size(); ++i) {
-    out[i].sample =
-        sample_policy(result, static_cast<int>(i), info, space, *rngs[i], options_.greedy);
+    out[i].sample = sample_policy(result, static_cast<int>(i), info, space, *rngs[i],
+                                  options_.greedy, options_.temperature);
     out[i].value = static_cast<double>(values[i]);
   }
 }

@@ -19,6 +19,8 @@ struct AgentChoice {
   sim::ActionSpaceKind action_space = sim::ActionSpaceKind::kContinuous;
   /// A model file's policy mode instead of samples (the Gaussian's mean, the likeliest primitive).
   bool greedy = false;
+  /// A model file's sampling temperature (LearnedHeuristicOptions::temperature); 1: as trained.
+  double temperature = 1.0;
   std::string planner = "none";  ///< "none" or "rhp"
   double budget_ms = 0.0;        ///< RHP time budget per decision; 0: unlimited
   int rollouts = 8;
@@ -33,7 +35,8 @@ struct AgentChoice {
 /// message).
 std::unique_ptr<sim::Heuristic> make_heuristic(const std::string& heuristic,
                                                const sim::SimConfig& sim,
-                                               sim::ActionSpaceKind space, bool greedy = false);
+                                               sim::ActionSpaceKind space, bool greedy = false,
+                                               double temperature = 1.0);
 /// With a model file, sets libtorch's process-wide intra-op thread count to 1: episodes and
 /// roll-out workers already run one per core.
 AgentFactory make_agent_factory(const AgentChoice& choice, const sim::SimConfig& sim);

@@ -66,7 +66,11 @@ class InferenceEngine {
 
 /// Row `row`'s action from `result`, drawn with `rng` as LearnedHeuristic::evaluate documents
 /// (greedy: the mode, no draws). `space` must be the model's kind (the caller checks).
+/// `temperature` > 0 widens (> 1) or narrows (< 1) the distribution drawn from: the Gaussian's
+/// std times it, the logits divided by it; log_prob is that of the distribution drawn from, so
+/// 1 is the policy itself.
 sim::PolicySample sample_policy(const InferenceResult& result, int row, const ModelInfo& info,
-                                const sim::ActionSpace& space, sim::Rng& rng, bool greedy);
+                                const sim::ActionSpace& space, sim::Rng& rng, bool greedy,
+                                double temperature = 1.0);
 
 }  // namespace rhp::heuristic

@@ -63,6 +63,10 @@ struct LearnedHeuristicOptions {
   /// The policy's mode instead of a sample: the Gaussian's mean, the most likely primitive
   /// (for evaluating the policy alone). The Rngs are not drawn from.
   bool greedy = false;
+  /// Sampling temperature (> 0): the policy's std times it, its logits divided by it (see
+  /// sample_policy); 1 samples the trained policy itself. Roll-outs of a planner may want more
+  /// spread than the policy alone.
+  double temperature = 1.0;
 };
 
 class LearnedHeuristic final : public sim::Heuristic {
