@@ -44,7 +44,7 @@ mkdir -p "$out"
 times="$out/stage_times.csv"
 [[ -s "$times" ]] || echo "space,stage,wall_s,peak_rss_mib,exit_code" >"$times"
 
-run_stage() {  # <space> <stage> <done marker> <command...>
+run_stage() {  # <space> <stage> <done marker: skip if present, touched on success> <command...>
   local space=$1 stage=$2 marker=$3
   shift 3
   if [[ -e "$marker" ]]; then
@@ -68,6 +68,7 @@ run_stage() {  # <space> <stage> <done marker> <command...>
     echo "train_models: $space $stage failed (exit $rc); rerun the same command to resume" >&2
     exit "$rc"
   fi
+  touch "$marker"
 }
 
 for space in "${spaces[@]}"; do
@@ -82,11 +83,11 @@ for space in "${spaces[@]}"; do
     "$rhp" collect --action-space "$space" --tasks "$tasks" --seed "$seed" --threads "$threads" \
     --training-config "$training_config" --out "$dir/demos"
   run_stage "$space" il "$dir/il.model.done" \
-    bash -c "'$rhp' train il --demos '$dir/demos' --action-space '$space' --out '$dir/il.model' \
-      --training-config '$training_config' --threads '$threads' --resume && touch '$dir/il.model.done'"
+    "$rhp" train il --demos "$dir/demos" --action-space "$space" --out "$dir/il.model" \
+    --training-config "$training_config" --threads "$threads" --resume
   run_stage "$space" ppo "$dir/ppo.done" \
-    bash -c "'$rhp' train ppo --init '$dir/il.model' --out '$dir/ppo' --iterations '$iterations' \
-      --training-config '$training_config' --threads '$threads' --resume && touch '$dir/ppo.done'"
+    "$rhp" train ppo --init "$dir/il.model" --out "$dir/ppo" --iterations "$iterations" \
+    --training-config "$training_config" --threads "$threads" --resume
   if ((install)); then
     mkdir -p "$root/heuristic/models"
     cp "$dir/ppo/best.model" "$root/heuristic/models/$space.model"

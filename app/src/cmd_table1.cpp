@@ -2,7 +2,6 @@
 // task set is run by RHP with the learned heuristic (the row Table I reports), the learned policy
 // alone, RHP with the scripted heuristic and the scripted policy alone. Written as Markdown (the
 // tables) and JSON (every row's whole evaluation summary).
-#include <chrono>
 #include <filesystem>
 #include <fstream>
 #include <iomanip>
@@ -45,6 +44,13 @@ struct RowSpec {
   std::string label;
   std::string heuristic;  ///< "scripted" or a model file
   std::string planner;    ///< "rhp" or "none"
+};
+
+/// One action space's task set and the agents run on it.
+struct SpacePlan {
+  std::string space;
+  EvalOptions options;
+  std::vector<RowSpec> specs;
 };
 
 struct Row {
@@ -173,15 +179,18 @@ void setup_table1(CLI::App& sub) {
     if (args->spaces == "both" || args->spaces == "discrete") spaces.emplace_back("discrete");
     if (args->spaces == "both" || args->spaces == "continuous") spaces.emplace_back("continuous");
     // Resolve and load every model before the first episode: a missing one fails at once.
-    std::vector<std::pair<std::string, std::vector<RowSpec>>> plan;
+    std::vector<SpacePlan> plan;
     for (const std::string& space : spaces) {
-      const sim::ActionSpaceKind kind = sim::parse_action_space_kind(space);
-      const std::string model = heuristic::resolve_model_choice(
-          space == "discrete" ? args->model_discrete : args->model_continuous, kind);
       TaskSetArgs task_set = args->task_set;
       task_set.action_space = space;
-      (void)make_heuristic(model, eval_options_for(task_set).sim, kind);
+      EvalOptions options = eval_options_for(task_set);
+      options.repeats = args->repeats;
+      options.progress = !args->quiet;  // run_evaluation shows it on the primary process only
+      const std::string model = heuristic::resolve_model_choice(
+          space == "discrete" ? args->model_discrete : args->model_continuous, options.space);
+      (void)make_heuristic(model, options.sim, options.space);
       plan.push_back({space,
+                      options,
                       {{"RHP, learned heuristic", model, "rhp"},
                        {"learned policy alone", model, "none"},
                        {"RHP, scripted heuristic", "scripted", "rhp"},
@@ -189,40 +198,25 @@ void setup_table1(CLI::App& sub) {
     }
     if (process_group().primary()) std::filesystem::create_directories(args->out);
     std::vector<Row> rows;
-    EvalOptions base;
-    const int total = static_cast<int>(plan.size() * 4);
-    const auto start = std::chrono::steady_clock::now();
-    for (const auto& [space, specs] : plan) {
-      TaskSetArgs task_set = args->task_set;
-      task_set.action_space = space;
-      EvalOptions options = eval_options_for(task_set);
-      options.repeats = args->repeats;
-      options.progress = !args->quiet;  // run_evaluation shows it on the primary process only
-      base = options;
-      for (const RowSpec& spec : specs) {
+    ProgressReporter progress("table1", static_cast<int>(plan.size() * 4),
+                              !args->quiet && process_group().primary());
+    for (const SpacePlan& p : plan) {
+      for (const RowSpec& spec : p.specs) {
         AgentChoice choice = args->search;
-        choice.action_space = options.space;
+        choice.action_space = p.options.space;
         choice.heuristic = spec.heuristic;
         choice.planner = spec.planner;
-        const bool report = !args->quiet && process_group().primary();
-        if (report)
-          std::cerr << "[table1] row " << rows.size() + 1 << "/" << total << ": " << space << ", "
-                    << spec.label << "\n";
-        Row row{space, spec, run_evaluation(options, make_agent_factory(choice, options.sim))};
-        rows.push_back(std::move(row));
-        if (report) {
-          const double elapsed =
-              std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-          const double eta = elapsed / static_cast<double>(rows.size()) *
-                             static_cast<double>(total - static_cast<int>(rows.size()));
-          std::cerr << "[table1] " << rows.size() << "/" << total << " rows, success "
-                    << percent(rows.back().summary.success_rate, 1) << "; elapsed "
-                    << fixed(elapsed, 0) << " s, ETA " << fixed(eta, 0) << " s\n";
-        }
+        rows.push_back(
+            {p.space, spec, run_evaluation(p.options, make_agent_factory(choice, p.options.sim))});
+        progress.update(static_cast<int>(rows.size()),
+                        "rows; " + p.space + ", " + spec.label + ": success " +
+                            percent(rows.back().summary.success_rate, 1));
       }
     }
+    progress.finish("rows");
     // Every rank made every run_evaluation call (they are collective); rank 0 reports.
     if (!process_group().primary()) return;
+    const EvalOptions& base = plan.back().options;  // the spaces differ in their space only
     const std::string md = markdown(rows, *args, base);
     nlohmann::json j;
     nlohmann::json paper = nlohmann::json::object();

@@ -524,11 +524,13 @@ PpoLog read_ppo_log(const std::string& dir) {
   if (!in) throw std::runtime_error("cannot read '" + path + "' (a directory of rhp train ppo)");
   std::string line;
   std::getline(in, line);
-  std::vector<std::string> header;
-  {
-    std::stringstream fields(line);
-    for (std::string f; std::getline(fields, f, ',');) header.push_back(f);
-  }
+  auto split = [](const std::string& text) {
+    std::vector<std::string> fields;
+    std::stringstream stream(text);
+    for (std::string f; std::getline(stream, f, ',');) fields.push_back(f);
+    return fields;
+  };
+  const std::vector<std::string> header = split(line);
   auto column = [&](const std::string& name) {
     const auto it = std::find(header.begin(), header.end(), name);
     if (it == header.end())
@@ -546,8 +548,7 @@ PpoLog read_ppo_log(const std::string& dir) {
     ++number;
     if (line.empty()) continue;
     std::vector<double> values;
-    std::stringstream fields(line);
-    for (std::string f; std::getline(fields, f, ',');) {
+    for (const std::string& f : split(line)) {
       std::size_t used = 0;
       double v = 0.0;
       try {

@@ -18,6 +18,20 @@
 namespace rhp::app {
 namespace {
 
+/// `tasks` episodes of task seed `seed` in `space`, at most `max_actions` actions each, on
+/// `threads` workers, without a progress line.
+EvalOptions short_episodes(sim::ActionSpaceKind space, int tasks, std::uint64_t seed, int threads,
+                           int max_actions) {
+  EvalOptions options;
+  options.space = space;
+  options.tasks = tasks;
+  options.seed = seed;
+  options.threads = threads;
+  options.progress = false;
+  options.sim.reward.max_actions = max_actions;
+  return options;
+}
+
 class LearnedAgentsTest : public ::testing::Test {
  protected:
   void SetUp() override {
@@ -43,13 +57,8 @@ class LearnedAgentsTest : public ::testing::Test {
 };
 
 TEST_F(LearnedAgentsTest, AModelFileRunsThePolicyAloneAndInsideRhp) {
-  EvalOptions options;
-  options.space = sim::ActionSpaceKind::kDiscrete;
-  options.tasks = 2;
-  options.seed = 4;
-  options.threads = 2;
-  options.progress = false;
-  options.sim.reward.max_actions = 4;  // an untrained network: only the wiring is under test
+  // An untrained network: only the wiring is under test.
+  const EvalOptions options = short_episodes(sim::ActionSpaceKind::kDiscrete, 2, 4, 2, 4);
   AgentChoice choice;
   choice.heuristic = model_path_;
   choice.action_space = sim::ActionSpaceKind::kDiscrete;
@@ -136,13 +145,7 @@ TEST(ShippedModels, EachLoadsForItsActionSpaceAndDecides) {
                                            ? sim::ActionSpaceKind::kDiscrete
                                            : sim::ActionSpaceKind::kContinuous;
     EXPECT_THROW((void)make_heuristic(path, sim, other), std::invalid_argument);
-    EvalOptions options;
-    options.space = space;
-    options.tasks = 1;
-    options.seed = 9;
-    options.threads = 1;
-    options.progress = false;
-    options.sim.reward.max_actions = 3;
+    const EvalOptions options = short_episodes(space, 1, 9, 1, 3);
     AgentChoice choice;
     choice.heuristic = "default";
     choice.action_space = space;

@@ -360,19 +360,26 @@ TEST(BaselineUpdate, TheKlTermHoldsThePolicyWhileTheValueLearns) {
 
 // ---- Roll-outs --------------------------------------------------------------------------------
 
-TEST(PolicyRollouts, SameEpisodesWhateverTheWorkerCount) {
-  set_inference_threads(1);
-  const Model model = small_model(sim::ActionSpaceKind::kContinuous);
-  const LearnedHeuristic policy(model);
+/// Episodes of at most 3 actions among 0-1 clutter objects, task seed 9, sample seed 21, one
+/// worker: cheap enough to run several times per test.
+PolicyRunOptions short_rollouts() {
   PolicyRunOptions options;
   options.sim.task.min_clutter = 0;
   options.sim.task.max_clutter = 1;
   options.sim.reward.max_actions = 3;
   options.task_seed = 9;
-  options.first_task = 4;
-  options.tasks = 3;
   options.seed = 21;
   options.threads = 1;
+  return options;
+}
+
+TEST(PolicyRollouts, SameEpisodesWhateverTheWorkerCount) {
+  set_inference_threads(1);
+  const Model model = small_model(sim::ActionSpaceKind::kContinuous);
+  const LearnedHeuristic policy(model);
+  PolicyRunOptions options = short_rollouts();
+  options.first_task = 4;
+  options.tasks = 3;
   const std::vector<PolicyEpisode> one = run_policy_episodes(policy, options);
   options.threads = 2;
   const std::vector<PolicyEpisode> two = run_policy_episodes(policy, options);
@@ -398,14 +405,8 @@ TEST(PolicyRollouts, SharesOfProcessesInterleaveIntoTheWholeRun) {
   set_inference_threads(1);
   const Model model = small_model(sim::ActionSpaceKind::kContinuous);
   const LearnedHeuristic policy(model);
-  PolicyRunOptions options;
-  options.sim.task.min_clutter = 0;
-  options.sim.task.max_clutter = 1;
-  options.sim.reward.max_actions = 3;
-  options.task_seed = 9;
+  PolicyRunOptions options = short_rollouts();
   options.tasks = 5;
-  options.seed = 21;
-  options.threads = 1;
   const std::vector<PolicyEpisode> whole = run_policy_episodes(policy, options);
   options.parts = 2;
   for (int part = 0; part < 2; ++part) {

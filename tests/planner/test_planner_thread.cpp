@@ -310,12 +310,6 @@ TEST(PlannerThread, DestructorStopsARunningSearch) {
   EXPECT_LT(destroyed.get(), 5.0);
 }
 
-}  // namespace
-}  // namespace rhp::sim::test
-
-namespace rhp::sim::test {
-namespace {
-
 TEST(PlannerThread, TheLastWaveIsListedWhateverTheSummariesCap) {
   // Six waves of 4 lanes, the last one cut to 2 roll-outs by the storage cap (22), summaries
   // capped at 6: the summaries stop at the cap, the last wave's roll-outs are all listed anyway

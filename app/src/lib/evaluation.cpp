@@ -267,11 +267,8 @@ std::vector<EpisodeRecord> decode_episode_records(const std::string& bytes) {
     } catch (const std::invalid_argument& e) {
       throw std::runtime_error(std::string("episode record exchange: bad task: ") + e.what());
     }
-    const auto outcome = in.get<std::int32_t>();
-    if (outcome < static_cast<std::int32_t>(sim::Outcome::kRunning) ||
-        outcome > static_cast<std::int32_t>(sim::Outcome::kTimeout))
-      throw std::runtime_error("episode record exchange: bad outcome " + std::to_string(outcome));
-    r.outcome = static_cast<sim::Outcome>(outcome);
+    r.outcome = in.get_enum(sim::Outcome::kRunning, sim::Outcome::kTimeout,
+                            "episode record exchange: bad outcome");
     r.actions = in.get<std::int32_t>();
     r.objects = in.get<std::int32_t>();
     r.efficiency = in.get<double>();
@@ -369,17 +366,21 @@ EvalSummary run_evaluation(const EvalOptions& original, const AgentFactory& make
       if (received != ordered.size())
         throw std::runtime_error("eval: the ranks sent " + std::to_string(received) +
                                  " records of " + std::to_string(ordered.size()) + " tasks");
+      wall_s = now_s() - start;
       ByteWriter out;
       out.put_string(agent_name);
-      out.put<double>(now_s() - start);
+      out.put<double>(wall_s);
       out.put_string(encode_episode_records(ordered));
       whole = out.bytes();
+      records = std::move(ordered);
     }
     const std::string all = group.broadcast(whole);
-    ByteReader in(all);
-    agent_name = in.get_string();
-    wall_s = in.get<double>();
-    records = decode_episode_records(in.get_string());
+    if (!group.primary()) {  // the primary has the whole set already
+      ByteReader in(all);
+      agent_name = in.get_string();
+      wall_s = in.get<double>();
+      records = decode_episode_records(in.get_string());
+    }
   }
 
   EvalSummary summary = summarise(std::move(records), options.repeats);

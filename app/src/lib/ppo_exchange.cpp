@@ -50,11 +50,8 @@ std::vector<heuristic::PolicyEpisode> decode_policy_episodes(const std::string& 
   for (heuristic::PolicyEpisode& e : episodes) {
     e.task_index = in.get<std::int32_t>();
     e.objects = in.get<std::int32_t>();
-    const auto outcome = in.get<std::int32_t>();
-    if (outcome < static_cast<std::int32_t>(sim::Outcome::kRunning) ||
-        outcome > static_cast<std::int32_t>(sim::Outcome::kTimeout))
-      throw std::runtime_error("episode exchange: bad outcome " + std::to_string(outcome));
-    e.outcome = static_cast<sim::Outcome>(outcome);
+    e.outcome = in.get_enum(sim::Outcome::kRunning, sim::Outcome::kTimeout,
+                            "episode exchange: bad outcome");
     e.actions_taken = in.get<std::int32_t>();
     e.total_reward = in.get<double>();
     e.states.resize(in.get<std::uint64_t>());

@@ -109,6 +109,16 @@ class ByteReader {
     for (std::uint64_t i = 0; i < count; ++i) values.push_back(get<T>());
     return values;
   }
+  /// An enum written as its int32 value, which must lie in [first, last]; otherwise throws
+  /// std::runtime_error "<what> <value>".
+  template <typename Enum>
+  Enum get_enum(Enum first, Enum last, const std::string& what) {
+    static_assert(std::is_enum_v<Enum>, "get_enum() reads an enum");
+    const auto value = get<std::int32_t>();
+    if (value < static_cast<std::int32_t>(first) || value > static_cast<std::int32_t>(last))
+      throw std::runtime_error(what + " " + std::to_string(value));
+    return static_cast<Enum>(value);
+  }
   [[nodiscard]] bool at_end() const { return offset_ == bytes_.size(); }
 
  private:
