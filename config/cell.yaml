@@ -125,6 +125,8 @@ daemon:
 executive:
   lead_ms: 100               # a decision is due this long before the executing action ends
   replan_budget_ms: 300      # a decision from the actual scene (start, after a miss) is due this long after asking
+  ask_ahead_budget_ms: 150   # an ask-ahead decision is due at most this long after asking (0: until lead_ms
+                             # before the action ends); the planner's core is free for the rest of the action
   min_budget_ms: 20          # no decision is due sooner than this after asking
   poll_period_ms: 2
   max_candidates: 8          # ranked first actions checked against the arm, best first

@@ -4,7 +4,7 @@
 //   rhp replay DIR [--rollouts N | --budget-ms B] [--heuristic FILE|scripted | --model FILE]
 //                  [--json FILE] [--rate R | --as-fast-as-possible] [--start S] [--end S]
 //                  [--loop] [--streams scene,decision,...,can] [--can-out IFACE [--map REC=OUT]]
-//                  [--can-ids 0x181,0x700-0x77f] [--pause] [--frames all|acted]
+//                  [--can-ids 0x181,0x700-0x77f] [--pause] [--frames all|acted] [--workers K]
 //
 // --pause starts paused and takes commands on standard input (rhp/app/playback_control.h): on
 // a terminal the keys space (pause/resume), s (step one record) and q (quit), always available
@@ -13,9 +13,10 @@
 // Every recorded decision is re-planned (the recorded root, priors, seed and completed roll-out
 // set) and compared with the recorded choice; camera frames are perceived again and compared
 // with the recorded perception; CAN frames are decoded as the master decodes them (and put back
-// on a bus with --can-out); every stream is played on the virtual clock. Exit codes: 0 the replay
-// ran (also when decisions changed), 1 a session it cannot read (the error names the file and
-// offset), 2 a bad option (named, with its value and the allowed range).
+// on a bus with --can-out); every stream is played on the virtual clock. Decisions are re-planned
+// K at a time on their own planners (--workers; one per core), reported in recorded order. Exit
+// codes: 0 the replay ran (also when decisions changed), 1 a session it cannot read (the error
+// names the file and offset), 2 a bad option (named, with its value and the allowed range).
 #include <unistd.h>
 
 #include <algorithm>
@@ -35,6 +36,7 @@
 #include <optional>
 #include <sstream>
 #include <string>
+#include <thread>
 
 #include "rhp/app/command.h"
 #include "rhp/app/evaluation.h"
@@ -67,6 +69,7 @@ struct ReplayArguments {
   std::string can_out;
   std::string map;
   std::string can_ids;
+  std::string workers;
 };
 
 double parse_number(const std::string& option, const std::string& text, double low, double high) {
@@ -109,6 +112,12 @@ int run_replay(const ReplayArguments& args) {
   if (!args.budget_ms.empty())
     change.budget_ms = parse_number("--budget-ms", args.budget_ms, 0.001, 600000.0);
   change.heuristic = args.heuristic;
+  // Decisions replayed at once: one planner each, as many as there are cores; one under a time
+  // budget, whose searches would otherwise share the cores and do less work than asked.
+  const int cores = std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+  const int workers = !args.workers.empty() ? parse_count("--workers", args.workers, 1, 64)
+                      : change.budget_ms    ? 1
+                                            : cores;
   change.model = args.model;
   rhp::app::PlaybackOptions playback;
   if (!args.rate.empty()) {
@@ -139,9 +148,11 @@ int run_replay(const ReplayArguments& args) {
 
   const rhp::recording::Manifest manifest = rhp::recording::read_manifest(args.directory);
   const bool replay_decisions = playback.plays(Stream::kDecision);
-  std::unique_ptr<rhp::app::DecisionReplayer> replayer;
+  std::unique_ptr<rhp::app::DecisionReplayPool> replayers;
   if (replay_decisions)
-    replayer = std::make_unique<rhp::app::DecisionReplayer>(args.directory, manifest, change);
+    replayers =
+        std::make_unique<rhp::app::DecisionReplayPool>(args.directory, manifest, change, workers);
+  const rhp::app::DecisionReplayer* replayer = replayers ? &replayers->replayer() : nullptr;
 
   auto playing = [&](Stream stream) { return playback.plays(stream); };
   std::unique_ptr<rhp::app::CanOutput> can_out;
@@ -179,6 +190,50 @@ int run_replay(const ReplayArguments& args) {
   double session_s = 0.0;
   std::map<std::string, std::uint64_t> played;
   std::vector<std::string> torn;
+  // One replayed decision against its record: a line on stdout and one in --json.
+  auto report = [&](const rhp::app::DecisionVerdict& v) {
+    ++decisions;
+    if (v.identical) ++identical;
+    const rhp::app::ActionDifference diff =
+        rhp::app::action_difference(v.recorded_action, v.replayed_action);
+    const double t_s = static_cast<double>(v.stamp_ns - manifest.start_runtime_ns) / 1e9;
+    std::cout << "decision " << v.request_id << " at " << std::fixed << std::setprecision(3) << t_s
+              << " s: ";
+    if (v.identical) {
+      std::cout << "identical (" << rhp::sim::to_string(v.replayed_action) << ", value "
+                << std::setprecision(6) << v.replayed_value << ", " << v.replayed_rollouts
+                << " roll-outs)\n";
+    } else {
+      std::cout << "changed: " << rhp::sim::to_string(v.recorded_action) << " -> "
+                << rhp::sim::to_string(v.replayed_action) << " (moved " << std::setprecision(4)
+                << diff.translation_m * 1000.0 << " mm, turned " << diff.yaw_rad << " rad"
+                << (diff.jaw ? ", jaw differs" : "") << "), value " << std::setprecision(6)
+                << v.recorded_value << " -> " << v.replayed_value << ", roll-outs "
+                << v.recorded_rollouts << " -> " << v.replayed_rollouts << "\n";
+    }
+    std::cout.unsetf(std::ios::floatfield);
+    if (json_out) {
+      const nlohmann::json line = {
+          {"request_id", v.request_id},
+          {"t_s", t_s},
+          {"identical", v.identical},
+          {"recorded_action", action_json(v.recorded_action)},
+          {"replayed_action", action_json(v.replayed_action)},
+          {"recorded_value", v.recorded_value},
+          {"replayed_value", v.replayed_value},
+          {"value_difference", v.replayed_value - v.recorded_value},
+          {"action_difference",
+           {{"translation_m", diff.translation_m}, {"yaw_rad", diff.yaw_rad}, {"jaw", diff.jaw}}},
+          {"recorded_rollouts", v.recorded_rollouts},
+          {"replayed_rollouts", v.replayed_rollouts},
+          {"replayed_fallback", v.replayed_fallback},
+          // False when the search was changed, or the recording does not list what a
+          // cut-short last wave kept (its summaries did not reach it).
+          {"exact_work", v.exact_work},
+          {"search_ms", v.search_ms}};
+      *json_out << line.dump() << "\n";
+    }
+  };
   do {
     // One pass over the window on its own virtual clock (a ManualClock never goes back).
     rhp::lockfree::ManualClock clock(manifest.start_runtime_ns);
@@ -203,54 +258,16 @@ int run_replay(const ReplayArguments& args) {
       ++played[rhp::recording::to_string(r.stream)];
       if (perception && passes == 0) perception->play(r);
       if (r.stream == Stream::kTelemetry && passes == 0) drives.telemetry(r.record.payload);
-      if (r.stream != Stream::kDecision || !replayer ||
+      if (r.stream != Stream::kDecision || !replayers ||
           r.record.type != rhp::recording::kDecisionType)
         continue;
-      const rhp::app::RecordedDecision recorded = rhp::app::parse_decision_record(
-          r.record.payload, r.file, r.record.offset, r.record.stamp_ns);
-      const rhp::app::DecisionVerdict v = replayer->replay(recorded);
-      ++decisions;
-      if (v.identical) ++identical;
-      const rhp::app::ActionDifference diff =
-          rhp::app::action_difference(v.recorded_action, v.replayed_action);
-      const double t_s = static_cast<double>(v.stamp_ns - manifest.start_runtime_ns) / 1e9;
-      std::cout << "decision " << v.request_id << " at " << std::fixed << std::setprecision(3)
-                << t_s << " s: ";
-      if (v.identical) {
-        std::cout << "identical (" << rhp::sim::to_string(v.replayed_action) << ", value "
-                  << std::setprecision(6) << v.replayed_value << ", " << v.replayed_rollouts
-                  << " roll-outs)\n";
-      } else {
-        std::cout << "changed: " << rhp::sim::to_string(v.recorded_action) << " -> "
-                  << rhp::sim::to_string(v.replayed_action) << " (moved " << std::setprecision(4)
-                  << diff.translation_m * 1000.0 << " mm, turned " << diff.yaw_rad << " rad"
-                  << (diff.jaw ? ", jaw differs" : "") << "), value " << std::setprecision(6)
-                  << v.recorded_value << " -> " << v.replayed_value << ", roll-outs "
-                  << v.recorded_rollouts << " -> " << v.replayed_rollouts << "\n";
-      }
-      std::cout.unsetf(std::ios::floatfield);
-      if (json_out) {
-        const nlohmann::json line = {
-            {"request_id", v.request_id},
-            {"t_s", t_s},
-            {"identical", v.identical},
-            {"recorded_action", action_json(v.recorded_action)},
-            {"replayed_action", action_json(v.replayed_action)},
-            {"recorded_value", v.recorded_value},
-            {"replayed_value", v.replayed_value},
-            {"value_difference", v.replayed_value - v.recorded_value},
-            {"action_difference",
-             {{"translation_m", diff.translation_m}, {"yaw_rad", diff.yaw_rad}, {"jaw", diff.jaw}}},
-            {"recorded_rollouts", v.recorded_rollouts},
-            {"replayed_rollouts", v.replayed_rollouts},
-            {"replayed_fallback", v.replayed_fallback},
-            // False when the search was changed, or the recording does not list what a
-            // cut-short last wave kept (its summaries did not reach it).
-            {"exact_work", v.exact_work},
-            {"search_ms", v.search_ms}};
-        *json_out << line.dump() << "\n";
-      }
+      replayers->submit(rhp::app::parse_decision_record(r.record.payload, r.file, r.record.offset,
+                                                        r.record.stamp_ns));
+      // Stepping waits for the step's decisions; otherwise report those finished so far.
+      for (const rhp::app::DecisionVerdict& v : replayers->take(control != nullptr)) report(v);
     }
+    if (replayers)
+      for (const rhp::app::DecisionVerdict& v : replayers->take(true)) report(v);
     ++passes;
     if (session.last_stamp_ns() > session.first_stamp_ns())
       session_s = static_cast<double>(session.last_stamp_ns() - session.first_stamp_ns()) / 1e9;
@@ -382,6 +399,9 @@ void setup_replay(CLI::App& sub) {
                  "put the recorded CAN frames back on this bus (loop:NAME, vcan0, can0) with "
                  "their recorded timing (--rate 1 unless --rate or --as-fast-as-possible)");
   sub.add_option("--map", a->map, "recorded interface onto output interface: vcan0=can0,...");
+  sub.add_option("--workers", a->workers,
+                 "decisions re-planned at once, each on its own planner (default: one per core); "
+                 "the verdicts do not depend on it");
   sub.add_option("--can-ids", a->can_ids, "CAN identifiers to play: 0x181,0x700-0x77f");
   sub.callback([a] {
     try {

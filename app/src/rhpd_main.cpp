@@ -44,6 +44,10 @@ int main(int argc, char** argv) {
   double replan_budget_ms = -1.0;
   app.add_option("--replan-budget-ms", replan_budget_ms,
                  "overrides executive.replan_budget_ms (the first decision's budget)");
+  double ask_ahead_budget_ms = -1.0;
+  app.add_option("--ask-ahead-budget-ms", ask_ahead_budget_ms,
+                 "overrides executive.ask_ahead_budget_ms (an ask-ahead decision's longest search; "
+                 "0: until lead before the executing action ends)");
   double lead_ms = -1.0;
   app.add_option("--lead-ms", lead_ms,
                  "overrides executive.lead_ms (ask-ahead: decisions due this long before the "
@@ -105,6 +109,7 @@ int main(int argc, char** argv) {
                                                         : rhp::app::CameraKind::kVirtual;
     if (replan_budget_ms != -1.0) options.replan_budget_ms = replan_budget_ms;
     if (lead_ms != -1.0) options.lead_ms = lead_ms;
+    if (ask_ahead_budget_ms != -1.0) options.ask_ahead_budget_ms = ask_ahead_budget_ms;
     rhp::app::Daemon daemon(options);
     const int code = daemon.run(signal_fd);
     close(signal_fd);

@@ -57,6 +57,9 @@ Executive::Executive(const ExecutiveConfig& config, const hal::arm::ArmConfig& a
   require(
       config.min_budget_ns > 0 && config.min_budget_ns <= config.replan_budget_ns,
       "min_budget_ns must be in (0, replan_budget_ns], is " + std::to_string(config.min_budget_ns));
+  require(config.ask_ahead_budget_ns >= 0,
+          "ask_ahead_budget_ns must be >= 0 (0: until lead before the action ends), is " +
+              std::to_string(config.ask_ahead_budget_ns));
   require(config.poll_period_ns > 0,
           "poll_period_ns must be > 0, is " + std::to_string(config.poll_period_ns));
   require(config.max_candidates >= 1,
@@ -197,7 +200,10 @@ void Executive::request_ask_ahead(std::uint64_t executing, std::int64_t now_ns) 
   request.id = next_request_id_++;
   request.root = h.predicted;
   request.actions_taken = actions;
-  request.deadline_ns = std::max(ends_ns - config_.lead_ns, now_ns + config_.min_budget_ns);
+  std::int64_t due_ns = ends_ns - config_.lead_ns;
+  if (config_.ask_ahead_budget_ns > 0)
+    due_ns = std::min(due_ns, now_ns + config_.ask_ahead_budget_ns);
+  request.deadline_ns = std::max(due_ns, now_ns + config_.min_budget_ns);
   // The newest observation is the scene as the executing action began (it started moments
   // ago): the source may re-root on it. Only when it holds the predicted scene's objects.
   if (scenes_.latest(observed_start_) && scene::same_objects(observed_start_, h.predicted)) {

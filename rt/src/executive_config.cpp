@@ -45,8 +45,8 @@ std::vector<int> read_cpus(const config::Reader& planner, int control_cpu) {
 ExecutiveSettings read_executive_settings(const config::Reader& root) {
   ExecutiveSettings out;
   const config::Reader e = root.section("executive");
-  e.reject_unknown_keys({"lead_ms", "replan_budget_ms", "min_budget_ms", "poll_period_ms",
-                         "max_candidates", "table_in_cell"});
+  e.reject_unknown_keys({"lead_ms", "replan_budget_ms", "ask_ahead_budget_ms", "min_budget_ms",
+                         "poll_period_ms", "max_candidates", "table_in_cell"});
   ExecutiveConfig& x = out.executive;
   x.lead_ns = ms_to_ns(e.required_number("lead_ms", 0.0, 10000.0));
   const double replan_ms = e.required_number("replan_budget_ms", 1.0, 60000.0);
@@ -56,6 +56,12 @@ ExecutiveSettings read_executive_settings(const config::Reader& root) {
     throw e.error("min_budget_ms", "value " + std::to_string(min_ms) +
                                        " exceeds replan_budget_ms " + std::to_string(replan_ms));
   x.min_budget_ns = ms_to_ns(min_ms);
+  const double ask_ahead_ms = e.number("ask_ahead_budget_ms", 0.0, 0.0, 60000.0);
+  if (ask_ahead_ms > 0.0 && ask_ahead_ms < min_ms)
+    throw e.error("ask_ahead_budget_ms", "value " + std::to_string(ask_ahead_ms) +
+                                             " is below min_budget_ms " + std::to_string(min_ms) +
+                                             " (0: until lead_ms before the action ends)");
+  x.ask_ahead_budget_ns = ms_to_ns(ask_ahead_ms);
   x.poll_period_ns = ms_to_ns(e.number("poll_period_ms", 2.0, 0.1, 100.0));
   x.max_candidates = e.integer("max_candidates", 8, 1, 256);
   const config::Reader t = e.optional_section("table_in_cell");

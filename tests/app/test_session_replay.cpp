@@ -197,6 +197,63 @@ TEST_F(SessionReplay, ADecisionReplaysAloneWithoutTheDecisionsBeforeIt) {
   EXPECT_EQ(r.identical, r.decisions) << r.first_difference;
 }
 
+TEST_F(SessionReplay, DecisionsReplayedOnSeveralWorkersAreTheOnesOfOneInRecordedOrder) {
+  const recording::Manifest manifest = recording::read_manifest(session_->directory);
+  std::vector<RecordedDecision> recorded;
+  {
+    PlaybackOptions options;
+    options.streams = {recording::Stream::kDecision};
+    lockfree::ManualClock clock(manifest.start_runtime_ns);
+    SessionPlayback playback(session_->directory, manifest, options, clock);
+    PlaybackRecord r;
+    while (playback.next(r))
+      recorded.push_back(
+          parse_decision_record(r.record.payload, r.file, r.record.offset, r.record.stamp_ns));
+  }
+  ASSERT_EQ(static_cast<int>(recorded.size()), session_->decisions);
+  // Three workers over the decisions, taking verdicts as they come: more decisions than the
+  // pool holds at once, so submit() waits for room.
+  DecisionReplayPool pool(session_->directory, manifest, {}, 3);
+  EXPECT_EQ(pool.workers(), 3);
+  std::vector<DecisionVerdict> verdicts;
+  for (const RecordedDecision& d : recorded) {
+    pool.submit(d);
+    for (DecisionVerdict& v : pool.take(false)) verdicts.push_back(std::move(v));
+  }
+  for (DecisionVerdict& v : pool.take(true)) verdicts.push_back(std::move(v));
+  EXPECT_TRUE(pool.take(true).empty());
+  ASSERT_EQ(verdicts.size(), recorded.size());
+  for (std::size_t k = 0; k < recorded.size(); ++k) {
+    EXPECT_EQ(verdicts[k].request_id, recorded[k].request_id) << k;  // recorded order
+    EXPECT_TRUE(verdicts[k].identical) << "request " << recorded[k].request_id;
+    EXPECT_TRUE(verdicts[k].exact_work) << "request " << recorded[k].request_id;
+  }
+}
+
+TEST_F(SessionReplay, AWorkersErrorReachesTheCallerNamingTheRecord) {
+  const recording::Manifest manifest = recording::read_manifest(session_->directory);
+  PlaybackOptions options;
+  options.streams = {recording::Stream::kDecision};
+  lockfree::ManualClock clock(manifest.start_runtime_ns);
+  SessionPlayback playback(session_->directory, manifest, options, clock);
+  PlaybackRecord r;
+  ASSERT_TRUE(playback.next(r));
+  RecordedDecision d =
+      parse_decision_record(r.record.payload, r.file, r.record.offset, r.record.stamp_ns);
+  d.priors.clear();  // no prior for the root's objects: the planner cannot model it
+  d.rerooted = false;
+  DecisionReplayPool pool(session_->directory, manifest, {}, 2);
+  pool.submit(d);
+  try {
+    (void)pool.take(true);
+    FAIL() << "a root without priors was replayed";
+  } catch (const recording::SessionError& e) {
+    EXPECT_NE(std::string(e.what()).find("offset " + std::to_string(d.offset)), std::string::npos)
+        << e.what();
+  }
+  EXPECT_THROW(DecisionReplayPool(session_->directory, manifest, {}, 0), ReplayOptionError);
+}
+
 TEST_F(SessionReplay, AnotherRolloutCountIsReportedAsAChangedSearch) {
   ReplaySearchChange change;
   change.rollouts = 3;

@@ -100,6 +100,31 @@ TEST(Executive, AsksAheadFromThePredictedSceneDueLeadBeforeTheActionEnds) {
   expect_joints_near(rig.setpoint, second.goal());
 }
 
+TEST(Executive, AnAskAheadBudgetMakesTheDecisionDueSoonerThanLeadBeforeTheEnd) {
+  // The same first action as above, whose end lies well beyond lead + 30 ms: capped at 30 ms
+  // after the request. Then a cap longer than the action leaves the lead rule in charge.
+  for (const std::int64_t cap_ns : {std::int64_t{30'000'000}, std::int64_t{60'000'000'000}}) {
+    ExecutiveConfig c = config();
+    c.ask_ahead_budget_ns = cap_ns;
+    Rig rig(c);
+    rig.scenes.scene = scene_with_target_at(-0.1, 0.0);
+    const scene::SceneState predicted = scene_with_target_at(-0.07, 0.01);
+    rig.executive.start_task(rig.arm.motion.home);
+    rig.cycle();
+    rig.planner.answer(rig.planner.requests[0].id, {candidate(kForward, 1.0, &predicted)});
+    rig.cycles(2);
+    ASSERT_EQ(rig.planner.requests.size(), 2U) << cap_ns;
+    const std::int64_t start_ns = rig.clock.now_ns() - Rig::kPeriodNs;
+    const hal::arm::Trajectory first = rig.plan(rig.arm.motion.home, kForward);
+    const std::int64_t ends_ns =
+        start_ns + static_cast<std::int64_t>(first.cycle_count(Rig::kPeriodS)) * Rig::kPeriodNs;
+    const std::int64_t asked_ns = rig.clock.now_ns();
+    ASSERT_GT(ends_ns - c.lead_ns, asked_ns + 30'000'000);
+    EXPECT_EQ(rig.planner.requests[1].deadline_ns, std::min(ends_ns - c.lead_ns, asked_ns + cap_ns))
+        << cap_ns;
+  }
+}
+
 TEST(Executive, ShortActionsGetAtLeastTheMinimumBudget) {
   ExecutiveConfig c = config();
   c.lead_ns = 10'000'000'000;  // longer than any action: the deadline would lie in the past
@@ -309,6 +334,9 @@ TEST(Executive, RefusesBadConfiguration) {
   lockfree::ManualClock clock;
   ExecutiveConfig c = config();
   c.min_budget_ns = c.replan_budget_ns + 1;
+  EXPECT_THROW(Executive(c, arm, 0.004, planner, scenes, motion, clock), std::invalid_argument);
+  c = config();
+  c.ask_ahead_budget_ns = -1;
   EXPECT_THROW(Executive(c, arm, 0.004, planner, scenes, motion, clock), std::invalid_argument);
   c = config();
   c.max_candidates = 0;

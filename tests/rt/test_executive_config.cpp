@@ -19,6 +19,7 @@ TEST(ExecutiveConfig, GoodFileLandsInTheStructs) {
   EXPECT_EQ(s.executive.lead_ns, 80'000'000);
   EXPECT_EQ(s.executive.replan_budget_ns, 250'000'000);
   EXPECT_EQ(s.executive.min_budget_ns, 15'000'000);
+  EXPECT_EQ(s.executive.ask_ahead_budget_ns, 120'000'000);
   EXPECT_EQ(s.executive.poll_period_ns, 1'000'000);
   EXPECT_EQ(s.executive.max_candidates, 4);
   EXPECT_DOUBLE_EQ(s.table.table_in_cell.x, 0.1);
@@ -69,6 +70,8 @@ INSTANTIATE_TEST_SUITE_P(
                       BadCase{"bad_executive_lead.yaml", "executive.lead_ms", "-5"},
                       BadCase{"bad_executive_min_budget.yaml", "executive.min_budget_ms",
                               "replan_budget_ms"},
+                      BadCase{"bad_executive_ask_ahead_budget.yaml",
+                              "executive.ask_ahead_budget_ms", "min_budget_ms"},
                       BadCase{"bad_executive_unknown_key.yaml", "lead_s", "unknown"}));
 
 }  // namespace

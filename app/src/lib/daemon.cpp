@@ -53,6 +53,7 @@ std::map<std::string, std::string> overrides_of(const DaemonOptions& o) {
   std::map<std::string, std::string> out;
   if (o.replan_budget_ms) out["executive.replan_budget_ms"] = text(*o.replan_budget_ms);
   if (o.lead_ms) out["executive.lead_ms"] = text(*o.lead_ms);
+  if (o.ask_ahead_budget_ms) out["executive.ask_ahead_budget_ms"] = text(*o.ask_ahead_budget_ms);
   if (o.task_seed) out["daemon.task_seed"] = std::to_string(*o.task_seed);
   if (o.observation) out["daemon.observation"] = to_string(*o.observation);
   if (o.camera_source) out["daemon.camera_source"] = to_string(*o.camera_source);
@@ -309,6 +310,16 @@ Daemon::Daemon(DaemonOptions options)
                                 " is outside [0, 10000]");
     timing.lead_ns = static_cast<std::int64_t>(*options_.lead_ms * 1e6);
   }
+  if (options_.ask_ahead_budget_ms) {
+    const double min_ms = static_cast<double>(timing.min_budget_ns) / 1e6;
+    const double v = *options_.ask_ahead_budget_ms;
+    if (!(v == 0.0 || (v >= min_ms && v <= 60000.0)))
+      throw config::ConfigError("--ask-ahead-budget-ms " + std::to_string(v) +
+                                " is neither 0 (until lead before the action ends) nor in [" +
+                                std::to_string(min_ms) +
+                                ", 60000] (executive.min_budget_ms is the lower bound)");
+    timing.ask_ahead_budget_ns = static_cast<std::int64_t>(v * 1e6);
+  }
   // Fail here, before any thread or bus exists, on a heuristic that cannot be built.
   sim::SimConfig sim;
   sim::apply_cell_gripper(sim, options_.config_path);
@@ -406,7 +417,9 @@ nlohmann::json Daemon::handle(const nlohmann::json& request) {
                {"rerooted", s.rerooted},
                {"lead_ms", static_cast<double>(settings_.executive.executive.lead_ns) / 1e6},
                {"replan_budget_ms",
-                static_cast<double>(settings_.executive.executive.replan_budget_ns) / 1e6}}},
+                static_cast<double>(settings_.executive.executive.replan_budget_ns) / 1e6},
+               {"ask_ahead_budget_ms",
+                static_cast<double>(settings_.executive.executive.ask_ahead_budget_ns) / 1e6}}},
              {"motion",
               {{"moving_s", s.moving_s},
                {"idle_s", s.idle_s},

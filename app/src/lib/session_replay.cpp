@@ -7,10 +7,14 @@
 #include <cerrno>
 #include <chrono>
 #include <cmath>
+#include <condition_variable>
 #include <cstdlib>
+#include <deque>
+#include <exception>
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <mutex>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <sstream>
@@ -219,7 +223,9 @@ DecisionReplayer::DecisionReplayer(const std::string& session_dir,
   state_->space = sim::make_action_space(service.space, state_->sim.actions);
   // The command-line overrides the session ran with (manifest "overrides").
   for (const auto& [key, value] : manifest.overrides) {
-    if (key != "executive.replan_budget_ms" && key != "executive.lead_ms") continue;
+    if (key != "executive.replan_budget_ms" && key != "executive.lead_ms" &&
+        key != "executive.ask_ahead_budget_ms")
+      continue;
     char* end = nullptr;
     const double ms = std::strtod(value.c_str(), &end);
     if (value.empty() || end != value.c_str() + value.size() || !(ms >= 0.0))
@@ -228,12 +234,15 @@ DecisionReplayer::DecisionReplayer(const std::string& session_dir,
     const auto ns = static_cast<std::int64_t>(ms * 1e6);
     if (key == "executive.lead_ms")
       settings.executive.executive.lead_ns = ns;
+    else if (key == "executive.ask_ahead_budget_ms")
+      settings.executive.executive.ask_ahead_budget_ns = ns;
     else
       settings.executive.executive.replan_budget_ns = ns;
   }
   timing_.lead_ns = settings.executive.executive.lead_ns;
   timing_.replan_budget_ns = settings.executive.executive.replan_budget_ns;
   timing_.min_budget_ns = settings.executive.executive.min_budget_ns;
+  timing_.ask_ahead_budget_ns = settings.executive.executive.ask_ahead_budget_ns;
   timing_.lanes = service.planner.rollouts;
   timing_.max_rollouts = service.planner.max_rollouts;
 
@@ -341,6 +350,100 @@ DecisionVerdict DecisionReplayer::replay_count(const RecordedDecision& d, int ro
   change.budget_ms.reset();
   change.rollouts = rollouts;
   return replay_with(d, change);
+}
+
+struct DecisionReplayPool::Shared {
+  std::mutex mutex;
+  std::condition_variable work_ready;                            ///< a queued decision, or stopping
+  std::condition_variable work_done;                             ///< a verdict, or an error
+  std::deque<std::pair<std::uint64_t, RecordedDecision>> queue;  ///< by submission number
+  std::map<std::uint64_t, DecisionVerdict> finished;             ///< by submission number
+  std::uint64_t submitted = 0;
+  std::uint64_t taken = 0;  ///< submission numbers below this are handed out
+  std::exception_ptr error;
+  bool stopping = false;
+};
+
+DecisionReplayPool::DecisionReplayPool(const std::string& session_dir,
+                                       const recording::Manifest& manifest,
+                                       const ReplaySearchChange& change, int workers)
+    : shared_(std::make_unique<Shared>()) {
+  if (workers < 1)
+    throw ReplayOptionError("decision workers " + std::to_string(workers) + ": must be >= 1");
+  for (int k = 0; k < workers; ++k)
+    replayers_.push_back(std::make_unique<DecisionReplayer>(session_dir, manifest, change));
+  for (auto& r : replayers_) threads_.emplace_back([this, p = r.get()] { work(*p); });
+}
+
+DecisionReplayPool::~DecisionReplayPool() {
+  {
+    const std::lock_guard<std::mutex> lock(shared_->mutex);
+    shared_->stopping = true;
+    shared_->queue.clear();
+  }
+  shared_->work_ready.notify_all();
+  for (std::thread& t : threads_) t.join();
+}
+
+void DecisionReplayPool::work(DecisionReplayer& replayer) {
+  Shared& s = *shared_;
+  for (;;) {
+    std::pair<std::uint64_t, RecordedDecision> item;
+    {
+      std::unique_lock<std::mutex> lock(s.mutex);
+      s.work_ready.wait(lock, [&] { return s.stopping || !s.queue.empty(); });
+      if (s.stopping) return;
+      item = std::move(s.queue.front());
+      s.queue.pop_front();
+    }
+    DecisionVerdict verdict;
+    std::exception_ptr error;
+    try {
+      verdict = replayer.replay(item.second);
+    } catch (...) {
+      error = std::current_exception();
+    }
+    {
+      const std::lock_guard<std::mutex> lock(s.mutex);
+      if (error && !s.error) s.error = error;
+      if (!error) s.finished.emplace(item.first, std::move(verdict));
+    }
+    s.work_done.notify_all();
+  }
+}
+
+void DecisionReplayPool::submit(RecordedDecision decision) {
+  Shared& s = *shared_;
+  std::unique_lock<std::mutex> lock(s.mutex);
+  const auto limit = static_cast<std::uint64_t>(2 * replayers_.size());
+  // Queued or running: submitted, neither taken by take() nor finished.
+  s.work_done.wait(lock,
+                   [&] { return s.error || s.submitted - s.taken - s.finished.size() < limit; });
+  if (s.error) std::rethrow_exception(s.error);
+  s.queue.emplace_back(s.submitted++, std::move(decision));
+  lock.unlock();
+  s.work_ready.notify_one();
+}
+
+std::vector<DecisionVerdict> DecisionReplayPool::take(bool all) {
+  Shared& s = *shared_;
+  std::vector<DecisionVerdict> out;
+  std::unique_lock<std::mutex> lock(s.mutex);
+  for (;;) {
+    if (s.error) std::rethrow_exception(s.error);
+    const auto it = s.finished.find(s.taken);
+    if (it != s.finished.end()) {
+      out.push_back(std::move(it->second));
+      s.finished.erase(it);
+      ++s.taken;
+      continue;
+    }
+    if (!all || s.taken == s.submitted) break;
+    s.work_done.wait(lock);
+  }
+  lock.unlock();
+  s.work_done.notify_all();  // room for submit()
+  return out;
 }
 
 DecisionVerdict DecisionReplayer::replay(const RecordedDecision& d) {

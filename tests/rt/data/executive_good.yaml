@@ -5,6 +5,7 @@ executive:
   lead_ms: 80
   replan_budget_ms: 250
   min_budget_ms: 15
+  ask_ahead_budget_ms: 120
   poll_period_ms: 1
   max_candidates: 4
   table_in_cell: {x_m: 0.1, y_m: -0.05, yaw_rad: 0.5}

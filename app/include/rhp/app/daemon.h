@@ -65,6 +65,7 @@ struct DaemonOptions {
   std::string camera_socket;                    ///< overrides daemon.camera_socket
   std::optional<double> replan_budget_ms;       ///< overrides executive.replan_budget_ms
   std::optional<double> lead_ms;                ///< overrides executive.lead_ms
+  std::optional<double> ask_ahead_budget_ms;    ///< overrides executive.ask_ahead_budget_ms
   /// Overrides daemon.sessions_dir and turns recording on when not empty.
   std::string sessions_dir;
   bool no_record = false;  ///< overrides daemon.record: no session is recorded

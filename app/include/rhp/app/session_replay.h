@@ -32,6 +32,7 @@
 #include <set>
 #include <stdexcept>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "rhp/app/playback_control.h"
@@ -197,11 +198,12 @@ class DecisionReplayer {
 
   /// The recorded executive's timing and the planner's wave size, from the recorded cell file.
   struct RecordedTiming {
-    std::int64_t lead_ns = 0;           ///< executive.lead_ms
-    std::int64_t replan_budget_ns = 0;  ///< executive.replan_budget_ms
-    std::int64_t min_budget_ns = 0;     ///< executive.min_budget_ms
-    int lanes = 0;                      ///< roll-outs per wave
-    int max_rollouts = 0;               ///< the planner's storage cap
+    std::int64_t lead_ns = 0;              ///< executive.lead_ms
+    std::int64_t replan_budget_ns = 0;     ///< executive.replan_budget_ms
+    std::int64_t min_budget_ns = 0;        ///< executive.min_budget_ms
+    std::int64_t ask_ahead_budget_ns = 0;  ///< executive.ask_ahead_budget_ms (0: to the lead)
+    int lanes = 0;                         ///< roll-outs per wave
+    int max_rollouts = 0;                  ///< the planner's storage cap
   };
   [[nodiscard]] const RecordedTiming& recorded_timing() const noexcept { return timing_; }
 
@@ -222,6 +224,40 @@ class DecisionReplayer {
   std::string heuristic_description_;
   bool search_changed_ = false;
   RecordedTiming timing_;
+};
+
+/// Decisions replayed on `workers` threads at once, each with its own DecisionReplayer (one
+/// planner, one thread each): a decision replays alone (its Worlds are built at its own root),
+/// so the verdicts are those of one replayer, in any split. Each worker takes the next decision
+/// of the shared queue, so it sees its decisions in recorded order, as DecisionReplayer needs.
+/// Thread use: submit() and take() from one thread.
+class DecisionReplayPool {
+ public:
+  /// Builds `workers` (>= 1) replayers; errors as DecisionReplayer's constructor.
+  DecisionReplayPool(const std::string& session_dir, const recording::Manifest& manifest,
+                     const ReplaySearchChange& change, int workers);
+  ~DecisionReplayPool();  ///< abandons decisions not yet replayed and joins the workers
+  DecisionReplayPool(const DecisionReplayPool&) = delete;
+  DecisionReplayPool& operator=(const DecisionReplayPool&) = delete;
+
+  /// Queues a decision; blocks while 2 x workers are queued or running (back-pressure: a fast
+  /// playback waits, nothing is dropped). Rethrows a worker's error (see take()).
+  void submit(RecordedDecision decision);
+  /// The verdicts finished so far in submission order (a finished verdict waits behind an
+  /// earlier one still running); `all`: waits until every submitted decision is finished.
+  /// Rethrows the first error a worker met (recording::SessionError naming the record).
+  [[nodiscard]] std::vector<DecisionVerdict> take(bool all);
+
+  [[nodiscard]] int workers() const noexcept { return static_cast<int>(replayers_.size()); }
+  /// The replayers' shared description (they are built alike).
+  [[nodiscard]] const DecisionReplayer& replayer() const noexcept { return *replayers_.front(); }
+
+ private:
+  struct Shared;
+  void work(DecisionReplayer& replayer);
+  std::vector<std::unique_ptr<DecisionReplayer>> replayers_;
+  std::unique_ptr<Shared> shared_;
+  std::vector<std::thread> threads_;
 };
 
 /// Recorded camera frames through marker perception again, against the recorded perception.

@@ -45,6 +45,10 @@ namespace rhp::rt {
 struct ExecutiveConfig {
   /// A predicted-state decision is due this long before the executing action ends (ns).
   std::int64_t lead_ns = 100'000'000;
+  /// A predicted-state decision is due at most this long after its request (ns), even when the
+  /// action ends later: the search stops there and leaves the planner's core idle until the
+  /// next request. 0: due `lead_ns` before the action ends, however long that is.
+  std::int64_t ask_ahead_budget_ns = 0;
   /// A decision from the actual scene is due this long after its request (ns).
   std::int64_t replan_budget_ns = 300'000'000;
   /// No request is due sooner than this after it is made (ns); <= replan_budget_ns.

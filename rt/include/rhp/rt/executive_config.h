@@ -7,6 +7,8 @@
 //                             #             executing action ends
 //     replan_budget_ms: 300   # [1, 60000]  a decision from the actual scene is due this long
 //                             #             after its request
+//     ask_ahead_budget_ms: 0  # 0 or [min_budget_ms, 60000]  an ask-ahead decision is due at most
+//                             #             this long after its request (0: lead before the end)
 //     min_budget_ms: 20       # [1, 10000]  no decision is due sooner; <= replan_budget_ms
 //     poll_period_ms: 2       # [0.1, 100]  executive thread's period
 //     max_candidates: 8       # [1, 256]    ranked first actions checked against the arm
