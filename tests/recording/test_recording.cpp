@@ -84,6 +84,22 @@ TEST(SessionFormat, Crc32cMatchesTheCastagnoliCheckValue) {
   // Incremental use gives the same value as one pass.
   EXPECT_EQ(crc32c("6789", 4, crc32c("12345", 5)), 0xE3069283u);
   EXPECT_EQ(crc32c("", 0), 0u);
+  EXPECT_EQ(crc32c_portable("123456789", 9), 0xE3069283u);
+}
+
+TEST(SessionFormat, Crc32cEqualsTheTableReferenceAtEveryLengthAndAlignment) {
+  std::vector<unsigned char> bytes(1100);
+  std::uint32_t state = 12345;
+  for (unsigned char& b : bytes) {
+    state = state * 1103515245u + 12345u;
+    b = static_cast<unsigned char>(state >> 16);
+  }
+  for (std::size_t offset = 0; offset < 8; ++offset)
+    for (std::size_t size = 0; size + offset <= bytes.size(); size += 1 + size / 7) {
+      const unsigned char* p = bytes.data() + offset;
+      ASSERT_EQ(crc32c(p, size), crc32c_portable(p, size)) << offset << " " << size;
+      ASSERT_EQ(crc32c(p, size, 0xDEADBEEFu), crc32c_portable(p, size, 0xDEADBEEFu));
+    }
 }
 
 TEST(SessionFormat, StreamNamesRoundTrip) {

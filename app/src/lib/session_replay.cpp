@@ -921,10 +921,10 @@ SessionPlayback::SessionPlayback(const std::string& session_dir,
     sources_.push_back(std::move(source));
   }
   for (auto& source : sources_) (void)refill(*source);
-  if (options.can && manifest.can_log) load_can_log(session_dir + "/" + *manifest.can_log);
+  if (options.can && manifest.can_log) open_can_log(session_dir + "/" + *manifest.can_log);
 }
 
-void SessionPlayback::load_can_log(const std::string& path) {
+void SessionPlayback::open_can_log(const std::string& path) {
   std::error_code ec;
   if (!std::filesystem::exists(path, ec) || std::filesystem::file_size(path, ec) == 0)
     return;  // no frame was logged (no arm in this run)
@@ -946,20 +946,41 @@ void SessionPlayback::load_can_log(const std::string& path) {
     }
     if (!found) throw SessionError(path + ".time: no wall_minus_monotonic_ns line");
   }
-  std::vector<hal::can::CanLogEntry> entries;
-  try {
-    entries = hal::can::read_log_file(path);
-  } catch (const std::exception& e) {
-    // A last line cut short by a killed logger is a torn tail, as in the record streams.
-    throw SessionError(e.what());
-  }
+  can_in_ = std::make_unique<std::ifstream>(path);
+  if (!*can_in_) throw SessionError("cannot open CAN log " + path);
   can_file_ = path;
-  for (hal::can::CanLogEntry& e : entries) {
-    e.timestamp_ns -= wall_minus_clock_ns;
-    if (e.timestamp_ns < window_start_ns_ || e.timestamp_ns > window_end_ns_) continue;
+  can_wall_minus_clock_ns_ = wall_minus_clock_ns;
+  (void)refill_can();
+}
+
+bool SessionPlayback::refill_can() {
+  can_has_ahead_ = false;
+  if (!can_in_) return false;
+  std::string line;
+  while (std::getline(*can_in_, line)) {
+    ++can_line_;
+    if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
+    hal::can::CanLogEntry e;
+    try {
+      e = hal::can::parse_log_line(line, can_line_, can_file_);
+    } catch (const std::exception& error) {
+      // Names the file and the line (hal::can::CanLogError).
+      throw SessionError(error.what());
+    }
+    e.timestamp_ns -= can_wall_minus_clock_ns_;
+    // The log is in stamp order (the recorder's stamps never go back, nor do candump's): the
+    // first frame past the window ends it.
+    if (e.timestamp_ns > window_end_ns_) break;
+    if (e.timestamp_ns < window_start_ns_) continue;
     if (!options_.can_ids.accepts(e.frame.id)) continue;
-    can_.push_back(std::move(e));
+    can_ahead_ = std::move(e);
+    can_has_ahead_ = true;
+    return true;
   }
+  if (can_in_->bad())
+    throw SessionError(can_file_ + ": read error after line " + std::to_string(can_line_));
+  can_in_.reset();
+  return false;
 }
 
 SessionPlayback::~SessionPlayback() = default;
@@ -992,8 +1013,7 @@ bool SessionPlayback::next(PlaybackRecord& out) {
         (earliest == nullptr || source->ahead.stamp_ns < earliest->ahead.stamp_ns))
       earliest = source.get();
   const bool can_first =
-      can_next_ < can_.size() &&
-      (earliest == nullptr || can_[can_next_].timestamp_ns < earliest->ahead.stamp_ns);
+      can_has_ahead_ && (earliest == nullptr || can_ahead_.timestamp_ns < earliest->ahead.stamp_ns);
   if (earliest == nullptr && !can_first) return false;
   PlaybackControl::Turn turn;
   if (control_ != nullptr) {
@@ -1004,8 +1024,9 @@ bool SessionPlayback::next(PlaybackRecord& out) {
   last_was_step_ = turn.stepped;
   if (can_first) {
     out.is_can = true;
-    out.can = can_[can_next_++];
+    out.can = std::move(can_ahead_);
     out.file = can_file_;
+    (void)refill_can();
     out.record = recording::Record{};
     out.record.stamp_ns = out.can.timestamp_ns;
   } else {

@@ -59,12 +59,48 @@ std::string stream_file_name(Stream stream) {
   return std::string(to_string(stream)) + ".rec";
 }
 
-std::uint32_t crc32c(const void* data, std::size_t size, std::uint32_t crc) noexcept {
+std::uint32_t crc32c_portable(const void* data, std::size_t size, std::uint32_t crc) noexcept {
   const auto* bytes = static_cast<const unsigned char*>(data);
   crc = ~crc;
   for (std::size_t i = 0; i < size; ++i) crc = kCrcTable[(crc ^ bytes[i]) & 0xFFu] ^ (crc >> 8);
   return ~crc;
 }
+
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+namespace {
+// SSE 4.2's crc32 instruction computes this very CRC (Castagnoli, reflected), 8 bytes a step:
+// a replay reads every byte of a long camera stream through it.
+__attribute__((target("sse4.2"))) std::uint32_t crc32c_sse42(const void* data, std::size_t size,
+                                                             std::uint32_t crc) noexcept {
+  const auto* bytes = static_cast<const unsigned char*>(data);
+  std::uint64_t c = ~crc;
+  for (; size >= 8; size -= 8, bytes += 8) {
+    std::uint64_t word = 0;
+    std::memcpy(&word, bytes, 8);  // little-endian load, any alignment
+    c = __builtin_ia32_crc32di(c, word);
+  }
+  auto c32 = static_cast<std::uint32_t>(c);
+  for (; size > 0; --size, ++bytes) c32 = __builtin_ia32_crc32qi(c32, *bytes);
+  return ~c32;
+}
+bool have_sse42() noexcept {
+  // Initialised on first use, after the CPU model is known (also from a static constructor).
+  static const bool have = [] {
+    __builtin_cpu_init();
+    return __builtin_cpu_supports("sse4.2") != 0;
+  }();
+  return have;
+}
+}  // namespace
+
+std::uint32_t crc32c(const void* data, std::size_t size, std::uint32_t crc) noexcept {
+  return have_sse42() ? crc32c_sse42(data, size, crc) : crc32c_portable(data, size, crc);
+}
+#else
+std::uint32_t crc32c(const void* data, std::size_t size, std::uint32_t crc) noexcept {
+  return crc32c_portable(data, size, crc);
+}
+#endif
 
 void encode_file_header(Stream stream, unsigned char* out) noexcept {
   std::memset(out, 0, kFileHeaderBytes);

@@ -24,6 +24,7 @@
 // option value throws ReplayOptionError naming the option, the value and what is allowed.
 
 #include <cstdint>
+#include <fstream>
 #include <limits>
 #include <map>
 #include <memory>
@@ -361,7 +362,9 @@ class SessionPlayback {
  private:
   struct Source;
   bool refill(Source& source);
-  void load_can_log(const std::string& path);
+  void open_can_log(const std::string& path);
+  /// Reads the CAN log up to its next frame within the window and filter (into can_ahead_).
+  bool refill_can();
 
   std::vector<std::unique_ptr<Source>> sources_;
   PlaybackOptions options_;
@@ -375,8 +378,13 @@ class SessionPlayback {
   std::vector<std::string> torn_;
   PlaybackControl* control_ = nullptr;
   bool last_was_step_ = false;
-  std::vector<hal::can::CanLogEntry> can_;  ///< the CAN log, stamps on the runtime clock
-  std::size_t can_next_ = 0;
+  // The CAN log, read a line at a time as it plays (one frame ahead, stamps moved to the
+  // runtime clock): a long session's log is never held in memory.
+  std::unique_ptr<std::ifstream> can_in_;
+  std::size_t can_line_ = 0;
+  std::int64_t can_wall_minus_clock_ns_ = 0;
+  bool can_has_ahead_ = false;
+  hal::can::CanLogEntry can_ahead_;
   std::string can_file_;
 };
 

@@ -148,8 +148,12 @@ inline void put_u64(unsigned char* p, std::uint64_t v) noexcept {
 
 /// CRC32C (Castagnoli, reflected polynomial 0x82F63B78, init and final xor 0xFFFFFFFF) of
 /// `size` bytes, continuing from `crc` (0 to start). crc32c("123456789") == 0xE3069283.
+/// The CPU's crc32 instruction where it has one (x86-64 SSE 4.2), else crc32c_portable.
 [[nodiscard]] std::uint32_t crc32c(const void* data, std::size_t size,
                                    std::uint32_t crc = 0) noexcept;
+/// The same CRC a byte at a time from a table: the reference crc32c must equal.
+[[nodiscard]] std::uint32_t crc32c_portable(const void* data, std::size_t size,
+                                            std::uint32_t crc = 0) noexcept;
 
 /// Fills the 32-byte file header of `stream`.
 void encode_file_header(Stream stream, unsigned char* out) noexcept;
