@@ -52,6 +52,19 @@ print("replay:", {k: total[k] for k in ("decisions", "identical", "frames",
       "wall_s")})
 PY
 
+# 1a. Three decisions at a time on their own planners: the same verdicts, in recorded order.
+"$rhp" replay "$session" --streams decision --workers 3 --json "$out/workers.json" \
+  >"$out/workers.log" 2>&1 || { cat "$out/workers.log"; fail "replay --workers 3 exited $?"; }
+python3 - "$out/workers.json" "$out/same.json" <<'PY' || exit 1
+import json, sys
+def verdicts(path):
+    return [(l["request_id"], l["identical"], l["replayed_value"], l["replayed_action"])
+            for l in map(json.loads, open(path)) if not l.get("total")]
+three, one = verdicts(sys.argv[1]), verdicts(sys.argv[2])
+assert three == one, "--workers 3 changed the verdicts or their order"
+print(f"--workers 3: {len(three)} verdicts as with the default, in the same order")
+PY
+
 # 1b. --frames acted: only the frames the executed actions were planned on are perceived again.
 "$rhp" replay "$session" --frames acted --streams camera,scene,events,decision --rollouts 0 \
   --json "$out/acted.json" >"$out/acted.log" 2>&1 || { cat "$out/acted.log"; fail "replay --frames acted exited $?"; }
