@@ -8,6 +8,8 @@
 # recorder and reader) is a target of its own that rt re-exports.
 add_subdirectory(recording)
 file(GLOB_RECURSE RHP_RT_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
+find_package(ZLIB REQUIRED)
 rhp_add_library(rt
   SOURCES ${RHP_RT_SOURCES}
-  PUBLIC_DEPS rhp::lockfree rhp::hal rhp::recording Threads::Threads)
+  PUBLIC_DEPS rhp::lockfree rhp::hal rhp::recording Threads::Threads
+  PRIVATE_DEPS ZLIB::ZLIB)

@@ -12,6 +12,8 @@ packages=(
   libcli11-dev libspdlog-dev libgtest-dev libgmock-dev libbenchmark-dev
   # rhpd under systemd: sd_notify readiness and watchdog
   libsystemd-dev
+  # the kernel's build configuration (/proc/config.gz): how it preempts, for rt setup's report
+  zlib1g-dev
   # CAN tools, the vcan VM, real-time measurement and load
   can-utils iproute2 qemu-system-x86 busybox-static cpio kmod rt-tests stress-ng
   # `mpirun -np K rhp collect|eval|...`: OpenMPI's library, headers and launcher

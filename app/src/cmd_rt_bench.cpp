@@ -579,6 +579,7 @@ int run_bench(const BenchOptions& o) {
   const double ratio_p50 = ct.ok && ct.p50_us > 0 ? loop_p50 / ct.p50_us : std::nan("");
   const double ratio_max = ct.ok && ct.max_us > 0 ? loop_max / ct.max_us : std::nan("");
 
+  const rhp::rt::KernelPreemptionReport preemption = rhp::rt::kernel_preemption();
   char text[2048];
   std::snprintf(
       text, sizeof text,
@@ -608,6 +609,7 @@ int run_bench(const BenchOptions& o) {
       static_cast<unsigned long long>(planner_decisions));
   std::cout << text << "  virtual arm (drives): " << arm_sched << "\n"
             << "  " << session.bus_load().message << "\n"
+            << "  " << preemption.message() << "\n"
             << "  rt setup: " << s.rt_report.summary();
   nlohmann::json record_json;
   if (phased) {
@@ -701,6 +703,8 @@ int run_bench(const BenchOptions& o) {
     j["cyclictest_cpu"] = ct_cpu;
     j["rt_setup_ok"] = s.rt_report.all_ok();
     j["rt_setup"] = s.rt_report.summary();
+    j["kernel_preemption"] = rhp::rt::to_string(preemption.model);
+    j["kernel_preemption_source"] = preemption.source;
     j["master_state"] = hal::canopen::to_string(last.master);
     j["master_fault"] = hal::canopen::to_string(last.fault.cause);
     j["moves_completed"] = motions_done;

@@ -4,9 +4,13 @@
 #include <pthread.h>
 #include <sched.h>
 #include <sys/mman.h>
+#include <sys/utsname.h>
+#include <zlib.h>
 
 #include <cerrno>
 #include <cstring>
+#include <fstream>
+#include <sstream>
 
 #include "rhp/config/reader.h"
 
@@ -109,6 +113,157 @@ void prefault_stack(std::size_t bytes) noexcept {
   for (std::size_t i = 0; i < bytes; i += 4096) {
     stack[i] = 0;
   }
+}
+
+const char* to_string(KernelPreemption model) noexcept {
+  switch (model) {
+    case KernelPreemption::kNone:
+      return "none";
+    case KernelPreemption::kVoluntary:
+      return "voluntary";
+    case KernelPreemption::kFull:
+      return "full";
+    case KernelPreemption::kLazy:
+      return "lazy";
+    case KernelPreemption::kRealtime:
+      return "PREEMPT_RT";
+    case KernelPreemption::kUnknown:
+      break;
+  }
+  return "unknown";
+}
+
+bool KernelPreemptionReport::preemptible() const noexcept {
+  return model == KernelPreemption::kFull || model == KernelPreemption::kLazy ||
+         model == KernelPreemption::kRealtime;
+}
+
+std::string KernelPreemptionReport::message() const {
+  std::string out = std::string("kernel preemption: ") + to_string(model);
+  if (!source.empty()) out += " (" + source + ")";
+  if (preemptible()) return out;
+  return out +
+         ": kernel code running on the control CPU keeps it until the code's next voluntary "
+         "preemption point, which can take milliseconds whatever the thread's priority; boot a "
+         "PREEMPT_DYNAMIC kernel with preempt=full, or run a PREEMPT_RT kernel (Debian: "
+         "linux-image-rt-amd64)";
+}
+
+namespace {
+
+bool model_named(const std::string& word, KernelPreemption& model) {
+  if (word == "none")
+    model = KernelPreemption::kNone;
+  else if (word == "voluntary")
+    model = KernelPreemption::kVoluntary;
+  else if (word == "full")
+    model = KernelPreemption::kFull;
+  else if (word == "lazy")
+    model = KernelPreemption::kLazy;
+  else
+    return false;
+  return true;
+}
+
+bool has_line(const std::string& text, const std::string& line) {
+  std::istringstream in(text);
+  std::string l;
+  while (std::getline(in, l))
+    if (l == line) return true;
+  return false;
+}
+
+bool has_word(const std::string& text, const std::string& word) {
+  std::istringstream in(text);
+  std::string w;
+  while (in >> w)
+    if (w == word) return true;
+  return false;
+}
+
+std::string read_text(const char* path) {
+  std::ifstream in(path);
+  std::ostringstream out;
+  out << in.rdbuf();
+  return in ? out.str() : std::string();
+}
+
+std::string read_gzip_text(const char* path) {
+  gzFile file = gzopen(path, "rb");
+  if (file == nullptr) return {};
+  std::string out;
+  char buffer[8192];
+  int n = 0;
+  while ((n = gzread(file, buffer, sizeof buffer)) > 0)
+    out.append(buffer, static_cast<std::size_t>(n));
+  const bool failed = n < 0;
+  gzclose(file);
+  return failed ? std::string() : out;
+}
+
+}  // namespace
+
+KernelPreemptionReport classify_kernel_preemption(const KernelPreemptionTexts& t) {
+  KernelPreemptionReport r;
+  if (t.realtime.rfind('1', 0) == 0) {
+    r.model = KernelPreemption::kRealtime;
+    r.source = "/sys/kernel/realtime";
+    return r;
+  }
+  // The dynamic model now in force: "none (voluntary) full lazy".
+  const std::size_t open = t.debugfs_preempt.find('(');
+  const std::size_t close = t.debugfs_preempt.find(')', open);
+  if (open != std::string::npos && close != std::string::npos &&
+      model_named(t.debugfs_preempt.substr(open + 1, close - open - 1), r.model)) {
+    r.source = "/sys/kernel/debug/sched/preempt";
+    return r;
+  }
+  const bool dynamic = has_word(t.uname_version, "PREEMPT_DYNAMIC") ||
+                       has_line(t.config, "CONFIG_PREEMPT_DYNAMIC=y");
+  if (dynamic) {
+    std::istringstream words(t.cmdline);
+    std::string w;
+    while (words >> w)
+      if (w.rfind("preempt=", 0) == 0 && model_named(w.substr(8), r.model)) {
+        r.source = "/proc/cmdline " + w;
+        return r;
+      }
+  }
+  // The build's choice (a dynamic kernel's default).
+  const std::pair<const char*, KernelPreemption> built[] = {
+      {"CONFIG_PREEMPT_RT=y", KernelPreemption::kRealtime},
+      {"CONFIG_PREEMPT_LAZY=y", KernelPreemption::kLazy},
+      {"CONFIG_PREEMPT=y", KernelPreemption::kFull},
+      {"CONFIG_PREEMPT_VOLUNTARY=y", KernelPreemption::kVoluntary},
+      {"CONFIG_PREEMPT_NONE=y", KernelPreemption::kNone}};
+  for (const auto& [line, model] : built)
+    if (has_line(t.config, line)) {
+      r.model = model;
+      r.source = std::string("/proc/config.gz ") + line;
+      return r;
+    }
+  if (has_word(t.uname_version, "PREEMPT_RT")) {
+    r.model = KernelPreemption::kRealtime;
+    r.source = "uname -v";
+  } else if (!dynamic && has_word(t.uname_version, "PREEMPT")) {
+    r.model = KernelPreemption::kFull;
+    r.source = "uname -v";
+  } else if (!t.uname_version.empty()) {
+    r.source = dynamic ? "uname -v: PREEMPT_DYNAMIC, the model in force not readable"
+                       : "uname -v: none or voluntary";
+  }
+  return r;
+}
+
+KernelPreemptionReport kernel_preemption() {
+  KernelPreemptionTexts t;
+  t.realtime = read_text("/sys/kernel/realtime");
+  t.debugfs_preempt = read_text("/sys/kernel/debug/sched/preempt");
+  t.cmdline = read_text("/proc/cmdline");
+  t.config = read_gzip_text("/proc/config.gz");
+  utsname u{};
+  if (uname(&u) == 0) t.uname_version = u.version;
+  return classify_kernel_preemption(t);
 }
 
 bool RtSetupReport::all_ok() const {

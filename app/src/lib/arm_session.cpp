@@ -135,6 +135,8 @@ void ArmSession::start() {
   if (!rt_summary.empty()) {
     say("rt setup:\n" + rt_summary.substr(0, rt_summary.size() - 1));
   }
+  // What bounds the control thread's wake-up beyond its own settings.
+  say(rt::kernel_preemption().message());
 }
 
 ArmSnapshot ArmSession::snapshot(double timeout_s) {

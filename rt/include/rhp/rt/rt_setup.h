@@ -60,6 +60,40 @@ struct RtStepResult {
 /// Touches `bytes` of the calling thread's stack so later deep calls do not fault.
 void prefault_stack(std::size_t bytes) noexcept;
 
+/// How the running kernel preempts its own code. A SCHED_FIFO thread alone on its CPU still
+/// waits for whatever kernel section runs there to end (an interrupt's work, another thread's
+/// system call, a kernel thread): on a kernel that does not preempt them (none, voluntary) that
+/// wait lasts until the section's next voluntary preemption point, milliseconds at worst, so no
+/// priority gives a hard deadline; full and lazy preempt at the end of any non-atomic section,
+/// PREEMPT_RT nearly everywhere.
+enum class KernelPreemption { kUnknown, kNone, kVoluntary, kFull, kLazy, kRealtime };
+[[nodiscard]] const char* to_string(KernelPreemption model) noexcept;
+
+struct KernelPreemptionReport {
+  KernelPreemption model = KernelPreemption::kUnknown;
+  std::string source;  ///< where the model was read ("/sys/kernel/realtime", ...)
+  /// Whether kernel code is preempted for the control thread (full, lazy or PREEMPT_RT).
+  [[nodiscard]] bool preemptible() const noexcept;
+  /// "kernel preemption: none (from /proc/config.gz ...): ..." with what to do about it.
+  [[nodiscard]] std::string message() const;
+};
+
+/// The texts a kernel shows of its preemption model (empty: not readable), most telling first:
+/// /sys/kernel/realtime ("1" on PREEMPT_RT), /sys/kernel/debug/sched/preempt (the dynamic
+/// model in parentheses, "none (voluntary) full"), the `preempt=` boot parameter in
+/// /proc/cmdline, the `CONFIG_PREEMPT_*=y` lines of the build configuration (/proc/config.gz),
+/// and `uname -v` ("PREEMPT_RT", "PREEMPT_DYNAMIC", "PREEMPT").
+struct KernelPreemptionTexts {
+  std::string realtime;
+  std::string debugfs_preempt;
+  std::string cmdline;
+  std::string config;
+  std::string uname_version;
+};
+[[nodiscard]] KernelPreemptionReport classify_kernel_preemption(const KernelPreemptionTexts& texts);
+/// Reads those texts of the running kernel and classifies them.
+[[nodiscard]] KernelPreemptionReport kernel_preemption();
+
 struct RtSetupReport {
   std::vector<RtStepResult> steps;
   [[nodiscard]] bool all_ok() const;
