@@ -17,6 +17,7 @@
 // K at a time on their own planners (--workers; one per core), reported in recorded order. Exit
 // codes: 0 the replay ran (also when decisions changed), 1 a session it cannot read (the error
 // names the file and offset), 2 a bad option (named, with its value and the allowed range).
+#include <malloc.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -103,6 +104,11 @@ void on_interrupt(int /*signal*/) {
 }
 
 int run_replay(const ReplayArguments& args) {
+  // Every frame's decoded image and perception buffers are allocated and freed again: keep
+  // them on the heap instead of mapping and unmapping each (page faults and zeroing measured
+  // at twice the faults and 4x the system time of a heap that stays).
+  (void)mallopt(M_MMAP_THRESHOLD, 64 << 20);
+  (void)mallopt(M_TRIM_THRESHOLD, 256 << 20);
   // Handlers before anything slow: an interrupt during loading still ends with a report.
   std::signal(SIGINT, on_interrupt);
   std::signal(SIGTERM, on_interrupt);
