@@ -19,8 +19,10 @@ rhp_add_test(test_planner_service SOURCES test_planner_service.cpp DEPS rhp::app
 rhp_add_test(test_daemon SOURCES test_daemon.cpp DEPS rhp::app LABELS "unit")
 
 # `rhp replay`: a session recorded through rhpd's planner service and recording, replayed bit for
-# bit; changed searches, damaged records, the playback window and pace.
-rhp_add_test(test_session_replay SOURCES test_session_replay.cpp DEPS rhp::app LABELS unit)
+# bit; changed searches, damaged records, the playback window and pace; decisions replayed on
+# several workers at once (hence also under TSan).
+rhp_add_test(test_session_replay SOURCES test_session_replay.cpp DEPS rhp::app
+             LABELS "unit;threads")
 # `rhp replay --pause`: pause, step and quit from a terminal or a script.
 rhp_add_test(test_playback_control SOURCES test_playback_control.cpp DEPS rhp::app
              LABELS "unit;threads")
