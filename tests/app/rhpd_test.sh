@@ -95,6 +95,13 @@ start_daemon() {  # <log file>
 }
 
 # --- start-up and refusals
+# An override out of its range is refused before anything starts, naming it and its bounds.
+"$rhpd" --config "$cell" --iface "$bus" --socket "$sock" --ask-ahead-budget-ms 5 \
+  >"$scratch/bad_override.log" 2>&1
+rc=$?
+[[ $rc -eq 2 ]] || fail "--ask-ahead-budget-ms 5 exited $rc, not 2: $(cat "$scratch/bad_override.log")"
+grep -q -- "--ask-ahead-budget-ms 5.*min_budget_ms" "$scratch/bad_override.log" ||
+  fail "the refusal does not name the option and its bound: $(cat "$scratch/bad_override.log")"
 t0=$(date +%s.%N)
 start_daemon "$scratch/rhpd.log"
 wait_for 30 "j['state'] == 'idle'" || fail "rhpd not ready within 30 s: $last"
