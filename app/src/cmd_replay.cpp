@@ -269,8 +269,8 @@ int run_replay(const ReplayArguments& args) {
         continue;
       replayers->submit(rhp::app::parse_decision_record(r.record.payload, r.file, r.record.offset,
                                                         r.record.stamp_ns));
-      // Stepping waits for the step's decisions; otherwise report those finished so far.
-      for (const rhp::app::DecisionVerdict& v : replayers->take(control != nullptr)) report(v);
+      // A step waits for its decision; otherwise report those finished so far.
+      for (const rhp::app::DecisionVerdict& v : replayers->take(session.last_was_step())) report(v);
     }
     if (replayers)
       for (const rhp::app::DecisionVerdict& v : replayers->take(true)) report(v);
