@@ -181,6 +181,14 @@ void Executive::request_from_actual(std::uint64_t executed, std::int64_t now_ns)
   replan_requests_.fetch_add(1, std::memory_order_relaxed);
 }
 
+std::int64_t ask_ahead_deadline_ns(const ExecutiveConfig& config, std::int64_t action_ends_ns,
+                                   std::int64_t now_ns) noexcept {
+  std::int64_t due_ns = action_ends_ns - config.lead_ns;
+  if (config.ask_ahead_budget_ns > 0)
+    due_ns = std::min(due_ns, now_ns + config.ask_ahead_budget_ns);
+  return std::max(due_ns, now_ns + config.min_budget_ns);
+}
+
 void Executive::request_ask_ahead(std::uint64_t executing, std::int64_t now_ns) {
   asked_ahead_for_ = executing;
   const Handed& h = handed(executing);
@@ -200,10 +208,7 @@ void Executive::request_ask_ahead(std::uint64_t executing, std::int64_t now_ns) 
   request.id = next_request_id_++;
   request.root = h.predicted;
   request.actions_taken = actions;
-  std::int64_t due_ns = ends_ns - config_.lead_ns;
-  if (config_.ask_ahead_budget_ns > 0)
-    due_ns = std::min(due_ns, now_ns + config_.ask_ahead_budget_ns);
-  request.deadline_ns = std::max(due_ns, now_ns + config_.min_budget_ns);
+  request.deadline_ns = ask_ahead_deadline_ns(config_, ends_ns, now_ns);
   // The newest observation is the scene as the executing action began (it started moments
   // ago): the source may re-root on it. Only when it holds the predicted scene's objects.
   if (scenes_.latest(observed_start_) && scene::same_objects(observed_start_, h.predicted)) {

@@ -42,6 +42,10 @@ std::vector<int> read_cpus(const config::Reader& planner, int control_cpu) {
 
 }  // namespace
 
+bool ask_ahead_budget_ms_allowed(double ms, double min_budget_ms) noexcept {
+  return ms == 0.0 || (ms >= min_budget_ms && ms <= 60000.0);
+}
+
 ExecutiveSettings read_executive_settings(const config::Reader& root) {
   ExecutiveSettings out;
   const config::Reader e = root.section("executive");
@@ -57,7 +61,7 @@ ExecutiveSettings read_executive_settings(const config::Reader& root) {
                                        " exceeds replan_budget_ms " + std::to_string(replan_ms));
   x.min_budget_ns = ms_to_ns(min_ms);
   const double ask_ahead_ms = e.number("ask_ahead_budget_ms", 0.0, 0.0, 60000.0);
-  if (ask_ahead_ms > 0.0 && ask_ahead_ms < min_ms)
+  if (!ask_ahead_budget_ms_allowed(ask_ahead_ms, min_ms))
     throw e.error("ask_ahead_budget_ms", "value " + std::to_string(ask_ahead_ms) +
                                              " is below min_budget_ms " + std::to_string(min_ms) +
                                              " (0: until lead_ms before the action ends)");

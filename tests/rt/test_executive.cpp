@@ -38,6 +38,16 @@ ExecutiveConfig config() {
   return c;
 }
 
+/// A task from a target at (-0.1, 0) whose first decision is kForward, predicted to lead to
+/// `predicted`: the first action starts and the executive asks ahead (two requests made).
+void start_with_forward(Rig& rig, const scene::SceneState& predicted) {
+  rig.scenes.scene = scene_with_target_at(-0.1, 0.0);
+  rig.executive.start_task(rig.arm.motion.home);
+  rig.cycle();
+  rig.planner.answer(rig.planner.requests[0].id, {candidate(kForward, 1.0, &predicted)});
+  rig.cycles(2);
+}
+
 void expect_joints_near(const hal::arm::JointVector& a, const hal::arm::JointVector& b) {
   for (std::size_t j = 0; j < hal::arm::kJointCount; ++j) EXPECT_NEAR(a[j], b[j], 1e-9) << j;
 }
@@ -107,12 +117,7 @@ TEST(Executive, AnAskAheadBudgetMakesTheDecisionDueSoonerThanLeadBeforeTheEnd) {
     ExecutiveConfig c = config();
     c.ask_ahead_budget_ns = cap_ns;
     Rig rig(c);
-    rig.scenes.scene = scene_with_target_at(-0.1, 0.0);
-    const scene::SceneState predicted = scene_with_target_at(-0.07, 0.01);
-    rig.executive.start_task(rig.arm.motion.home);
-    rig.cycle();
-    rig.planner.answer(rig.planner.requests[0].id, {candidate(kForward, 1.0, &predicted)});
-    rig.cycles(2);
+    start_with_forward(rig, scene_with_target_at(-0.07, 0.01));
     ASSERT_EQ(rig.planner.requests.size(), 2U) << cap_ns;
     const std::int64_t start_ns = rig.clock.now_ns() - Rig::kPeriodNs;
     const hal::arm::Trajectory first = rig.plan(rig.arm.motion.home, kForward);
@@ -129,12 +134,7 @@ TEST(Executive, ShortActionsGetAtLeastTheMinimumBudget) {
   ExecutiveConfig c = config();
   c.lead_ns = 10'000'000'000;  // longer than any action: the deadline would lie in the past
   Rig rig(c);
-  rig.scenes.scene = scene_with_target_at(-0.1, 0.0);
-  const scene::SceneState predicted = scene_with_target_at(-0.07, 0.0);
-  rig.executive.start_task(rig.arm.motion.home);
-  rig.cycle();
-  rig.planner.answer(rig.planner.requests[0].id, {candidate(kForward, 1.0, &predicted)});
-  rig.cycles(2);
+  start_with_forward(rig, scene_with_target_at(-0.07, 0.0));
   ASSERT_EQ(rig.planner.requests.size(), 2U);
   EXPECT_EQ(rig.planner.requests[1].deadline_ns, rig.clock.now_ns() + c.min_budget_ns);
 }

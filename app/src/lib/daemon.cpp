@@ -313,7 +313,7 @@ Daemon::Daemon(DaemonOptions options)
   if (options_.ask_ahead_budget_ms) {
     const double min_ms = static_cast<double>(timing.min_budget_ns) / 1e6;
     const double v = *options_.ask_ahead_budget_ms;
-    if (!(v == 0.0 || (v >= min_ms && v <= 60000.0)))
+    if (!rt::ask_ahead_budget_ms_allowed(v, min_ms))
       throw config::ConfigError("--ask-ahead-budget-ms " + std::to_string(v) +
                                 " is neither 0 (until lead before the action ends) nor in [" +
                                 std::to_string(min_ms) +

@@ -221,28 +221,27 @@ DecisionReplayer::DecisionReplayer(const std::string& session_dir,
   }
   state_->sim = service.sim;
   state_->space = sim::make_action_space(service.space, state_->sim.actions);
-  // The command-line overrides the session ran with (manifest "overrides").
+  // The command-line overrides the session ran with (manifest "overrides") of the executive's
+  // timing, by their cell-file key.
+  rt::ExecutiveConfig& recorded = settings.executive.executive;
+  const std::map<std::string, std::int64_t*> timing_overrides = {
+      {"executive.lead_ms", &recorded.lead_ns},
+      {"executive.replan_budget_ms", &recorded.replan_budget_ns},
+      {"executive.ask_ahead_budget_ms", &recorded.ask_ahead_budget_ns}};
   for (const auto& [key, value] : manifest.overrides) {
-    if (key != "executive.replan_budget_ms" && key != "executive.lead_ms" &&
-        key != "executive.ask_ahead_budget_ms")
-      continue;
+    const auto target = timing_overrides.find(key);
+    if (target == timing_overrides.end()) continue;
     char* end = nullptr;
     const double ms = std::strtod(value.c_str(), &end);
     if (value.empty() || end != value.c_str() + value.size() || !(ms >= 0.0))
       throw SessionError(manifest_path + ": overrides." + key + " is '" + value +
                          "', not a duration in ms");
-    const auto ns = static_cast<std::int64_t>(ms * 1e6);
-    if (key == "executive.lead_ms")
-      settings.executive.executive.lead_ns = ns;
-    else if (key == "executive.ask_ahead_budget_ms")
-      settings.executive.executive.ask_ahead_budget_ns = ns;
-    else
-      settings.executive.executive.replan_budget_ns = ns;
+    *target->second = static_cast<std::int64_t>(ms * 1e6);
   }
-  timing_.lead_ns = settings.executive.executive.lead_ns;
-  timing_.replan_budget_ns = settings.executive.executive.replan_budget_ns;
-  timing_.min_budget_ns = settings.executive.executive.min_budget_ns;
-  timing_.ask_ahead_budget_ns = settings.executive.executive.ask_ahead_budget_ns;
+  timing_.lead_ns = recorded.lead_ns;
+  timing_.replan_budget_ns = recorded.replan_budget_ns;
+  timing_.min_budget_ns = recorded.min_budget_ns;
+  timing_.ask_ahead_budget_ns = recorded.ask_ahead_budget_ns;
   timing_.lanes = service.planner.rollouts;
   timing_.max_rollouts = service.planner.max_rollouts;
 
@@ -946,8 +945,11 @@ void SessionPlayback::open_can_log(const std::string& path) {
     }
     if (!found) throw SessionError(path + ".time: no wall_minus_monotonic_ns line");
   }
-  can_in_ = std::make_unique<std::ifstream>(path);
-  if (!*can_in_) throw SessionError("cannot open CAN log " + path);
+  try {
+    can_in_ = std::make_unique<hal::can::CanLogReader>(path);
+  } catch (const std::exception& e) {
+    throw SessionError(e.what());
+  }
   can_file_ = path;
   can_wall_minus_clock_ns_ = wall_minus_clock_ns;
   (void)refill_can();
@@ -956,29 +958,21 @@ void SessionPlayback::open_can_log(const std::string& path) {
 bool SessionPlayback::refill_can() {
   can_has_ahead_ = false;
   if (!can_in_) return false;
-  std::string line;
-  while (std::getline(*can_in_, line)) {
-    ++can_line_;
-    if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
-    hal::can::CanLogEntry e;
-    try {
-      e = hal::can::parse_log_line(line, can_line_, can_file_);
-    } catch (const std::exception& error) {
-      // Names the file and the line (hal::can::CanLogError).
-      throw SessionError(error.what());
+  hal::can::CanLogEntry e;
+  try {
+    while (can_in_->next(e)) {
+      e.timestamp_ns -= can_wall_minus_clock_ns_;
+      // The log is in stamp order (the recorder's stamps never go back, nor do candump's): the
+      // first frame past the window ends it.
+      if (e.timestamp_ns > window_end_ns_) break;
+      if (e.timestamp_ns < window_start_ns_ || !options_.can_ids.accepts(e.frame.id)) continue;
+      can_ahead_ = std::move(e);
+      can_has_ahead_ = true;
+      return true;
     }
-    e.timestamp_ns -= can_wall_minus_clock_ns_;
-    // The log is in stamp order (the recorder's stamps never go back, nor do candump's): the
-    // first frame past the window ends it.
-    if (e.timestamp_ns > window_end_ns_) break;
-    if (e.timestamp_ns < window_start_ns_) continue;
-    if (!options_.can_ids.accepts(e.frame.id)) continue;
-    can_ahead_ = std::move(e);
-    can_has_ahead_ = true;
-    return true;
+  } catch (const std::exception& error) {
+    throw SessionError(error.what());  // names the file and the line (hal::can::CanLogError)
   }
-  if (can_in_->bad())
-    throw SessionError(can_file_ + ": read error after line " + std::to_string(can_line_));
   can_in_.reset();
   return false;
 }

@@ -12,6 +12,7 @@
 #include "rhp/app/evaluation.h"
 #include "rhp/app/session_replay.h"
 #include "rhp/recording/session_reader.h"
+#include "rhp/rt/executive.h"
 
 namespace rhp::app {
 namespace {
@@ -149,10 +150,16 @@ struct CandidateSearch {
 
 CandidateSearch search_for(const ExecutedAction& a, bool ask_ahead, std::int64_t budget_ns,
                            std::int64_t lead_ns, const DecisionReplayer::RecordedTiming& timing) {
-  // As the executive sets deadlines (rt/executive.cpp), with the recorded ask-ahead budget.
-  std::int64_t until_lead = a.previous_end_ns - lead_ns - a.requested_ns;
-  if (timing.ask_ahead_budget_ns > 0) until_lead = std::min(until_lead, timing.ask_ahead_budget_ns);
-  const std::int64_t window = ask_ahead ? std::max(until_lead, timing.min_budget_ns) : budget_ns;
+  // An ask-ahead decision's window by the executive's own rule, with the candidate's lead and
+  // the recorded ask-ahead and minimum budgets.
+  rt::ExecutiveConfig rule;
+  rule.lead_ns = lead_ns;
+  rule.ask_ahead_budget_ns = timing.ask_ahead_budget_ns;
+  rule.min_budget_ns = timing.min_budget_ns;
+  const std::int64_t window =
+      ask_ahead
+          ? rt::ask_ahead_deadline_ns(rule, a.previous_end_ns, a.requested_ns) - a.requested_ns
+          : budget_ns;
   const std::int64_t search_window = std::max<std::int64_t>(0, window - a.queue_ns);
   const double possible = static_cast<double>(search_window) / 1e6 * a.rollouts_per_ms;
   const int waves = static_cast<int>(std::floor(possible / timing.lanes + 1e-9));

@@ -77,17 +77,31 @@ CanLogEntry parse_log_line(std::string_view line, std::size_t line_number,
   return entry;
 }
 
-std::vector<CanLogEntry> read_log_file(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw CanError("cannot open CAN log '" + path + "'");
-  std::vector<CanLogEntry> out;
-  std::string line;
-  std::size_t number = 0;
-  while (std::getline(in, line)) {
-    ++number;
-    if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
-    out.push_back(parse_log_line(line, number, path));
+CanLogReader::CanLogReader(const std::string& path)
+    : path_(path), in_(std::make_unique<std::ifstream>(path)) {
+  if (!*in_) throw CanError("cannot open CAN log '" + path + "'");
+}
+
+CanLogReader::~CanLogReader() = default;
+
+bool CanLogReader::next(CanLogEntry& out) {
+  while (std::getline(*in_, line_)) {
+    ++line_number_;
+    if (line_.find_first_not_of(" \t\r") == std::string::npos) continue;
+    out = parse_log_line(line_, line_number_, path_);
+    return true;
   }
+  if (in_->bad())
+    throw CanError("CAN log '" + path_ + "': read error after line " +
+                   std::to_string(line_number_));
+  return false;
+}
+
+std::vector<CanLogEntry> read_log_file(const std::string& path) {
+  CanLogReader reader(path);
+  std::vector<CanLogEntry> out;
+  CanLogEntry entry;
+  while (reader.next(entry)) out.push_back(std::move(entry));
   return out;
 }
 

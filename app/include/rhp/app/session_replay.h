@@ -24,7 +24,6 @@
 // option value throws ReplayOptionError naming the option, the value and what is allowed.
 
 #include <cstdint>
-#include <fstream>
 #include <limits>
 #include <map>
 #include <memory>
@@ -380,8 +379,7 @@ class SessionPlayback {
   bool last_was_step_ = false;
   // The CAN log, read a line at a time as it plays (one frame ahead, stamps moved to the
   // runtime clock): a long session's log is never held in memory.
-  std::unique_ptr<std::ifstream> can_in_;
-  std::size_t can_line_ = 0;
+  std::unique_ptr<hal::can::CanLogReader> can_in_;
   std::int64_t can_wall_minus_clock_ns_ = 0;
   bool can_has_ahead_ = false;
   hal::can::CanLogEntry can_ahead_;

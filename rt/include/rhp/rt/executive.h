@@ -62,6 +62,14 @@ struct ExecutiveConfig {
   std::vector<int> cpus;
 };
 
+/// When an ask-ahead decision requested at `now_ns`, for an action that ends at `action_ends_ns`,
+/// is due: `lead_ns` before the end, at most `ask_ahead_budget_ns` after asking (0: no limit),
+/// and never sooner than `min_budget_ns` after asking. The executive's rule, also what
+/// rhp tune-budget predicts with.
+[[nodiscard]] std::int64_t ask_ahead_deadline_ns(const ExecutiveConfig& config,
+                                                 std::int64_t action_ends_ns,
+                                                 std::int64_t now_ns) noexcept;
+
 /// kNoFeasibleAction: kMaxRefusedDecisions decisions in a row from the actual scene had no
 /// candidate the arm accepts (the arm holds; the operator decides).
 enum class TaskState {

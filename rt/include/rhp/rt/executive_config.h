@@ -48,6 +48,10 @@ struct ExecutiveSettings {
   scene::TablePlacement table;
 };
 
+/// executive.ask_ahead_budget_ms's range (also of rhpd's override): 0, no limit, or
+/// [min_budget_ms, 60000].
+[[nodiscard]] bool ask_ahead_budget_ms_allowed(double ms, double min_budget_ms) noexcept;
+
 /// Parses the `executive:` and `planner:` sections of a cell file's root mapping, checking the
 /// CPU set against `arm: rt: cpu`. Throws config::ConfigError.
 [[nodiscard]] ExecutiveSettings read_executive_settings(const config::Reader& root);

@@ -41,6 +41,7 @@
 #include <cstdint>
 #include <cstdio>
 #include <deque>
+#include <fstream>
 #include <memory>
 #include <mutex>
 #include <stdexcept>
@@ -74,7 +75,26 @@ std::string format_log_line(const CanFrame& frame, std::string_view iface);
 /// with parse_log_record (can_log_record.h).
 CanLogEntry parse_log_line(std::string_view line, std::size_t line_number,
                            const std::string& source = "<log>");
-/// Reads a whole log; blank lines are skipped, any other malformed line throws with its number.
+/// A classic-CAN log read a line at a time (a long log is never held in memory).
+class CanLogReader {
+ public:
+  /// Throws CanError if `path` cannot be opened.
+  explicit CanLogReader(const std::string& path);
+  ~CanLogReader();
+  CanLogReader(const CanLogReader&) = delete;
+  CanLogReader& operator=(const CanLogReader&) = delete;
+  /// The next frame; false at the end. Blank lines are skipped; a malformed line throws
+  /// CanLogError naming the file and its number, a read error CanError.
+  bool next(CanLogEntry& out);
+  [[nodiscard]] const std::string& path() const noexcept { return path_; }
+
+ private:
+  std::string path_;
+  std::unique_ptr<std::ifstream> in_;
+  std::size_t line_number_ = 0;
+  std::string line_;
+};
+/// Reads a whole log with CanLogReader.
 std::vector<CanLogEntry> read_log_file(const std::string& path);
 
 /// Writer of a can-utils log fed by per-thread channels.
