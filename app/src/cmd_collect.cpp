@@ -1,16 +1,20 @@
-// `rhp collect`: kinodynamic-RRT demonstrations of N random tasks into a directory of
-// demonstration files (heuristic/collect.h, heuristic/demo_file.h), resumable.
+// `rhp collect`: demonstrations of N random tasks — by the kinodynamic RRT, or by RHP guided by a
+// heuristic (expert iteration) — into a directory of demonstration files (heuristic/collect.h,
+// heuristic/demo_file.h), resumable.
 #include <cstdio>
 #include <iostream>
 #include <memory>
+#include <mutex>
 #include <string>
 
+#include "rhp/app/agents.h"
 #include "rhp/app/cli_options.h"
 #include "rhp/app/collect_exchange.h"
 #include "rhp/app/command.h"
 #include "rhp/app/evaluation.h"
 #include "rhp/app/process_group.h"
 #include "rhp/heuristic/collect.h"
+#include "rhp/heuristic/learned/learned_heuristic.h"
 #include "rhp/heuristic/training_config.h"
 
 namespace rhp::app {
@@ -24,6 +28,10 @@ struct CollectArgs {
   int max_expansions = 0;
   double time_limit_s = 0.0;
   int shard_size = 16;
+  std::string demonstrator = "rrt";
+  std::string heuristic = "scripted";
+  int rollouts = 16;
+  int horizon = 4;
   bool quiet = false;
 };
 
@@ -45,6 +53,16 @@ void setup_collect(CLI::App& sub) {
       ->check(CLI::Range(0.01, 86400.0));
   sub.add_option("--shard-size", args->shard_size, "tasks per demonstration file")
       ->check(CLI::Range(1, 100000));
+  sub.add_option("--demonstrator", args->demonstrator,
+                 "rrt (the kinodynamic RRT) or rhp (episodes of RHP from the exact state, "
+                 "heuristic/rhp_demonstrator.h)")
+      ->check(CLI::IsMember({"rrt", "rhp"}));
+  sub.add_option("--heuristic", args->heuristic,
+                 "rhp demonstrator: the guiding heuristic (scripted, default or a model file)");
+  sub.add_option("--rollouts", args->rollouts, "rhp demonstrator: roll-outs per decision (N)")
+      ->check(CLI::Range(1, 256));
+  sub.add_option("--horizon", args->horizon, "rhp demonstrator: actions per roll-out (H)")
+      ->check(CLI::Range(1, 35));
   sub.add_flag("--quiet", args->quiet, "no progress line");
   sub.callback([args]() {
     const EvalOptions eval = eval_options_for(args->task_set);
@@ -55,6 +73,22 @@ void setup_collect(CLI::App& sub) {
       options.rrt = heuristic::load_training_config_file(args->training_config).rrt;
     if (args->max_expansions > 0) options.rrt.max_expansions = args->max_expansions;
     if (args->time_limit_s > 0.0) options.rrt.time_limit_s = args->time_limit_s;
+    options.demonstrator = heuristic::parse_demonstrator(args->demonstrator);
+    options.rhp.rollouts = args->rollouts;
+    options.rhp.horizon = args->horizon;
+    if (options.demonstrator == heuristic::Demonstrator::kRhp) {
+      // Loaded once here, so that a model that does not fit is refused before any task runs;
+      // each worker gets a clone (libtorch at one thread: the workers are one per core).
+      std::shared_ptr<const sim::Heuristic> guide =
+          make_heuristic(args->heuristic, eval.sim, eval.space);
+      if (args->heuristic != "scripted") heuristic::set_inference_threads(1);
+      auto clone_mutex = std::make_shared<std::mutex>();
+      options.rhp_heuristic = [guide, clone_mutex]() {
+        const std::lock_guard<std::mutex> lock(*clone_mutex);
+        return guide->clone();
+      };
+      options.rhp_heuristic_name = args->heuristic;
+    }
     options.tasks = eval.tasks;
     options.seed = eval.seed;
     options.first_task = args->first;
@@ -80,16 +114,18 @@ void setup_collect(CLI::App& sub) {
     std::printf(
         "collect %s, seed %llu, tasks %d..%d (%s profile, %s execution)\n"
         "  solved            %d / %d (%.1f %%)\n"
-        "  time per task     median %.2f s, p95 %.2f s (RRT wall time)\n"
+        "  time per task     median %.2f s, p95 %.2f s (%s wall time)\n"
         "  demo length       median %.1f, mean %.2f actions (%d steps in all)\n"
-        "  expansions        median %.0f per task\n"
+        "  %-17s median %.0f per task\n"
         "  this run          %d tasks (%d skipped, already in %s), %.1f s, %.2f tasks/min\n",
         sim::to_string(options.space), static_cast<unsigned long long>(options.seed),
         options.first_task, options.first_task + options.tasks - 1,
         sim::to_string(options.sim.task.profile), sim::to_string(options.sim.execution.mode),
         summary.solved, summary.tasks, 100.0 * summary.solve_rate, summary.median_task_s,
-        summary.p95_task_s, summary.median_demo_steps, summary.mean_demo_steps,
-        summary.demo_steps_total, summary.median_expansions, summary.tasks_this_run,
+        summary.p95_task_s, heuristic::to_string(options.demonstrator),
+        summary.median_demo_steps, summary.mean_demo_steps, summary.demo_steps_total,
+        options.demonstrator == heuristic::Demonstrator::kRhp ? "roll-outs" : "expansions",
+        summary.median_expansions, summary.tasks_this_run,
         summary.skipped, options.out_dir.c_str(), summary.wall_s, summary.tasks_per_minute);
     for (const heuristic::CollectFailure& f : summary.failures)
       std::printf("  task %d failed   %s\n", f.index, f.error.c_str());
@@ -101,7 +137,8 @@ void setup_collect(CLI::App& sub) {
 }
 
 const bool kRegistered = register_command(
-    {"collect", "Solve random tasks with the kinodynamic RRT and store the demonstrations",
+    {"collect",
+     "Solve random tasks with the kinodynamic RRT (or RHP) and store the demonstrations",
      &setup_collect});
 
 }  // namespace

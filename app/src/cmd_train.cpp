@@ -34,7 +34,7 @@ namespace rhp::app {
 namespace {
 
 struct TrainIlArgs {
-  std::string demos;
+  std::vector<std::string> demos;
   std::string action_space = "continuous";
   std::string out;
   std::string config;
@@ -193,7 +193,8 @@ void write_png(const std::string& path, const std::vector<heuristic::ImitationEp
 
 void setup_train_il(CLI::App& il) {
   auto args = std::make_shared<TrainIlArgs>();
-  il.add_option("--demos", args->demos, "directory of demonstration files (rhp collect --out)")
+  il.add_option("--demos", args->demos,
+                "directories of demonstration files (rhp collect --out), one or more")
       ->required();
   il.add_option("--action-space", args->action_space, "discrete or continuous")
       ->check(CLI::IsMember({"discrete", "continuous"}));
@@ -240,12 +241,20 @@ void setup_train_il(CLI::App& il) {
     const int cores = static_cast<int>(std::max(1U, std::thread::hardware_concurrency()));
     heuristic::set_inference_threads(args->threads > 0 ? args->threads : cores);
 
-    const std::vector<heuristic::Demonstration> demos =
-        heuristic::read_demo_directory(args->demos, heuristic::demo_file_info(sim, space));
+    std::vector<heuristic::Demonstration> demos;
+    std::string demo_dirs;
+    for (const std::string& directory : args->demos) {
+      std::vector<heuristic::Demonstration> found =
+          heuristic::read_demo_directory(directory, heuristic::demo_file_info(sim, space));
+      int solved_here = 0;
+      for (const heuristic::Demonstration& d : found) solved_here += d.solved ? 1 : 0;
+      std::fprintf(stderr, "[train il] %zu demonstration records in '%s', %d solved\n",
+                   found.size(), directory.c_str(), solved_here);
+      for (heuristic::Demonstration& d : found) demos.push_back(std::move(d));
+      demo_dirs += (demo_dirs.empty() ? "" : " ") + directory;
+    }
     int solved = 0;
     for (const heuristic::Demonstration& d : demos) solved += d.solved ? 1 : 0;
-    std::fprintf(stderr, "[train il] %zu demonstration records in '%s', %d solved\n", demos.size(),
-                 args->demos.c_str(), solved);
 
     const std::string csv = args->csv.empty() ? args->out + ".csv" : args->csv;
     const std::string png = args->png.empty() ? args->out + ".png" : args->png;
@@ -253,7 +262,7 @@ void setup_train_il(CLI::App& il) {
     run.model_path = args->out;
     run.resume = args->resume;
     run.training_info["command"] = "rhp train il";
-    run.training_info["demos"] = args->demos;
+    run.training_info["demos"] = demo_dirs;
     run.training_info["demo_tasks_solved"] = std::to_string(solved);
     run.training_info["execution"] = sim::to_string(sim.execution.mode);
     ProgressReporter progress("train il", config.epochs, !args->quiet);

@@ -64,6 +64,16 @@ nlohmann::json failures_json(const std::vector<CollectFailure>& failures) {
 
 }  // namespace
 
+const char* to_string(Demonstrator demonstrator) {
+  return demonstrator == Demonstrator::kRhp ? "rhp" : "rrt";
+}
+
+Demonstrator parse_demonstrator(const std::string& text) {
+  if (text == "rrt") return Demonstrator::kRrt;
+  if (text == "rhp") return Demonstrator::kRhp;
+  throw std::invalid_argument("demonstrator '" + text + "' is neither 'rrt' nor 'rhp'");
+}
+
 std::string shard_file_name(std::uint64_t seed, int first, int last) {
   char name[96];
   std::snprintf(name, sizeof name, "demos_%llu_%07d_%07d.rhpdemo",
@@ -101,6 +111,7 @@ std::vector<Demonstration> read_demo_directory(const std::string& directory,
 
 CollectSummary run_collection(const CollectOptions& o, const CollectProgress& progress) {
   validate(o.rrt);
+  validate(o.rhp);
   if (o.tasks < 1) throw std::invalid_argument("collect: tasks must be >= 1");
   if (o.first_task < 0) throw std::invalid_argument("collect: first task must be >= 0");
   if (o.shard_size < 1) throw std::invalid_argument("collect: shard size must be >= 1");
@@ -115,6 +126,21 @@ CollectSummary run_collection(const CollectOptions& o, const CollectProgress& pr
   sim::validate(o.sim);
   std::filesystem::create_directories(o.out_dir);
   const DemoFileInfo info = demo_file_info(o.sim, o.space);
+  const std::string summary_path =
+      (std::filesystem::path(o.out_dir) / "collect_summary.json").string();
+  if (std::filesystem::exists(summary_path)) {
+    // One demonstrator per directory: a resumed run must not mix RRT paths with RHP episodes.
+    std::ifstream in(summary_path);
+    const nlohmann::json previous = nlohmann::json::parse(in, nullptr, /*allow_exceptions=*/false);
+    const std::string found = previous.is_object() && previous.contains("demonstrator") &&
+                                      previous["demonstrator"].is_string()
+                                  ? previous["demonstrator"].get<std::string>()
+                                  : std::string("rrt");  // summaries before the choice existed
+    if (found != to_string(o.demonstrator))
+      throw std::invalid_argument("collect: '" + o.out_dir + "' holds demonstrations of the '" +
+                                  found + "' demonstrator, not '" + to_string(o.demonstrator) +
+                                  "': use another directory");
+  }
 
   // What the directory already holds: per task index of this seed, its record's statistics.
   struct TaskStats {
@@ -188,14 +214,26 @@ CollectSummary run_collection(const CollectOptions& o, const CollectProgress& pr
           const std::uint64_t search_seed =
               sim::Rng::derive(o.seed ^ kSearchStream, static_cast<std::uint64_t>(index))
                   .next_u64();
-          RrtResult r = solve_rrt(d.task, o.sim, o.space, o.rrt, search_seed);
-          d.solved = r.solved;
-          d.expansions = r.stats.expansions;
-          d.planning_s = r.stats.wall_s;
-          d.steps = std::move(r.steps);
-          if (r.solved) {
-            d.final_state = r.final_state;
+          if (o.demonstrator == Demonstrator::kRhp) {
+            RhpDemoResult r =
+                demonstrate_by_rhp(d.task, o.sim, o.space, o.rhp, search_seed, o.rhp_heuristic);
+            d.solved = r.solved;
+            d.expansions = r.rollouts;
+            d.planning_s = r.wall_s;
+            if (r.solved) {
+              d.steps = std::move(r.steps);
+              d.final_state = r.final_state;
+            }
           } else {
+            RrtResult r = solve_rrt(d.task, o.sim, o.space, o.rrt, search_seed);
+            d.solved = r.solved;
+            d.expansions = r.stats.expansions;
+            d.planning_s = r.stats.wall_s;
+            d.steps = std::move(r.steps);
+            if (r.solved) d.final_state = r.final_state;
+          }
+          if (!d.solved) {  // an unsolved record holds the start state and no steps
+            d.steps.clear();
             const sim::World start_world(d.task, o.sim.world);
             d.final_state = start_world.scene_state();
           }
@@ -283,7 +321,7 @@ CollectSummary run_collection(const CollectOptions& o, const CollectProgress& pr
   summary.tasks_per_minute =
       summary.wall_s > 0.0 ? 60.0 * summary.tasks_this_run / summary.wall_s : 0.0;
 
-  const nlohmann::json j = {{"action_space", sim::to_string(o.space)},
+  nlohmann::json j = {{"action_space", sim::to_string(o.space)},
                             {"seed", o.seed},
                             {"first_task", o.first_task},
                             {"tasks", summary.tasks},
@@ -303,9 +341,16 @@ CollectSummary run_collection(const CollectOptions& o, const CollectProgress& pr
                             {"failed_tasks", failures_json(summary.failures)},
                             {"task_profile", sim::to_string(o.sim.task.profile)},
                             {"execution", sim::to_string(o.sim.execution.mode)},
-                            {"rrt", rrt_json(o.rrt)}};
+                            {"demonstrator", to_string(o.demonstrator)}};
+  if (o.demonstrator == Demonstrator::kRhp) {
+    j["rhp"] = {{"rollouts", o.rhp.rollouts},
+                {"horizon", o.rhp.horizon},
+                {"heuristic", o.rhp_heuristic_name}};
+  } else {
+    j["rrt"] = rrt_json(o.rrt);
+  }
   if (!partition.write_summary) return summary;
-  const std::string path = (std::filesystem::path(o.out_dir) / "collect_summary.json").string();
+  const std::string& path = summary_path;
   const std::string temporary = path + ".part";
   {
     std::ofstream out(temporary);

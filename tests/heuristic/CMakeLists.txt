@@ -8,8 +8,10 @@ rhp_add_test(test_learned_heuristic
 rhp_torch_precompiled_headers(test_learned_heuristic)
 target_include_directories(test_learned_heuristic PRIVATE ${PROJECT_SOURCE_DIR}/tests/support)
 set_source_files_properties(test_learned_image.cpp PROPERTIES SKIP_PRECOMPILE_HEADERS ON)
-# The kinodynamic RRT, its demonstration files and the collection over tasks (torch-free).
-rhp_add_test(test_rrt SOURCES test_rrt.cpp test_demo_file.cpp DEPS rhp::heuristic LABELS unit)
+# The kinodynamic RRT and the RHP demonstrator, demonstration files and the collection over tasks
+# (torch-free).
+rhp_add_test(test_rrt SOURCES test_rrt.cpp test_demo_file.cpp test_rhp_demonstrator.cpp
+             DEPS rhp::heuristic LABELS unit)
 # The pipeline end to end on a tiny task set: collect (RRT) -> imitation learning -> model file.
 rhp_add_test(test_imitation SOURCES test_imitation.cpp DEPS rhp::heuristic_learned LABELS unit)
 # PPO with the baseline update: config fixtures, transitions and advantages, the loss math at

@@ -1,0 +1,252 @@
+// The RHP demonstrator (expert iteration's teacher): whole episodes of RHP from the exact state,
+// recorded as demonstrations that replay in the task's World, and its collection into a directory
+// that holds one demonstrator's records.
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "rhp/heuristic/collect.h"
+#include "rhp/heuristic/rhp_demonstrator.h"
+#include "rhp/heuristic/scripted.h"
+#include "rhp/sim/episode.h"
+#include "rhp/sim/world.h"
+
+namespace rhp::heuristic {
+namespace {
+
+namespace fs = std::filesystem;
+using sim::ActionSpaceKind;
+
+/// A lone graspable box 25 cm from the region, the open jaw 10 cm behind it facing it.
+sim::Task lone_target_task() {
+  sim::Task task;
+  sim::ObjectSpec target;
+  target.size_x = target.size_y = 0.04;
+  target.height = 0.05;
+  target.mass_kg = 0.1;
+  target.x = 0.1;
+  target.y = 0.0;
+  task.objects.push_back(target);
+  task.region_x = -0.15;
+  task.region_y = 0.0;
+  task.region_radius = 0.05;
+  task.gripper_x = 0.2;
+  task.gripper_y = 0.0;
+  task.gripper_yaw = M_PI;
+  return task;
+}
+
+/// Bit-for-bit equality of the poses and gripper state of two scenes.
+void expect_same_scene(const sim::SceneState& a, const sim::SceneState& b, const std::string& at) {
+  ASSERT_EQ(a.objects.size(), b.objects.size()) << at;
+  for (std::size_t o = 0; o < a.objects.size(); ++o) {
+    EXPECT_EQ(a.objects[o].x, b.objects[o].x) << at << ", object " << o;
+    EXPECT_EQ(a.objects[o].y, b.objects[o].y) << at << ", object " << o;
+    EXPECT_EQ(a.objects[o].z, b.objects[o].z) << at << ", object " << o;
+    EXPECT_EQ(a.objects[o].yaw, b.objects[o].yaw) << at << ", object " << o;
+    EXPECT_EQ(a.objects[o].dropped, b.objects[o].dropped) << at << ", object " << o;
+  }
+  EXPECT_EQ(a.gripper.x, b.gripper.x) << at;
+  EXPECT_EQ(a.gripper.y, b.gripper.y) << at;
+  EXPECT_EQ(a.gripper.yaw, b.gripper.yaw) << at;
+  EXPECT_EQ(a.gripper.jaw_gap, b.gripper.jaw_gap) << at;
+  EXPECT_EQ(a.gripper.jaw_closed, b.gripper.jaw_closed) << at;
+  EXPECT_EQ(a.gripper.grasped, b.gripper.grasped) << at;
+}
+
+/// The scripted heuristic, counting the states it is asked about (shared by its clones).
+class CountingHeuristic final : public sim::Heuristic {
+ public:
+  CountingHeuristic(const sim::SimConfig& sim, std::shared_ptr<std::atomic<int>> rows)
+      : sim_(sim), inner_(sim), rows_(std::move(rows)) {}
+  std::string name() const override { return "counting"; }
+  void evaluate(const std::vector<const sim::SceneState*>& states, const sim::ActionSpace& space,
+                const std::vector<sim::Rng*>& rngs,
+                std::vector<sim::HeuristicOutput>& out) override {
+    *rows_ += static_cast<int>(states.size());
+    inner_.evaluate(states, space, rngs, out);
+  }
+  std::unique_ptr<sim::Heuristic> clone() const override {
+    return std::make_unique<CountingHeuristic>(sim_, rows_);
+  }
+
+ private:
+  sim::SimConfig sim_;
+  ScriptedHeuristic inner_;
+  std::shared_ptr<std::atomic<int>> rows_;
+};
+
+TEST(RhpDemonstrator, SolvesALoneTargetAndTheEpisodeReplaysExactly) {
+  sim::SimConfig config;
+  RhpDemonstratorConfig rhp;
+  rhp.rollouts = 8;
+  for (ActionSpaceKind kind : {ActionSpaceKind::kContinuous, ActionSpaceKind::kDiscrete}) {
+    SCOPED_TRACE(sim::to_string(kind));
+    const RhpDemoResult result = demonstrate_by_rhp(lone_target_task(), config, kind, rhp, 3);
+    ASSERT_TRUE(result.solved) << sim::to_string(result.outcome);
+    EXPECT_EQ(result.outcome, sim::Outcome::kSuccess);
+    ASSERT_FALSE(result.steps.empty());
+    EXPECT_LE(static_cast<int>(result.steps.size()), config.reward.max_actions);
+    EXPECT_EQ(result.rollouts, rhp.rollouts * static_cast<int>(result.steps.size()))
+        << "a count-limited search of N roll-outs per decision";
+
+    // The recorded states are the executed ones: a fresh World running the actions passes
+    // through them bit for bit and ends where the result says.
+    sim::World world(lone_target_task(), config.world);
+    const auto space = sim::make_action_space(kind, config.actions);
+    for (std::size_t k = 0; k < result.steps.size(); ++k) {
+      const DemoStep& step = result.steps[k];
+      expect_same_scene(world.scene_state(), step.state, "step " + std::to_string(k));
+      sim::Action a = step.action;
+      EXPECT_FALSE(space->clip(a)) << "step " << k << " lies in the action space";
+      if (kind == ActionSpaceKind::kDiscrete) {
+        ASSERT_GE(step.primitive, 0);
+        EXPECT_EQ(space->primitive(step.primitive), step.action);
+      } else {
+        EXPECT_EQ(step.primitive, -1);
+      }
+      EXPECT_EQ(step.vector, action_vector(step.action));
+      (void)world.execute(step.action);
+    }
+    expect_same_scene(world.scene_state(), result.final_state, "the end");
+    EXPECT_EQ(sim::judge(world, static_cast<int>(result.steps.size()), config.reward),
+              sim::Outcome::kSuccess);
+    // Rewards and returns: -0.01 per action, +1 at the goal, G_t = r_t + gamma G_{t+1}.
+    EXPECT_DOUBLE_EQ(result.steps.back().reward, config.reward.success + config.reward.per_action);
+    for (std::size_t k = 0; k + 1 < result.steps.size(); ++k) {
+      EXPECT_DOUBLE_EQ(result.steps[k].reward, config.reward.per_action);
+      EXPECT_NEAR(result.steps[k].return_to_go,
+                  result.steps[k].reward +
+                      config.reward.discount * result.steps[k + 1].return_to_go,
+                  1e-12);
+    }
+  }
+}
+
+TEST(RhpDemonstrator, IsDeterministicForASeedAndUsesTheGivenHeuristic) {
+  sim::SimConfig config;
+  RhpDemonstratorConfig rhp;
+  rhp.rollouts = 4;
+  rhp.horizon = 3;
+  const sim::TaskGenerator generator(config.task, config.world);
+  const sim::Task task = generator.generate(41, 2);  // hard profile: the target among clutter
+  auto rows = std::make_shared<std::atomic<int>>(0);
+  const HeuristicFactory counting = [&config, rows]() {
+    return std::make_unique<CountingHeuristic>(config, rows);
+  };
+  const RhpDemoResult a =
+      demonstrate_by_rhp(task, config, ActionSpaceKind::kContinuous, rhp, 17, counting);
+  EXPECT_GE(*rows, a.rollouts) << "every roll-out asked the given heuristic at least once";
+  const RhpDemoResult b = demonstrate_by_rhp(task, config, ActionSpaceKind::kContinuous, rhp, 17);
+  ASSERT_EQ(a.steps.size(), b.steps.size()) << "the counting heuristic is the scripted one";
+  for (std::size_t k = 0; k < a.steps.size(); ++k)
+    EXPECT_EQ(a.steps[k].action, b.steps[k].action) << "step " << k;
+  EXPECT_EQ(a.outcome, b.outcome);
+  EXPECT_NE(a.outcome, sim::Outcome::kRunning) << "an episode runs to its end";
+  EXPECT_EQ(a.solved, a.outcome == sim::Outcome::kSuccess);
+  if (a.outcome == sim::Outcome::kTimeout) {
+    EXPECT_EQ(static_cast<int>(a.steps.size()), config.reward.max_actions);
+  }
+}
+
+TEST(RhpDemonstrator, RefusesAConfigurationOutOfRange) {
+  RhpDemonstratorConfig bad;
+  bad.rollouts = 0;
+  try {
+    validate(bad);
+    FAIL() << "rollouts 0 accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("rollouts 0"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("[1, 256]"), std::string::npos) << e.what();
+  }
+  bad = {};
+  bad.horizon = 36;
+  EXPECT_THROW(validate(bad), std::invalid_argument);
+}
+
+TEST(RhpDemonstrator, PrimitiveOfFindsOnlyExactPrimitives) {
+  const sim::SimConfig config;
+  const auto space = sim::make_action_space(ActionSpaceKind::kDiscrete, config.actions);
+  for (int i = 0; i < space->primitive_count(); ++i)
+    EXPECT_EQ(primitive_of(*space, space->primitive(i)), i);
+  sim::Action between = space->primitive(0);
+  between.dx += 1e-4;
+  EXPECT_EQ(primitive_of(*space, between), -1);
+}
+
+class RhpCollectionTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() /
+           ("rhp_rhpdemo_" + std::to_string(::getpid()) + "_" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+  fs::path dir_;
+};
+
+TEST_F(RhpCollectionTest, CollectsEpisodesAndRefusesToMixDemonstrators) {
+  CollectOptions o;
+  o.sim.task.min_clutter = 0;
+  o.sim.task.max_clutter = 0;
+  o.space = ActionSpaceKind::kDiscrete;
+  o.demonstrator = Demonstrator::kRhp;
+  o.rhp.rollouts = 4;
+  o.tasks = 3;
+  o.seed = 9;
+  o.threads = 2;
+  o.out_dir = dir_.string();
+  const CollectSummary summary = run_collection(o);
+  EXPECT_EQ(summary.tasks, 3);
+  EXPECT_GE(summary.solved, 1) << "lone targets are within RHP's reach";
+
+  const std::vector<Demonstration> demos =
+      read_demo_directory(o.out_dir, demo_file_info(o.sim, o.space));
+  ASSERT_EQ(demos.size(), 3U);
+  for (const Demonstration& d : demos) {
+    EXPECT_EQ(d.task, collection_task(o.sim, 9, d.task_index)) << "the world it ran in";
+    if (!d.solved) {
+      EXPECT_TRUE(d.steps.empty()) << "an unsolved record has no steps";
+      continue;
+    }
+    EXPECT_EQ(d.expansions, o.rhp.rollouts * static_cast<int>(d.steps.size()));
+    for (const DemoStep& s : d.steps) EXPECT_GE(s.primitive, 0);
+    EXPECT_GT(d.steps.back().reward, 0.0) << "a solved demonstration ends at the goal";
+  }
+  std::ifstream in(dir_ / "collect_summary.json");
+  const nlohmann::json j = nlohmann::json::parse(in);
+  EXPECT_EQ(j.at("demonstrator"), "rhp");
+  EXPECT_EQ(j.at("rhp").at("rollouts"), 4);
+  EXPECT_FALSE(j.contains("rrt"));
+
+  // The RRT must not add its paths to this directory.
+  CollectOptions rrt = o;
+  rrt.demonstrator = Demonstrator::kRrt;
+  rrt.tasks = 4;
+  try {
+    (void)run_collection(rrt);
+    FAIL() << "an RRT collection into an RHP directory was accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("'rhp' demonstrator"), std::string::npos) << e.what();
+  }
+  EXPECT_EQ(read_demo_directory(o.out_dir, demo_file_info(o.sim, o.space)).size(), 3U)
+      << "nothing was written";
+}
+
+TEST(Demonstrator, ParsesItsNamesAndRefusesOthers) {
+  EXPECT_EQ(parse_demonstrator("rrt"), Demonstrator::kRrt);
+  EXPECT_EQ(parse_demonstrator("rhp"), Demonstrator::kRhp);
+  EXPECT_STREQ(to_string(Demonstrator::kRhp), "rhp");
+  EXPECT_THROW(parse_demonstrator("mcts"), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace rhp::heuristic
