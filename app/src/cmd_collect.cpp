@@ -32,6 +32,7 @@ struct CollectArgs {
   std::string heuristic = "scripted";
   int rollouts = 16;
   int horizon = 4;
+  std::string view = "observed";
   bool quiet = false;
 };
 
@@ -63,6 +64,10 @@ void setup_collect(CLI::App& sub) {
       ->check(CLI::Range(1, 256));
   sub.add_option("--horizon", args->horizon, "rhp demonstrator: actions per roll-out (H)")
       ->check(CLI::Range(1, 35));
+  sub.add_option("--teacher-view", args->view,
+                 "rhp demonstrator: observed (plans from noisy observations and nominal priors, "
+                 "as the robot does) or exact (plans from the executed world's exact state)")
+      ->check(CLI::IsMember({"observed", "exact"}));
   sub.add_flag("--quiet", args->quiet, "no progress line");
   sub.callback([args]() {
     const EvalOptions eval = eval_options_for(args->task_set);
@@ -76,6 +81,7 @@ void setup_collect(CLI::App& sub) {
     options.demonstrator = heuristic::parse_demonstrator(args->demonstrator);
     options.rhp.rollouts = args->rollouts;
     options.rhp.horizon = args->horizon;
+    options.rhp.view = heuristic::parse_teacher_view(args->view);
     if (options.demonstrator == heuristic::Demonstrator::kRhp) {
       // Loaded once here, so that a model that does not fit is refused before any task runs;
       // each worker gets a clone (libtorch at one thread: the workers are one per core).

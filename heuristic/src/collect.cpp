@@ -215,8 +215,14 @@ CollectSummary run_collection(const CollectOptions& o, const CollectProgress& pr
               sim::Rng::derive(o.seed ^ kSearchStream, static_cast<std::uint64_t>(index))
                   .next_u64();
           if (o.demonstrator == Demonstrator::kRhp) {
+            // The observing teacher gets the nominal task and runs its own perturbed world.
+            const sim::Task given = o.rhp.view == TeacherView::kObserved
+                                        ? sim::TaskGenerator(o.sim.task, o.sim.world)
+                                              .generate(o.seed, index)
+                                        : d.task;
             RhpDemoResult r =
-                demonstrate_by_rhp(d.task, o.sim, o.space, o.rhp, search_seed, o.rhp_heuristic);
+                demonstrate_by_rhp(given, o.sim, o.space, o.rhp, search_seed, o.rhp_heuristic);
+            d.task = std::move(r.executed_task);
             d.solved = r.solved;
             d.expansions = r.rollouts;
             d.planning_s = r.wall_s;
@@ -345,6 +351,7 @@ CollectSummary run_collection(const CollectOptions& o, const CollectProgress& pr
   if (o.demonstrator == Demonstrator::kRhp) {
     j["rhp"] = {{"rollouts", o.rhp.rollouts},
                 {"horizon", o.rhp.horizon},
+                {"view", to_string(o.rhp.view)},
                 {"heuristic", o.rhp_heuristic_name}};
   } else {
     j["rrt"] = rrt_json(o.rrt);

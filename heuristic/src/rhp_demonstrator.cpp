@@ -10,6 +10,16 @@
 
 namespace rhp::heuristic {
 
+const char* to_string(TeacherView view) {
+  return view == TeacherView::kExact ? "exact" : "observed";
+}
+
+TeacherView parse_teacher_view(const std::string& text) {
+  if (text == "exact") return TeacherView::kExact;
+  if (text == "observed") return TeacherView::kObserved;
+  throw std::invalid_argument("teacher view '" + text + "' is neither 'exact' nor 'observed'");
+}
+
 void validate(const RhpDemonstratorConfig& c) {
   if (c.rollouts < 1 || c.rollouts > 256)
     throw std::invalid_argument("rhp demonstrator: rollouts " + std::to_string(c.rollouts) +
@@ -30,11 +40,12 @@ RhpDemoResult demonstrate_by_rhp(const sim::Task& task, const sim::SimConfig& si
                                  std::uint64_t seed, const HeuristicFactory& make_heuristic) {
   validate(config);
   const auto start = std::chrono::steady_clock::now();
-  // The episode runs `task` as it is and the planner starts from its exact state: the privileged
-  // teacher of the header.
-  sim::SimConfig exact = sim;
-  exact.execution.mode = sim::ExecutionMode::kExact;
-  sim::Episode episode(task, exact, space);
+  // kExact: the episode runs `task` as it is and the planner starts from its exact state (the
+  // privileged teacher of the header); kObserved: the episode's own execution world and
+  // observations.
+  sim::SimConfig episode_config = sim;
+  if (config.view == TeacherView::kExact) episode_config.execution.mode = sim::ExecutionMode::kExact;
+  sim::Episode episode(task, episode_config, space, seed);
   sim::PlannerOptions options;
   options.rollouts = config.rollouts;
   options.horizon = config.horizon;
@@ -43,9 +54,10 @@ RhpDemoResult demonstrate_by_rhp(const sim::Task& task, const sim::SimConfig& si
   std::unique_ptr<sim::Heuristic> guide =
       make_heuristic ? make_heuristic() : std::make_unique<ScriptedHeuristic>(sim);
   if (!guide) throw std::invalid_argument("rhp demonstrator: the heuristic factory gave none");
-  sim::RhpAgent agent(std::move(guide), exact, options, /*budget_ms=*/0.0);
+  sim::RhpAgent agent(std::move(guide), episode_config, options, /*budget_ms=*/0.0);
 
   RhpDemoResult result;
+  result.executed_task = episode.executed_task();
   const sim::ActionSpace& actions = episode.action_space();
   for (int decision = 0; !episode.done(); ++decision) {
     DemoStep step;

@@ -16,6 +16,7 @@
 #include "rhp/heuristic/rhp_demonstrator.h"
 #include "rhp/heuristic/scripted.h"
 #include "rhp/sim/episode.h"
+#include "rhp/sim/task_generator.h"
 #include "rhp/sim/world.h"
 
 namespace rhp::heuristic {
@@ -84,12 +85,22 @@ class CountingHeuristic final : public sim::Heuristic {
 };
 
 TEST(RhpDemonstrator, SolvesALoneTargetAndTheEpisodeReplaysExactly) {
-  sim::SimConfig config;
+  sim::SimConfig config;  // perturbed execution
   RhpDemonstratorConfig rhp;
   rhp.rollouts = 8;
+  for (TeacherView view : {TeacherView::kObserved, TeacherView::kExact})
   for (ActionSpaceKind kind : {ActionSpaceKind::kContinuous, ActionSpaceKind::kDiscrete}) {
-    SCOPED_TRACE(sim::to_string(kind));
+    SCOPED_TRACE(std::string(sim::to_string(kind)) + ", " + to_string(view));
+    rhp.view = view;
     const RhpDemoResult result = demonstrate_by_rhp(lone_target_task(), config, kind, rhp, 3);
+    if (view == TeacherView::kExact) {
+      EXPECT_EQ(result.executed_task, lone_target_task()) << "the given task is the world";
+    } else {
+      // A perturbed copy: the same shapes and poses, another mass.
+      ASSERT_EQ(result.executed_task.objects.size(), 1U);
+      EXPECT_EQ(result.executed_task.objects[0].x, lone_target_task().objects[0].x);
+      EXPECT_NE(result.executed_task.objects[0].mass_kg, lone_target_task().objects[0].mass_kg);
+    }
     ASSERT_TRUE(result.solved) << sim::to_string(result.outcome);
     EXPECT_EQ(result.outcome, sim::Outcome::kSuccess);
     ASSERT_FALSE(result.steps.empty());
@@ -99,7 +110,7 @@ TEST(RhpDemonstrator, SolvesALoneTargetAndTheEpisodeReplaysExactly) {
 
     // The recorded states are the executed ones: a fresh World running the actions passes
     // through them bit for bit and ends where the result says.
-    sim::World world(lone_target_task(), config.world);
+    sim::World world(result.executed_task, config.world);
     const auto space = sim::make_action_space(kind, config.actions);
     for (std::size_t k = 0; k < result.steps.size(); ++k) {
       const DemoStep& step = result.steps[k];
@@ -211,8 +222,14 @@ TEST_F(RhpCollectionTest, CollectsEpisodesAndRefusesToMixDemonstrators) {
   const std::vector<Demonstration> demos =
       read_demo_directory(o.out_dir, demo_file_info(o.sim, o.space));
   ASSERT_EQ(demos.size(), 3U);
+  const sim::TaskGenerator generator(o.sim.task, o.sim.world);
   for (const Demonstration& d : demos) {
-    EXPECT_EQ(d.task, collection_task(o.sim, 9, d.task_index)) << "the world it ran in";
+    // The observing teacher ran its own perturbed copy of the nominal task, recorded as the
+    // demonstration's World.
+    const sim::Task nominal = generator.generate(9, d.task_index);
+    ASSERT_EQ(d.task.objects.size(), nominal.objects.size());
+    EXPECT_EQ(d.task.objects[0].x, nominal.objects[0].x);
+    EXPECT_NE(d.task.objects[0].mass_kg, nominal.objects[0].mass_kg);
     if (!d.solved) {
       EXPECT_TRUE(d.steps.empty()) << "an unsolved record has no steps";
       continue;
@@ -220,11 +237,17 @@ TEST_F(RhpCollectionTest, CollectsEpisodesAndRefusesToMixDemonstrators) {
     EXPECT_EQ(d.expansions, o.rhp.rollouts * static_cast<int>(d.steps.size()));
     for (const DemoStep& s : d.steps) EXPECT_GE(s.primitive, 0);
     EXPECT_GT(d.steps.back().reward, 0.0) << "a solved demonstration ends at the goal";
+    sim::World world(d.task, o.sim.world);
+    for (const DemoStep& s : d.steps) (void)world.execute(s.action);
+    EXPECT_EQ(sim::judge(world, static_cast<int>(d.steps.size()), o.sim.reward),
+              sim::Outcome::kSuccess)
+        << "task " << d.task_index << " replays to success in its recorded World";
   }
   std::ifstream in(dir_ / "collect_summary.json");
   const nlohmann::json j = nlohmann::json::parse(in);
   EXPECT_EQ(j.at("demonstrator"), "rhp");
   EXPECT_EQ(j.at("rhp").at("rollouts"), 4);
+  EXPECT_EQ(j.at("rhp").at("view"), "observed");
   EXPECT_FALSE(j.contains("rrt"));
 
   // The RRT must not add its paths to this directory.
@@ -246,6 +269,9 @@ TEST(Demonstrator, ParsesItsNamesAndRefusesOthers) {
   EXPECT_EQ(parse_demonstrator("rhp"), Demonstrator::kRhp);
   EXPECT_STREQ(to_string(Demonstrator::kRhp), "rhp");
   EXPECT_THROW(parse_demonstrator("mcts"), std::invalid_argument);
+  EXPECT_EQ(parse_teacher_view("exact"), TeacherView::kExact);
+  EXPECT_EQ(parse_teacher_view("observed"), TeacherView::kObserved);
+  EXPECT_THROW(parse_teacher_view("oracle"), std::invalid_argument);
 }
 
 }  // namespace
