@@ -1,22 +1,36 @@
 #!/usr/bin/env bash
-# The learned heuristic from nothing: for each action space, RRT demonstrations (rhp collect),
-# imitation learning (rhp train il) and PPO with the baseline update (rhp train ppo), then the
-# shipped model copied to heuristic/models/<space>.model. Every stage is resumable: run the same
-# command again after an interruption and finished stages are skipped, the others continue from
-# their checkpoints. Each stage's wall time and peak resident memory are appended to
-# OUT/stage_times.csv (a resumed stage has one row per run).
+# The learned heuristic from nothing, for each action space, by the project's own commands
+# (demonstrations, imitation learning, PPO with the baseline update and, in the continuous space,
+# two rounds of expert iteration), then the shipped model copied to
+# heuristic/models/<space>.model. Every stage is resumable: run the same command again after an
+# interruption and finished stages are skipped, the others continue where they stopped. Each
+# stage's wall time and peak resident memory are appended to OUT/stage_times.csv (a resumed stage
+# has one row per run).
 #
 #   tools/train_models.sh [--out DIR] [--space continuous|discrete|both] [--no-install]
 #
-# Environment (the defaults are the shipped models' settings):
-#   RHP_BIN                    the rhp binary (default build/bin/rhp)
-#   RHP_TRAIN_THREADS          threads per stage (default 0: one per core)
-#   RHP_COLLECT_TASKS_C/_D     demonstration tasks (default 1200 continuous, 600 discrete)
-#   RHP_PPO_ITERATIONS_C/_D    PPO iterations (default 150 continuous, 45 discrete)
+# Environment:
+#   RHP_BIN              the rhp binary (default build/bin/rhp)
+#   RHP_TRAIN_THREADS    threads per stage (default 0: one per core; the shipped models: 1)
+#   RHP_TASKS_DIVISOR    divides every stage's task count (default 1; e.g. 100 for a quick trial)
+#   RHP_PPO_ITERATIONS   PPO iterations of the continuous space (default 40)
 #
-# The shipped model is PPO's best.model: the iteration of highest held-out success of the sampled
-# policy (ppo: eval_every, eval_tasks of config/training_default_models.yaml; eval_task_seed's
-# tasks are never trained on).
+# Continuous (README "The shipped models and Table I"):
+#   teacher   1500 tasks of seed 3000: RHP (N 16, H 4) guided by the scripted heuristic, planning
+#             from the exact state            -> teacher/
+#   il        imitation of teacher/            -> il.model
+#   ppo       40 PPO iterations from il.model  -> ppo/best.model (held-out best: an efficient guide)
+#   xi        1000 tasks of seed 3200: RHP (N 16, H 4) guided by ppo/best.model, planning from
+#             observations as the robot does  -> xi/
+#   xi_il     imitation of xi/                 -> xi.model
+#   xi2       600 tasks of seed 3300: RHP (N 16, H 4) guided by xi.model, from observations
+#                                              -> xi2/
+#   xi2_il    imitation of xi/ and xi2/        -> xi2.model, the shipped model
+# Discrete: 600 tasks of seed 2000 solved by the kinodynamic RRT (rhp collect), imitation of them,
+# 45 PPO iterations of 64 episodes on tasks of seed 1001; the shipped model is PPO's best.model (its
+# best held-out iteration). RHP demonstrations (guided by the scripted heuristic, H 4 and 8, up to
+# 3000 tasks) gave a discrete policy that did no better inside RHP.
+# In the continuous space imitating the RRT's paths gave a policy that RHP could not use well.
 set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 out=out/models
@@ -71,27 +85,56 @@ run_stage() {  # <space> <stage> <done marker: skip if present, touched on succe
   touch "$marker"
 }
 
+divisor=${RHP_TASKS_DIVISOR:-1}
+[[ $divisor =~ ^[1-9][0-9]*$ ]] || { echo "train_models: RHP_TASKS_DIVISOR must be a positive integer, not '$divisor'" >&2; exit 2; }
+ppo_iterations=${RHP_PPO_ITERATIONS:-40}
+[[ $ppo_iterations =~ ^[1-9][0-9]*$ ]] || { echo "train_models: RHP_PPO_ITERATIONS must be a positive integer, not '$ppo_iterations'" >&2; exit 2; }
+
+collect_rhp() {  # <space> <stage> <dir> <seed> <tasks> <extra collect arguments...>
+  local space=$1 stage=$2 demos=$3 seed=$4 tasks=$(( ($5 + divisor - 1) / divisor ))
+  shift 5
+  run_stage "$space" "$stage" "$demos/.done" \
+    "$rhp" collect --demonstrator rhp --action-space "$space" --tasks "$tasks" --seed "$seed" \
+    --threads "$threads" --out "$demos" --quiet "$@"
+}
+
+imitate() {  # <space> <stage> <model> <demonstration directories...>
+  local space=$1 stage=$2 model=$3
+  shift 3
+  run_stage "$space" "$stage" "$model.done" \
+    "$rhp" train il --demos "$@" --action-space "$space" --out "$model" \
+    --training-config "$training_config" --threads "$threads" --resume --quiet
+}
+
 for space in "${spaces[@]}"; do
-  if [[ $space == continuous ]]; then
-    tasks=${RHP_COLLECT_TASKS_C:-1200} seed=1000 iterations=${RHP_PPO_ITERATIONS_C:-150}
-  else
-    tasks=${RHP_COLLECT_TASKS_D:-600} seed=2000 iterations=${RHP_PPO_ITERATIONS_D:-45}
-  fi
   dir="$out/$space"
   mkdir -p "$dir"
-  run_stage "$space" collect "$dir/demos/collect_summary.json" \
-    "$rhp" collect --action-space "$space" --tasks "$tasks" --seed "$seed" --threads "$threads" \
-    --training-config "$training_config" --out "$dir/demos"
-  run_stage "$space" il "$dir/il.model.done" \
-    "$rhp" train il --demos "$dir/demos" --action-space "$space" --out "$dir/il.model" \
-    --training-config "$training_config" --threads "$threads" --resume
-  run_stage "$space" ppo "$dir/ppo.done" \
-    "$rhp" train ppo --init "$dir/il.model" --out "$dir/ppo" --iterations "$iterations" \
-    --training-config "$training_config" --threads "$threads" --resume
+  if [[ $space == continuous ]]; then
+    collect_rhp "$space" teacher "$dir/teacher" 3000 1500 --teacher-view exact
+    imitate "$space" il "$dir/il.model" "$dir/teacher"
+    run_stage "$space" ppo "$dir/ppo.done" \
+      "$rhp" train ppo --init "$dir/il.model" --out "$dir/ppo" --iterations "$ppo_iterations" \
+      --training-config "$training_config" --threads "$threads" --resume --quiet
+    collect_rhp "$space" xi "$dir/xi" 3200 1000 --heuristic "$dir/ppo/best.model" \
+      --teacher-view observed
+    imitate "$space" xi_il "$dir/xi.model" "$dir/xi"
+    collect_rhp "$space" xi2 "$dir/xi2" 3300 600 --heuristic "$dir/xi.model" --teacher-view observed
+    imitate "$space" xi2_il "$dir/xi2.model" "$dir/xi" "$dir/xi2"
+    shipped="$dir/xi2.model"
+  else
+    run_stage "$space" collect "$dir/demos/collect_summary.json" \
+      "$rhp" collect --action-space "$space" --tasks "$(( (600 + divisor - 1) / divisor ))" \
+      --seed 2000 --threads "$threads" --training-config "$training_config" --out "$dir/demos"
+    imitate "$space" il "$dir/il.model" "$dir/demos"
+    run_stage "$space" ppo "$dir/ppo.done" \
+      "$rhp" train ppo --init "$dir/il.model" --out "$dir/ppo" --iterations 45 \
+      --training-config "$training_config" --threads "$threads" --resume --quiet
+    shipped="$dir/ppo/best.model"
+  fi
   if ((install)); then
     mkdir -p "$root/heuristic/models"
-    cp "$dir/ppo/best.model" "$root/heuristic/models/$space.model"
-    echo "== $space: installed heuristic/models/$space.model (PPO's best held-out iteration)"
+    cp "$shipped" "$root/heuristic/models/$space.model"
+    echo "== $space: installed heuristic/models/$space.model ($shipped)"
   fi
 done
 echo "train_models: stage times in $times"
