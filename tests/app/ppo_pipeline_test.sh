@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The learning pipeline through the command line on a tiny task set (lone targets, 8 actions):
 # rhp collect -> rhp train il -> rhp train ppo (1 iteration) -> resumed to 2 -> rhp eval of the
-# resulting model on 2 held-out tasks -> rhp table1 with it (continuous only, 2 tasks). Asserts the artefacts and their invariants (files exist and
+# resulting model on 2 held-out tasks -> RHP demonstrations guided by it and imitation of both
+# directories (expert iteration) -> rhp table1 with it (continuous only, 2 tasks). Asserts the artefacts and their invariants (files exist and
 # load, the CSV continues across the resume, losses are finite, the PNG is written), not a quality.
 #   ppo_pipeline_test.sh <rhp binary> <scratch dir>
 set -u
@@ -48,6 +49,34 @@ run eval eval "${common[@]}" --tasks 2 --seed 31337 --planner none --greedy \
   --heuristic "$out/ppo/best.model" --json "$out/eval.json" --quiet
 run eval_sampled eval "${common[@]}" --tasks 2 --seed 31337 --planner none \
   --heuristic "$out/ppo/best.model" --json "$out/eval_sampled.json" --quiet
+# Expert iteration: RHP demonstrations guided by the PPO model, then imitation of both directories.
+run xi collect "${common[@]}" --demonstrator rhp --heuristic "$out/ppo/best.model" --rollouts 2 \
+  --horizon 2 --tasks 2 --seed 6 --out "$out/xi" --quiet
+python3 - "$out/xi/collect_summary.json" "$out/ppo/best.model" <<'PY' || exit 1
+import json, sys
+j = json.load(open(sys.argv[1]))
+assert j["demonstrator"] == "rhp" and j["tasks"] == 2, j
+assert j["rhp"] == {"rollouts": 2, "horizon": 2, "view": "observed", "heuristic": sys.argv[2]}, j
+assert "rrt" not in j, j
+PY
+run xi_il train il "${common[@]}" --training-config "$out/training.yaml" --demos "$out/demos" \
+  "$out/xi" --out "$out/xi.model" --quiet
+[[ $(grep -c "demonstration records in" "$out/xi_il.log") -eq 2 ]] ||
+  { echo "FAIL: train il did not read both directories"; cat "$out/xi_il.log"; exit 1; }
+[[ -s "$out/xi.model" ]] || { echo "FAIL: no model from the two directories"; exit 1; }
+if "$rhp" collect "${common[@]}" --tasks 3 --seed 6 --out "$out/xi" --quiet >"$out/mix.log" 2>&1; then
+  echo "FAIL: RRT demonstrations were added to a directory of RHP demonstrations"
+  exit 1
+fi
+grep -q "'rhp' demonstrator, not 'rrt'" "$out/mix.log" ||
+  { echo "FAIL: mixing demonstrators is not refused by name"; cat "$out/mix.log"; exit 1; }
+if "$rhp" collect "${common[@]}" --demonstrator rhp --action-space discrete \
+  --heuristic "$out/ppo/best.model" --tasks 1 --out "$out/xi_bad" --quiet >"$out/xi_bad.log" 2>&1; then
+  echo "FAIL: a continuous model guided a discrete collection"
+  exit 1
+fi
+[[ ! -e "$out/xi_bad/collect_summary.json" ]] ||
+  { echo "FAIL: a refused guide still collected"; exit 1; }
 run table1 table1 "${common[@]}" --tasks 2 --seed 31337 --spaces continuous \
   --model-continuous "$out/ppo/best.model" --rollouts 2 --horizon 2 --out "$out/table1" --quiet
 # The ablation view of two runs (here the same run twice: both columns must agree), and a
