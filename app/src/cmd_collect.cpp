@@ -128,11 +128,11 @@ void setup_collect(CLI::App& sub) {
         options.first_task, options.first_task + options.tasks - 1,
         sim::to_string(options.sim.task.profile), sim::to_string(options.sim.execution.mode),
         summary.solved, summary.tasks, 100.0 * summary.solve_rate, summary.median_task_s,
-        summary.p95_task_s, heuristic::to_string(options.demonstrator),
-        summary.median_demo_steps, summary.mean_demo_steps, summary.demo_steps_total,
+        summary.p95_task_s, heuristic::to_string(options.demonstrator), summary.median_demo_steps,
+        summary.mean_demo_steps, summary.demo_steps_total,
         options.demonstrator == heuristic::Demonstrator::kRhp ? "roll-outs" : "expansions",
-        summary.median_expansions, summary.tasks_this_run,
-        summary.skipped, options.out_dir.c_str(), summary.wall_s, summary.tasks_per_minute);
+        summary.median_expansions, summary.tasks_this_run, summary.skipped, options.out_dir.c_str(),
+        summary.wall_s, summary.tasks_per_minute);
     for (const heuristic::CollectFailure& f : summary.failures)
       std::printf("  task %d failed   %s\n", f.index, f.error.c_str());
     if (!summary.failures.empty()) {
@@ -143,8 +143,7 @@ void setup_collect(CLI::App& sub) {
 }
 
 const bool kRegistered = register_command(
-    {"collect",
-     "Solve random tasks with the kinodynamic RRT (or RHP) and store the demonstrations",
+    {"collect", "Solve random tasks with the kinodynamic RRT (or RHP) and store the demonstrations",
      &setup_collect});
 
 }  // namespace

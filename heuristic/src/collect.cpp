@@ -216,10 +216,10 @@ CollectSummary run_collection(const CollectOptions& o, const CollectProgress& pr
                   .next_u64();
           if (o.demonstrator == Demonstrator::kRhp) {
             // The observing teacher gets the nominal task and runs its own perturbed world.
-            const sim::Task given = o.rhp.view == TeacherView::kObserved
-                                        ? sim::TaskGenerator(o.sim.task, o.sim.world)
-                                              .generate(o.seed, index)
-                                        : d.task;
+            const sim::Task given =
+                o.rhp.view == TeacherView::kObserved
+                    ? sim::TaskGenerator(o.sim.task, o.sim.world).generate(o.seed, index)
+                    : d.task;
             RhpDemoResult r =
                 demonstrate_by_rhp(given, o.sim, o.space, o.rhp, search_seed, o.rhp_heuristic);
             d.task = std::move(r.executed_task);
@@ -328,26 +328,26 @@ CollectSummary run_collection(const CollectOptions& o, const CollectProgress& pr
       summary.wall_s > 0.0 ? 60.0 * summary.tasks_this_run / summary.wall_s : 0.0;
 
   nlohmann::json j = {{"action_space", sim::to_string(o.space)},
-                            {"seed", o.seed},
-                            {"first_task", o.first_task},
-                            {"tasks", summary.tasks},
-                            {"solved", summary.solved},
-                            {"solve_rate", summary.solve_rate},
-                            {"median_task_s", summary.median_task_s},
-                            {"p95_task_s", summary.p95_task_s},
-                            {"median_demo_steps", summary.median_demo_steps},
-                            {"mean_demo_steps", summary.mean_demo_steps},
-                            {"demo_steps_total", summary.demo_steps_total},
-                            {"median_expansions", summary.median_expansions},
-                            {"tasks_this_run", summary.tasks_this_run},
-                            {"skipped", summary.skipped},
-                            {"wall_s_this_run", summary.wall_s},
-                            {"tasks_per_minute_this_run", summary.tasks_per_minute},
-                            {"threads", threads},
-                            {"failed_tasks", failures_json(summary.failures)},
-                            {"task_profile", sim::to_string(o.sim.task.profile)},
-                            {"execution", sim::to_string(o.sim.execution.mode)},
-                            {"demonstrator", to_string(o.demonstrator)}};
+                      {"seed", o.seed},
+                      {"first_task", o.first_task},
+                      {"tasks", summary.tasks},
+                      {"solved", summary.solved},
+                      {"solve_rate", summary.solve_rate},
+                      {"median_task_s", summary.median_task_s},
+                      {"p95_task_s", summary.p95_task_s},
+                      {"median_demo_steps", summary.median_demo_steps},
+                      {"mean_demo_steps", summary.mean_demo_steps},
+                      {"demo_steps_total", summary.demo_steps_total},
+                      {"median_expansions", summary.median_expansions},
+                      {"tasks_this_run", summary.tasks_this_run},
+                      {"skipped", summary.skipped},
+                      {"wall_s_this_run", summary.wall_s},
+                      {"tasks_per_minute_this_run", summary.tasks_per_minute},
+                      {"threads", threads},
+                      {"failed_tasks", failures_json(summary.failures)},
+                      {"task_profile", sim::to_string(o.sim.task.profile)},
+                      {"execution", sim::to_string(o.sim.execution.mode)},
+                      {"demonstrator", to_string(o.demonstrator)}};
   if (o.demonstrator == Demonstrator::kRhp) {
     j["rhp"] = {{"rollouts", o.rhp.rollouts},
                 {"horizon", o.rhp.horizon},

@@ -44,7 +44,8 @@ RhpDemoResult demonstrate_by_rhp(const sim::Task& task, const sim::SimConfig& si
   // privileged teacher of the header); kObserved: the episode's own execution world and
   // observations.
   sim::SimConfig episode_config = sim;
-  if (config.view == TeacherView::kExact) episode_config.execution.mode = sim::ExecutionMode::kExact;
+  if (config.view == TeacherView::kExact)
+    episode_config.execution.mode = sim::ExecutionMode::kExact;
   sim::Episode episode(task, episode_config, space, seed);
   sim::PlannerOptions options;
   options.rollouts = config.rollouts;
@@ -72,7 +73,8 @@ RhpDemoResult demonstrate_by_rhp(const sim::Task& task, const sim::SimConfig& si
     if (actions.kind() == sim::ActionSpaceKind::kDiscrete) {
       step.primitive = primitive_of(actions, step.action);
       if (step.primitive < 0)
-        throw std::logic_error("rhp demonstrator: executed action " + scene::to_string(step.action) +
+        throw std::logic_error("rhp demonstrator: executed action " +
+                               scene::to_string(step.action) +
                                " is no primitive of the discrete space");
     }
     result.steps.push_back(step);
@@ -81,8 +83,7 @@ RhpDemoResult demonstrate_by_rhp(const sim::Task& task, const sim::SimConfig& si
   result.outcome = episode.outcome();
   result.solved = result.outcome == sim::Outcome::kSuccess;
   result.final_state = episode.world().scene_state();
-  result.wall_s =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  result.wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return result;
 }
 

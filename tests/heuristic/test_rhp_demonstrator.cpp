@@ -89,56 +89,57 @@ TEST(RhpDemonstrator, SolvesALoneTargetAndTheEpisodeReplaysExactly) {
   RhpDemonstratorConfig rhp;
   rhp.rollouts = 8;
   for (TeacherView view : {TeacherView::kObserved, TeacherView::kExact})
-  for (ActionSpaceKind kind : {ActionSpaceKind::kContinuous, ActionSpaceKind::kDiscrete}) {
-    SCOPED_TRACE(std::string(sim::to_string(kind)) + ", " + to_string(view));
-    rhp.view = view;
-    const RhpDemoResult result = demonstrate_by_rhp(lone_target_task(), config, kind, rhp, 3);
-    if (view == TeacherView::kExact) {
-      EXPECT_EQ(result.executed_task, lone_target_task()) << "the given task is the world";
-    } else {
-      // A perturbed copy: the same shapes and poses, another mass.
-      ASSERT_EQ(result.executed_task.objects.size(), 1U);
-      EXPECT_EQ(result.executed_task.objects[0].x, lone_target_task().objects[0].x);
-      EXPECT_NE(result.executed_task.objects[0].mass_kg, lone_target_task().objects[0].mass_kg);
-    }
-    ASSERT_TRUE(result.solved) << sim::to_string(result.outcome);
-    EXPECT_EQ(result.outcome, sim::Outcome::kSuccess);
-    ASSERT_FALSE(result.steps.empty());
-    EXPECT_LE(static_cast<int>(result.steps.size()), config.reward.max_actions);
-    EXPECT_EQ(result.rollouts, rhp.rollouts * static_cast<int>(result.steps.size()))
-        << "a count-limited search of N roll-outs per decision";
-
-    // The recorded states are the executed ones: a fresh World running the actions passes
-    // through them bit for bit and ends where the result says.
-    sim::World world(result.executed_task, config.world);
-    const auto space = sim::make_action_space(kind, config.actions);
-    for (std::size_t k = 0; k < result.steps.size(); ++k) {
-      const DemoStep& step = result.steps[k];
-      expect_same_scene(world.scene_state(), step.state, "step " + std::to_string(k));
-      sim::Action a = step.action;
-      EXPECT_FALSE(space->clip(a)) << "step " << k << " lies in the action space";
-      if (kind == ActionSpaceKind::kDiscrete) {
-        ASSERT_GE(step.primitive, 0);
-        EXPECT_EQ(space->primitive(step.primitive), step.action);
+    for (ActionSpaceKind kind : {ActionSpaceKind::kContinuous, ActionSpaceKind::kDiscrete}) {
+      SCOPED_TRACE(std::string(sim::to_string(kind)) + ", " + to_string(view));
+      rhp.view = view;
+      const RhpDemoResult result = demonstrate_by_rhp(lone_target_task(), config, kind, rhp, 3);
+      if (view == TeacherView::kExact) {
+        EXPECT_EQ(result.executed_task, lone_target_task()) << "the given task is the world";
       } else {
-        EXPECT_EQ(step.primitive, -1);
+        // A perturbed copy: the same shapes and poses, another mass.
+        ASSERT_EQ(result.executed_task.objects.size(), 1U);
+        EXPECT_EQ(result.executed_task.objects[0].x, lone_target_task().objects[0].x);
+        EXPECT_NE(result.executed_task.objects[0].mass_kg, lone_target_task().objects[0].mass_kg);
       }
-      EXPECT_EQ(step.vector, action_vector(step.action));
-      (void)world.execute(step.action);
+      ASSERT_TRUE(result.solved) << sim::to_string(result.outcome);
+      EXPECT_EQ(result.outcome, sim::Outcome::kSuccess);
+      ASSERT_FALSE(result.steps.empty());
+      EXPECT_LE(static_cast<int>(result.steps.size()), config.reward.max_actions);
+      EXPECT_EQ(result.rollouts, rhp.rollouts * static_cast<int>(result.steps.size()))
+          << "a count-limited search of N roll-outs per decision";
+
+      // The recorded states are the executed ones: a fresh World running the actions passes
+      // through them bit for bit and ends where the result says.
+      sim::World world(result.executed_task, config.world);
+      const auto space = sim::make_action_space(kind, config.actions);
+      for (std::size_t k = 0; k < result.steps.size(); ++k) {
+        const DemoStep& step = result.steps[k];
+        expect_same_scene(world.scene_state(), step.state, "step " + std::to_string(k));
+        sim::Action a = step.action;
+        EXPECT_FALSE(space->clip(a)) << "step " << k << " lies in the action space";
+        if (kind == ActionSpaceKind::kDiscrete) {
+          ASSERT_GE(step.primitive, 0);
+          EXPECT_EQ(space->primitive(step.primitive), step.action);
+        } else {
+          EXPECT_EQ(step.primitive, -1);
+        }
+        EXPECT_EQ(step.vector, action_vector(step.action));
+        (void)world.execute(step.action);
+      }
+      expect_same_scene(world.scene_state(), result.final_state, "the end");
+      EXPECT_EQ(sim::judge(world, static_cast<int>(result.steps.size()), config.reward),
+                sim::Outcome::kSuccess);
+      // Rewards and returns: -0.01 per action, +1 at the goal, G_t = r_t + gamma G_{t+1}.
+      EXPECT_DOUBLE_EQ(result.steps.back().reward,
+                       config.reward.success + config.reward.per_action);
+      for (std::size_t k = 0; k + 1 < result.steps.size(); ++k) {
+        EXPECT_DOUBLE_EQ(result.steps[k].reward, config.reward.per_action);
+        EXPECT_NEAR(
+            result.steps[k].return_to_go,
+            result.steps[k].reward + config.reward.discount * result.steps[k + 1].return_to_go,
+            1e-12);
+      }
     }
-    expect_same_scene(world.scene_state(), result.final_state, "the end");
-    EXPECT_EQ(sim::judge(world, static_cast<int>(result.steps.size()), config.reward),
-              sim::Outcome::kSuccess);
-    // Rewards and returns: -0.01 per action, +1 at the goal, G_t = r_t + gamma G_{t+1}.
-    EXPECT_DOUBLE_EQ(result.steps.back().reward, config.reward.success + config.reward.per_action);
-    for (std::size_t k = 0; k + 1 < result.steps.size(); ++k) {
-      EXPECT_DOUBLE_EQ(result.steps[k].reward, config.reward.per_action);
-      EXPECT_NEAR(result.steps[k].return_to_go,
-                  result.steps[k].reward +
-                      config.reward.discount * result.steps[k + 1].return_to_go,
-                  1e-12);
-    }
-  }
 }
 
 TEST(RhpDemonstrator, IsDeterministicForASeedAndUsesTheGivenHeuristic) {

@@ -82,8 +82,8 @@ struct CollectOptions {
   sim::SimConfig sim;
   sim::ActionSpaceKind space = sim::ActionSpaceKind::kContinuous;
   Demonstrator demonstrator = Demonstrator::kRrt;
-  RrtConfig rrt;                 ///< kRrt
-  RhpDemonstratorConfig rhp;     ///< kRhp
+  RrtConfig rrt;                   ///< kRrt
+  RhpDemonstratorConfig rhp;       ///< kRhp
   HeuristicFactory rhp_heuristic;  ///< kRhp: the guiding heuristic (null: scripted)
   /// kRhp: how the guiding heuristic is named in collect_summary.json (e.g. a model file).
   std::string rhp_heuristic_name = "scripted";
@@ -125,9 +125,10 @@ std::string shard_file_name(std::uint64_t seed, int first, int last);
 /// Runs the collection, or this process's part of it (see above), and writes
 /// `collect_summary.json` into out_dir (created if missing) unless partition.write_summary is
 /// false. A directory whose summary names another demonstrator is refused
-/// (std::invalid_argument): its records would mix. A task whose generation or search throws is reported in `failures` (index and
-/// message) and has no record; the others go on. Throws DemoFileError for an unreadable existing
-/// shard (its name and record), or std::invalid_argument for bad options.
+/// (std::invalid_argument): its records would mix. A task whose generation or search throws is
+/// reported in `failures` (index and message) and has no record; the others go on. Throws
+/// DemoFileError for an unreadable existing shard (its name and record), or std::invalid_argument
+/// for bad options.
 CollectSummary run_collection(const CollectOptions& options, const CollectProgress& progress = {});
 
 /// The task of (seed, index) as its demonstration is planned: generated, then perturbed under
