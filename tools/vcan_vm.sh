@@ -141,8 +141,19 @@ console_log="$cache/console-$$.log"
 } >"$run_script"
 trap 'rm -f "$run_script"' EXIT
 
+# KVM only with hardware virtualisation (kvm_intel or kvm_amd): a /dev/kvm served by another
+# backend (e.g. kvm_pvm, which runs only guest kernels built for it) hangs a stock Debian kernel
+# before its first console line. RHP_VM_ACCEL=kvm|tcg overrides the choice.
 accel=(-accel tcg,thread=multi)
-[[ -w /dev/kvm ]] && accel=(-accel kvm)
+case ${RHP_VM_ACCEL:-auto} in
+  kvm) accel=(-accel kvm) ;;
+  tcg) ;;
+  auto)
+    if [[ -w /dev/kvm ]] && { [[ -d /sys/module/kvm_intel ]] || [[ -d /sys/module/kvm_amd ]]; }; then
+      accel=(-accel kvm)
+    fi ;;
+  *) die "RHP_VM_ACCEL must be kvm, tcg or auto, not '${RHP_VM_ACCEL}'" ;;
+esac
 echo "vcan_vm: booting $(basename "$vmlinuz") (${accel[*]}) to run: $*"
 set +e
 timeout "$timeout_s" qemu-system-x86_64 "${accel[@]}" -m 1024 -smp 2 -nographic -no-reboot \
