@@ -243,18 +243,20 @@ void setup_train_il(CLI::App& il) {
 
     std::vector<heuristic::Demonstration> demos;
     std::string demo_dirs;
+    int solved = 0;
     for (const std::string& directory : args->demos) {
       std::vector<heuristic::Demonstration> found =
           heuristic::read_demo_directory(directory, heuristic::demo_file_info(sim, space));
       int solved_here = 0;
-      for (const heuristic::Demonstration& d : found) solved_here += d.solved ? 1 : 0;
+      for (heuristic::Demonstration& d : found) {
+        solved_here += d.solved ? 1 : 0;
+        demos.push_back(std::move(d));
+      }
+      solved += solved_here;
       std::fprintf(stderr, "[train il] %zu demonstration records in '%s', %d solved\n",
                    found.size(), directory.c_str(), solved_here);
-      for (heuristic::Demonstration& d : found) demos.push_back(std::move(d));
       demo_dirs += (demo_dirs.empty() ? "" : " ") + directory;
     }
-    int solved = 0;
-    for (const heuristic::Demonstration& d : demos) solved += d.solved ? 1 : 0;
 
     const std::string csv = args->csv.empty() ? args->out + ".csv" : args->csv;
     const std::string png = args->png.empty() ? args->out + ".png" : args->png;

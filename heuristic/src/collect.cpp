@@ -210,18 +210,18 @@ CollectSummary run_collection(const CollectOptions& o, const CollectProgress& pr
         d.task_index = index;
         std::string error;
         try {
-          d.task = collection_task(o.sim, o.seed, index);
           const std::uint64_t search_seed =
               sim::Rng::derive(o.seed ^ kSearchStream, static_cast<std::uint64_t>(index))
                   .next_u64();
+          // The observing teacher gets the nominal task and runs its own perturbed world; the
+          // others plan in the collection's world of the task.
+          const bool observing =
+              o.demonstrator == Demonstrator::kRhp && o.rhp.view == TeacherView::kObserved;
+          d.task = observing ? sim::TaskGenerator(o.sim.task, o.sim.world).generate(o.seed, index)
+                             : collection_task(o.sim, o.seed, index);
           if (o.demonstrator == Demonstrator::kRhp) {
-            // The observing teacher gets the nominal task and runs its own perturbed world.
-            const sim::Task given =
-                o.rhp.view == TeacherView::kObserved
-                    ? sim::TaskGenerator(o.sim.task, o.sim.world).generate(o.seed, index)
-                    : d.task;
             RhpDemoResult r =
-                demonstrate_by_rhp(given, o.sim, o.space, o.rhp, search_seed, o.rhp_heuristic);
+                demonstrate_by_rhp(d.task, o.sim, o.space, o.rhp, search_seed, o.rhp_heuristic);
             d.task = std::move(r.executed_task);
             d.solved = r.solved;
             d.expansions = r.rollouts;

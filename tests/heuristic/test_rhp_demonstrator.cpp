@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "lone_target_task.h"
 #include "rhp/heuristic/collect.h"
 #include "rhp/heuristic/rhp_demonstrator.h"
 #include "rhp/heuristic/scripted.h"
@@ -25,24 +26,7 @@ namespace {
 namespace fs = std::filesystem;
 using sim::ActionSpaceKind;
 
-/// A lone graspable box 25 cm from the region, the open jaw 10 cm behind it facing it.
-sim::Task lone_target_task() {
-  sim::Task task;
-  sim::ObjectSpec target;
-  target.size_x = target.size_y = 0.04;
-  target.height = 0.05;
-  target.mass_kg = 0.1;
-  target.x = 0.1;
-  target.y = 0.0;
-  task.objects.push_back(target);
-  task.region_x = -0.15;
-  task.region_y = 0.0;
-  task.region_radius = 0.05;
-  task.gripper_x = 0.2;
-  task.gripper_y = 0.0;
-  task.gripper_yaw = M_PI;
-  return task;
-}
+using test_tasks::lone_target_task;
 
 /// Bit-for-bit equality of the poses and gripper state of two scenes.
 void expect_same_scene(const sim::SceneState& a, const sim::SceneState& b, const std::string& at) {
