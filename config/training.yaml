@@ -27,6 +27,7 @@ imitation:
   weight_decay: 0.0
   entropy_penalty: 0.01       # loss += eta * mean policy entropy (a penalty on wide policies)
   value_weight: 0.5           # loss += this * mean squared error to the discounted returns
+  failed_value_weight: 1.0    # a failed teacher episode's step in that error, against a solved one's (0: left out)
   validation_share: 0.2       # share of tasks held out for validation (split by task)
   patience: 6                 # early stopping: epochs without a better validation loss
   min_improvement: 0.0001

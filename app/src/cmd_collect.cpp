@@ -33,6 +33,7 @@ struct CollectArgs {
   int rollouts = 16;
   int horizon = 4;
   std::string view = "observed";
+  std::string failed_episodes = "keep";
   bool quiet = false;
 };
 
@@ -68,6 +69,10 @@ void setup_collect(CLI::App& sub) {
                  "rhp demonstrator: observed (plans from noisy observations and nominal priors, "
                  "as the robot does) or exact (plans from the executed world's exact state)")
       ->check(CLI::IsMember({"observed", "exact"}));
+  sub.add_option("--failed-episodes", args->failed_episodes,
+                 "rhp demonstrator: keep (an episode that drops or times out keeps its steps, "
+                 "which train il learns the value of) or drop (only its start state)")
+      ->check(CLI::IsMember({"keep", "drop"}));
   sub.add_flag("--quiet", args->quiet, "no progress line");
   sub.callback([args]() {
     const EvalOptions eval = eval_options_for(args->task_set);
@@ -82,6 +87,7 @@ void setup_collect(CLI::App& sub) {
     options.rhp.rollouts = args->rollouts;
     options.rhp.horizon = args->horizon;
     options.rhp.view = heuristic::parse_teacher_view(args->view);
+    options.keep_failed_episodes = args->failed_episodes == "keep";
     if (options.demonstrator == heuristic::Demonstrator::kRhp) {
       // Loaded once here, so that a model that does not fit is refused before any task runs;
       // each worker gets a clone (libtorch at one thread: the workers are one per core).

@@ -46,6 +46,7 @@ struct TrainIlArgs {
   int batch = 0;
   double lr = 0.0;
   double entropy_penalty = -1.0;
+  double failed_value_weight = -1.0;  ///< < 0: the training config's
   double validation_share = -1.0;
   int patience = 0;
   long long seed = -1;
@@ -210,6 +211,10 @@ void setup_train_il(CLI::App& il) {
   il.add_option("--lr", args->lr, "Adam learning rate")->check(CLI::Range(1e-8, 1.0));
   il.add_option("--entropy-penalty", args->entropy_penalty, "eta: loss += eta * mean entropy")
       ->check(CLI::Range(0.0, 10.0));
+  il.add_option("--failed-value-weight", args->failed_value_weight,
+                "weight of a failed teacher episode's step in the value loss, against a solved "
+                "one's (0: failed episodes are left out)")
+      ->check(CLI::Range(0.0, 100.0));
   il.add_option("--validation-share", args->validation_share,
                 "share of tasks held out for validation")
       ->check(CLI::Range(0.0, 0.9));
@@ -236,6 +241,7 @@ void setup_train_il(CLI::App& il) {
     if (args->lr > 0.0) config.lr = args->lr;
     if (args->entropy_penalty >= 0.0) config.entropy_penalty = args->entropy_penalty;
     if (args->validation_share >= 0.0) config.validation_share = args->validation_share;
+    if (args->failed_value_weight >= 0.0) config.failed_value_weight = args->failed_value_weight;
     if (args->patience > 0) config.patience = args->patience;
     if (args->seed >= 0) config.seed = static_cast<std::uint64_t>(args->seed);
     const int cores = static_cast<int>(std::max(1U, std::thread::hardware_concurrency()));
@@ -248,13 +254,17 @@ void setup_train_il(CLI::App& il) {
       std::vector<heuristic::Demonstration> found =
           heuristic::read_demo_directory(directory, heuristic::demo_file_info(sim, space));
       int solved_here = 0;
+      int value_only_here = 0;
       for (heuristic::Demonstration& d : found) {
         solved_here += d.solved ? 1 : 0;
+        value_only_here += !d.solved && !d.steps.empty() ? 1 : 0;
         demos.push_back(std::move(d));
       }
       solved += solved_here;
-      std::fprintf(stderr, "[train il] %zu demonstration records in '%s', %d solved\n",
-                   found.size(), directory.c_str(), solved_here);
+      std::fprintf(stderr,
+                   "[train il] %zu demonstration records in '%s', %d solved, %d failed episodes "
+                   "for the value only\n",
+                   found.size(), directory.c_str(), solved_here, value_only_here);
       demo_dirs += (demo_dirs.empty() ? "" : " ") + directory;
     }
 

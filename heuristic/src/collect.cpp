@@ -62,6 +62,82 @@ nlohmann::json failures_json(const std::vector<CollectFailure>& failures) {
   return out;
 }
 
+/// What identifies a directory's teacher: the demonstrator and, for RHP, the settings that
+/// shape its records (roll-outs, horizon, view, guide, whether failed episodes keep steps). RRT
+/// limits only change how often a task is solved, not what a record means, so a resumed RRT
+/// collection may change them.
+nlohmann::json teacher_json(const CollectOptions& o) {
+  nlohmann::json j = {{"demonstrator", to_string(o.demonstrator)}};
+  if (o.demonstrator == Demonstrator::kRhp)
+    j["rhp"] = {{"rollouts", o.rhp.rollouts},
+                {"horizon", o.rhp.horizon},
+                {"view", to_string(o.rhp.view)},
+                {"heuristic", o.rhp_heuristic_name},
+                {"failed_episodes", o.keep_failed_episodes ? "kept" : "dropped"}};
+  return j;
+}
+
+std::string teacher_text(const nlohmann::json& teacher) {
+  std::string text = "'" + teacher.value("demonstrator", std::string("?")) + "' demonstrator";
+  if (teacher.contains("rhp")) text += " (" + teacher["rhp"].dump() + ")";
+  return text;
+}
+
+/// One teacher per directory. The marker file `demonstrator.json` is written before the first
+/// shard, so that a run interrupted before its summary still names its teacher. Directories
+/// from before the marker: their summary names the demonstrator, and records without either
+/// are RRT's (the only demonstrator then). Throws std::invalid_argument, naming both teachers,
+/// if the directory's teacher is not this collection's; nothing is written then.
+void check_and_mark_demonstrator(const CollectOptions& o, const std::string& summary_path,
+                                 bool write_marker) {
+  const std::filesystem::path marker = std::filesystem::path(o.out_dir) / "demonstrator.json";
+  const nlohmann::json wanted = teacher_json(o);
+  auto refuse = [&o, &wanted](const nlohmann::json& found, const std::string& source) {
+    throw std::invalid_argument("collect: '" + o.out_dir + "' holds demonstrations of the " +
+                                teacher_text(found) + " (" + source + "), not of the " +
+                                teacher_text(wanted) + ": use another directory");
+  };
+  if (std::filesystem::exists(marker)) {
+    std::ifstream in(marker);
+    const nlohmann::json found = nlohmann::json::parse(in, nullptr, /*allow_exceptions=*/false);
+    if (!found.is_object() || !found.contains("demonstrator") || !found["demonstrator"].is_string())
+      throw std::invalid_argument("collect: '" + marker.string() +
+                                  "' is not a demonstrator marker (a JSON object with a "
+                                  "\"demonstrator\" string)");
+    if (found != wanted) refuse(found, marker.filename().string());
+    return;
+  }
+  nlohmann::json found;
+  std::string source;
+  if (std::filesystem::exists(summary_path)) {
+    std::ifstream in(summary_path);
+    const nlohmann::json previous = nlohmann::json::parse(in, nullptr, /*allow_exceptions=*/false);
+    found = {{"demonstrator", previous.is_object() && previous.contains("demonstrator") &&
+                                      previous["demonstrator"].is_string()
+                                  ? previous["demonstrator"].get<std::string>()
+                                  : std::string("rrt")}};
+    if (previous.is_object() && previous.contains("rhp")) {
+      found["rhp"] = previous["rhp"];
+      // Summaries from before failed episodes were kept: they were dropped.
+      if (found["rhp"].is_object() && !found["rhp"].contains("failed_episodes"))
+        found["rhp"]["failed_episodes"] = "dropped";
+    }
+    source = "collect_summary.json";
+  } else if (!list_demo_files(o.out_dir).empty()) {
+    found = {{"demonstrator", "rrt"}};
+    source = "records without a marker";
+  }
+  if (!found.is_null() && found != wanted) refuse(found, source);
+  if (!write_marker) return;
+  const std::string temporary = marker.string() + ".part";
+  {
+    std::ofstream out(temporary);
+    out << wanted.dump(2) << "\n";
+    if (!out) throw std::runtime_error("cannot write '" + temporary + "'");
+  }
+  std::filesystem::rename(temporary, marker);
+}
+
 }  // namespace
 
 const char* to_string(Demonstrator demonstrator) {
@@ -128,19 +204,7 @@ CollectSummary run_collection(const CollectOptions& o, const CollectProgress& pr
   const DemoFileInfo info = demo_file_info(o.sim, o.space);
   const std::string summary_path =
       (std::filesystem::path(o.out_dir) / "collect_summary.json").string();
-  if (std::filesystem::exists(summary_path)) {
-    // One demonstrator per directory: a resumed run must not mix RRT paths with RHP episodes.
-    std::ifstream in(summary_path);
-    const nlohmann::json previous = nlohmann::json::parse(in, nullptr, /*allow_exceptions=*/false);
-    const std::string found = previous.is_object() && previous.contains("demonstrator") &&
-                                      previous["demonstrator"].is_string()
-                                  ? previous["demonstrator"].get<std::string>()
-                                  : std::string("rrt");  // summaries before the choice existed
-    if (found != to_string(o.demonstrator))
-      throw std::invalid_argument("collect: '" + o.out_dir + "' holds demonstrations of the '" +
-                                  found + "' demonstrator, not '" + to_string(o.demonstrator) +
-                                  "': use another directory");
-  }
+  check_and_mark_demonstrator(o, summary_path, partition.write_summary);
 
   // What the directory already holds: per task index of this seed, its record's statistics.
   struct TaskStats {
@@ -226,7 +290,7 @@ CollectSummary run_collection(const CollectOptions& o, const CollectProgress& pr
             d.solved = r.solved;
             d.expansions = r.rollouts;
             d.planning_s = r.wall_s;
-            if (r.solved) {
+            if (r.solved || o.keep_failed_episodes) {
               d.steps = std::move(r.steps);
               d.final_state = r.final_state;
             }
@@ -235,10 +299,12 @@ CollectSummary run_collection(const CollectOptions& o, const CollectProgress& pr
             d.solved = r.solved;
             d.expansions = r.stats.expansions;
             d.planning_s = r.stats.wall_s;
-            d.steps = std::move(r.steps);
-            if (r.solved) d.final_state = r.final_state;
+            if (r.solved) {  // an unsolved search has no executed path
+              d.steps = std::move(r.steps);
+              d.final_state = r.final_state;
+            }
           }
-          if (!d.solved) {  // an unsolved record holds the start state and no steps
+          if (!d.solved && d.steps.empty()) {  // no episode kept: the start state
             d.steps.clear();
             const sim::World start_world(d.task, o.sim.world);
             d.final_state = start_world.scene_state();
@@ -349,10 +415,7 @@ CollectSummary run_collection(const CollectOptions& o, const CollectProgress& pr
                       {"execution", sim::to_string(o.sim.execution.mode)},
                       {"demonstrator", to_string(o.demonstrator)}};
   if (o.demonstrator == Demonstrator::kRhp) {
-    j["rhp"] = {{"rollouts", o.rhp.rollouts},
-                {"horizon", o.rhp.horizon},
-                {"view", to_string(o.rhp.view)},
-                {"heuristic", o.rhp_heuristic_name}};
+    j["rhp"] = teacher_json(o)["rhp"];
   } else {
     j["rrt"] = rrt_json(o.rrt);
   }

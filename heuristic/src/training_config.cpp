@@ -8,7 +8,7 @@ namespace {
 ImitationConfig load_imitation(const config::Reader& r) {
   r.reject_unknown_keys({"epochs", "batch", "lr", "weight_decay", "entropy_penalty", "value_weight",
                          "validation_share", "patience", "min_improvement", "observation_noise",
-                         "gradient_clip_norm", "seed"});
+                         "gradient_clip_norm", "seed", "failed_value_weight"});
   const ImitationConfig d;
   ImitationConfig c;
   c.epochs = r.integer("epochs", d.epochs, 1, 100000);
@@ -17,6 +17,7 @@ ImitationConfig load_imitation(const config::Reader& r) {
   c.weight_decay = r.number("weight_decay", d.weight_decay, 0.0, 1.0);
   c.entropy_penalty = r.number("entropy_penalty", d.entropy_penalty, 0.0, 10.0);
   c.value_weight = r.number("value_weight", d.value_weight, 0.0, 100.0);
+  c.failed_value_weight = r.number("failed_value_weight", d.failed_value_weight, 0.0, 100.0);
   c.validation_share = r.number("validation_share", d.validation_share, 0.0, 0.9);
   c.patience = r.integer("patience", d.patience, 1, 100000);
   c.min_improvement = r.number("min_improvement", d.min_improvement, 0.0, 1.0);
@@ -123,6 +124,8 @@ void validate(const ImitationConfig& c) {
   require(c.weight_decay >= 0.0, "weight_decay must be >= 0");
   require(c.entropy_penalty >= 0.0, "entropy_penalty must be >= 0");
   require(c.value_weight >= 0.0, "value_weight must be >= 0");
+  require(c.failed_value_weight >= 0.0 && c.failed_value_weight <= 100.0,
+          "failed_value_weight " + std::to_string(c.failed_value_weight) + " must be in [0, 100]");
   require(c.validation_share >= 0.0 && c.validation_share < 1.0,
           "validation_share must be in [0, 1)");
   require(c.patience >= 1, "patience must be >= 1");

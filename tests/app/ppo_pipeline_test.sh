@@ -68,14 +68,14 @@ if "$rhp" collect "${common[@]}" --tasks 3 --seed 6 --out "$out/xi" --quiet >"$o
   echo "FAIL: RRT demonstrations were added to a directory of RHP demonstrations"
   exit 1
 fi
-grep -q "'rhp' demonstrator, not 'rrt'" "$out/mix.log" ||
+grep -q "of the 'rhp' demonstrator .*not of the 'rrt' demonstrator" "$out/mix.log" ||
   { echo "FAIL: mixing demonstrators is not refused by name"; cat "$out/mix.log"; exit 1; }
 if "$rhp" collect "${common[@]}" --demonstrator rhp --action-space discrete \
   --heuristic "$out/ppo/best.model" --tasks 1 --out "$out/xi_bad" --quiet >"$out/xi_bad.log" 2>&1; then
   echo "FAIL: a continuous model guided a discrete collection"
   exit 1
 fi
-[[ ! -e "$out/xi_bad/collect_summary.json" ]] ||
+[[ ! -e "$out/xi_bad/collect_summary.json" && ! -e "$out/xi_bad/demonstrator.json" ]] ||
   { echo "FAIL: a refused guide still collected"; exit 1; }
 run table1 table1 "${common[@]}" --tasks 2 --seed 31337 --spaces continuous \
   --model-continuous "$out/ppo/best.model" --rollouts 2 --horizon 2 --out "$out/table1" --quiet

@@ -6,7 +6,9 @@
 //  BM_LearnedDecisionLatency/threads/discrete
 //                              the same search with the shipped learned heuristic
 //                              (heuristic/models, RHP_MODEL_DIR) beside the scripted one,
-//                              interleaved on the same roots and seeds: p50/p95 ms of each
+//                              interleaved on the same roots and seeds: p50/p95 ms of each,
+//                              and the medians of physics and heuristic time (summed over
+//                              workers) and of simulated actions per decision
 //  BM_ThreadScaling            roll-outs/s with 2 worker threads against 1, interleaved
 //  BM_PlannerOverhead          planner time against replaying the same actions on a bare World
 //  BM_Batching/threads         lockstep batching against one query per step, with a stand-in
@@ -145,17 +147,30 @@ void BM_LearnedDecisionLatency(benchmark::State& state) {
   const std::vector<Root>& rs = roots(kind);
   std::vector<double> learned_ms;
   std::vector<double> scripted_ms;
+  // Where a decision's time goes (summed over workers, ms): physics and heuristic queries.
+  std::vector<double> learned_physics_ms, learned_heuristic_ms, learned_actions;
+  std::vector<double> scripted_physics_ms, scripted_actions;
   std::size_t i = 0;
   for (auto _ : state) {
     const Root& root = rs[i % rs.size()];
     auto t0 = Clock::now();
-    benchmark::DoNotOptimize(plan(*with_learned, root, *space, i, 8).score);
+    const sim::SearchResult& l = plan(*with_learned, root, *space, i, 8);
     learned_ms.push_back(ms_since(t0));
+    learned_physics_ms.push_back(l.physics_ms);
+    learned_heuristic_ms.push_back(l.heuristic_ms);
+    learned_actions.push_back(l.actions_simulated);
     t0 = Clock::now();
-    benchmark::DoNotOptimize(plan(*with_scripted, root, *space, i, 8).score);
+    const sim::SearchResult& s = plan(*with_scripted, root, *space, i, 8);
     scripted_ms.push_back(ms_since(t0));
+    scripted_physics_ms.push_back(s.physics_ms);
+    scripted_actions.push_back(s.actions_simulated);
     ++i;
   }
+  state.counters["learned_physics_p50_ms"] = percentile(learned_physics_ms, 50.0);
+  state.counters["learned_heuristic_p50_ms"] = percentile(learned_heuristic_ms, 50.0);
+  state.counters["learned_actions_p50"] = percentile(learned_actions, 50.0);
+  state.counters["scripted_physics_p50_ms"] = percentile(scripted_physics_ms, 50.0);
+  state.counters["scripted_actions_p50"] = percentile(scripted_actions, 50.0);
   state.counters["learned_p50_ms"] = percentile(learned_ms, 50.0);
   state.counters["learned_p95_ms"] = percentile(learned_ms, 95.0);
   state.counters["scripted_p50_ms"] = percentile(scripted_ms, 50.0);

@@ -163,5 +163,65 @@ TEST_F(PipelineTest, DiscreteDemonstrationsTrainWithAValidationSplitByTask) {
                std::invalid_argument);
 }
 
+TEST_F(PipelineTest, FailedTeacherEpisodesTrainTheValueOnly) {
+  // An RHP teacher's episodes: solved ones, and (at most one action per episode: every one times
+  // out) failed ones that keep their steps.
+  CollectOptions options = tiny_collection(sim::ActionSpaceKind::kContinuous, "");
+  options.demonstrator = Demonstrator::kRhp;
+  options.rhp.rollouts = 4;
+  options.out_dir = (dir_ / "solved").string();
+  const CollectSummary solved = run_collection(options);
+  ASSERT_GE(solved.solved, 1);
+  CollectOptions failing = options;
+  failing.sim.reward.max_actions = 1;
+  failing.seed = 6;
+  failing.out_dir = (dir_ / "failed").string();
+  EXPECT_EQ(run_collection(failing).solved, 0);
+  const DemoFileInfo info = demo_file_info(options.sim, options.space);
+  std::vector<Demonstration> demos = read_demo_directory(options.out_dir, info);
+  const std::vector<Demonstration> failed = read_demo_directory(failing.out_dir, info);
+  ASSERT_EQ(failed.size(), 3U);
+  for (const Demonstration& d : failed) {
+    EXPECT_FALSE(d.solved);
+    ASSERT_EQ(d.steps.size(), 1U) << "the episode's one step is kept";
+    EXPECT_NE(d.final_state.gripper.x, d.steps[0].state.gripper.x) << "the state after it";
+  }
+
+  ImitationConfig config;
+  config.epochs = 2;
+  config.batch = 8;
+  config.validation_share = 0.0;
+  // Failed episodes alone teach no policy: refused.
+  EXPECT_THROW(train_imitation(failed, options.sim, options.space, config,
+                               tiny_run((dir_ / "none.model").string())),
+               std::invalid_argument);
+  int tasks_with_steps = 0;
+  int steps = 0;
+  for (const Demonstration& d : demos) {
+    tasks_with_steps += d.steps.empty() ? 0 : 1;
+    steps += static_cast<int>(d.steps.size());
+  }
+  for (const Demonstration& d : failed) demos.push_back(d);
+  const std::string model_path = (dir_ / "mixed.model").string();
+  const ImitationResult result =
+      train_imitation(demos, options.sim, options.space, config, tiny_run(model_path));
+  EXPECT_EQ(result.train_tasks, tasks_with_steps + 3) << "failed episodes are training tasks";
+  EXPECT_EQ(result.train_steps, steps + 3);
+  const auto space = sim::make_action_space(options.space, options.sim.actions);
+  const Model model = load_model(model_path, requirements_for(*space, ImageSpec{}));
+  EXPECT_EQ(model.info.training.at("value_only_tasks"),
+            std::to_string(3 + tasks_with_steps - solved.solved));
+
+  // Weight 0 leaves failed episodes out altogether.
+  ImitationConfig without = config;
+  without.failed_value_weight = 0.0;
+  const ImitationResult solved_only = train_imitation(demos, options.sim, options.space, without,
+                                                      tiny_run((dir_ / "solved.model").string()));
+  EXPECT_EQ(solved_only.train_tasks, solved.solved);
+  EXPECT_EQ(load_model((dir_ / "solved.model").string(), requirements_for(*space, ImageSpec{}))
+                .info.training.at("value_only_tasks"),
+            "0");
+}
+
 }  // namespace
 }  // namespace rhp::heuristic

@@ -208,6 +208,36 @@ TEST(ImitationLoss, NegativeLogLikelihoodPlusAnEntropyPenalty) {
   EXPECT_NEAR(at(entropy.grad(), 0), 0.05, kTol);
 }
 
+TEST(ImitationLoss, ValueOnlyRowsTeachTheValueButNotThePolicy) {
+  // Row 1 is value-only: nll = 1 (row 0 alone), entropy 2; the value mean is over both rows.
+  const torch::Tensor log_prob = d({-1.0, -5.0}).requires_grad_();
+  const torch::Tensor entropy = d({2.0, 9.0}).requires_grad_();
+  const torch::Tensor value = d({1.0, 2.0}).requires_grad_();
+  const ImitationLoss l = imitation_loss(log_prob, entropy, value, d({0.0, 0.5}),
+                                         ImitationCoefficients{0.1, 0.5}, d({1.0, 0.0}));
+  EXPECT_NEAR(scalar(l.nll), 1.0, kTol);
+  EXPECT_NEAR(scalar(l.entropy), 2.0, kTol);
+  EXPECT_NEAR(scalar(l.value), 1.625, kTol);
+  l.total.backward();
+  EXPECT_NEAR(at(log_prob.grad(), 0), -1.0, kTol);
+  EXPECT_EQ(at(log_prob.grad(), 1), 0.0) << "a failed episode's action is not imitated";
+  EXPECT_EQ(at(entropy.grad(), 1), 0.0);
+  // d/dv of 0.5 * mean((v - t)^2) over 2 rows: 0.5 * (v - t).
+  EXPECT_NEAR(at(value.grad(), 1), 0.5 * 1.5, kTol) << "its return is learned";
+  // Value-only rows weighted 3: (1 * 1^2 + 3 * 1.5^2) / 4 = 1.9375.
+  ImitationCoefficients weighted{0.1, 0.5};
+  weighted.value_only_weight = 3.0;
+  const ImitationLoss w = imitation_loss(d({-1.0, -5.0}), d({2.0, 9.0}), d({1.0, 2.0}),
+                                         d({0.0, 0.5}), weighted, d({1.0, 0.0}));
+  EXPECT_NEAR(scalar(w.value), 1.9375, kTol);
+  EXPECT_NEAR(scalar(w.nll), 1.0, kTol) << "the weight is the value's only";
+  // No imitated row at all: the policy terms are 0, not a division by zero.
+  const ImitationLoss none = imitation_loss(d({-1.0}), d({2.0}), d({1.0}), d({0.0}),
+                                            ImitationCoefficients{0.1, 0.5}, d({0.0}));
+  EXPECT_EQ(scalar(none.nll), 0.0);
+  EXPECT_NEAR(scalar(none.total), 0.5, kTol);
+}
+
 TEST(BaselineLoss, ValueRegressionPlusZetaKl) {
   // value ((1 - 0)^2 + (2 - 0)^2) / 2 = 2.5; kl mean 0.3; zeta 2: 3.1.
   const BaselineLoss l = baseline_update_loss(d({1.0, 2.0}), d({0.0, 0.0}), d({0.2, 0.4}), 2.0);

@@ -216,7 +216,9 @@ TEST_F(RhpCollectionTest, CollectsEpisodesAndRefusesToMixDemonstrators) {
     EXPECT_EQ(d.task.objects[0].x, nominal.objects[0].x);
     EXPECT_NE(d.task.objects[0].mass_kg, nominal.objects[0].mass_kg);
     if (!d.solved) {
-      EXPECT_TRUE(d.steps.empty()) << "an unsolved record has no steps";
+      // A failed episode keeps its steps (for the value head): it ends in a drop or a timeout.
+      ASSERT_FALSE(d.steps.empty()) << "a failed episode keeps its steps";
+      EXPECT_TRUE(d.steps.back().reward < 0.0) << "no success reward at its end";
       continue;
     }
     EXPECT_EQ(d.expansions, o.rhp.rollouts * static_cast<int>(d.steps.size()));
@@ -233,6 +235,7 @@ TEST_F(RhpCollectionTest, CollectsEpisodesAndRefusesToMixDemonstrators) {
   EXPECT_EQ(j.at("demonstrator"), "rhp");
   EXPECT_EQ(j.at("rhp").at("rollouts"), 4);
   EXPECT_EQ(j.at("rhp").at("view"), "observed");
+  EXPECT_EQ(j.at("rhp").at("failed_episodes"), "kept");
   EXPECT_FALSE(j.contains("rrt"));
 
   // The RRT must not add its paths to this directory.
@@ -247,6 +250,65 @@ TEST_F(RhpCollectionTest, CollectsEpisodesAndRefusesToMixDemonstrators) {
   }
   EXPECT_EQ(read_demo_directory(o.out_dir, demo_file_info(o.sim, o.space)).size(), 3U)
       << "nothing was written";
+
+  // Nor another RHP teacher: a different guide would mix two teachers' actions.
+  CollectOptions other_guide = o;
+  other_guide.rhp_heuristic_name = "some.model";
+  other_guide.tasks = 4;
+  try {
+    (void)run_collection(other_guide);
+    FAIL() << "a collection guided by another heuristic was accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("some.model"), std::string::npos) << e.what();
+  }
+  // The same teacher resumes: the three tasks are kept, the fourth is added.
+  CollectOptions resumed = o;
+  resumed.tasks = 4;
+  const CollectSummary more = run_collection(resumed);
+  EXPECT_EQ(more.tasks_this_run, 1);
+  EXPECT_EQ(more.tasks, 4);
+}
+
+TEST_F(RhpCollectionTest, AnInterruptedCollectionStillNamesItsTeacher) {
+  // A run stopped after its first shard and before its summary: the marker names its teacher.
+  CollectOptions o;
+  o.sim.task.min_clutter = 0;
+  o.sim.task.max_clutter = 0;
+  o.space = ActionSpaceKind::kDiscrete;
+  o.demonstrator = Demonstrator::kRhp;
+  o.rhp.rollouts = 2;
+  o.rhp.horizon = 2;
+  o.tasks = 1;
+  o.seed = 5;
+  o.threads = 1;
+  o.out_dir = dir_.string();
+  (void)run_collection(o);
+  fs::remove(dir_ / "collect_summary.json");
+  ASSERT_TRUE(fs::exists(dir_ / "demonstrator.json"));
+  ASSERT_EQ(list_demo_files(o.out_dir).size(), 1U);
+
+  CollectOptions rrt = o;
+  rrt.demonstrator = Demonstrator::kRrt;
+  EXPECT_THROW((void)run_collection(rrt), std::invalid_argument);
+
+  // Records without marker or summary (written before the marker existed) are the RRT's.
+  fs::remove(dir_ / "demonstrator.json");
+  try {
+    (void)run_collection(o);
+    FAIL() << "RHP episodes were added to records of unknown (RRT) origin";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("'rrt' demonstrator"), std::string::npos) << e.what();
+  }
+  EXPECT_FALSE(fs::exists(dir_ / "demonstrator.json")) << "a refused run writes nothing";
+
+  // A marker that is not one is refused by name.
+  std::ofstream(dir_ / "demonstrator.json") << "[1, 2]\n";
+  try {
+    (void)run_collection(o);
+    FAIL() << "a corrupt marker was accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("demonstrator.json"), std::string::npos) << e.what();
+  }
 }
 
 TEST(Demonstrator, ParsesItsNamesAndRefusesOthers) {

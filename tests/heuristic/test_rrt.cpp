@@ -204,6 +204,7 @@ TEST(RrtConfigFile, TheShippedFileIsTheEmbeddedDefaults) {
   EXPECT_EQ(loaded.imitation.weight_decay, i.weight_decay);
   EXPECT_EQ(loaded.imitation.entropy_penalty, i.entropy_penalty);
   EXPECT_EQ(loaded.imitation.value_weight, i.value_weight);
+  EXPECT_EQ(loaded.imitation.failed_value_weight, i.failed_value_weight);
   EXPECT_EQ(loaded.imitation.validation_share, i.validation_share);
   EXPECT_EQ(loaded.imitation.patience, i.patience);
   EXPECT_EQ(loaded.imitation.min_improvement, i.min_improvement);
@@ -228,6 +229,17 @@ TEST(RrtConfigFile, BadValuesAreRefusedWithKeyValueAndRange) {
     FAIL() << "unknown key accepted";
   } catch (const config::ConfigError& e) {
     EXPECT_NE(std::string(e.what()).find("learning_rate"), std::string::npos) << e.what();
+  }
+  try {
+    (void)load_training_config_file(std::string(RHP_TEST_DATA_DIR) +
+                                    "/bad_imitation_failed_weight.yaml");
+    FAIL() << "failed_value_weight 150 accepted";
+  } catch (const config::ConfigError& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find("imitation.failed_value_weight"), std::string::npos) << what;
+    EXPECT_NE(what.find("150"), std::string::npos) << what;
+    EXPECT_NE(what.find("100"), std::string::npos) << what << " (the allowed range)";
+    EXPECT_NE(what.find("bad_imitation_failed_weight.yaml:3"), std::string::npos) << what;
   }
 }
 

@@ -42,6 +42,7 @@ struct Example {
   sim::ContinuousVector vector{};
   int primitive = -1;
   double return_to_go = 0.0;
+  bool imitate = true;  ///< false: a failed episode's step, for the value only
 };
 
 nlohmann::json epoch_json(const ImitationEpoch& e) {
@@ -74,20 +75,28 @@ ImitationEpoch epoch_from_json(const nlohmann::json& j) {
   return e;
 }
 
-/// Sums of the loss parts over batches, weighted by batch size.
+/// Sums of the loss parts over batches: the value and total weighted by rows, the policy's
+/// parts by imitated rows (a value-only row has no policy loss).
 struct LossSums {
   double total = 0.0;
   double nll = 0.0;
   double entropy = 0.0;
   double value = 0.0;
   double rows = 0.0;
-  void add(const loss::ImitationLoss& l, std::size_t n) {
+  double imitated_rows = 0.0;
+  void add(const loss::ImitationLoss& l, std::size_t n, std::size_t imitated) {
     const auto w = static_cast<double>(n);
+    const auto wi = static_cast<double>(imitated);
     total += w * l.total.item<double>();
-    nll += w * l.nll.item<double>();
-    entropy += w * l.entropy.item<double>();
+    nll += wi * l.nll.item<double>();
+    entropy += wi * l.entropy.item<double>();
     value += w * l.value.item<double>();
     rows += w;
+    imitated_rows += wi;
+  }
+  [[nodiscard]] double mean_nll() const { return imitated_rows > 0 ? nll / imitated_rows : 0.0; }
+  [[nodiscard]] double mean_entropy() const {
+    return imitated_rows > 0 ? entropy / imitated_rows : 0.0;
   }
 };
 
@@ -103,9 +112,13 @@ ImitationResult train_imitation(const std::vector<Demonstration>& demos, const s
   const bool continuous = kind == sim::ActionSpaceKind::kContinuous;
 
   // ---- Examples and the split by task ----
-  std::vector<const Demonstration*> solved;
+  // Solved demonstrations teach the policy and the value; unsolved ones that kept their steps
+  // (an RHP teacher's failed episodes, collect.h) teach the value only: what a drop or a
+  // timeout is worth, which successes alone never show.
+  std::vector<const Demonstration*> used;
+  std::size_t failed_with_steps = 0;
   for (const Demonstration& d : demos) {
-    if (!d.solved || d.steps.empty()) continue;
+    if (d.steps.empty() || (!d.solved && config.failed_value_weight == 0.0)) continue;
     for (const DemoStep& s : d.steps) {
       if (continuous ? s.primitive != -1
                      : (s.primitive < 0 || s.primitive >= space->primitive_count()))
@@ -113,27 +126,29 @@ ImitationResult train_imitation(const std::vector<Demonstration>& demos, const s
                                     " holds an action of another action space than " +
                                     sim::to_string(kind));
     }
-    solved.push_back(&d);
+    used.push_back(&d);
+    if (!d.solved) ++failed_with_steps;
   }
-  if (solved.empty())
+  if (used.size() == failed_with_steps)
     throw std::invalid_argument("imitation: no solved demonstrations to learn from");
   sim::Rng split_rng = sim::Rng::derive(config.seed, kSplitStream);
-  shuffle(solved, split_rng);
+  shuffle(used, split_rng);
   std::size_t val_tasks = 0;
-  if (config.validation_share > 0.0 && solved.size() >= 2) {
-    val_tasks = static_cast<std::size_t>(std::lround(config.validation_share * solved.size()));
-    val_tasks = std::clamp<std::size_t>(val_tasks, 1, solved.size() - 1);
+  if (config.validation_share > 0.0 && used.size() >= 2) {
+    val_tasks = static_cast<std::size_t>(std::lround(config.validation_share * used.size()));
+    val_tasks = std::clamp<std::size_t>(val_tasks, 1, used.size() - 1);
   }
   const sim::ContinuousVector lo = space->lower_bound();
   const sim::ContinuousVector hi = space->upper_bound();
   std::vector<Example> train;
   std::vector<Example> val;
-  for (std::size_t t = 0; t < solved.size(); ++t) {
-    for (const DemoStep& s : solved[t]->steps) {
+  for (std::size_t t = 0; t < used.size(); ++t) {
+    for (const DemoStep& s : used[t]->steps) {
       Example e;
       e.state = &s.state;
       e.primitive = s.primitive;
       e.return_to_go = s.return_to_go;
+      e.imitate = used[t]->solved;
       for (std::size_t d = 0; d < 4; ++d) {
         const double centre = 0.5 * (lo[d] + hi[d]);
         const double half = 0.5 * (hi[d] - lo[d]);
@@ -177,17 +192,19 @@ ImitationResult train_imitation(const std::vector<Demonstration>& demos, const s
   info.training["weight_decay"] = number_text(config.weight_decay);
   info.training["entropy_penalty"] = number_text(config.entropy_penalty);
   info.training["value_weight"] = number_text(config.value_weight);
+  info.training["failed_value_weight"] = number_text(config.failed_value_weight);
   info.training["validation_share"] = number_text(config.validation_share);
   info.training["patience"] = std::to_string(config.patience);
   info.training["observation_noise"] = config.observation_noise ? "true" : "false";
   info.training["seed"] = std::to_string(config.seed);
-  info.training["train_tasks"] = std::to_string(solved.size() - val_tasks);
+  info.training["train_tasks"] = std::to_string(used.size() - val_tasks);
+  info.training["value_only_tasks"] = std::to_string(failed_with_steps);
   info.training["val_tasks"] = std::to_string(val_tasks);
   info.training["train_steps"] = std::to_string(train.size());
   info.training["val_steps"] = std::to_string(val.size());
 
   ImitationResult result;
-  result.train_tasks = static_cast<int>(solved.size() - val_tasks);
+  result.train_tasks = static_cast<int>(used.size() - val_tasks);
   result.val_tasks = static_cast<int>(val_tasks);
   result.train_steps = static_cast<int>(train.size());
   result.val_steps = static_cast<int>(val.size());
@@ -254,10 +271,15 @@ ImitationResult train_imitation(const std::vector<Demonstration>& demos, const s
   loss::ImitationCoefficients coefficients;
   coefficients.entropy_penalty = config.entropy_penalty;
   coefficients.value_weight = config.value_weight;
+  coefficients.value_only_weight = config.failed_value_weight;
   EncodedBatch encoded;
   std::vector<const sim::SceneState*> pointers;
   std::vector<sim::SceneState> scratch;
   // Loss of `rows` examples whose (possibly noisy) states are `states`.
+  auto imitated = [](const std::vector<const Example*>& rows) {
+    return static_cast<std::size_t>(
+        std::count_if(rows.begin(), rows.end(), [](const Example* e) { return e->imitate; }));
+  };
   auto batch_loss = [&](const std::vector<const Example*>& rows,
                         const std::vector<const sim::SceneState*>& states) {
     encode_states(states, model.info, encoded);
@@ -274,11 +296,16 @@ ImitationResult train_imitation(const std::vector<Demonstration>& demos, const s
       for (std::size_t i = 0; i < rows.size(); ++i) a[i] = rows[i]->primitive;
     }
     torch::Tensor returns = torch::empty({n}, torch::kFloat32);
+    torch::Tensor imitate = torch::empty({n}, torch::kFloat32);
     float* g = returns.data_ptr<float>();
-    for (std::size_t i = 0; i < rows.size(); ++i) g[i] = static_cast<float>(rows[i]->return_to_go);
+    float* m = imitate.data_ptr<float>();
+    for (std::size_t i = 0; i < rows.size(); ++i) {
+      g[i] = static_cast<float>(rows[i]->return_to_go);
+      m[i] = rows[i]->imitate ? 1.0F : 0.0F;
+    }
     const NetworkOutput out = model.net->forward(encoded.images, encoded.features);
     return loss::imitation_loss(out.policy.log_prob(actions), out.policy.entropy(), out.value,
-                                returns, coefficients);
+                                returns, coefficients, imitate);
   };
 
   const auto batch = static_cast<std::size_t>(config.batch);
@@ -317,14 +344,14 @@ ImitationResult train_imitation(const std::vector<Demonstration>& demos, const s
       if (config.gradient_clip_norm > 0.0)
         torch::nn::utils::clip_grad_norm_(model.net->parameters(), config.gradient_clip_norm);
       optimiser.step();
-      train_sums.add(l, rows.size());
+      train_sums.add(l, rows.size(), imitated(rows));
       if (run.on_batch) run.on_batch(b + 1, batches);
     }
     ImitationEpoch record;
     record.epoch = epoch;
     record.train_loss = train_sums.total / train_sums.rows;
-    record.train_nll = train_sums.nll / train_sums.rows;
-    record.train_entropy = train_sums.entropy / train_sums.rows;
+    record.train_nll = train_sums.mean_nll();
+    record.train_entropy = train_sums.mean_entropy();
     record.train_value = train_sums.value / train_sums.rows;
     if (!val.empty()) {
       at::NoGradGuard no_grad;
@@ -337,11 +364,11 @@ ImitationResult train_imitation(const std::vector<Demonstration>& demos, const s
           rows.push_back(&val[i]);
           pointers.push_back(&val_states[i]);
         }
-        val_sums.add(batch_loss(rows, pointers), rows.size());
+        val_sums.add(batch_loss(rows, pointers), rows.size(), imitated(rows));
       }
       record.val_loss = val_sums.total / val_sums.rows;
-      record.val_nll = val_sums.nll / val_sums.rows;
-      record.val_entropy = val_sums.entropy / val_sums.rows;
+      record.val_nll = val_sums.mean_nll();
+      record.val_entropy = val_sums.mean_entropy();
       record.val_value = val_sums.value / val_sums.rows;
     }
     const double selection = val.empty() ? record.train_loss : record.val_loss;

@@ -143,11 +143,26 @@ PpoLoss ppo_loss(const torch::Tensor& log_prob_new, const torch::Tensor& log_pro
 
 ImitationLoss imitation_loss(const torch::Tensor& log_prob_demo, const torch::Tensor& entropy,
                              const torch::Tensor& value, const torch::Tensor& return_target,
-                             const ImitationCoefficients& c) {
+                             const ImitationCoefficients& c, const torch::Tensor& imitate) {
   ImitationLoss out;
-  out.nll = -log_prob_demo.mean();
-  out.entropy = entropy.mean();
-  out.value = value_regression(value, return_target);
+  // Every row imitated: plain means (the same floats as without a mask).
+  const bool all_imitated = !imitate.defined() || imitate.min().item<double>() > 0.5;
+  if (all_imitated) {
+    out.nll = -log_prob_demo.mean();
+    out.entropy = entropy.mean();
+  } else {
+    const torch::Tensor mask = imitate.to(log_prob_demo.dtype()).detach();
+    const torch::Tensor rows = mask.sum().clamp_min(1.0);
+    out.nll = -(log_prob_demo * mask).sum() / rows;
+    out.entropy = (entropy * mask).sum() / rows;
+  }
+  if (all_imitated || c.value_only_weight == 1.0) {
+    out.value = value_regression(value, return_target);
+  } else {
+    const torch::Tensor mask = imitate.to(value.dtype()).detach();
+    const torch::Tensor w = mask + (1.0 - mask) * c.value_only_weight;
+    out.value = (w * (value - return_target.detach()).square()).sum() / w.sum().clamp_min(1e-12);
+  }
   out.total = out.nll + c.entropy_penalty * out.entropy + c.value_weight * out.value;
   return out;
 }

@@ -87,6 +87,10 @@ struct CollectOptions {
   HeuristicFactory rhp_heuristic;  ///< kRhp: the guiding heuristic (null: scripted)
   /// kRhp: how the guiding heuristic is named in collect_summary.json (e.g. a model file).
   std::string rhp_heuristic_name = "scripted";
+  /// kRhp: an unsolved episode (drop or timeout) keeps its steps and final state, which train
+  /// il uses for the value head only (the policy imitates successes). false: it holds the start
+  /// state and no steps, as an unsolved RRT search always does (it has no executed path).
+  bool keep_failed_episodes = true;
   int tasks = 100;
   std::uint64_t seed = 1;
   int first_task = 0;
@@ -124,11 +128,13 @@ std::string shard_file_name(std::uint64_t seed, int first, int last);
 
 /// Runs the collection, or this process's part of it (see above), and writes
 /// `collect_summary.json` into out_dir (created if missing) unless partition.write_summary is
-/// false. A directory whose summary names another demonstrator is refused
-/// (std::invalid_argument): its records would mix. A task whose generation or search throws is
-/// reported in `failures` (index and message) and has no record; the others go on. Throws
-/// DemoFileError for an unreadable existing shard (its name and record), or std::invalid_argument
-/// for bad options.
+/// false. One teacher per directory: `demonstrator.json`, written before the first shard, names
+/// the demonstrator (and an RHP teacher's roll-outs, horizon, view and guide); a directory whose
+/// marker, or for older directories whose summary, names another teacher is refused
+/// (std::invalid_argument, naming both) before anything is written: its records would mix. A task
+/// whose generation or search throws is reported in `failures` (index and message) and has no
+/// record; the others go on. Throws DemoFileError for an unreadable existing shard (its name and
+/// record), or std::invalid_argument for bad options.
 CollectSummary run_collection(const CollectOptions& options, const CollectProgress& progress = {});
 
 /// The task of (seed, index) as its demonstration is planned: generated, then perturbed under

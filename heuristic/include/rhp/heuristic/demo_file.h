@@ -25,15 +25,17 @@
 //            f64 dx, f64 dy, f64 dyaw, u8 jaw (0 keep, 1 open, 2 close)   the action
 //            i32 primitive (-1 continuous), f64 x 4 the action vector (DemoStep::vector)
 //            f64 reward, f64 return_to_go
-//       scene    the state after the last action (solved records; an unsolved record holds the
-//                start state)
+//       scene    the state after the last action (solved records, and unsolved ones with
+//                steps; an unsolved record without steps holds the start state)
 //     scene: f64 table_size_x, table_size_y, region_x, region_y, region_radius, finger_length,
 //            finger_width, jaw_open_gap; gripper f64 x, y, yaw, jaw_gap, u8 jaw_closed,
 //            i32 grasped; u32 object count, per object u8 shape (0 box, 1 cylinder), f64 size_x,
 //            size_y, height, x, y, z, yaw, u8 is_target, u8 dropped.
 //
-// Unsolved searches are recorded too (no steps), so that a collection's solve rate survives a
-// restart and a resumed collection knows which tasks it has already tried.
+// Unsolved searches are recorded too, so that a collection's solve rate survives a restart and a
+// resumed collection knows which tasks it has already tried: an RRT's with no steps, an RHP
+// teacher's failed episode with the steps it ran (imitation learns their value, not their
+// actions; collect.h keep_failed_episodes).
 //
 // Reading refuses, with DemoFileError naming the file and the record index and byte offset where
 // it applies: a missing or unreadable file, another magic, another format version, another

@@ -23,6 +23,10 @@ struct ImitationConfig {
   double weight_decay = 0.0;
   double entropy_penalty = 0.01;  ///< eta: loss += eta mean entropy
   double value_weight = 0.5;      ///< loss += value_weight mean squared value error
+  /// Unsolved records that kept their steps (an RHP teacher's failed episodes) train the value
+  /// only, each step weighted this much against a solved one's; 0 leaves them out entirely (as
+  /// if they had not been recorded: not in the split, the normalisation or any loss).
+  double failed_value_weight = 1.0;
   /// Share of the demonstrated tasks held out for validation (split by task, never by step).
   double validation_share = 0.2;
   /// Early stopping: stop after this many epochs without a validation loss below the best by

@@ -79,8 +79,10 @@ struct ImitationResult {
 };
 
 /// Trains a new model (or resumes a checkpoint) on the solved demonstrations in `demos`, which
-/// must all be of `space`. Throws std::invalid_argument if there is nothing to train on or the
-/// config is out of range, ModelFileError if a file cannot be written or read.
+/// must all be of `space`; unsolved records that hold steps (failed teacher episodes) train the
+/// value head only (loss::imitation_loss's value-only rows). Throws std::invalid_argument if there
+/// is nothing to train on or the config is out of range, ModelFileError if a file cannot be written
+/// or read.
 ImitationResult train_imitation(const std::vector<Demonstration>& demos, const sim::SimConfig& sim,
                                 sim::ActionSpaceKind space, const ImitationConfig& config,
                                 const ImitationRun& run);

@@ -97,6 +97,9 @@ PpoLoss ppo_loss(const torch::Tensor& log_prob_new, const torch::Tensor& log_pro
 struct ImitationCoefficients {
   double entropy_penalty = 0.01;  ///< eta >= 0: higher entropy raises the loss
   double value_weight = 0.5;
+  /// Weight of a value-only row in the value term (imitated rows weigh 1): the value term is
+  /// then sum w (v - G)^2 / sum w.
+  double value_only_weight = 1.0;
 };
 struct ImitationLoss {
   torch::Tensor total;  ///< nll + eta entropy + value_weight value
@@ -106,9 +109,15 @@ struct ImitationLoss {
 };
 /// Imitation learning: the policy fits the demonstrated actions with a penalty on high-entropy
 /// distributions, the value head the discounted return of the demonstrations.
+/// `imitate` (optional, float 0/1 per row): rows with 0 are value-only — states of a teacher's
+/// failed episodes, whose returns the value must learn but whose actions the policy must not —
+/// and nll and entropy are means over the rows with 1 (0 if there are none); the value term is
+/// a mean over all rows, value-only ones weighted by coefficients.value_only_weight. Undefined:
+/// every row is imitated.
 ImitationLoss imitation_loss(const torch::Tensor& log_prob_demo, const torch::Tensor& entropy,
                              const torch::Tensor& value, const torch::Tensor& return_target,
-                             const ImitationCoefficients& coefficients);
+                             const ImitationCoefficients& coefficients,
+                             const torch::Tensor& imitate = {});
 
 struct BaselineLoss {
   torch::Tensor total;  ///< value + zeta kl

@@ -1,0 +1,3 @@
+imitation:
+  epochs: 5
+  failed_value_weight: 150
