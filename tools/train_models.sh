@@ -18,14 +18,18 @@
 # Continuous (README "The shipped models and Table I"):
 #   teacher   1500 tasks of seed 3000: RHP (N 16, H 4) guided by the scripted heuristic, planning
 #             from the exact state            -> teacher/
-#   il        imitation of teacher/            -> il.model
+#   il        imitation of teacher/'s successes -> il.model
 #   ppo       40 PPO iterations from il.model  -> ppo/best.model (held-out best: an efficient guide)
 #   xi        1000 tasks of seed 3200: RHP (N 16, H 4) guided by ppo/best.model, planning from
 #             observations as the robot does  -> xi/
-#   xi_il     imitation of xi/                 -> xi.model
+#   xi_il     imitation of xi/'s successes     -> xi.model
 #   xi2       600 tasks of seed 3300: RHP (N 16, H 4) guided by xi.model, from observations
 #                                              -> xi2/
-#   xi2_il    imitation of xi/ and xi2/        -> xi2.model, the shipped model
+#   xi2_il    imitation of xi/ and xi2/, their failed episodes training the value head only
+#                                              -> xi2.model, the shipped model
+# Every teacher keeps its failed episodes (rhp collect --failed-episodes keep); only the last
+# imitation uses them (--failed-value-weight: 0 leaves them out): that is how the shipped model was
+# made, and what it was measured as (README).
 # Discrete: 600 tasks of seed 2000 solved by the kinodynamic RRT (rhp collect), imitation of them,
 # 45 PPO iterations of 64 episodes on tasks of seed 1001; the shipped model is PPO's best.model (its
 # best held-out iteration). RHP demonstrations (guided by the scripted heuristic, H 4 and 8, up to
@@ -98,12 +102,15 @@ collect_rhp() {  # <space> <stage> <dir> <seed> <tasks> <extra collect arguments
     --threads "$threads" --out "$demos" --quiet "$@"
 }
 
-imitate() {  # <space> <stage> <model> <demonstration directories...>
+imitate() {  # <space> <stage> <model> <demonstration directories...> [train il options...]
   local space=$1 stage=$2 model=$3
   shift 3
+  local dirs=() options=()
+  while (($#)) && [[ $1 != --* ]]; do dirs+=("$1"); shift; done
+  options=("$@")
   run_stage "$space" "$stage" "$model.done" \
-    "$rhp" train il --demos "$@" --action-space "$space" --out "$model" \
-    --training-config "$training_config" --threads "$threads" --resume --quiet
+    "$rhp" train il --demos "${dirs[@]}" --action-space "$space" --out "$model" \
+    --training-config "$training_config" --threads "$threads" --resume --quiet "${options[@]}"
 }
 
 for space in "${spaces[@]}"; do
@@ -111,13 +118,13 @@ for space in "${spaces[@]}"; do
   mkdir -p "$dir"
   if [[ $space == continuous ]]; then
     collect_rhp "$space" teacher "$dir/teacher" 3000 1500 --teacher-view exact
-    imitate "$space" il "$dir/il.model" "$dir/teacher"
+    imitate "$space" il "$dir/il.model" "$dir/teacher" --failed-value-weight 0
     run_stage "$space" ppo "$dir/ppo.done" \
       "$rhp" train ppo --init "$dir/il.model" --out "$dir/ppo" --iterations "$ppo_iterations" \
       --training-config "$training_config" --threads "$threads" --resume --quiet
     collect_rhp "$space" xi "$dir/xi" 3200 1000 --heuristic "$dir/ppo/best.model" \
       --teacher-view observed
-    imitate "$space" xi_il "$dir/xi.model" "$dir/xi"
+    imitate "$space" xi_il "$dir/xi.model" "$dir/xi" --failed-value-weight 0
     collect_rhp "$space" xi2 "$dir/xi2" 3300 600 --heuristic "$dir/xi.model" --teacher-view observed
     imitate "$space" xi2_il "$dir/xi2.model" "$dir/xi" "$dir/xi2"
     shipped="$dir/xi2.model"

@@ -169,6 +169,13 @@ Planner::Planner(std::unique_ptr<Heuristic> heuristic, const SimConfig& sim,
   if (options_.horizon < 1) throw std::invalid_argument("Planner: horizon must be >= 1");
   if (options_.threads < 1) throw std::invalid_argument("Planner: threads must be >= 1");
   if (options_.max_rollouts < 1) throw std::invalid_argument("Planner: max_rollouts must be >= 1");
+  if (!(options_.edge_risk_margin_m >= 0.0 && options_.edge_risk_margin_m <= 0.2))
+    throw std::invalid_argument("Planner: edge_risk_margin_m " +
+                                std::to_string(options_.edge_risk_margin_m) +
+                                " must be in [0, 0.2] m");
+  if (!(options_.edge_risk_cost >= 0.0 && options_.edge_risk_cost <= 10.0))
+    throw std::invalid_argument("Planner: edge_risk_cost " +
+                                std::to_string(options_.edge_risk_cost) + " must be in [0, 10]");
   validate(sim_);
   options_.threads = std::min(options_.threads, options_.rollouts);
   for (int w = 0; w < options_.threads; ++w) {
@@ -263,6 +270,18 @@ void Planner::evaluate_lanes(Worker& worker, const std::vector<Lane*>& lanes, bo
   worker.heuristic_ms += ms_since(start);
 }
 
+double edge_risk_cost(const SceneState& state, const PlannerOptions& options) {
+  if (options.edge_risk_margin_m <= 0.0 || options.edge_risk_cost <= 0.0) return 0.0;
+  double nearest = options.edge_risk_margin_m;
+  for (const SceneObject& o : state.objects) {
+    const double distance = std::min(state.table_size_x / 2.0 - std::abs(o.x),
+                                     state.table_size_y / 2.0 - std::abs(o.y));
+    nearest = std::min(nearest, distance);
+  }
+  const double share = 1.0 - std::max(nearest, 0.0) / options.edge_risk_margin_m;
+  return options.edge_risk_cost * std::clamp(share, 0.0, 1.0);
+}
+
 // Executes step t (0-based) of each running lane of `worker`, using the lane's sampled action.
 void Planner::step_lanes(Worker& worker, int t) {
   const RewardConfig& reward = sim_.reward;
@@ -274,8 +293,10 @@ void Planner::step_lanes(Worker& worker, int t) {
     space_->clip(action);
     lane->world->execute(action);
     const Outcome outcome = judge(*lane->world, actions_taken_ + t + 1, reward);
-    const double r = reward_for(outcome, reward);
     lane->world->scene_state(lane->state);
+    // A drop already costs its reward; a success near an edge is as uncertain as any state.
+    const double r = reward_for(outcome, reward) -
+                     (outcome != Outcome::kDropped ? edge_risk_cost(lane->state, options_) : 0.0);
     worker.physics_ms += ms_since(start);
     ++worker.actions;
     RolloutRecord& rec = lane->record;

@@ -44,6 +44,38 @@ TEST(Evaluation, SummaryIsConsistentWithItsEpisodes) {
     EXPECT_TRUE(j.contains(key)) << key;
 }
 
+TEST(Evaluation, ADropNamesItsCause) {
+  // A clutter object placed beyond the +x edge falls at the first action: an off-edge drop of
+  // clutter, not of the target, and nothing tipped over on the table.
+  EvalOptions options = small_run(1);
+  sim::Task task = sim::TaskGenerator(options.sim.task, options.sim.world).generate(3, 0);
+  sim::ObjectSpec off = task.objects.back();
+  off.x = options.sim.world.table_size_x / 2.0 + 0.05;
+  off.y = 0.0;
+  task.objects.push_back(off);
+  options.replay = {task};
+  const EvalSummary s = run_evaluation(options, make_agent_factory(AgentChoice{}, options.sim));
+  ASSERT_EQ(s.episodes.size(), 1U);
+  const EpisodeRecord& e = s.episodes[0];
+  ASSERT_EQ(e.outcome, sim::Outcome::kDropped);
+  EXPECT_FALSE(e.target_dropped);
+  EXPECT_GE(e.objects_off_edge, 1);
+  EXPECT_EQ(e.objects_tipped, 0);
+  EXPECT_EQ(s.drops, 1);
+  EXPECT_EQ(s.drops_off_edge, 1);
+  EXPECT_EQ(s.drops_tipped, 0);
+  EXPECT_EQ(s.drops_target, 0);
+  EXPECT_EQ(s.to_json().at("drop_causes").at("off_edge"), 1);
+  EXPECT_NE(s.to_text().find("over an edge in 1"), std::string::npos) << s.to_text();
+  // Episodes that do not drop name no cause.
+  const EvalSummary clean =
+      run_evaluation(small_run(2), make_agent_factory(AgentChoice{}, options.sim));
+  for (const EpisodeRecord& r : clean.episodes) {
+    if (r.outcome == sim::Outcome::kDropped) continue;
+    EXPECT_TRUE(!r.target_dropped && r.objects_off_edge == 0 && r.objects_tipped == 0);
+  }
+}
+
 TEST(Evaluation, ResultsDoNotDependOnTheThreadCount) {
   const EvalOptions one = small_run(1);
   const EvalOptions two = small_run(2);

@@ -59,6 +59,9 @@ TEST(ProcessGroup, EpisodeRecordsRoundTripExactly) {
   records[1].total_reward = 0.1 + 0.2;  // not a short decimal
   records[1].efficiency = std::nextafter(0.5, 1.0);
   records[2].decision_ms.push_back(std::numeric_limits<double>::denorm_min());
+  records[2].target_dropped = true;
+  records[2].objects_off_edge = 2;
+  records[2].objects_tipped = 1;
   const std::vector<EpisodeRecord> back = decode_episode_records(encode_episode_records(records));
   ASSERT_EQ(back.size(), records.size());
   for (std::size_t i = 0; i < records.size(); ++i) {
@@ -69,6 +72,9 @@ TEST(ProcessGroup, EpisodeRecordsRoundTripExactly) {
     EXPECT_TRUE(same_bits(back[i].efficiency, records[i].efficiency)) << i;
     EXPECT_EQ(back[i].clipped_actions, records[i].clipped_actions) << i;
     EXPECT_TRUE(same_bits(back[i].total_reward, records[i].total_reward)) << i;
+    EXPECT_EQ(back[i].target_dropped, records[i].target_dropped) << i;
+    EXPECT_EQ(back[i].objects_off_edge, records[i].objects_off_edge) << i;
+    EXPECT_EQ(back[i].objects_tipped, records[i].objects_tipped) << i;
     ASSERT_EQ(back[i].decision_ms.size(), records[i].decision_ms.size()) << i;
     for (std::size_t d = 0; d < records[i].decision_ms.size(); ++d)
       EXPECT_TRUE(same_bits(back[i].decision_ms[d], records[i].decision_ms[d])) << i << " " << d;

@@ -212,6 +212,14 @@ TEST_F(PipelineTest, FailedTeacherEpisodesTrainTheValueOnly) {
   EXPECT_EQ(model.info.training.at("value_only_tasks"),
             std::to_string(3 + tasks_with_steps - solved.solved));
 
+  // The records' order (files, directories) does not change the model.
+  std::vector<Demonstration> reversed(demos.rbegin(), demos.rend());
+  const ImitationResult again = train_imitation(reversed, options.sim, options.space, config,
+                                                tiny_run((dir_ / "reversed.model").string()));
+  ASSERT_EQ(again.history.size(), result.history.size());
+  for (std::size_t e = 0; e < result.history.size(); ++e)
+    EXPECT_EQ(again.history[e].train_loss, result.history[e].train_loss) << "epoch " << e + 1;
+
   // Weight 0 leaves failed episodes out altogether.
   ImitationConfig without = config;
   without.failed_value_weight = 0.0;

@@ -118,6 +118,80 @@ TEST_F(SearchTest, DropEndsRolloutWithDropReward) {
   EXPECT_NEAR(r.rollouts[0].score, sim_.reward.per_action + sim_.reward.drop, 1e-12);
 }
 
+TEST(EdgeRisk, CostGrowsLinearlyAsACentreNearsAnEdge) {
+  SceneState s;
+  s.table_size_x = 0.6;
+  s.table_size_y = 0.6;
+  s.objects.resize(2);
+  s.objects[0].x = 0.0;   // far from every edge
+  s.objects[1].x = 0.29;  // 1 cm from the +x edge
+  PlannerOptions o;
+  EXPECT_EQ(edge_risk_cost(s, o), 0.0) << "off by default";
+  o.edge_risk_margin_m = 0.04;
+  o.edge_risk_cost = 0.5;
+  EXPECT_NEAR(edge_risk_cost(s, o), 0.5 * (1.0 - 0.01 / 0.04), 1e-12);
+  s.objects[1].x = 0.0;
+  s.objects[1].y = -0.265;  // 3.5 cm from the -y edge: the nearest object counts
+  EXPECT_NEAR(edge_risk_cost(s, o), 0.5 * (1.0 - 0.035 / 0.04), 1e-12);
+  s.objects[1].y = -0.25;  // 5 cm: outside the margin
+  EXPECT_EQ(edge_risk_cost(s, o), 0.0);
+  s.objects[1].y = -0.31;  // beyond the edge: the full cost, no more
+  EXPECT_DOUBLE_EQ(edge_risk_cost(s, o), 0.5);
+}
+
+TEST_F(SearchTest, EdgeRiskCostsEveryPredictedStepNearAnEdge) {
+  // A clutter object 1.5 cm (centre) from the edge that staying put never moves: each step of
+  // each roll-out costs the per-action reward plus the edge risk, and the score follows.
+  Task task = generated_task(sim_, 2);
+  ObjectSpec near = task.objects.back();
+  near.yaw = 0.0;
+  bool placed = false;  // on a side of the table clear of the task's objects and the gripper
+  for (double side : {1.0, -1.0})
+    for (double y : {0.0, 0.1, -0.1, 0.2, -0.2}) {
+      if (placed) break;
+      near.x = side * (sim_.world.table_size_x / 2.0 - 0.015);
+      near.y = y;
+      bool clear = std::hypot(task.gripper_x - near.x, task.gripper_y - near.y) > 0.15;
+      for (const ObjectSpec& o : task.objects)
+        clear = clear && std::hypot(o.x - near.x, o.y - near.y) > 0.12;
+      placed = clear;
+    }
+  ASSERT_TRUE(placed) << "no clear place by an edge";
+  task.objects.push_back(near);
+  PlannerOptions plain = options(2, 3);
+  PlannerOptions risky = plain;
+  risky.edge_risk_margin_m = 0.04;
+  risky.edge_risk_cost = 0.5;
+  Planner without(std::make_unique<FixedHeuristic>(kStay, 0.2), sim_, plain);
+  Planner with(std::make_unique<FixedHeuristic>(kStay, 0.2), sim_, risky);
+  const SearchResult a =
+      search_from_start(without, task, *space_, TerminationCondition::rollout_limit(2));
+  const SearchResult& b =
+      search_from_start(with, task, *space_, TerminationCondition::rollout_limit(2));
+  ASSERT_EQ(a.rollouts.size(), 2U);
+  ASSERT_EQ(b.rollouts.size(), 2U);
+  const double g = sim_.reward.discount;
+  for (std::size_t i = 0; i < 2; ++i) {
+    ASSERT_EQ(b.rollouts[i].predicted.size(), 3U);
+    double expected = 0.0;
+    double discount = 1.0;
+    for (std::size_t t = 0; t < 3; ++t) {
+      const double cost = edge_risk_cost(b.rollouts[i].predicted[t], risky);
+      EXPECT_GT(cost, 0.0) << "the object stays within the margin";
+      EXPECT_NEAR(b.rollouts[i].rewards[t], a.rollouts[i].rewards[t] - cost, 1e-12);
+      expected += discount * b.rollouts[i].rewards[t];
+      discount *= g;
+    }
+    expected += discount * 0.2;
+    EXPECT_NEAR(b.rollouts[i].score, expected, 1e-12);
+    EXPECT_LT(b.rollouts[i].score, a.rollouts[i].score);
+  }
+  PlannerOptions bad = plain;
+  bad.edge_risk_margin_m = -0.01;
+  EXPECT_THROW(Planner(std::make_unique<FixedHeuristic>(kStay, 0.2), sim_, bad),
+               std::invalid_argument);
+}
+
 TEST_F(SearchTest, TimeoutEndsRolloutWithoutBootstrap) {
   // Two actions before the episode's action limit: R = c + g c, no value term.
   Planner planner(std::make_unique<FixedHeuristic>(kStay, 0.9), sim_, options(1, 4));

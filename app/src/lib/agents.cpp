@@ -57,6 +57,8 @@ AgentFactory make_agent_factory(const AgentChoice& choice, const sim::SimConfig&
     options.rollouts = choice.rollouts;
     options.horizon = choice.horizon;
     options.threads = choice.planner_threads;
+    options.edge_risk_margin_m = choice.edge_risk_margin_m;
+    options.edge_risk_cost = choice.edge_risk_cost;
     return [choice, sim, options]() -> std::unique_ptr<sim::Agent> {
       return std::make_unique<sim::RhpAgent>(
           make_heuristic(choice.heuristic, sim, choice.action_space, choice.greedy,

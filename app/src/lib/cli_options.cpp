@@ -87,6 +87,13 @@ void add_search_options(CLI::App& sub, AgentChoice& agent) {
   sub.add_option("--planner-threads", agent.planner_threads,
                  "roll-out worker threads per RHP decision (episodes still run in parallel)")
       ->check(CLI::Range(1, 64));
+  sub.add_option("--edge-risk-margin", agent.edge_risk_margin_m,
+                 "RHP: a predicted state with an object's centre this close to a table edge (m) "
+                 "costs up to --edge-risk-cost per step (0: off)")
+      ->check(CLI::Range(0.0, 0.2));
+  sub.add_option("--edge-risk-cost", agent.edge_risk_cost,
+                 "RHP: the edge-risk cost at the edge itself (reward units; a drop is -1)")
+      ->check(CLI::Range(0.0, 10.0));
 }
 
 EvalOptions eval_options_for(const TaskSetArgs& args) {

@@ -17,6 +17,7 @@
 #include <tuple>
 
 #include "rhp/app/process_group.h"
+#include "rhp/scene/judgement.h"
 #include "rhp/sim/task_generator.h"
 
 namespace rhp::app {
@@ -93,6 +94,20 @@ EpisodeRecord run_episode(const sim::Task& task, const sim::SimConfig& sim,
   record.actions = episode.actions_taken();
   record.clipped_actions = episode.clipped_actions();
   record.total_reward = episode.total_reward();
+  if (record.outcome == sim::Outcome::kDropped) {
+    const sim::SceneState final_state = episode.world().scene_state();
+    const double drop_depth = episode.config().world.drop_depth;
+    for (std::size_t i = 0; i < final_state.objects.size(); ++i) {
+      const sim::SceneObject& o = final_state.objects[i];
+      if (!scene::object_dropped(final_state, static_cast<int>(i), drop_depth)) continue;
+      if (o.is_target) record.target_dropped = true;
+      if (scene::outside_table(o.x, o.y, final_state.table_size_x, final_state.table_size_y)) {
+        ++record.objects_off_edge;
+      } else {
+        ++record.objects_tipped;
+      }
+    }
+  }
   record.efficiency = record.outcome == sim::Outcome::kSuccess
                           ? sim::action_efficiency(record.objects, record.actions)
                           : 0.0;
@@ -160,7 +175,12 @@ EvalSummary summarise(std::vector<EpisodeRecord> episodes, int repeats) {
       efficiencies.push_back(e.efficiency);
       success_actions += e.actions;
     }
-    if (e.outcome == sim::Outcome::kDropped) ++s.drops;
+    if (e.outcome == sim::Outcome::kDropped) {
+      ++s.drops;
+      s.drops_target += e.target_dropped ? 1 : 0;
+      s.drops_off_edge += e.objects_off_edge > 0 ? 1 : 0;
+      s.drops_tipped += e.objects_tipped > 0 ? 1 : 0;
+    }
     if (e.outcome == sim::Outcome::kTimeout) ++s.timeouts;
     actions += e.actions;
     s.clipped_actions += e.clipped_actions;
@@ -254,6 +274,9 @@ std::string encode_episode_records(const std::vector<EpisodeRecord>& records) {
     out.put<std::int32_t>(r.clipped_actions);
     out.put<double>(r.total_reward);
     out.put_vector(r.decision_ms);
+    out.put<std::uint8_t>(r.target_dropped ? 1 : 0);
+    out.put<std::int32_t>(r.objects_off_edge);
+    out.put<std::int32_t>(r.objects_tipped);
   }
   return out.bytes();
 }
@@ -275,6 +298,9 @@ std::vector<EpisodeRecord> decode_episode_records(const std::string& bytes) {
     r.clipped_actions = in.get<std::int32_t>();
     r.total_reward = in.get<double>();
     r.decision_ms = in.get_vector<double>();
+    r.target_dropped = in.get<std::uint8_t>() != 0;
+    r.objects_off_edge = in.get<std::int32_t>();
+    r.objects_tipped = in.get<std::int32_t>();
   }
   if (!in.at_end()) throw std::runtime_error("episode record exchange: trailing bytes");
   return records;
@@ -399,32 +425,35 @@ nlohmann::json EvalSummary::to_json() const {
                       {"success_rate", g.success_rate},
                       {"mean_actions", g.mean_actions},
                       {"action_efficiency_mean", g.action_efficiency_mean}});
-  return nlohmann::json{{"agent", agent},
-                        {"action_space", action_space},
-                        {"tasks", tasks},
-                        {"successes", successes},
-                        {"success_rate", success_rate},
-                        {"success_rate_ci95", {success_rate_ci95_low, success_rate_ci95_high}},
-                        {"action_efficiency_mean", action_efficiency_mean},
-                        {"action_efficiency_std", action_efficiency_std},
-                        {"mean_actions", mean_actions},
-                        {"mean_actions_success", mean_actions_success},
-                        {"drops", drops},
-                        {"timeouts", timeouts},
-                        {"clipped_actions", clipped_actions},
-                        {"decision_ms_p50", decision_ms_p50},
-                        {"decision_ms_p95", decision_ms_p95},
-                        {"wall_s", wall_s},
-                        {"by_objects", groups},
-                        {"repeats",
-                         {{"k", repeats.k},
-                          {"tasks_per_repeat", tasks / repeats.k},  // summarise() guarantees k >= 1
-                          {"success_rate_mean", repeats.success_rate_mean},
-                          {"success_rate_std", repeats.success_rate_std},
-                          {"action_efficiency_mean_mean", repeats.action_efficiency_mean_mean},
-                          {"action_efficiency_mean_std", repeats.action_efficiency_mean_std},
-                          {"success_rates", repeats.success_rates},
-                          {"action_efficiency_means", repeats.action_efficiency_means}}}};
+  return nlohmann::json{
+      {"agent", agent},
+      {"action_space", action_space},
+      {"tasks", tasks},
+      {"successes", successes},
+      {"success_rate", success_rate},
+      {"success_rate_ci95", {success_rate_ci95_low, success_rate_ci95_high}},
+      {"action_efficiency_mean", action_efficiency_mean},
+      {"action_efficiency_std", action_efficiency_std},
+      {"mean_actions", mean_actions},
+      {"mean_actions_success", mean_actions_success},
+      {"drops", drops},
+      {"drop_causes",
+       {{"target", drops_target}, {"off_edge", drops_off_edge}, {"tipped", drops_tipped}}},
+      {"timeouts", timeouts},
+      {"clipped_actions", clipped_actions},
+      {"decision_ms_p50", decision_ms_p50},
+      {"decision_ms_p95", decision_ms_p95},
+      {"wall_s", wall_s},
+      {"by_objects", groups},
+      {"repeats",
+       {{"k", repeats.k},
+        {"tasks_per_repeat", tasks / repeats.k},  // summarise() guarantees k >= 1
+        {"success_rate_mean", repeats.success_rate_mean},
+        {"success_rate_std", repeats.success_rate_std},
+        {"action_efficiency_mean_mean", repeats.action_efficiency_mean_mean},
+        {"action_efficiency_mean_std", repeats.action_efficiency_mean_std},
+        {"success_rates", repeats.success_rates},
+        {"action_efficiency_means", repeats.action_efficiency_means}}}};
 }
 
 std::string EvalSummary::to_text() const {
@@ -434,6 +463,11 @@ std::string EvalSummary::to_text() const {
       << "  success rate       " << success_rate * 100.0 << " %  (95% CI "
       << success_rate_ci95_low * 100.0 << " - " << success_rate_ci95_high * 100.0 << " %, Wilson; "
       << successes << " successes, " << drops << " drops, " << timeouts << " timeouts)\n"
+      << (drops > 0 ? "  drops              " + std::to_string(drops) + ": the target in " +
+                          std::to_string(drops_target) + ", over an edge in " +
+                          std::to_string(drops_off_edge) + ", tipped over in " +
+                          std::to_string(drops_tipped) + "\n"
+                    : std::string())
       << "  action efficiency  " << action_efficiency_mean << " +- " << action_efficiency_std
       << "  (objects / actions, mean +- population std over successes)\n"
       << "  mean actions       " << mean_actions << " over all episodes, " << mean_actions_success
@@ -467,12 +501,14 @@ std::string EvalSummary::to_text() const {
 void write_episode_csv(const std::string& path, const std::vector<EpisodeRecord>& episodes) {
   std::ofstream out(path);
   if (!out) throw std::runtime_error("cannot write CSV file '" + path + "'");
-  out << "index,task_json,outcome,actions,objects,efficiency,clipped_actions,total_reward\n";
+  out << "index,task_json,outcome,actions,objects,efficiency,clipped_actions,total_reward,"
+         "target_dropped,objects_off_edge,objects_tipped\n";
   out << std::setprecision(17);
   for (const EpisodeRecord& e : episodes) {
     out << e.task.index << "," << csv_quote(sim::task_to_json_text(e.task)) << ","
         << sim::to_string(e.outcome) << "," << e.actions << "," << e.objects << "," << e.efficiency
-        << "," << e.clipped_actions << "," << e.total_reward << "\n";
+        << "," << e.clipped_actions << "," << e.total_reward << "," << (e.target_dropped ? 1 : 0)
+        << "," << e.objects_off_edge << "," << e.objects_tipped << "\n";
   }
   if (!out) throw std::runtime_error("error writing CSV file '" + path + "'");
 }

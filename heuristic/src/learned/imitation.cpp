@@ -131,6 +131,12 @@ ImitationResult train_imitation(const std::vector<Demonstration>& demos, const s
   }
   if (used.size() == failed_with_steps)
     throw std::invalid_argument("imitation: no solved demonstrations to learn from");
+  // A canonical order before the split's shuffle: the model depends on which records are given,
+  // not on how they were spread over files and directories.
+  std::stable_sort(used.begin(), used.end(), [](const Demonstration* a, const Demonstration* b) {
+    return a->task_seed != b->task_seed ? a->task_seed < b->task_seed
+                                        : a->task_index < b->task_index;
+  });
   sim::Rng split_rng = sim::Rng::derive(config.seed, kSplitStream);
   shuffle(used, split_rng);
   std::size_t val_tasks = 0;

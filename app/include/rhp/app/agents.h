@@ -26,6 +26,9 @@ struct AgentChoice {
   int rollouts = 8;
   int horizon = 4;
   int planner_threads = 1;
+  /// RHP's edge-risk cost (sim::PlannerOptions::edge_risk_margin_m, edge_risk_cost); 0: off.
+  double edge_risk_margin_m = 0.0;
+  double edge_risk_cost = 0.5;
 };
 
 /// "scripted", or a model file ("default": the shipped one of `space`) loaded as a LearnedHeuristic

@@ -50,6 +50,12 @@ struct EpisodeRecord {
   int clipped_actions = 0;
   double total_reward = 0.0;
   std::vector<double> decision_ms;
+  /// A dropped episode's cause, judged on its final state: whether the target fell, and how many
+  /// objects left the table over an edge (centre outside the top) or tipped over on it (centre
+  /// on the top but below its rest height by more than the drop depth).
+  bool target_dropped = false;
+  int objects_off_edge = 0;
+  int objects_tipped = 0;
 };
 
 /// Episodes of one object count (target plus clutter).
@@ -83,6 +89,9 @@ struct EvalSummary {
   int tasks = 0;
   int successes = 0;
   int drops = 0;
+  int drops_target = 0;    ///< drops in which the target fell
+  int drops_off_edge = 0;  ///< drops in which some object left the table over an edge
+  int drops_tipped = 0;    ///< drops in which some object tipped over on the table
   int timeouts = 0;
   double success_rate = 0.0;
   double success_rate_ci95_low = 0.0;  ///< Wilson score interval, z = 1.96

@@ -74,7 +74,21 @@ struct PlannerOptions {
   bool skip_unfinishable_waves = true;
   /// Keep each roll-out's predicted scene states (for display); off saves copying.
   bool keep_predicted_states = true;
+  /// Robustness to the model's error: the planner's World is the observed scene with nominal
+  /// masses and frictions, so an object its model stops just short of an edge may fall in the
+  /// executed world. A predicted state (running, or a success: a target pushed into a region by
+  /// an edge may overshoot in the world) in which an object's centre lies within
+  /// edge_risk_margin_m of a table edge costs edge_risk_cost x (1 - distance / margin), taken
+  /// from that step's reward (so from the roll-out's score); a predicted drop costs its reward
+  /// only. 0: off, the paper's plain returns.
+  double edge_risk_margin_m = 0.0;
+  double edge_risk_cost = 0.5;
 };
+
+/// The edge-risk cost of `state` under `options` (0 with the margin off): the largest over its
+/// objects of edge_risk_cost x (1 - distance of the centre to the nearest edge / margin), clamped
+/// to [0, edge_risk_cost].
+[[nodiscard]] double edge_risk_cost(const SceneState& state, const PlannerOptions& options);
 
 /// One completed roll-out.
 struct RolloutRecord {

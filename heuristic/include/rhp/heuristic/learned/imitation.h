@@ -22,7 +22,8 @@
 // (`checkpoint_path + ".optim"`) and the history (`checkpoint_path + ".json"`) — is written after
 // every epoch; with `resume`, training continues from it (refused if its demonstrations differ).
 // Determinism: for the same demonstrations, config and thread count the run is repeatable
-// (sim::Rng for the split, shuffles, noise and initial weights).
+// (sim::Rng for the split, shuffles, noise and initial weights). The records are put in
+// (task seed, task index) order first, so the order of files and directories does not matter.
 
 #include <functional>
 #include <map>
