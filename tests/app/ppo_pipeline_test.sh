@@ -56,7 +56,8 @@ python3 - "$out/xi/collect_summary.json" "$out/ppo/best.model" <<'PY' || exit 1
 import json, sys
 j = json.load(open(sys.argv[1]))
 assert j["demonstrator"] == "rhp" and j["tasks"] == 2, j
-assert j["rhp"] == {"rollouts": 2, "horizon": 2, "view": "observed", "heuristic": sys.argv[2]}, j
+assert j["rhp"] == {"rollouts": 2, "horizon": 2, "view": "observed", "heuristic": sys.argv[2],
+                    "failed_episodes": "kept"}, j
 assert "rrt" not in j, j
 PY
 run xi_il train il "${common[@]}" --training-config "$out/training.yaml" --demos "$out/demos" \

@@ -146,7 +146,8 @@ TEST_F(PipelineTest, DiscreteDemonstrationsTrainWithAValidationSplitByTask) {
   const CollectSummary summary = run_collection(options);
   const std::vector<Demonstration> demos =
       read_demo_directory(demos_dir, demo_file_info(options.sim, options.space));
-  if (summary.solved < 2) GTEST_SKIP() << "needs two solved tasks for a split";
+  // Seed 5 gives the RRT two or more solved lone targets: a split needs two.
+  ASSERT_GE(summary.solved, 2) << "needs two solved tasks for a split";
   ImitationConfig config;
   config.epochs = 3;
   config.batch = 16;
