@@ -305,7 +305,6 @@ CollectSummary run_collection(const CollectOptions& o, const CollectProgress& pr
             }
           }
           if (!d.solved && d.steps.empty()) {  // no episode kept: the start state
-            d.steps.clear();
             const sim::World start_world(d.task, o.sim.world);
             d.final_state = start_world.scene_state();
           }
