@@ -12,7 +12,10 @@
 # Environment:
 #   RHP_BIN              the rhp binary (default build/bin/rhp)
 #   RHP_TRAIN_THREADS    threads per stage (default 0: one per core; the shipped models: 1)
-#   RHP_TASKS_DIVISOR    divides every stage's task count (default 1; e.g. 100 for a quick trial)
+#   RHP_TASKS_DIVISOR    divides every stage's task count (default 1). A quick trial of the whole
+#                        continuous script: RHP_TASKS_DIVISOR=20 RHP_PPO_ITERATIONS=2, about 3 min
+#                        on 2 cores (with 100 its guides are too weak: a teacher may solve nothing,
+#                        and imitation refuses a set without a success)
 #   RHP_PPO_ITERATIONS   PPO iterations of the continuous space (default 40)
 #
 # Continuous (README "The shipped models and Table I"):

@@ -261,10 +261,12 @@ void setup_train_il(CLI::App& il) {
         demos.push_back(std::move(d));
       }
       solved += solved_here;
-      std::fprintf(stderr,
-                   "[train il] %zu demonstration records in '%s', %d solved, %d failed episodes "
-                   "for the value only\n",
-                   found.size(), directory.c_str(), solved_here, value_only_here);
+      std::fprintf(
+          stderr,
+          "[train il] %zu demonstration records in '%s', %d solved, %d failed episodes %s\n",
+          found.size(), directory.c_str(), solved_here, value_only_here,
+          config.failed_value_weight > 0.0 ? "for the value only"
+                                           : "left out (failed_value_weight 0)");
       demo_dirs += (demo_dirs.empty() ? "" : " ") + directory;
     }
 
