@@ -62,6 +62,18 @@ nlohmann::json failures_json(const std::vector<CollectFailure>& failures) {
   return out;
 }
 
+/// Writes `j` to `path` through `path + ".part"` renamed into place: a reader (or a resumed
+/// collection) never sees half a file.
+void write_json_atomically(const std::string& path, const nlohmann::json& j) {
+  const std::string temporary = path + ".part";
+  {
+    std::ofstream out(temporary);
+    out << j.dump(2) << "\n";
+    if (!out) throw std::runtime_error("cannot write '" + temporary + "'");
+  }
+  std::filesystem::rename(temporary, path);
+}
+
 /// What identifies a directory's teacher: the demonstrator and, for RHP, the settings that
 /// shape its records (roll-outs, horizon, view, guide, whether failed episodes keep steps). RRT
 /// limits only change how often a task is solved, not what a record means, so a resumed RRT
@@ -128,14 +140,7 @@ void check_and_mark_demonstrator(const CollectOptions& o, const std::string& sum
     source = "records without a marker";
   }
   if (!found.is_null() && found != wanted) refuse(found, source);
-  if (!write_marker) return;
-  const std::string temporary = marker.string() + ".part";
-  {
-    std::ofstream out(temporary);
-    out << wanted.dump(2) << "\n";
-    if (!out) throw std::runtime_error("cannot write '" + temporary + "'");
-  }
-  std::filesystem::rename(temporary, marker);
+  if (write_marker) write_json_atomically(marker.string(), wanted);
 }
 
 }  // namespace
@@ -418,15 +423,7 @@ CollectSummary run_collection(const CollectOptions& o, const CollectProgress& pr
   } else {
     j["rrt"] = rrt_json(o.rrt);
   }
-  if (!partition.write_summary) return summary;
-  const std::string& path = summary_path;
-  const std::string temporary = path + ".part";
-  {
-    std::ofstream out(temporary);
-    out << j.dump(2) << "\n";
-    if (!out) throw std::runtime_error("cannot write '" + temporary + "'");
-  }
-  std::filesystem::rename(temporary, path);
+  if (partition.write_summary) write_json_atomically(summary_path, j);
   return summary;
 }
 

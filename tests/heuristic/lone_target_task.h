@@ -1,8 +1,14 @@
 #pragma once
-// A hand-built task shared by the demonstrator tests.
+// A hand-built task and a check shared by the demonstrator tests.
+
+#include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstddef>
+#include <vector>
 
+#include "rhp/heuristic/rrt.h"
+#include "rhp/sim/config.h"
 #include "rhp/sim/task.h"
 
 namespace rhp::heuristic::test_tasks {
@@ -26,6 +32,19 @@ inline sim::Task lone_target_task() {
   task.gripper_y = 0.0;
   task.gripper_yaw = M_PI;
   return task;
+}
+
+/// The rewards and returns of a demonstration that ends at the goal: -0.01 per action, +1 at
+/// the goal, G_t = r_t + gamma G_{t+1}.
+inline void expect_rewards_of_a_success(const std::vector<DemoStep>& steps,
+                                        const sim::RewardConfig& reward) {
+  ASSERT_FALSE(steps.empty());
+  EXPECT_DOUBLE_EQ(steps.back().reward, reward.success + reward.per_action);
+  for (std::size_t k = 0; k + 1 < steps.size(); ++k) {
+    EXPECT_DOUBLE_EQ(steps[k].reward, reward.per_action);
+    EXPECT_NEAR(steps[k].return_to_go,
+                steps[k].reward + reward.discount * steps[k + 1].return_to_go, 1e-12);
+  }
 }
 
 }  // namespace rhp::heuristic::test_tasks

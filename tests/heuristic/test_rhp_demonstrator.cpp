@@ -26,6 +26,7 @@ namespace {
 namespace fs = std::filesystem;
 using sim::ActionSpaceKind;
 
+using test_tasks::expect_rewards_of_a_success;
 using test_tasks::lone_target_task;
 
 /// Bit-for-bit equality of the poses and gripper state of two scenes.
@@ -113,16 +114,7 @@ TEST(RhpDemonstrator, SolvesALoneTargetAndTheEpisodeReplaysExactly) {
       expect_same_scene(world.scene_state(), result.final_state, "the end");
       EXPECT_EQ(sim::judge(world, static_cast<int>(result.steps.size()), config.reward),
                 sim::Outcome::kSuccess);
-      // Rewards and returns: -0.01 per action, +1 at the goal, G_t = r_t + gamma G_{t+1}.
-      EXPECT_DOUBLE_EQ(result.steps.back().reward,
-                       config.reward.success + config.reward.per_action);
-      for (std::size_t k = 0; k + 1 < result.steps.size(); ++k) {
-        EXPECT_DOUBLE_EQ(result.steps[k].reward, config.reward.per_action);
-        EXPECT_NEAR(
-            result.steps[k].return_to_go,
-            result.steps[k].reward + config.reward.discount * result.steps[k + 1].return_to_go,
-            1e-12);
-      }
+      expect_rewards_of_a_success(result.steps, config.reward);
     }
 }
 
@@ -186,20 +178,28 @@ class RhpCollectionTest : public ::testing::Test {
     fs::remove_all(dir_);
   }
   void TearDown() override { fs::remove_all(dir_); }
+
+  /// An RHP collection of lone targets (the hard profile without clutter), discrete, into dir_.
+  [[nodiscard]] CollectOptions lone_target_collection(int rollouts, int tasks,
+                                                      std::uint64_t seed) const {
+    CollectOptions o;
+    o.sim.task.min_clutter = 0;
+    o.sim.task.max_clutter = 0;
+    o.space = ActionSpaceKind::kDiscrete;
+    o.demonstrator = Demonstrator::kRhp;
+    o.rhp.rollouts = rollouts;
+    o.tasks = tasks;
+    o.seed = seed;
+    o.out_dir = dir_.string();
+    return o;
+  }
+
   fs::path dir_;
 };
 
 TEST_F(RhpCollectionTest, CollectsEpisodesAndRefusesToMixDemonstrators) {
-  CollectOptions o;
-  o.sim.task.min_clutter = 0;
-  o.sim.task.max_clutter = 0;
-  o.space = ActionSpaceKind::kDiscrete;
-  o.demonstrator = Demonstrator::kRhp;
-  o.rhp.rollouts = 4;
-  o.tasks = 3;
-  o.seed = 9;
+  CollectOptions o = lone_target_collection(/*rollouts=*/4, /*tasks=*/3, /*seed=*/9);
   o.threads = 2;
-  o.out_dir = dir_.string();
   const CollectSummary summary = run_collection(o);
   EXPECT_EQ(summary.tasks, 3);
   EXPECT_GE(summary.solved, 1) << "lone targets are within RHP's reach";
@@ -271,17 +271,9 @@ TEST_F(RhpCollectionTest, CollectsEpisodesAndRefusesToMixDemonstrators) {
 
 TEST_F(RhpCollectionTest, AnInterruptedCollectionStillNamesItsTeacher) {
   // A run stopped after its first shard and before its summary: the marker names its teacher.
-  CollectOptions o;
-  o.sim.task.min_clutter = 0;
-  o.sim.task.max_clutter = 0;
-  o.space = ActionSpaceKind::kDiscrete;
-  o.demonstrator = Demonstrator::kRhp;
-  o.rhp.rollouts = 2;
+  CollectOptions o = lone_target_collection(/*rollouts=*/2, /*tasks=*/1, /*seed=*/5);
   o.rhp.horizon = 2;
-  o.tasks = 1;
-  o.seed = 5;
   o.threads = 1;
-  o.out_dir = dir_.string();
   (void)run_collection(o);
   fs::remove(dir_ / "collect_summary.json");
   ASSERT_TRUE(fs::exists(dir_ / "demonstrator.json"));

@@ -16,6 +16,7 @@ namespace {
 
 using sim::ActionSpaceKind;
 
+using test_tasks::expect_rewards_of_a_success;
 using test_tasks::lone_target_task;
 
 /// Replays `steps` in a fresh World of `task`: every step's recorded state must equal the
@@ -55,17 +56,8 @@ TEST(Rrt, SolvesALoneTargetInBothSpacesAndTheDemonstrationReplaysToSuccess) {
     EXPECT_LE(static_cast<int>(result.steps.size()), config.reward.max_actions);
     EXPECT_LE(result.stats.expansions, rrt.max_expansions);
     expect_replays_to_success(lone_target_task(), config, result);
-    // Rewards and returns: -0.01 per action, +1 at the goal, G_t = r_t + gamma G_{t+1}.
-    const DemoStep& last = result.steps.back();
-    EXPECT_DOUBLE_EQ(last.reward, config.reward.success + config.reward.per_action);
-    EXPECT_DOUBLE_EQ(last.return_to_go, last.reward);
-    for (std::size_t k = 0; k + 1 < result.steps.size(); ++k) {
-      EXPECT_DOUBLE_EQ(result.steps[k].reward, config.reward.per_action);
-      EXPECT_NEAR(
-          result.steps[k].return_to_go,
-          result.steps[k].reward + config.reward.discount * result.steps[k + 1].return_to_go,
-          1e-12);
-    }
+    expect_rewards_of_a_success(result.steps, config.reward);
+    EXPECT_DOUBLE_EQ(result.steps.back().return_to_go, result.steps.back().reward);
     const auto space = sim::make_action_space(kind, config.actions);
     for (const DemoStep& s : result.steps) {
       sim::Action a = s.action;
